@@ -1,0 +1,154 @@
+//! Every flag of every subcommand, defined and documented once.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+const EXIT_CODES: &str = "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments.";
+
+#[derive(Parser, Debug)]
+#[command(name = "magfit", version, about = "Calibrate three-axis magnetometers, and know when the data is good enough", after_help = EXIT_CODES)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Fit a calibration (offset, matrix, field) to raw samples.
+    #[command(after_help = concat!(
+        "Example:\n  magfit fit tests/data/real/hamagure_set1/data-set_1.csv --format json -o cal.json\n\n",
+        "calibrated = matrix · (raw − offset); matrix symmetric positive definite, determinant 1 unless --field is given.\n\n",
+        "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
+    ))]
+    Fit(FitArgs),
+    /// Apply a calibration to raw samples: writes x,y,z,magnitude as CSV.
+    #[command(after_help = concat!(
+        "Example:\n  magfit apply --calibration cal.json tests/data/real/hamagure_set1/data-set_1.csv > calibrated.csv\n\n",
+        "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
+    ))]
+    Apply(ApplyArgs),
+    /// Simulate raw samples of the paper's error model (eq. 1).
+    #[command(after_help = concat!(
+        "Example:\n  magfit simulate --coverage cap:60 --random-distortion --seed 3 --truth truth.json > cap.csv\n\n",
+        "Coverage patterns: full (uniform), walk (a hand turning the sensor), cap:DEG (within DEG of +z),\n",
+        "band:DEG (within ±DEG/2 of the xy plane), circles:K (rotations about K axes), plane (yaw only).\n\n",
+        "Exit codes: 0 success; 2 bad arguments."
+    ))]
+    Simulate(SimulateArgs),
+}
+
+/// The input file and how to read its columns.
+#[derive(Args, Debug)]
+pub struct InputArgs {
+    /// Input file (CSV, TSV, semicolon or space separated), or - for standard input.
+    pub file: String,
+    /// The x, y, z columns, by header name or 1-based index, e.g. mx,my,mz or 2,3,4.
+    /// Default: columns named x/y/z, mx/my/mz, magx/magy/magz, …, else the first three numeric.
+    #[arg(long, value_name = "A,B,C")]
+    pub columns: Option<String>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    Sphere,
+    Axis,
+    Ellipsoid,
+    Auto,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    Text,
+    Json,
+}
+
+#[derive(Args, Debug)]
+pub struct FitArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Calibration model: sphere (4 parameters), axis (6, the paper's eq. 4),
+    /// ellipsoid (9, Li–Griffiths), auto (chosen by information criterion).
+    #[arg(long, value_enum, default_value_t = ModelArg::Ellipsoid)]
+    pub model: ModelArg,
+    /// Keep the closed-form fit; skip the geometric (maximum-likelihood) refinement.
+    #[arg(long)]
+    pub no_refine: bool,
+    /// Known field strength in input units: scale the matrix so |calibrated| equals it.
+    #[arg(long, value_name = "F")]
+    pub field: Option<f64>,
+    /// Output format on standard output.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+    /// Also write the result as JSON to this file (readable by `magfit apply`).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct ApplyArgs {
+    /// Calibration JSON written by `magfit fit -o` (fields offset, matrix, field).
+    #[arg(long, value_name = "FILE")]
+    pub calibration: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Write the calibrated CSV here instead of standard output.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Field strength, output units.
+    #[arg(long, default_value_t = 50.0)]
+    pub field: f64,
+    /// Field inclination in degrees (positive down).
+    #[arg(long, default_value_t = 60.0)]
+    pub inclination: f64,
+    /// Hard-iron offset x,y,z in output units.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_triple, allow_hyphen_values = true)]
+    pub offset: Option<[f64; 3]>,
+    /// Symmetric soft iron as xx,yy,zz,xy,xz,yz (identity when omitted).
+    #[arg(long, value_name = "XX,YY,ZZ,XY,XZ,YZ", value_parser = parse_six, allow_hyphen_values = true)]
+    pub soft_iron: Option<[f64; 6]>,
+    /// Non-orthogonality angles in degrees: y towards x, z towards x, z towards y.
+    #[arg(long, value_name = "A,B,C", value_parser = parse_triple, allow_hyphen_values = true)]
+    pub non_orthogonality: Option<[f64; 3]>,
+    /// Draw the distortion at random from the seed (offset up to ±1.5 F, soft-iron
+    /// eigenvalues 0.6–1.6, non-orthogonality ±2°); explicit flags override its parts.
+    #[arg(long)]
+    pub random_distortion: bool,
+    /// Noise σ per axis, output units.
+    #[arg(long, default_value_t = 0.5)]
+    pub noise: f64,
+    /// Number of samples.
+    #[arg(long, short = 'n', default_value_t = 1000)]
+    pub samples: usize,
+    /// Random seed; the output is identical for the same seed and flags.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Coverage pattern: full, walk, cap:DEG, band:DEG, circles:K, plane.
+    #[arg(long, default_value = "full")]
+    pub coverage: String,
+    /// Write the true distortion and the exact calibration that undoes it (JSON).
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
+    /// Write the samples here instead of standard output.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+}
+
+fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|p| p.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == N && v.iter().all(|x| x.is_finite()) => Ok(v.try_into().expect("length checked")),
+        _ => Err(format!("expected {N} comma-separated finite numbers")),
+    }
+}
+
+fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    parse_list::<3>(s)
+}
+
+fn parse_six(s: &str) -> Result<[f64; 6], String> {
+    parse_list::<6>(s)
+}

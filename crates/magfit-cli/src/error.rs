@@ -1,0 +1,34 @@
+//! Errors that end a command: one line for the user, and an exit code.
+
+use std::fmt;
+
+/// Exit code for success.
+pub const EXIT_OK: u8 = 0;
+/// Exit code for bad input, a fit that cannot be made, or bad arguments.
+pub const EXIT_ERROR: u8 = 2;
+
+/// An error with the source and line it concerns.
+#[derive(Debug)]
+pub struct CliError {
+    source: String,
+    line: Option<usize>,
+    message: String,
+}
+
+impl CliError {
+    /// A problem with an input: `source` names the file, `line` is 1-based.
+    pub fn input(source: &str, line: Option<usize>, message: String) -> Self {
+        CliError { source: source.to_string(), line, message }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(line) => write!(f, "{}:{}: {}", self.source, line, self.message),
+            None => write!(f, "{}: {}", self.source, self.message),
+        }
+    }
+}
+
+impl std::error::Error for CliError {}

@@ -1,0 +1,285 @@
+//! The one place that reads sample files.
+//!
+//! Comma, tab, semicolon or space separated; header lines detected (any leading line
+//! whose first field is not a number); columns chosen by name or 1-based index; `#`
+//! comments; CRLF; a UTF-8 byte-order mark; `-` for standard input. Lines are parsed as
+//! they are read, so no copy of the text is held.
+
+use crate::error::CliError;
+use magfit::nalgebra::Vector3;
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read};
+
+/// Largest magnitude accepted for a reading: far beyond any sensor's range in any unit,
+/// yet small enough that squares and sums of squares stay finite.
+const MAX_VALUE: f64 = 1e15;
+
+/// Which three columns hold x, y and z.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Column {
+    /// 1-based index.
+    Index(usize),
+    /// Header name (case-insensitive).
+    Name(String),
+}
+
+/// Parse `A,B,C` (names or 1-based indices).
+pub fn parse_columns(spec: &str) -> Result<[Column; 3], String> {
+    let parts: Vec<&str> = spec.split(',').map(str::trim).collect();
+    if parts.len() != 3 || parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("expected three columns like 2,3,4 or mx,my,mz, got '{spec}'"));
+    }
+    let col = |p: &str| match p.parse::<usize>() {
+        Ok(0) => Err("column indices start at 1".to_string()),
+        Ok(i) => Ok(Column::Index(i)),
+        Err(_) => Ok(Column::Name(p.to_string())),
+    };
+    Ok([col(parts[0])?, col(parts[1])?, col(parts[2])?])
+}
+
+/// Samples read from one source.
+#[derive(Debug)]
+pub struct Samples {
+    /// The name used in messages: the path, or `<stdin>`.
+    pub source: String,
+    /// The readings.
+    pub points: Vec<Vector3<f64>>,
+    /// The names of the columns used (from the header, or `column N`).
+    pub columns: [String; 3],
+}
+
+/// Read the samples of `path` (`-` is standard input).
+pub fn read(path: &str, columns: Option<&[Column; 3]>) -> Result<Samples, CliError> {
+    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
+    let reader: Box<dyn Read> = if path == "-" {
+        Box::new(std::io::stdin().lock())
+    } else {
+        Box::new(File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?)
+    };
+    parse(BufReader::with_capacity(1 << 16, reader), source, columns)
+}
+
+fn io_reason(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".to_string(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
+        _ => e.to_string(),
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Delimiter {
+    Char(char),
+    Whitespace,
+}
+
+impl Delimiter {
+    fn detect(line: &str) -> Self {
+        [',', ';', '\t'].into_iter().find(|&c| line.contains(c)).map_or(Delimiter::Whitespace, Delimiter::Char)
+    }
+
+    fn fields<'a>(self, line: &'a str) -> Box<dyn Iterator<Item = &'a str> + 'a> {
+        match self {
+            Delimiter::Char(c) => Box::new(line.split(c).map(str::trim)),
+            Delimiter::Whitespace => Box::new(line.split_whitespace()),
+        }
+    }
+}
+
+/// The column triplets recognised by name, in order of preference.
+const NAMED: [[&str; 3]; 6] = [
+    ["x", "y", "z"],
+    ["mx", "my", "mz"],
+    ["magx", "magy", "magz"],
+    ["mag_x", "mag_y", "mag_z"],
+    ["bx", "by", "bz"],
+    ["hx", "hy", "hz"],
+];
+
+fn unquote(s: &str) -> &str {
+    s.trim().trim_matches('"').trim()
+}
+
+/// Parse samples from a reader; `source` names it in messages.
+pub fn parse<R: BufRead>(mut reader: R, source: String, columns: Option<&[Column; 3]>) -> Result<Samples, CliError> {
+    let err = |line: usize, msg: String| CliError::input(&source, Some(line), msg);
+    let mut bytes = Vec::new();
+    let mut number = 0usize;
+    let mut delimiter = None;
+    let mut header: Option<(usize, Vec<String>)> = None;
+    let mut selected: Option<[usize; 3]> = None;
+    let mut names: [String; 3] = Default::default();
+    let mut points = Vec::new();
+    loop {
+        bytes.clear();
+        let read = reader
+            .read_until(b'\n', &mut bytes)
+            .map_err(|e| CliError::input(&source, Some(number + 1), format!("read failed: {e}")))?;
+        if read == 0 {
+            break;
+        }
+        number += 1;
+        let text = std::str::from_utf8(&bytes).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
+        let text = if number == 1 { text.trim_start_matches('\u{feff}') } else { text };
+        let text = text.split('#').next().unwrap_or("").trim();
+        if text.is_empty() {
+            continue;
+        }
+        let delim = *delimiter.get_or_insert_with(|| Delimiter::detect(text));
+        let fields: Vec<&str> = delim.fields(text).collect();
+        if selected.is_none() {
+            if fields[0].parse::<f64>().is_err() {
+                header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
+                continue;
+            }
+            let cols = choose_columns(columns, header.as_ref(), &fields).map_err(|m| match &header {
+                Some((l, _)) if columns.is_some() => err(*l, m),
+                _ => err(number, m),
+            })?;
+            names = cols.map(|c| match &header {
+                Some((_, h)) if h.len() > c => h[c].clone(),
+                _ => format!("column {}", c + 1),
+            });
+            selected = Some(cols);
+        }
+        let cols = selected.expect("set above");
+        let mut v = [0.0f64; 3];
+        for (k, &c) in cols.iter().enumerate() {
+            let Some(field) = fields.get(c) else {
+                return Err(err(number, format!("expected at least {} fields, found {}", c + 1, fields.len())));
+            };
+            let field = unquote(field);
+            let value: f64 = field
+                .parse()
+                .map_err(|_| err(number, format!("column {}: '{field}' is not a number", c + 1)))?;
+            if !value.is_finite() {
+                return Err(err(number, format!("column {}: value '{field}' is not finite", c + 1)));
+            }
+            if value.abs() > MAX_VALUE {
+                return Err(err(
+                    number,
+                    format!("column {}: value {field} is out of range (|value| > {MAX_VALUE:e})", c + 1),
+                ));
+            }
+            v[k] = value;
+        }
+        points.push(Vector3::from(v));
+    }
+    if points.is_empty() {
+        let msg = if header.is_some() { "header only, no samples" } else { "empty file, no samples" };
+        return Err(CliError::input(&source, None, msg.to_string()));
+    }
+    Ok(Samples { source, points, columns: names })
+}
+
+/// 0-based indices of the x, y, z columns.
+fn choose_columns(
+    spec: Option<&[Column; 3]>,
+    header: Option<&(usize, Vec<String>)>,
+    first_row: &[&str],
+) -> Result<[usize; 3], String> {
+    let find = |name: &str| -> Result<usize, String> {
+        let (_, h) = header.ok_or_else(|| format!("column '{name}' given by name, but the file has no header"))?;
+        h.iter()
+            .position(|c| c.eq_ignore_ascii_case(name))
+            .ok_or_else(|| format!("no column named '{name}' (header: {})", h.join(", ")))
+    };
+    if let Some(spec) = spec {
+        let mut out = [0; 3];
+        for (o, c) in out.iter_mut().zip(spec) {
+            *o = match c {
+                Column::Index(i) if *i > first_row.len() => {
+                    return Err(format!("column {i} requested, but rows have {} fields", first_row.len()))
+                }
+                Column::Index(i) => i - 1,
+                Column::Name(n) => find(n)?,
+            };
+        }
+        return Ok(out);
+    }
+    if let Some((_, h)) = header {
+        for triple in NAMED {
+            let pos: Vec<Option<usize>> =
+                triple.iter().map(|n| h.iter().position(|c| c.eq_ignore_ascii_case(n))).collect();
+            if let [Some(a), Some(b), Some(c)] = pos[..] {
+                return Ok([a, b, c]);
+            }
+        }
+    }
+    let numeric: Vec<usize> = first_row
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| unquote(f).parse::<f64>().is_ok())
+        .map(|(i, _)| i)
+        .take(3)
+        .collect();
+    match numeric[..] {
+        [a, b, c] => Ok([a, b, c]),
+        _ => Err(format!("need three numeric columns, found {}", numeric.len())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_str(text: &str, cols: Option<&str>) -> Result<Samples, CliError> {
+        let cols = cols.map(|c| parse_columns(c).unwrap());
+        parse(text.as_bytes(), "t.csv".into(), cols.as_ref())
+    }
+
+    #[test]
+    fn reads_every_delimiter() {
+        for text in ["1,2,3\n4,5,6\n", "1;2;3\n4;5;6\n", "1\t2\t3\n4\t5\t6\n", "1  2 3\n 4 5   6\n"] {
+            let s = parse_str(text, None).unwrap();
+            assert_eq!(s.points, vec![Vector3::new(1.0, 2.0, 3.0), Vector3::new(4.0, 5.0, 6.0)], "{text:?}");
+        }
+    }
+
+    #[test]
+    fn header_bom_crlf_comments_and_names() {
+        let text = "\u{feff}# logged by hand\r\nFs,50\r\nax,ay,az,mx,my,mz\r\n0,0,1,10,20,30 # first\r\n\r\n0,0,1,11,21,31\r\n";
+        let s = parse_str(text, None).unwrap();
+        assert_eq!(s.points[1], Vector3::new(11.0, 21.0, 31.0));
+        assert_eq!(s.columns, ["mx".to_string(), "my".into(), "mz".into()]);
+        let s = parse_str(text, Some("ax,AY,3")).unwrap();
+        assert_eq!(s.points[0], Vector3::new(0.0, 0.0, 1.0));
+    }
+
+    #[test]
+    fn default_columns_skip_text_columns() {
+        let s = parse_str("t,NoFix,1,2,3\n", None).unwrap_err();
+        assert!(s.to_string().contains("need three numeric columns"), "{s}");
+        let s = parse_str("1,NoFix,2,3\n4,Fix,5,6\n", None).unwrap();
+        assert_eq!(s.points[1], Vector3::new(4.0, 5.0, 6.0));
+    }
+
+    #[test]
+    fn bad_values_name_line_and_column() {
+        let e = parse_str("x,y,z\n1,2,3\n1,abc,3\n", None).unwrap_err().to_string();
+        assert_eq!(e, "t.csv:3: column 2: 'abc' is not a number");
+        let e = parse_str("1,2,3\n1,2,NaN\n", None).unwrap_err().to_string();
+        assert_eq!(e, "t.csv:2: column 3: value 'NaN' is not finite");
+        let e = parse_str("1,2,3\n1,2,inf\n", None).unwrap_err().to_string();
+        assert!(e.starts_with("t.csv:2: column 3: value 'inf' is not finite"), "{e}");
+        let e = parse_str("1,2,3\n1,2,1e300\n", None).unwrap_err().to_string();
+        assert!(e.starts_with("t.csv:2: column 3: value 1e300 is out of range"), "{e}");
+        let e = parse_str("1,2,3\n1,2\n", None).unwrap_err().to_string();
+        assert_eq!(e, "t.csv:2: expected at least 3 fields, found 2");
+        let e = parse_str("x,y,z\n", None).unwrap_err().to_string();
+        assert_eq!(e, "t.csv: header only, no samples");
+        let e = parse_str("", None).unwrap_err().to_string();
+        assert_eq!(e, "t.csv: empty file, no samples");
+        let e = parse_str("x,y,z\n1,2,3\n", Some("x,y,w")).unwrap_err().to_string();
+        assert_eq!(e, "t.csv:1: no column named 'w' (header: x, y, z)");
+        let e = parse_str("1,2,3\n", Some("1,2,9")).unwrap_err().to_string();
+        assert_eq!(e, "t.csv:1: column 9 requested, but rows have 3 fields");
+    }
+
+    #[test]
+    fn column_specs() {
+        assert_eq!(parse_columns("2,3,4").unwrap(), [Column::Index(2), Column::Index(3), Column::Index(4)]);
+        assert!(parse_columns("0,1,2").is_err());
+        assert!(parse_columns("1,2").is_err());
+    }
+}

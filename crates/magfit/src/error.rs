@@ -1,0 +1,71 @@
+use core::fmt;
+
+/// Why a calibration could not be computed. Every variant says what to do about it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// The model needs at least `needed` samples.
+    TooFewSamples {
+        /// Samples the model needs.
+        needed: usize,
+        /// Samples given.
+        got: usize,
+    },
+    /// A sample component is NaN or infinite (`index` is 0-based).
+    NonFinite {
+        /// Index of the offending sample.
+        index: usize,
+    },
+    /// All samples are (nearly) the same point: the sensor was not rotated.
+    Identical,
+    /// The samples lie on one plane: the sensor was turned about one axis only.
+    Planar {
+        /// Thickness of the data normal to its best plane, as a fraction of its radius.
+        thickness: f64,
+    },
+    /// The data do not describe an ellipsoid (for example a cap too small or too noisy).
+    NotEllipsoid,
+    /// The data describe an ellipsoid more elongated than any soft iron produces.
+    TooElongated {
+        /// Ratio of the longest to the shortest semi-axis found.
+        axis_ratio: f64,
+    },
+    /// A calibration read back is not usable (matrix not symmetric positive definite, …).
+    InvalidCalibration(&'static str),
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::TooFewSamples { needed, got } => write!(
+                f,
+                "too few samples: the model needs at least {needed}, got {got}"
+            ),
+            Error::NonFinite { index } => {
+                write!(f, "sample {} is NaN or infinite", index + 1)
+            }
+            Error::Identical => write!(
+                f,
+                "all samples are the same point: rotate the sensor through many orientations"
+            ),
+            Error::Planar { thickness } => write!(
+                f,
+                "samples lie on a single plane (thickness {:.2} % of the radius): the sensor \
+                 was turned about one axis only; rotate about another axis",
+                thickness * 100.0
+            ),
+            Error::NotEllipsoid => write!(
+                f,
+                "the samples do not describe an ellipsoid: cover more orientations"
+            ),
+            Error::TooElongated { axis_ratio } => write!(
+                f,
+                "the fitted ellipsoid has axis ratio {axis_ratio:.2}, more than soft iron \
+                 produces: check the sensor and its surroundings"
+            ),
+            Error::InvalidCalibration(why) => write!(f, "invalid calibration: {why}"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for Error {}

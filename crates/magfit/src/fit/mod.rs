@@ -1,0 +1,303 @@
+//! Fitting a calibration to raw samples.
+//!
+//! One module per method, all fed by the same centred, scaled data and the same
+//! moment accumulation ([`moments`]):
+//!
+//! * [`Model::Sphere`] — offset and radius, 4 parameters ([`sphere`]).
+//! * [`Model::Axis`] — per-axis scale and offset, the paper's eq. 4 ([`axis`]).
+//! * [`Model::Ellipsoid`] — Li–Griffiths ellipsoid-specific fit, 9 parameters ([`ellipsoid`]).
+//! * [`Model::Auto`] — the model the data supports, by the Bayesian information criterion.
+//!
+//! Each closed-form result is refined by default by minimising the geometric residual
+//! (the paper's eq. 5) with Levenberg–Marquardt ([`refine`]), guarded against the
+//! runaway that partial coverage invites.
+
+mod axis;
+mod ellipsoid;
+mod moments;
+mod refine;
+mod sphere;
+
+use crate::math::{cbrt, ln, sym_eigen};
+use crate::{Calibration, Error};
+use alloc::vec::Vec;
+use core::fmt;
+use moments::{scatter, Ellipsoid, Normalised};
+use nalgebra::Vector3;
+
+/// The calibration model to fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum Model {
+    /// Offset and radius (4 parameters).
+    Sphere,
+    /// Per-axis scale and offset, the paper's eq. 4 (6 parameters).
+    Axis,
+    /// Offset and a symmetric matrix (9 parameters).
+    Ellipsoid,
+    /// The model the data supports, chosen by the Bayesian information criterion.
+    Auto,
+}
+
+impl Model {
+    /// Samples the model needs at least.
+    pub fn min_samples(self) -> usize {
+        refine::parameter_count(self)
+    }
+
+    /// The model's name as used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Sphere => "sphere",
+            Model::Axis => "axis",
+            Model::Ellipsoid => "ellipsoid",
+            Model::Auto => "auto",
+        }
+    }
+}
+
+/// How to fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// The model (default [`Model::Ellipsoid`]).
+    pub model: Model,
+    /// Refine the closed-form result geometrically (default `true`).
+    pub refine: bool,
+    /// A known field strength in input units: scales `matrix` so that `|calibrated|`
+    /// equals it. Without it `matrix` has determinant 1.
+    pub field: Option<f64>,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions { model: Model::Ellipsoid, refine: true, field: None }
+    }
+}
+
+/// Something the user should know about a fit that still succeeded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Warning {
+    /// The refinement moved far from the closed-form start, the mark of partial
+    /// coverage; the closed-form result is kept.
+    RefinementRejected {
+        /// What the refinement did.
+        reason: RunawayReason,
+    },
+    /// The refinement did not converge in its iteration budget; the closed form is kept.
+    RefinementNotConverged,
+    /// The semi-axes differ by more than 2:1, so the Li–Griffiths constraint was
+    /// relaxed (`k` > 4) to admit them.
+    ConstraintRelaxed {
+        /// The constraint constant used.
+        k: f64,
+    },
+}
+
+/// How a refinement ran away from its start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RunawayReason {
+    /// The offset moved by this fraction of the field.
+    OffsetMoved(f64),
+    /// The field radius changed by this factor.
+    RadiusChanged(f64),
+    /// The ellipsoid's longest semi-axis is this many times its shortest.
+    AxisRatio(f64),
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Warning::RefinementRejected { reason } => {
+                write!(f, "geometric refinement rejected (")?;
+                match reason {
+                    RunawayReason::OffsetMoved(x) => {
+                        write!(f, "it moved the offset by {:.0} % of the field", x * 100.0)?
+                    }
+                    RunawayReason::RadiusChanged(x) => {
+                        write!(f, "it changed the field radius by a factor {x:.2}")?
+                    }
+                    RunawayReason::AxisRatio(x) => {
+                        write!(f, "it gave semi-axes {x:.1}:1, which soft iron does not produce")?
+                    }
+                }
+                write!(f, "), which means the data cover too little of the sphere; the closed-form fit is kept")
+            }
+            Warning::RefinementNotConverged => {
+                write!(f, "geometric refinement did not converge; the closed-form fit is kept")
+            }
+            Warning::ConstraintRelaxed { k } => write!(
+                f,
+                "semi-axes differ by more than 2:1; the Li-Griffiths constraint was relaxed to k = {k:.2}"
+            ),
+        }
+    }
+}
+
+/// A fitted calibration and how it was obtained.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitResult {
+    /// The calibration.
+    pub calibration: Calibration,
+    /// The model fitted (the one chosen, for [`Model::Auto`]).
+    pub model: Model,
+    /// Whether the geometric refinement's result was kept.
+    pub refined: bool,
+    /// RMS of `|calibrated| / field − 1` over the samples.
+    pub residual_rms: f64,
+    /// Number of samples fitted.
+    pub samples: usize,
+    /// What the user should know.
+    pub warnings: Vec<Warning>,
+}
+
+/// Thinnest extent of the data, as a fraction of its RMS radius, below which the
+/// samples count as lying on one plane (noise of common sensors is 0.5–2 % of the field).
+const PLANAR_THICKNESS: f64 = 0.03;
+/// Refinement guard: how far the refinement may move from the closed-form start.
+const MAX_OFFSET_MOVE: f64 = 0.5;
+const MAX_RADIUS_CHANGE: f64 = 1.5;
+const MAX_AXIS_RATIO: f64 = 3.0;
+
+/// Fit a calibration to raw samples.
+///
+/// Errors name the problem with the data: too few samples, NaN or infinity, all
+/// samples identical, samples on one plane, or no ellipsoid to be found.
+///
+/// ```
+/// use magfit::{fit, FitOptions, Model};
+/// use nalgebra::{Matrix3, Vector3};
+///
+/// // An ellipsoid: per-axis gains 1.2, 0.9, 1.0 and an offset.
+/// let gains = Matrix3::from_diagonal(&Vector3::new(1.2, 0.9, 1.0));
+/// let offset = Vector3::new(300.0, -120.0, 45.0);
+/// let raw: Vec<_> = magfit::sphere_grid(500).iter().map(|u| gains * u * 1000.0 + offset).collect();
+/// let result = fit(&raw, &FitOptions { model: Model::Axis, ..Default::default() })?;
+/// assert!((result.calibration.offset - offset).norm() < 1e-6);
+/// assert!(result.residual_rms < 1e-9);
+/// # Ok::<(), magfit::Error>(())
+/// ```
+pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, Error> {
+    let needed = options.model.min_samples();
+    if samples.len() < needed {
+        return Err(Error::TooFewSamples { needed, got: samples.len() });
+    }
+    let data = Normalised::new(samples)?;
+    let thickness = crate::math::sqrt(sym_eigen(&data.covariance()).0[0].max(0.0));
+    if thickness < PLANAR_THICKNESS {
+        return Err(Error::Planar { thickness });
+    }
+    let s = scatter(&data.points);
+
+    let fitted = match options.model {
+        Model::Auto => {
+            let n = data.points.len() as f64;
+            let mut best: Option<(f64, Fitted)> = None;
+            for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
+                let Ok(candidate) = fit_model(model, &data, &s, options.refine) else {
+                    continue;
+                };
+                let rss = refine::cost(&data.points, &candidate.ellipsoid).max(f64::MIN_POSITIVE);
+                let k = refine::parameter_count(model) as f64;
+                let bic = n * ln(rss / n) + k * ln(n);
+                if best.as_ref().is_none_or(|(b, _)| bic < *b) {
+                    best = Some((bic, candidate));
+                }
+            }
+            best.map(|(_, f)| f).ok_or(Error::NotEllipsoid)?
+        }
+        model => fit_model(model, &data, &s, options.refine)?,
+    };
+
+    let raw = data.to_raw(&fitted.ellipsoid);
+    // |raw.shape (h − offset)| ≈ 1: fix the scale by the determinant or the given field.
+    let det = raw.shape.determinant();
+    let matrix = match options.field {
+        Some(f) => raw.shape * f,
+        None => raw.shape / cbrt(det),
+    };
+    let unit_field = options.field.unwrap_or_else(|| 1.0 / cbrt(det));
+    // Magnitudes in normalised units avoid overflow for extreme inputs.
+    let magnitudes: Vec<f64> = data
+        .points
+        .iter()
+        .map(|x| (fitted.ellipsoid.shape * (x - fitted.ellipsoid.centre)).norm())
+        .collect();
+    let n = magnitudes.len() as f64;
+    let mean = magnitudes.iter().sum::<f64>() / n;
+    let field = options.field.unwrap_or(unit_field * mean);
+    let reference = if options.field.is_some() { 1.0 } else { mean };
+    let residual_rms = crate::math::sqrt(
+        magnitudes.iter().map(|m| (m / reference - 1.0) * (m / reference - 1.0)).sum::<f64>() / n,
+    );
+    let calibration = Calibration::new(raw.centre, matrix, field).map_err(|_| Error::NotEllipsoid)?;
+    Ok(FitResult {
+        calibration,
+        model: fitted.model,
+        refined: fitted.refined,
+        residual_rms,
+        samples: samples.len(),
+        warnings: fitted.warnings,
+    })
+}
+
+struct Fitted {
+    model: Model,
+    ellipsoid: Ellipsoid,
+    refined: bool,
+    warnings: Vec<Warning>,
+}
+
+fn fit_model(
+    model: Model,
+    data: &Normalised,
+    s: &nalgebra::SMatrix<f64, 10, 10>,
+    refine_it: bool,
+) -> Result<Fitted, Error> {
+    let mut warnings = Vec::new();
+    let start = match model {
+        Model::Sphere => sphere::fit(s)?,
+        Model::Axis => axis::fit(s)?,
+        Model::Ellipsoid | Model::Auto => {
+            let lg = ellipsoid::fit(s)?;
+            if lg.k > 4.0 {
+                warnings.push(Warning::ConstraintRelaxed { k: lg.k });
+            }
+            lg.ellipsoid
+        }
+    };
+    if !refine_it {
+        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
+    }
+    let refined = refine::refine(model, &data.points, &start, |e| runaway(&start, e).is_some());
+    if let Some(reason) = runaway(&start, &refined.ellipsoid) {
+        warnings.push(Warning::RefinementRejected { reason });
+        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
+    }
+    if !refined.converged {
+        warnings.push(Warning::RefinementNotConverged);
+        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
+    }
+    Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings })
+}
+
+/// Whether a refinement ran off from its start (see [`RunawayReason`]).
+fn runaway(start: &Ellipsoid, end: &Ellipsoid) -> Option<RunawayReason> {
+    let radius = |e: &Ellipsoid| 1.0 / cbrt(e.shape.determinant());
+    let (r0, r1) = (radius(start), radius(end));
+    let moved = (end.centre - start.centre).norm() / r0;
+    if moved > MAX_OFFSET_MOVE {
+        return Some(RunawayReason::OffsetMoved(moved));
+    }
+    let change = (r1 / r0).max(r0 / r1);
+    if change > MAX_RADIUS_CHANGE {
+        return Some(RunawayReason::RadiusChanged(change));
+    }
+    let eig = sym_eigen(&end.shape).0;
+    let ratio = eig[2] / eig[0];
+    let start_eig = sym_eigen(&start.shape).0;
+    if ratio > MAX_AXIS_RATIO && ratio > start_eig[2] / start_eig[0] * 1.2 {
+        return Some(RunawayReason::AxisRatio(ratio));
+    }
+    None
+}

@@ -1,0 +1,106 @@
+//! Centring, scaling and the one moment accumulation every closed-form fit shares.
+//!
+//! Inputs come in raw counts (offset 6000, radius 1000) and in gauss (radius 0.3). The
+//! fits work on `x = (h − centre) / scale`, with `centre` the mean and `scale` the RMS
+//! distance from it, so both are as accurate; results are mapped back at the end. The
+//! algebraic fits are invariant under this map (translation and uniform scaling act
+//! linearly on the quadric coefficients), so nothing is lost by it.
+
+use crate::math::sqrt;
+use crate::Error;
+use alloc::vec::Vec;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+/// Data mapped to zero mean and unit RMS radius.
+#[derive(Debug, Clone)]
+pub(crate) struct Normalised {
+    pub centre: Vector3<f64>,
+    pub scale: f64,
+    pub points: Vec<Vector3<f64>>,
+}
+
+impl Normalised {
+    pub fn new(samples: &[Vector3<f64>]) -> Result<Self, Error> {
+        if let Some(index) = samples.iter().position(|s| !s.iter().all(|v| v.is_finite())) {
+            return Err(Error::NonFinite { index });
+        }
+        let n = samples.len() as f64;
+        // Mean without overflow for values near f64::MAX: divide before summing.
+        let centre = samples.iter().fold(Vector3::zeros(), |acc, s| acc + s / n);
+        let max_dev = samples.iter().map(|s| (s - centre).amax()).fold(0.0, f64::max);
+        let magnitude = centre.amax().max(max_dev);
+        if !(max_dev > 1e-12 * magnitude) {
+            return Err(Error::Identical);
+        }
+        let rms = sqrt(
+            samples
+                .iter()
+                .map(|s| ((s - centre) / max_dev).norm_squared())
+                .sum::<f64>()
+                / n,
+        );
+        let scale = rms * max_dev;
+        let points = samples.iter().map(|s| (s - centre) / scale).collect();
+        Ok(Normalised { centre, scale, points })
+    }
+
+    /// Map an ellipsoid `|A(x − b)| = 1` in normalised coordinates back to raw ones.
+    pub fn to_raw(&self, e: &Ellipsoid) -> Ellipsoid {
+        Ellipsoid { centre: self.centre + e.centre * self.scale, shape: e.shape / self.scale }
+    }
+
+    /// Covariance of the normalised points (trace 1).
+    pub fn covariance(&self) -> Matrix3<f64> {
+        let n = self.points.len() as f64;
+        self.points.iter().fold(Matrix3::zeros(), |acc, p| acc + p * p.transpose() / n)
+    }
+}
+
+/// An ellipsoid `{x : |shape · (x − centre)| = 1}` with `shape` symmetric positive
+/// definite: the calibration before its scale is fixed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Ellipsoid {
+    pub centre: Vector3<f64>,
+    pub shape: Matrix3<f64>,
+}
+
+/// The monomials of a general quadric, in the order the fits use:
+/// `[x², y², z², 2yz, 2xz, 2xy, 2x, 2y, 2z, 1]`, so that the quadric
+/// `a x² + b y² + c z² + 2f yz + 2g xz + 2h xy + 2p x + 2q y + 2r z + d = 0`
+/// has coefficient vector `(a, b, c, f, g, h, p, q, r, d)`.
+pub(crate) fn monomials(p: &Vector3<f64>) -> [f64; 10] {
+    let (x, y, z) = (p.x, p.y, p.z);
+    [x * x, y * y, z * z, 2.0 * y * z, 2.0 * x * z, 2.0 * x * y, 2.0 * x, 2.0 * y, 2.0 * z, 1.0]
+}
+
+/// The scatter matrix `S = Σ d dᵀ` of the monomials `d` over all points: the sufficient
+/// statistic of every algebraic fit (sphere, axis-aligned and Li–Griffiths alike).
+pub(crate) fn scatter(points: &[Vector3<f64>]) -> SMatrix<f64, 10, 10> {
+    let mut s = [[0.0f64; 10]; 10];
+    for p in points {
+        let d = monomials(p);
+        for i in 0..10 {
+            for j in i..10 {
+                s[i][j] += d[i] * d[j];
+            }
+        }
+    }
+    SMatrix::from_fn(|i, j| if i <= j { s[i][j] } else { s[j][i] })
+}
+
+/// The ellipsoid of a quadric coefficient vector `(a, b, c, f, g, h, p, q, r, d)`, or
+/// [`Error::NotEllipsoid`] when the quadric is not one.
+pub(crate) fn quadric_to_ellipsoid(v: &[f64; 10]) -> Result<Ellipsoid, Error> {
+    let q = Matrix3::new(v[0], v[5], v[4], v[5], v[1], v[3], v[4], v[3], v[2]);
+    let u = Vector3::new(v[6], v[7], v[8]);
+    let centre = -(q.try_inverse().ok_or(Error::NotEllipsoid)? * u);
+    let k = centre.dot(&(q * centre)) - v[9];
+    if !(k.abs() > 0.0) {
+        return Err(Error::NotEllipsoid);
+    }
+    let shape = crate::math::sym_pow(&(q / k), 0.5).ok_or(Error::NotEllipsoid)?;
+    if !centre.iter().chain(shape.iter()).all(|x| x.is_finite()) {
+        return Err(Error::NotEllipsoid);
+    }
+    Ok(Ellipsoid { centre, shape })
+}

@@ -1,0 +1,167 @@
+//! Geometric (maximum-likelihood) refinement: minimise the paper's eq. 5,
+//! `Σ (|A(x − b)| − 1)²`, by Levenberg–Marquardt from the closed-form start.
+//!
+//! In the spirit of Vasconcelos et al. 2011: the algebraic fits weight points by their
+//! distance in quadric space, the geometric residual weights them by the error in the
+//! calibrated field itself. Written here rather than taken from a crate because it
+//! accumulates `JᵀJ` and `Jᵀr` (at most 9×9) in one pass over the data: memory stays
+//! constant for millions of samples and no N×9 Jacobian is ever formed.
+
+use super::moments::Ellipsoid;
+use super::Model;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// How the refinement ended.
+pub(crate) struct Refined {
+    pub ellipsoid: Ellipsoid,
+    pub converged: bool,
+}
+
+/// Number of free parameters of a model's calibration (offset + matrix).
+pub(crate) fn parameter_count(model: Model) -> usize {
+    match model {
+        Model::Sphere => 4,
+        Model::Axis => 6,
+        Model::Ellipsoid | Model::Auto => 9,
+    }
+}
+
+/// Parameter vector: offset, then the matrix entries the model frees.
+fn pack(model: Model, e: &Ellipsoid) -> DVector<f64> {
+    let a = &e.shape;
+    let mut p = alloc::vec![e.centre.x, e.centre.y, e.centre.z];
+    match model {
+        Model::Sphere => p.push((a[(0, 0)] + a[(1, 1)] + a[(2, 2)]) / 3.0),
+        Model::Axis => p.extend([a[(0, 0)], a[(1, 1)], a[(2, 2)]]),
+        Model::Ellipsoid | Model::Auto => {
+            p.extend([a[(0, 0)], a[(1, 1)], a[(2, 2)], a[(1, 2)], a[(0, 2)], a[(0, 1)]])
+        }
+    }
+    DVector::from_vec(p)
+}
+
+fn unpack(model: Model, p: &DVector<f64>) -> Ellipsoid {
+    let centre = Vector3::new(p[0], p[1], p[2]);
+    let shape = match model {
+        Model::Sphere => Matrix3::identity() * p[3],
+        Model::Axis => Matrix3::from_diagonal(&Vector3::new(p[3], p[4], p[5])),
+        Model::Ellipsoid | Model::Auto => {
+            Matrix3::new(p[3], p[8], p[7], p[8], p[4], p[6], p[7], p[6], p[5])
+        }
+    };
+    Ellipsoid { centre, shape }
+}
+
+/// Sum of squared geometric residuals `Σ (|A(x − b)| − 1)²`.
+pub(crate) fn cost(points: &[Vector3<f64>], e: &Ellipsoid) -> f64 {
+    points.iter().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).map(|r| r * r).sum()
+}
+
+/// One pass: `JᵀJ`, `Jᵀr` and the cost at `e`.
+fn normal_equations(model: Model, points: &[Vector3<f64>], e: &Ellipsoid) -> (DMatrix<f64>, DVector<f64>, f64) {
+    let n = parameter_count(model);
+    let mut jtj = DMatrix::zeros(n, n);
+    let mut jtr = DVector::zeros(n);
+    let mut row = [0.0f64; 9];
+    let mut cost = 0.0;
+    for x in points {
+        let d = x - e.centre;
+        let y = e.shape * d;
+        let norm = y.norm();
+        if !(norm > 0.0) {
+            continue;
+        }
+        let r = norm - 1.0;
+        let yhat = y / norm;
+        // ∂r/∂b = −A ŷ (A symmetric); ∂r/∂A_ij = ŷ_i d_j.
+        let db = -(e.shape * yhat);
+        row[..3].copy_from_slice(db.as_slice());
+        match model {
+            Model::Sphere => row[3] = yhat.dot(&d),
+            Model::Axis => {
+                for i in 0..3 {
+                    row[3 + i] = yhat[i] * d[i];
+                }
+            }
+            Model::Ellipsoid | Model::Auto => {
+                for i in 0..3 {
+                    row[3 + i] = yhat[i] * d[i];
+                }
+                row[6] = yhat[1] * d[2] + yhat[2] * d[1];
+                row[7] = yhat[0] * d[2] + yhat[2] * d[0];
+                row[8] = yhat[0] * d[1] + yhat[1] * d[0];
+            }
+        }
+        for i in 0..n {
+            jtr[i] += row[i] * r;
+            for j in i..n {
+                jtj[(i, j)] += row[i] * row[j];
+            }
+        }
+        cost += r * r;
+    }
+    for i in 0..n {
+        for j in 0..i {
+            jtj[(i, j)] = jtj[(j, i)];
+        }
+    }
+    (jtj, jtr, cost)
+}
+
+/// Levenberg–Marquardt with Marquardt's diagonal scaling. Stops early, unconverged,
+/// as soon as `give_up` holds for an accepted iterate (a runaway needs no more work).
+pub(crate) fn refine(
+    model: Model,
+    points: &[Vector3<f64>],
+    start: &Ellipsoid,
+    give_up: impl Fn(&Ellipsoid) -> bool,
+) -> Refined {
+    const MAX_ITERATIONS: usize = 100;
+    let mut p = pack(model, start);
+    let mut current = unpack(model, &p);
+    let (mut jtj, mut jtr, mut f) = normal_equations(model, points, &current);
+    let mut lambda = 1e-3;
+    let mut converged = false;
+    for _ in 0..MAX_ITERATIONS {
+        let mut damped = jtj.clone();
+        for i in 0..damped.nrows() {
+            damped[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+        }
+        let Some(step) = damped.cholesky().map(|c| c.solve(&(-&jtr))) else {
+            lambda *= 10.0;
+            continue;
+        };
+        let candidate_p = &p + &step;
+        let candidate = unpack(model, &candidate_p);
+        let (cjtj, cjtr, cf) = normal_equations(model, points, &candidate);
+        if cf.is_finite() && cf <= f {
+            let small_step = step.norm() <= 1e-12 * (1.0 + p.norm());
+            let small_gain = f - cf <= 1e-14 * f.max(f64::MIN_POSITIVE);
+            p = candidate_p;
+            current = candidate;
+            (jtj, jtr, f) = (cjtj, cjtr, cf);
+            lambda = (lambda / 3.0).max(1e-12);
+            if give_up(&current) {
+                break;
+            }
+            if small_step || small_gain {
+                converged = true;
+                break;
+            }
+        } else {
+            lambda *= 4.0;
+            if lambda > 1e12 {
+                // No descent direction left: the start is a minimum to working precision.
+                converged = true;
+                break;
+            }
+        }
+    }
+    // The matrix must stay symmetric positive definite; a sign flip of A is the same
+    // ellipsoid, so take the positive root.
+    let shape = crate::math::sym_pow(&(current.shape * current.shape), 0.5);
+    match shape {
+        Some(shape) => Refined { ellipsoid: Ellipsoid { centre: current.centre, shape }, converged },
+        None => Refined { ellipsoid: *start, converged: false },
+    }
+}

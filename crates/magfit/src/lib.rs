@@ -1,0 +1,53 @@
+//! # magfit — three-axis magnetometer calibration that knows when its data is not good enough
+//!
+//! The error model (Gao et al. 2015, eq. 1): a raw reading is
+//! `h = K·T·C·H + b + noise`, so the readings of a rotating sensor lie on an ellipsoid.
+//! Calibration fits that ellipsoid and inverts it.
+//!
+//! ## Conventions (stated once, used everywhere)
+//!
+//! * `calibrated = matrix · (raw − offset)` ([`Calibration`]).
+//! * `matrix` is symmetric positive definite with determinant 1, unless the caller gives
+//!   a field strength, in which case it is scaled so that `|calibrated| ≈ field`.
+//! * `field` is the calibrated magnitude, in the input's units.
+//! * Angles are in degrees at the API surface, radians inside.
+//!
+//! ## Example
+//!
+//! ```
+//! use magfit::{fit, FitOptions, Model};
+//! use nalgebra::Vector3;
+//!
+//! // Readings of a sensor turned through every direction, with a hard-iron offset.
+//! let offset = Vector3::new(10.0, -4.0, 2.5);
+//! let samples: Vec<Vector3<f64>> = magfit::sphere_grid(400)
+//!     .into_iter()
+//!     .map(|u| u * 48.0 + offset)
+//!     .collect();
+//! let result = fit(&samples, &FitOptions { model: Model::Ellipsoid, ..FitOptions::default() })?;
+//! assert!((result.calibration.offset - offset).norm() < 1e-6);
+//! assert!((result.calibration.field - 48.0).abs() < 1e-6);
+//! # Ok::<(), magfit::Error>(())
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+extern crate alloc;
+#[cfg(feature = "std")]
+extern crate std;
+
+mod error;
+pub mod fit;
+mod math;
+mod metric;
+mod model;
+#[cfg(feature = "sim")]
+pub mod sim;
+
+pub use error::Error;
+pub use fit::{fit, FitOptions, FitResult, Model, Warning};
+pub use math::sphere_grid;
+pub use metric::{vector_error, Distortion};
+pub use model::Calibration;
+pub use nalgebra;
