@@ -248,7 +248,7 @@ mod tests {
 
     #[test]
     fn default_columns_skip_text_columns() {
-        let s = parse_str("t,NoFix,1,2,3\n", None).unwrap_err();
+        let s = parse_str("1,NoFix,2\n", None).unwrap_err();
         assert!(s.to_string().contains("need three numeric columns"), "{s}");
         let s = parse_str("1,NoFix,2,3\n4,Fix,5,6\n", None).unwrap();
         assert_eq!(s.points[1], Vector3::new(4.0, 5.0, 6.0));

@@ -11,6 +11,7 @@
 
 use crate::math::{cbrt, sqrt, sym_pow};
 use crate::{sphere_grid, Calibration};
+use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3};
 
 /// A true distortion of the error model, `h = field · W · u + offset`.
@@ -55,28 +56,29 @@ const GRID: usize = 2000;
 /// let truth = Distortion { field: 50.0, w: Matrix3::identity(), offset: Vector3::new(5.0, 0.0, 0.0) };
 /// assert!(vector_error(&truth.exact_calibration(), &truth) < 1e-12);
 /// let mut wrong = truth.exact_calibration();
-/// wrong.offset.x += 0.5; // 1 % of the field
-/// assert!((vector_error(&wrong, &truth) - 0.01 / 3f64.sqrt()).abs() < 1e-3);
+/// wrong.offset.x += 0.5; // 1 % of the field: a shift no rotation or scale removes
+/// assert!((vector_error(&wrong, &truth) - 0.01).abs() < 2e-4);
 /// ```
 pub fn vector_error(estimate: &Calibration, truth: &Distortion) -> f64 {
     let grid = sphere_grid(GRID);
-    let mut k = Matrix3::zeros();
-    let mut sc = 0.0;
-    for u in &grid {
-        let c = estimate.apply(&truth.reading(u));
-        k += u * c.transpose();
-        sc += c.norm_squared();
-    }
-    let n = GRID as f64;
+    let calibrated: Vec<Vector3<f64>> = grid.iter().map(|u| estimate.apply(&truth.reading(u))).collect();
+    // Orthogonal Procrustes with scale: the best rotation maximises Σ cᵀ Q u.
+    let k = grid.iter().zip(&calibrated).fold(Matrix3::zeros(), |acc, (u, c)| acc + c * u.transpose());
     let svd = k.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else { return f64::INFINITY };
-    let mut sigma = svd.singular_values;
-    // Best rotation (not reflection): flip the smallest singular value if needed.
-    let d = (v_t.transpose() * u.transpose()).determinant().signum();
-    let imin = sigma.imin();
-    sigma[imin] *= d;
-    let t = sigma.sum();
-    sqrt(((n - t * t / sc) / n).max(0.0))
+    // Q = U Vᵀ, made a rotation (not a reflection) by flipping the weakest axis if needed.
+    let mut flip = Matrix3::identity();
+    let imin = svd.singular_values.imin();
+    flip[(imin, imin)] = (u * v_t).determinant().signum();
+    let q = u * flip * v_t;
+    // q maps u to the direction of c; the best 1/s is Σ cᵀ q u / Σ |c|².
+    let (cqu, cc) = grid
+        .iter()
+        .zip(&calibrated)
+        .fold((0.0, 0.0), |(a, b), (u, c)| (a + c.dot(&(q * u)), b + c.norm_squared()));
+    let t = cqu / cc;
+    let sum: f64 = grid.iter().zip(&calibrated).map(|(u, c)| (c * t - q * u).norm_squared()).sum();
+    sqrt(sum / GRID as f64)
 }
 
 #[cfg(feature = "serde")]

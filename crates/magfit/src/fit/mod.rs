@@ -209,14 +209,17 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
         model => fit_model(model, &data, &s, options.refine)?,
     };
 
-    let raw = data.to_raw(&fitted.ellipsoid);
-    // |raw.shape (h − offset)| ≈ 1: fix the scale by the determinant or the given field.
-    let det = raw.shape.determinant();
+    let offset = data.to_raw(&fitted.ellipsoid.centre);
+    // |shape (x − centre)| ≈ 1 in normalised units, x = (h − mean) / scale. Fix the scale
+    // by the determinant or the given field, working in normalised units so that extreme
+    // inputs neither overflow nor underflow.
+    let shape = fitted.ellipsoid.shape;
+    let det = shape.determinant();
     let matrix = match options.field {
-        Some(f) => raw.shape * f,
-        None => raw.shape / cbrt(det),
+        Some(f) => shape * (f / data.scale),
+        None => shape / cbrt(det),
     };
-    let unit_field = options.field.unwrap_or_else(|| 1.0 / cbrt(det));
+    let unit_field = options.field.unwrap_or_else(|| data.scale / cbrt(det));
     // Magnitudes in normalised units avoid overflow for extreme inputs.
     let magnitudes: Vec<f64> = data
         .points
@@ -230,7 +233,7 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
     let residual_rms = crate::math::sqrt(
         magnitudes.iter().map(|m| (m / reference - 1.0) * (m / reference - 1.0)).sum::<f64>() / n,
     );
-    let calibration = Calibration::new(raw.centre, matrix, field).map_err(|_| Error::NotEllipsoid)?;
+    let calibration = Calibration::new(offset, matrix, field).map_err(|_| Error::NotEllipsoid)?;
     Ok(FitResult {
         calibration,
         model: fitted.model,

@@ -44,9 +44,9 @@ impl Normalised {
         Ok(Normalised { centre, scale, points })
     }
 
-    /// Map an ellipsoid `|A(x − b)| = 1` in normalised coordinates back to raw ones.
-    pub fn to_raw(&self, e: &Ellipsoid) -> Ellipsoid {
-        Ellipsoid { centre: self.centre + e.centre * self.scale, shape: e.shape / self.scale }
+    /// Map a point in normalised coordinates back to raw ones.
+    pub fn to_raw(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.centre + x * self.scale
     }
 
     /// Covariance of the normalised points (trace 1).

@@ -1,0 +1,291 @@
+//! The `magfit` binary end to end: real data, bad input, and the round trips.
+
+use serde_json::Value;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+
+fn magfit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs")
+}
+
+fn magfit_stdin(args: &[&str], input: &[u8]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("magfit runs");
+    child.stdin.take().unwrap().write_all(input).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn real(path: &str) -> String {
+    let p: PathBuf = [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real", path].iter().collect();
+    p.to_str().unwrap().to_string()
+}
+
+fn json(out: &Output) -> Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("valid JSON")
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    match v {
+        Value::Array(a) => a.iter().flat_map(floats).collect(),
+        Value::Number(n) => vec![n.as_f64().unwrap()],
+        _ => panic!("not numeric: {v}"),
+    }
+}
+
+/// `../shared/docs/reference-results.md`: the closed-form Li–Griffiths fit on every
+/// sample of each real data set (the same numbers as Magneto 1.4).
+struct Reference {
+    file: &'static str,
+    columns: Option<&'static str>,
+    samples: u64,
+    offset: [f64; 3],
+    field: f64,
+    spread_percent: f64,
+    matrix: [f64; 9],
+}
+
+const REFERENCES: [Reference; 7] = [
+    Reference {
+        file: "qmc5883l_tomisuarez/noisy_raw_data.csv",
+        columns: None,
+        samples: 22743,
+        offset: [6136.14, 237.916, 3448.18],
+        field: 1077.27,
+        spread_percent: 6.64,
+        matrix: [1.039683, -0.022721, -0.002455, -0.022721, 1.390207, -0.044487, -0.002455, -0.044487, 0.693543],
+    },
+    Reference {
+        file: "ck_explorer_accmag/acc_mag_log.csv",
+        columns: None,
+        samples: 12000,
+        offset: [0.148105, 0.38922, -0.0588699],
+        field: 0.308486,
+        spread_percent: 1.25,
+        matrix: [0.975727, -0.019586, -0.032579, -0.019586, 1.024865, -0.000870, -0.032579, -0.000870, 1.001485],
+    },
+    Reference {
+        file: "hamagure_set1/data-set_1.csv",
+        columns: None,
+        samples: 3000,
+        offset: [-0.248569, 0.266955, -0.67475],
+        field: 0.412261,
+        spread_percent: 2.65,
+        matrix: [1.016514, 0.025200, 0.001717, 0.025200, 1.055698, 0.011998, 0.001717, 0.011998, 0.932542],
+    },
+    Reference {
+        file: "hamagure_set2/data-set_2.csv",
+        columns: None,
+        samples: 9765,
+        offset: [-0.00528231, 0.0122231, -0.0757379],
+        field: 0.463566,
+        spread_percent: 0.82,
+        matrix: [0.961442, 0.015177, 0.013434, 0.015177, 1.011933, -0.003006, 0.013434, -0.003006, 1.028281],
+    },
+    Reference {
+        file: "caribou_timspi/imu_gnss_data.csv",
+        columns: None,
+        samples: 1252,
+        offset: [-334.933, -66.9353, 253.36],
+        field: 300.906,
+        spread_percent: 2.32,
+        matrix: [1.003763, 0.014955, -0.014919, 0.014955, 0.996090, -0.053440, -0.014919, -0.053440, 1.003452],
+    },
+    Reference {
+        file: "wagonwheel_example/data.csv",
+        columns: Some("2,3,4"),
+        samples: 1139,
+        offset: [85.3795, -87.3993, -104.031],
+        field: 336.595,
+        spread_percent: 2.41,
+        matrix: [0.923357, 0.014391, 0.022816, 0.014391, 1.008535, 0.022901, 0.022816, 0.022901, 1.075146],
+    },
+    Reference {
+        file: "bazhin_mag_out/mag_out.txt",
+        columns: None,
+        samples: 347,
+        offset: [-68.1069, 82.8485, -133.43],
+        field: 173.711,
+        spread_percent: 2.06,
+        matrix: [1.016050, 0.004194, -0.001286, 0.004194, 0.954454, 0.054544, -0.001286, 0.054544, 1.034307],
+    },
+];
+
+fn fit_json(r: &Reference, extra: &[&str]) -> Value {
+    let file = real(r.file);
+    let mut args = vec!["fit", file.as_str(), "--format", "json"];
+    if let Some(c) = r.columns {
+        args.extend(["--columns", c]);
+    }
+    args.extend(extra);
+    json(&magfit(&args))
+}
+
+#[test]
+fn closed_form_reproduces_the_reference_fits() {
+    for r in &REFERENCES {
+        let v = fit_json(r, &["--model", "ellipsoid", "--no-refine"]);
+        assert_eq!(v["samples"].as_u64(), Some(r.samples), "{}", r.file);
+        assert_eq!(v["refined"], Value::Bool(false));
+        let field = v["field"].as_f64().unwrap();
+        // The reference prints six significant digits.
+        assert!((field / r.field - 1.0).abs() < 5e-6, "{}: field {field}", r.file);
+        for (got, want) in floats(&v["offset"]).iter().zip(r.offset) {
+            let printed = 5e-6 * want.abs();
+            assert!((got - want).abs() <= 1e-5 * field + printed, "{}: offset {got} vs {want}", r.file);
+        }
+        for (got, want) in floats(&v["matrix"]).iter().zip(r.matrix) {
+            assert!((got - want).abs() < 1e-4, "{}: matrix {got} vs {want}", r.file);
+        }
+        let spread = v["residual_rms"].as_f64().unwrap() * 100.0;
+        assert!((spread - r.spread_percent).abs() < 0.006, "{}: spread {spread}", r.file);
+    }
+}
+
+#[test]
+fn refined_fit_spreads_no_more_than_the_closed_form() {
+    for r in &REFERENCES {
+        let closed = fit_json(r, &["--no-refine"]);
+        let refined = fit_json(r, &[]);
+        let (c, f) = (closed["residual_rms"].as_f64().unwrap(), refined["residual_rms"].as_f64().unwrap());
+        assert!(f <= c * (1.0 + 1e-12), "{}: refined {f} > closed form {c}", r.file);
+    }
+    // About half the sphere: the refinement runs off and is refused, with a reason.
+    let half = fit_json(&REFERENCES[3], &[]);
+    assert_eq!(half["refined"], Value::Bool(false));
+    assert!(half["warnings"][0].as_str().unwrap().contains("too little of the sphere"));
+}
+
+/// Run `fit` on `text` written to a file and return (exit code, stderr).
+fn fit_text(name: &str, text: &[u8], extra: &[&str]) -> (i32, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(name);
+    std::fs::write(&path, text).unwrap();
+    let mut args = vec!["fit", path.to_str().unwrap()];
+    args.extend(extra);
+    let out = magfit(&args);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    (out.status.code().unwrap(), stderr.replace(path.to_str().unwrap(), name))
+}
+
+fn sphere_csv(n: usize) -> String {
+    let mut s = String::from("x,y,z\n");
+    for (i, u) in magfit::sphere_grid(n).iter().enumerate() {
+        // Quantised like a real sensor, so lines differ.
+        s.push_str(&format!("{:.3},{:.3},{:.3}\n", 100.0 * u.x + 5.0, 100.0 * u.y - 3.0, 100.0 * u.z + (i % 3) as f64 * 0.01));
+    }
+    s
+}
+
+#[test]
+fn bad_input_gets_exit_2_and_one_line() {
+    let mut nonnumeric = sphere_csv(50);
+    nonnumeric.push_str("1.0,oops,2.0\n");
+    let mut nan = sphere_csv(50);
+    nan.push_str("1.0,2.0,NaN\n");
+    let mut inf = sphere_csv(50);
+    inf.push_str("inf,2.0,1.0\n");
+    let mut huge = sphere_csv(50);
+    huge.push_str("1e300,1e300,-1e300\n");
+    let identical = "x,y,z\n".to_string() + &"12,34,56\n".repeat(100);
+    let mut plane = String::from("x,y,z\n");
+    for u in magfit::sphere_grid(300) {
+        let n = (u.x * u.x + u.y * u.y).sqrt();
+        plane.push_str(&format!("{},{},{}\n", 40.0 * u.x / n, 40.0 * u.y / n, -30.0));
+    }
+    let cases: Vec<(&str, Vec<u8>, Vec<&str>, &str)> = vec![
+        ("empty.csv", vec![], vec![], "empty.csv: empty file, no samples"),
+        ("header.csv", b"x,y,z\n".to_vec(), vec![], "header.csv: header only, no samples"),
+        ("few.csv", sphere_csv(8).into_bytes(), vec![], "few.csv: too few samples: the model needs at least 9, got 8"),
+        ("few4.csv", sphere_csv(3).into_bytes(), vec!["--model", "sphere"], "few4.csv: too few samples: the model needs at least 4, got 3"),
+        ("text.csv", nonnumeric.into_bytes(), vec![], "text.csv:52: column 2: 'oops' is not a number"),
+        ("nan.csv", nan.into_bytes(), vec![], "nan.csv:52: column 3: value 'NaN' is not finite"),
+        ("inf.csv", inf.into_bytes(), vec![], "inf.csv:52: column 1: value 'inf' is not finite"),
+        ("huge.csv", huge.into_bytes(), vec![], "huge.csv:52: column 1: value 1e300 is out of range"),
+        ("same.csv", identical.into_bytes(), vec![], "same.csv: all samples are the same point"),
+        ("plane.csv", plane.into_bytes(), vec![], "rotate about another axis"),
+        ("cols.csv", sphere_csv(20).into_bytes(), vec!["--columns", "x,y,w"], "cols.csv:1: no column named 'w'"),
+        ("utf.csv", b"x,y,z\n1,2,3\n\xff\xfe,1,2\n".to_vec(), vec![], "utf.csv:3: not valid UTF-8 text"),
+    ];
+    for (name, text, extra, expected) in cases {
+        let (code, stderr) = fit_text(name, &text, &extra);
+        assert_eq!(code, 2, "{name}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{name}: {stderr}");
+        assert!(stderr.starts_with("magfit: error: "), "{name}: {stderr}");
+        assert!(stderr.contains(expected), "{name}: {stderr:?} lacks {expected:?}");
+        if name == "plane.csv" {
+            assert!(stderr.contains("plane.csv: samples lie on a single plane"), "{stderr}");
+        }
+    }
+    let out = magfit(&["fit", "/nonexistent/m.csv"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(String::from_utf8(out.stderr).unwrap(), "magfit: error: /nonexistent/m.csv: no such file\n");
+}
+
+#[test]
+fn stdin_crlf_bom_and_semicolons() {
+    let text = sphere_csv(200).replace(',', ";").replace('\n', "\r\n");
+    let input = [b"\xef\xbb\xbf# a comment\r\n".as_slice(), text.as_bytes()].concat();
+    let v = json(&magfit_stdin(&["fit", "-", "--format", "json"], &input));
+    assert_eq!(v["source"], "<stdin>");
+    assert_eq!(v["samples"], 200);
+    let offset = floats(&v["offset"]);
+    assert!((offset[0] - 5.0).abs() < 0.01 && (offset[1] + 3.0).abs() < 0.01, "{offset:?}");
+    assert!((v["field"].as_f64().unwrap() - 100.0).abs() < 0.05);
+}
+
+#[test]
+fn simulate_fit_apply_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let args = ["simulate", "--random-distortion", "--seed", "5", "--coverage", "walk", "-n", "3000", "--noise", "0.25"];
+    let a = magfit(&[&args[..], &["--truth", &p("truth.json"), "-o", &p("raw.csv")]].concat());
+    assert!(a.status.success());
+    // Deterministic for a seed.
+    let again = magfit(&args);
+    assert_eq!(std::fs::read(p("raw.csv")).unwrap(), again.stdout);
+
+    let fit = magfit(&["fit", &p("raw.csv"), "-o", &p("cal.json")]);
+    assert!(fit.status.success());
+    let cal: Value = serde_json::from_str(&std::fs::read_to_string(p("cal.json")).unwrap()).unwrap();
+    let truth: Value = serde_json::from_str(&std::fs::read_to_string(p("truth.json")).unwrap()).unwrap();
+    let (got, want) = (floats(&cal["offset"]), floats(&truth["calibration"]["offset"]));
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g - w).abs() < 0.05, "offset {got:?} vs truth {want:?}");
+    }
+    for (g, w) in floats(&cal["matrix"]).iter().zip(floats(&truth["calibration"]["matrix"])) {
+        assert!((g - w).abs() < 2e-3, "matrix {g} vs truth {w}");
+    }
+
+    let applied = magfit(&["apply", "--calibration", &p("cal.json"), &p("raw.csv")]);
+    assert!(applied.status.success());
+    let text = String::from_utf8(applied.stdout).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("x,y,z,magnitude"));
+    let field = cal["field"].as_f64().unwrap();
+    let mags: Vec<f64> = lines.map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(mags.len(), 3000);
+    let mean = mags.iter().sum::<f64>() / 3000.0;
+    assert!((mean / field - 1.0).abs() < 1e-3);
+
+    std::fs::write(p("bad.json"), r#"{"offset":[0,0,0],"matrix":[[1,0,0],[0,-1,0],[0,0,1]],"field":1}"#).unwrap();
+    let bad = magfit(&["apply", "--calibration", &p("bad.json"), &p("raw.csv")]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8(bad.stderr).unwrap().contains("positive definite"));
+}
+
+#[test]
+fn help_documents_exit_codes_and_examples() {
+    for sub in ["fit", "apply", "simulate"] {
+        let out = magfit(&[sub, "--help"]);
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert!(text.contains("Example:"), "{sub}");
+        assert!(text.contains("Exit codes: 0"), "{sub}");
+    }
+}

@@ -1,0 +1,175 @@
+//! Properties of the fits on simulated data with a known truth.
+
+use magfit::nalgebra::{Matrix3, Vector3};
+use magfit::sim::{random_distortion, Coverage, Random, Simulation};
+use magfit::{fit, vector_error, Error, FitOptions, Model, Warning};
+use proptest::prelude::*;
+
+fn simulate(coverage: Coverage, n: usize, noise_frac: f64, seed: u64) -> magfit::sim::Simulated {
+    let mut s = Simulation::new(coverage, n, seed);
+    s.parts = random_distortion(&mut Random::new(seed ^ 0xabc), s.field);
+    s.noise = noise_frac * s.field;
+    s.run()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// The default fit recovers any distortion in the stated range to within
+    /// ε ≤ 0.5·(σ/F)·√(1000/N), about four times the typical error.
+    #[test]
+    fn default_fit_recovers_random_distortions(
+        seed in any::<u64>(),
+        n in 500usize..=5000,
+        noise_frac in 0.005f64..=0.02,
+    ) {
+        let out = simulate(Coverage::Full, n, noise_frac, seed);
+        let result = fit(&out.samples, &FitOptions::default()).unwrap();
+        let eps = vector_error(&result.calibration, &out.distortion);
+        let bound = 0.5 * noise_frac * (1000.0 / n as f64).sqrt();
+        prop_assert!(eps <= bound, "ε = {eps:.5} > bound {bound:.5}");
+        let m = result.calibration.matrix;
+        prop_assert!((m - m.transpose()).abs().max() < 1e-12);
+        prop_assert!(m.symmetric_eigenvalues().min() > 0.0);
+        prop_assert!((m.determinant() - 1.0).abs() < 1e-9);
+        prop_assert!(result.refined);
+    }
+}
+
+#[test]
+fn closed_form_is_right_beyond_two_to_one() {
+    // An oblate ellipsoid (semi-axes r:r:1), which the k = 4 constraint excludes:
+    // unrelaxed, the closed form is off by ε = 0.16 at r = 2.5.
+    for ratio in [2.5, 3.0, 4.0] {
+        let mut s = Simulation::new(Coverage::Full, 2000, 4);
+        s.parts.soft_iron = Matrix3::from_diagonal(&Vector3::new(ratio, ratio, 1.0));
+        s.parts.offset = Vector3::new(10.0, -20.0, 5.0);
+        s.noise = 0.25;
+        let out = s.run();
+        let options = FitOptions { refine: false, ..FitOptions::default() };
+        let result = fit(&out.samples, &options).unwrap();
+        let eps = vector_error(&result.calibration, &out.distortion);
+        assert!(eps < 1e-3, "ratio {ratio}: ε = {eps}");
+        assert!(result.warnings.iter().any(|w| matches!(w, Warning::ConstraintRelaxed { .. })));
+    }
+}
+
+#[test]
+fn raw_counts_and_gauss_are_equally_accurate() {
+    let out = simulate(Coverage::Full, 2000, 0.01, 11);
+    let eps_of = |scale: f64, shift: f64| {
+        let samples: Vec<_> = out.samples.iter().map(|h| h * scale + Vector3::repeat(shift)).collect();
+        let r = fit(&samples, &FitOptions::default()).unwrap();
+        let mut truth = out.distortion;
+        truth.field *= scale;
+        truth.offset = truth.offset * scale + Vector3::repeat(shift);
+        vector_error(&r.calibration, &truth)
+    };
+    let reference = eps_of(1.0, 0.0);
+    // Gauss (radius ≈ 0.3), counts (offset 6000, radius ≈ 1000), tesla (radius 5e-6).
+    for (scale, shift) in [(0.006, 0.0), (20.0, 6000.0), (1e-7, 1e-5)] {
+        let e = eps_of(scale, shift);
+        assert!((e - reference).abs() < 1e-6 * reference, "scale {scale}: {e} vs {reference}");
+    }
+}
+
+#[test]
+fn refinement_beats_the_closed_form_on_full_coverage() {
+    let mut worse = 0;
+    for seed in 0..20 {
+        let out = simulate(Coverage::Full, 1000, 0.02, seed);
+        let closed = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
+        let refined = fit(&out.samples, &FitOptions::default()).unwrap();
+        assert!(refined.residual_rms <= closed.residual_rms * (1.0 + 1e-9));
+        if vector_error(&refined.calibration, &out.distortion) > vector_error(&closed.calibration, &out.distortion) {
+            worse += 1;
+        }
+    }
+    assert!(worse <= 5, "refinement was worse in {worse} of 20 cases");
+}
+
+#[test]
+fn field_strength_scales_the_matrix() {
+    let out = simulate(Coverage::Full, 1000, 0.005, 3);
+    let r = fit(&out.samples, &FitOptions { field: Some(50.0), ..Default::default() }).unwrap();
+    assert_eq!(r.calibration.field, 50.0);
+    let mean: f64 = out.samples.iter().map(|h| r.calibration.apply(h).norm()).sum::<f64>() / 1000.0;
+    assert!((mean - 50.0).abs() < 0.05, "mean |calibrated| = {mean}");
+}
+
+#[test]
+fn each_model_recovers_its_own_distortion_and_auto_picks_it() {
+    let grid = magfit::sphere_grid(800);
+    let mut rng = Random::new(9);
+    let offset = Vector3::new(30.0, -10.0, 5.0);
+    let cases = [
+        (Model::Sphere, Matrix3::identity()),
+        (Model::Axis, Matrix3::from_diagonal(&Vector3::new(1.2, 0.9, 1.05))),
+        (Model::Ellipsoid, Matrix3::new(1.1, 0.08, -0.05, 0.08, 0.95, 0.06, -0.05, 0.06, 1.0)),
+    ];
+    for (model, w) in cases {
+        let samples: Vec<_> = grid
+            .iter()
+            .map(|u| w * u * 100.0 + offset + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.5)
+            .collect();
+        let truth = magfit::Distortion { field: 100.0, w, offset };
+        let own = fit(&samples, &FitOptions { model, ..Default::default() }).unwrap();
+        assert!(vector_error(&own.calibration, &truth) < 2e-3, "{model:?}");
+        let auto = fit(&samples, &FitOptions { model: Model::Auto, ..Default::default() }).unwrap();
+        assert_eq!(auto.model, model);
+    }
+}
+
+#[test]
+fn partial_coverage_does_not_let_the_refinement_run_away() {
+    // On a 50° cap the unguarded refinement drifts to a huge, flat ellipsoid.
+    let mut rejected = 0;
+    for seed in 0..10 {
+        let out = simulate(Coverage::Cap(50.0), 500, 0.01, seed);
+        let closed = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
+        let r = fit(&out.samples, &FitOptions::default()).unwrap();
+        let (c0, c1) = (&closed.calibration, &r.calibration);
+        // Whatever is kept stays near the closed form's field and offset.
+        assert!((c1.field / c0.field - 1.0).abs() < 0.5);
+        assert!((c1.offset - c0.offset).norm() < 0.75 * c0.field);
+        if r.warnings.iter().any(|w| matches!(w, Warning::RefinementRejected { .. })) {
+            rejected += 1;
+            assert!(!r.refined);
+            assert_eq!(c1.offset, c0.offset);
+        }
+    }
+    assert!(rejected > 0, "no runaway detected on a 50° cap");
+}
+
+#[test]
+fn named_errors_for_bad_data() {
+    let opts = FitOptions::default();
+    let few: Vec<_> = magfit::sphere_grid(8);
+    assert_eq!(fit(&few, &opts), Err(Error::TooFewSamples { needed: 9, got: 8 }));
+    let sphere = FitOptions { model: Model::Sphere, ..opts };
+    assert!(fit(&magfit::sphere_grid(4), &sphere).is_ok());
+
+    let same = vec![Vector3::new(1.0, 2.0, 3.0); 100];
+    assert_eq!(fit(&same, &opts), Err(Error::Identical));
+
+    let mut bad = magfit::sphere_grid(100);
+    bad[17].y = f64::NAN;
+    assert_eq!(fit(&bad, &opts), Err(Error::NonFinite { index: 17 }));
+
+    let plane = Simulation::new(Coverage::Plane, 500, 1).run();
+    for model in [Model::Sphere, Model::Axis, Model::Ellipsoid, Model::Auto] {
+        let e = fit(&plane.samples, &FitOptions { model, ..opts }).unwrap_err();
+        assert!(matches!(e, Error::Planar { .. }), "{model:?}: {e}");
+        assert!(e.to_string().contains("rotate about another axis"));
+    }
+}
+
+#[test]
+fn huge_values_fit_without_overflow() {
+    let samples: Vec<_> =
+        magfit::sphere_grid(200).iter().map(|u| u * 1e300 + Vector3::new(2e300, 0.0, 0.0)).collect();
+    let r = fit(&samples, &FitOptions::default()).unwrap();
+    assert!((r.calibration.offset.x / 2e300 - 1.0).abs() < 1e-9);
+    assert!((r.calibration.field / 1e300 - 1.0).abs() < 1e-9);
+    assert!(r.residual_rms < 1e-9);
+}
