@@ -75,7 +75,10 @@ enum Delimiter {
 
 impl Delimiter {
     fn detect(line: &str) -> Self {
-        [',', ';', '\t'].into_iter().find(|&c| line.contains(c)).map_or(Delimiter::Whitespace, Delimiter::Char)
+        [',', ';', '\t']
+            .into_iter()
+            .find(|&c| line.contains(c))
+            .map_or(Delimiter::Whitespace, Delimiter::Char)
     }
 
     fn fields<'a>(self, line: &'a str) -> Box<dyn Iterator<Item = &'a str> + 'a> {
@@ -101,7 +104,11 @@ fn unquote(s: &str) -> &str {
 }
 
 /// Parse samples from a reader; `source` names it in messages.
-pub fn parse<R: BufRead>(mut reader: R, source: String, columns: Option<&[Column; 3]>) -> Result<Samples, CliError> {
+pub fn parse<R: BufRead>(
+    mut reader: R,
+    source: String,
+    columns: Option<&[Column; 3]>,
+) -> Result<Samples, CliError> {
     let err = |line: usize, msg: String| CliError::input(&source, Some(line), msg);
     let mut bytes = Vec::new();
     let mut number = 0usize;
@@ -119,7 +126,8 @@ pub fn parse<R: BufRead>(mut reader: R, source: String, columns: Option<&[Column
             break;
         }
         number += 1;
-        let text = std::str::from_utf8(&bytes).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
+        let text =
+            std::str::from_utf8(&bytes).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
         let text = if number == 1 { text.trim_start_matches('\u{feff}') } else { text };
         let text = text.split('#').next().unwrap_or("").trim();
         if text.is_empty() {
@@ -146,7 +154,10 @@ pub fn parse<R: BufRead>(mut reader: R, source: String, columns: Option<&[Column
         let mut v = [0.0f64; 3];
         for (k, &c) in cols.iter().enumerate() {
             let Some(field) = fields.get(c) else {
-                return Err(err(number, format!("expected at least {} fields, found {}", c + 1, fields.len())));
+                return Err(err(
+                    number,
+                    format!("expected at least {} fields, found {}", c + 1, fields.len()),
+                ));
             };
             let field = unquote(field);
             let value: f64 = field
@@ -179,7 +190,8 @@ fn choose_columns(
     first_row: &[&str],
 ) -> Result<[usize; 3], String> {
     let find = |name: &str| -> Result<usize, String> {
-        let (_, h) = header.ok_or_else(|| format!("column '{name}' given by name, but the file has no header"))?;
+        let (_, h) =
+            header.ok_or_else(|| format!("column '{name}' given by name, but the file has no header"))?;
         h.iter()
             .position(|c| c.eq_ignore_ascii_case(name))
             .ok_or_else(|| format!("no column named '{name}' (header: {})", h.join(", ")))

@@ -57,13 +57,7 @@ impl FitReport {
 
     pub fn text(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "{}: {} samples, columns {}",
-            self.source,
-            self.samples,
-            self.columns.join(", ")
-        );
+        let _ = writeln!(s, "{}: {} samples, columns {}", self.source, self.samples, self.columns.join(", "));
         let how = if self.refined { "geometrically refined" } else { "closed form" };
         let _ = writeln!(s, "model     {} ({how})", self.model);
         let _ = writeln!(s, "offset    {}", row(&self.offset));
@@ -73,9 +67,9 @@ impl FitReport {
         let _ = writeln!(s, "field     {}", num(self.field));
         let _ = writeln!(
             s,
-            "residual  {:.3} % of the field ({} input units RMS)",
+            "residual  {:.3} % of the field ({:.6} input units RMS)",
             self.residual_rms * 100.0,
-            num(self.residual_rms_units)
+            self.residual_rms_units
         );
         let _ = writeln!(s, "apply as  calibrated = matrix · (raw − offset)");
         for w in &self.warnings {

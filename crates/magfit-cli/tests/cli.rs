@@ -59,7 +59,9 @@ const REFERENCES: [Reference; 7] = [
         offset: [6136.14, 237.916, 3448.18],
         field: 1077.27,
         spread_percent: 6.64,
-        matrix: [1.039683, -0.022721, -0.002455, -0.022721, 1.390207, -0.044487, -0.002455, -0.044487, 0.693543],
+        matrix: [
+            1.039683, -0.022721, -0.002455, -0.022721, 1.390207, -0.044487, -0.002455, -0.044487, 0.693543,
+        ],
     },
     Reference {
         file: "ck_explorer_accmag/acc_mag_log.csv",
@@ -68,7 +70,9 @@ const REFERENCES: [Reference; 7] = [
         offset: [0.148105, 0.38922, -0.0588699],
         field: 0.308486,
         spread_percent: 1.25,
-        matrix: [0.975727, -0.019586, -0.032579, -0.019586, 1.024865, -0.000870, -0.032579, -0.000870, 1.001485],
+        matrix: [
+            0.975727, -0.019586, -0.032579, -0.019586, 1.024865, -0.000870, -0.032579, -0.000870, 1.001485,
+        ],
     },
     Reference {
         file: "hamagure_set1/data-set_1.csv",
@@ -95,7 +99,9 @@ const REFERENCES: [Reference; 7] = [
         offset: [-334.933, -66.9353, 253.36],
         field: 300.906,
         spread_percent: 2.32,
-        matrix: [1.003763, 0.014955, -0.014919, 0.014955, 0.996090, -0.053440, -0.014919, -0.053440, 1.003452],
+        matrix: [
+            1.003763, 0.014955, -0.014919, 0.014955, 0.996090, -0.053440, -0.014919, -0.053440, 1.003452,
+        ],
     },
     Reference {
         file: "wagonwheel_example/data.csv",
@@ -178,7 +184,12 @@ fn sphere_csv(n: usize) -> String {
     let mut s = String::from("x,y,z\n");
     for (i, u) in magfit::sphere_grid(n).iter().enumerate() {
         // Quantised like a real sensor, so lines differ.
-        s.push_str(&format!("{:.3},{:.3},{:.3}\n", 100.0 * u.x + 5.0, 100.0 * u.y - 3.0, 100.0 * u.z + (i % 3) as f64 * 0.01));
+        s.push_str(&format!(
+            "{:.3},{:.3},{:.3}\n",
+            100.0 * u.x + 5.0,
+            100.0 * u.y - 3.0,
+            100.0 * u.z + (i % 3) as f64 * 0.01
+        ));
     }
     s
 }
@@ -202,15 +213,30 @@ fn bad_input_gets_exit_2_and_one_line() {
     let cases: Vec<(&str, Vec<u8>, Vec<&str>, &str)> = vec![
         ("empty.csv", vec![], vec![], "empty.csv: empty file, no samples"),
         ("header.csv", b"x,y,z\n".to_vec(), vec![], "header.csv: header only, no samples"),
-        ("few.csv", sphere_csv(8).into_bytes(), vec![], "few.csv: too few samples: the model needs at least 9, got 8"),
-        ("few4.csv", sphere_csv(3).into_bytes(), vec!["--model", "sphere"], "few4.csv: too few samples: the model needs at least 4, got 3"),
+        (
+            "few.csv",
+            sphere_csv(8).into_bytes(),
+            vec![],
+            "few.csv: too few samples: the model needs at least 9, got 8",
+        ),
+        (
+            "few4.csv",
+            sphere_csv(3).into_bytes(),
+            vec!["--model", "sphere"],
+            "few4.csv: too few samples: the model needs at least 4, got 3",
+        ),
         ("text.csv", nonnumeric.into_bytes(), vec![], "text.csv:52: column 2: 'oops' is not a number"),
         ("nan.csv", nan.into_bytes(), vec![], "nan.csv:52: column 3: value 'NaN' is not finite"),
         ("inf.csv", inf.into_bytes(), vec![], "inf.csv:52: column 1: value 'inf' is not finite"),
         ("huge.csv", huge.into_bytes(), vec![], "huge.csv:52: column 1: value 1e300 is out of range"),
         ("same.csv", identical.into_bytes(), vec![], "same.csv: all samples are the same point"),
         ("plane.csv", plane.into_bytes(), vec![], "rotate about another axis"),
-        ("cols.csv", sphere_csv(20).into_bytes(), vec!["--columns", "x,y,w"], "cols.csv:1: no column named 'w'"),
+        (
+            "cols.csv",
+            sphere_csv(20).into_bytes(),
+            vec!["--columns", "x,y,w"],
+            "cols.csv:1: no column named 'w'",
+        ),
         ("utf.csv", b"x,y,z\n1,2,3\n\xff\xfe,1,2\n".to_vec(), vec![], "utf.csv:3: not valid UTF-8 text"),
     ];
     for (name, text, extra, expected) in cases {
@@ -244,7 +270,18 @@ fn stdin_crlf_bom_and_semicolons() {
 fn simulate_fit_apply_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let args = ["simulate", "--random-distortion", "--seed", "5", "--coverage", "walk", "-n", "3000", "--noise", "0.25"];
+    let args = [
+        "simulate",
+        "--random-distortion",
+        "--seed",
+        "5",
+        "--coverage",
+        "walk",
+        "-n",
+        "3000",
+        "--noise",
+        "0.25",
+    ];
     let a = magfit(&[&args[..], &["--truth", &p("truth.json"), "-o", &p("raw.csv")]].concat());
     assert!(a.status.success());
     // Deterministic for a seed.
@@ -274,7 +311,8 @@ fn simulate_fit_apply_round_trip() {
     let mean = mags.iter().sum::<f64>() / 3000.0;
     assert!((mean / field - 1.0).abs() < 1e-3);
 
-    std::fs::write(p("bad.json"), r#"{"offset":[0,0,0],"matrix":[[1,0,0],[0,-1,0],[0,0,1]],"field":1}"#).unwrap();
+    std::fs::write(p("bad.json"), r#"{"offset":[0,0,0],"matrix":[[1,0,0],[0,-1,0],[0,0,1]],"field":1}"#)
+        .unwrap();
     let bad = magfit(&["apply", "--calibration", &p("bad.json"), &p("raw.csv")]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8(bad.stderr).unwrap().contains("positive definite"));

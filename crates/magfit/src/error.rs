@@ -36,27 +36,24 @@ pub enum Error {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::TooFewSamples { needed, got } => write!(
-                f,
-                "too few samples: the model needs at least {needed}, got {got}"
-            ),
+            Error::TooFewSamples { needed, got } => {
+                write!(f, "too few samples: the model needs at least {needed}, got {got}")
+            }
             Error::NonFinite { index } => {
                 write!(f, "sample {} is NaN or infinite", index + 1)
             }
-            Error::Identical => write!(
-                f,
-                "all samples are the same point: rotate the sensor through many orientations"
-            ),
+            Error::Identical => {
+                write!(f, "all samples are the same point: rotate the sensor through many orientations")
+            }
             Error::Planar { thickness } => write!(
                 f,
                 "samples lie on a single plane (thickness {:.2} % of the radius): the sensor \
                  was turned about one axis only; rotate about another axis",
                 thickness * 100.0
             ),
-            Error::NotEllipsoid => write!(
-                f,
-                "the samples do not describe an ellipsoid: cover more orientations"
-            ),
+            Error::NotEllipsoid => {
+                write!(f, "the samples do not describe an ellipsoid: cover more orientations")
+            }
             Error::TooElongated { axis_ratio } => write!(
                 f,
                 "the fitted ellipsoid has axis ratio {axis_ratio:.2}, more than soft iron \

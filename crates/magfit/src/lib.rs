@@ -32,6 +32,8 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must fail every check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 extern crate alloc;
 #[cfg(feature = "std")]

@@ -37,8 +37,7 @@ impl Distortion {
     /// The exact calibration that undoes this distortion: `matrix = (W Wᵀ)^(−1/2)`
     /// scaled to determinant 1, so that `matrix · W` is a rotation times a scale.
     pub fn exact_calibration(&self) -> Calibration {
-        let a = sym_pow(&(self.w * self.w.transpose()), -0.5)
-            .expect("W of a distortion is invertible");
+        let a = sym_pow(&(self.w * self.w.transpose()), -0.5).expect("W of a distortion is invertible");
         let det = a.determinant();
         Calibration { offset: self.offset, matrix: a / cbrt(det), field: self.field / cbrt(det) }
     }

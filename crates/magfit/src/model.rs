@@ -96,11 +96,7 @@ impl From<Calibration> for CalibrationRepr {
 impl TryFrom<CalibrationRepr> for Calibration {
     type Error = Error;
     fn try_from(r: CalibrationRepr) -> Result<Self, Error> {
-        Calibration::new(
-            Vector3::from(r.offset),
-            Matrix3::from_fn(|i, k| r.matrix[i][k]),
-            r.field,
-        )
+        Calibration::new(Vector3::from(r.offset), Matrix3::from_fn(|i, k| r.matrix[i][k]), r.field)
     }
 }
 
@@ -111,10 +107,7 @@ mod tests {
     #[test]
     fn rejects_a_matrix_that_is_not_positive_definite() {
         let m = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
-        assert!(matches!(
-            Calibration::new(Vector3::zeros(), m, 1.0),
-            Err(Error::InvalidCalibration(_))
-        ));
+        assert!(matches!(Calibration::new(Vector3::zeros(), m, 1.0), Err(Error::InvalidCalibration(_))));
     }
 
     #[test]

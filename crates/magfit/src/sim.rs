@@ -178,7 +178,11 @@ pub fn random_distortion(rng: &mut Random, field: f64) -> DistortionParts {
     let soft_iron = axes * Matrix3::from_diagonal(&eig) * axes.transpose();
     let non_orth = non_orthogonality(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
     let offset = Vector3::new(rng.range(-1.5, 1.5), rng.range(-1.5, 1.5), rng.range(-1.5, 1.5)) * field;
-    DistortionParts { soft_iron: 0.5 * (soft_iron + soft_iron.transpose()), non_orthogonality: non_orth, offset }
+    DistortionParts {
+        soft_iron: 0.5 * (soft_iron + soft_iron.transpose()),
+        non_orthogonality: non_orth,
+        offset,
+    }
 }
 
 impl Simulation {

@@ -81,7 +81,9 @@ fn refinement_beats_the_closed_form_on_full_coverage() {
         let closed = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
         let refined = fit(&out.samples, &FitOptions::default()).unwrap();
         assert!(refined.residual_rms <= closed.residual_rms * (1.0 + 1e-9));
-        if vector_error(&refined.calibration, &out.distortion) > vector_error(&closed.calibration, &out.distortion) {
+        if vector_error(&refined.calibration, &out.distortion)
+            > vector_error(&closed.calibration, &out.distortion)
+        {
             worse += 1;
         }
     }

@@ -121,7 +121,10 @@ impl fmt::Display for Warning {
                         write!(f, "it gave semi-axes {x:.1}:1, which soft iron does not produce")?
                     }
                 }
-                write!(f, "), which means the data cover too little of the sphere; the closed-form fit is kept")
+                write!(
+                    f,
+                    "), which means the data cover too little of the sphere; the closed-form fit is kept"
+                )
             }
             Warning::RefinementNotConverged => {
                 write!(f, "geometric refinement did not converge; the closed-form fit is kept")
@@ -221,11 +224,8 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
     };
     let unit_field = options.field.unwrap_or_else(|| data.scale / cbrt(det));
     // Magnitudes in normalised units avoid overflow for extreme inputs.
-    let magnitudes: Vec<f64> = data
-        .points
-        .iter()
-        .map(|x| (fitted.ellipsoid.shape * (x - fitted.ellipsoid.centre)).norm())
-        .collect();
+    let magnitudes: Vec<f64> =
+        data.points.iter().map(|x| (fitted.ellipsoid.shape * (x - fitted.ellipsoid.centre)).norm()).collect();
     let n = magnitudes.len() as f64;
     let mean = magnitudes.iter().sum::<f64>() / n;
     let field = options.field.unwrap_or(unit_field * mean);

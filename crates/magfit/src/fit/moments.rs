@@ -32,13 +32,7 @@ impl Normalised {
         if !(max_dev > 1e-12 * magnitude) {
             return Err(Error::Identical);
         }
-        let rms = sqrt(
-            samples
-                .iter()
-                .map(|s| ((s - centre) / max_dev).norm_squared())
-                .sum::<f64>()
-                / n,
-        );
+        let rms = sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() / n);
         let scale = rms * max_dev;
         let points = samples.iter().map(|s| (s - centre) / scale).collect();
         Ok(Normalised { centre, scale, points })

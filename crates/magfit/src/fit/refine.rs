@@ -45,9 +45,7 @@ fn unpack(model: Model, p: &DVector<f64>) -> Ellipsoid {
     let shape = match model {
         Model::Sphere => Matrix3::identity() * p[3],
         Model::Axis => Matrix3::from_diagonal(&Vector3::new(p[3], p[4], p[5])),
-        Model::Ellipsoid | Model::Auto => {
-            Matrix3::new(p[3], p[8], p[7], p[8], p[4], p[6], p[7], p[6], p[5])
-        }
+        Model::Ellipsoid | Model::Auto => Matrix3::new(p[3], p[8], p[7], p[8], p[4], p[6], p[7], p[6], p[5]),
     };
     Ellipsoid { centre, shape }
 }
@@ -58,7 +56,11 @@ pub(crate) fn cost(points: &[Vector3<f64>], e: &Ellipsoid) -> f64 {
 }
 
 /// One pass: `JᵀJ`, `Jᵀr` and the cost at `e`.
-fn normal_equations(model: Model, points: &[Vector3<f64>], e: &Ellipsoid) -> (DMatrix<f64>, DVector<f64>, f64) {
+fn normal_equations(
+    model: Model,
+    points: &[Vector3<f64>],
+    e: &Ellipsoid,
+) -> (DMatrix<f64>, DVector<f64>, f64) {
     let n = parameter_count(model);
     let mut jtj = DMatrix::zeros(n, n);
     let mut jtr = DVector::zeros(n);
