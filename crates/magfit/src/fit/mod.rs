@@ -14,8 +14,8 @@
 
 mod axis;
 mod ellipsoid;
-mod moments;
-mod refine;
+pub(crate) mod moments;
+pub(crate) mod refine;
 mod sphere;
 
 use crate::math::{cbrt, ln, sym_eigen};

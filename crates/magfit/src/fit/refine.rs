@@ -56,7 +56,7 @@ pub(crate) fn cost(points: &[Vector3<f64>], e: &Ellipsoid) -> f64 {
 }
 
 /// One pass: `JᵀJ`, `Jᵀr` and the cost at `e`.
-fn normal_equations(
+pub(crate) fn normal_equations(
     model: Model,
     points: &[Vector3<f64>],
     e: &Ellipsoid,

@@ -1,0 +1,169 @@
+//! The error predicted from the fit itself: Fisher information → parameter covariance →
+//! expected full-sphere vector error ε.
+//!
+//! At the solution, the geometric residual `r = |Ã x − …| − 1` has Jacobian `J` in the
+//! nine parameters (offset and symmetric matrix, in units of the field). With σ̂² the
+//! residual variance, the parameters' covariance is `Σ = σ̂² (JᵀJ)⁻¹`, inflated by
+//! `N / N_eff` when the residuals are correlated along the recording (a slow rotation
+//! with an unmodelled distortion gives long runs of same-sign residuals, and those
+//! carry less information than independent noise would). A parameter error `δθ`
+//! changes the calibrated vector of the direction `u` by
+//! `δc(u) = δÃ·Ã⁻¹u − Ã·δb`; ε counts what of `δc` no rotation or scale absorbs. So,
+//! with `D` stacking `∂δc/∂θ` over a grid of `u` and `P` projecting out `u` (scale) and
+//! `eₖ × u` (rotation), `E[ε²] = tr(Dᵀ P D Σ) / M`. The prediction is `√E[ε²]`.
+//!
+//! Why it works where the residual cannot: on a cap of the sphere the residual stays at
+//! the noise floor while `JᵀJ` loses rank in the directions the cap does not constrain,
+//! and `Σ` grows accordingly.
+
+use crate::fit::moments::Ellipsoid;
+use crate::fit::refine::normal_equations;
+use crate::fit::Model;
+use crate::math::{cbrt, sqrt};
+use crate::Calibration;
+use alloc::vec::Vec;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+type M9 = SMatrix<f64, 9, 9>;
+
+/// Grid directions for the expectation over the sphere.
+const GRID: usize = 400;
+/// Longest lag examined for the residuals' autocorrelation.
+const MAX_LAG: usize = 2000;
+
+/// The predicted full-sphere vector error ε of `calibration` fitted to `samples`, or
+/// `None` when the data do not determine the nine parameters at all.
+pub fn predicted_error(samples: &[Vector3<f64>], calibration: &Calibration) -> Option<f64> {
+    if samples.len() <= 9 {
+        return None;
+    }
+    // Work about the offset in units of the radius: Ã has determinant 1.
+    let shape = calibration.matrix / calibration.field;
+    let radius = 1.0 / cbrt(shape.determinant());
+    let a = shape * radius;
+    let offset = calibration.offset;
+    let points: Vec<Vector3<f64>> = samples.iter().map(|h| (h - offset) / radius).collect();
+    let fitted = Ellipsoid { centre: Vector3::zeros(), shape: a };
+    let (jtj, _, rss) = normal_equations(Model::Ellipsoid, &points, &fitted);
+    let n = points.len() as f64;
+    let sigma2 = rss / (n - 9.0);
+    let residuals: Vec<f64> = points.iter().map(|x| (a * x).norm() - 1.0).collect();
+    let inflation = n / effective_samples(&residuals);
+    let jtj = M9::from_fn(|i, j| jtj[(i, j)]);
+    let covariance = jtj.try_inverse()? * (sigma2 * inflation);
+    let expected = sqrt((projected_sensitivity(&a).component_mul(&covariance)).sum().max(0.0) / GRID as f64);
+    expected.is_finite().then_some(expected)
+}
+
+/// `Dᵀ P D` over the grid: how parameter errors turn into ε² (summed over the grid).
+fn projected_sensitivity(a: &Matrix3<f64>) -> M9 {
+    let a_inv = a.try_inverse().unwrap_or_else(Matrix3::identity);
+    let mut btb = SMatrix::<f64, 4, 4>::zeros();
+    let mut btd = SMatrix::<f64, 4, 9>::zeros();
+    let mut dtd = M9::zeros();
+    for u in crate::sphere_grid(GRID) {
+        let x = a_inv * u;
+        // ∂δc/∂θ, θ = (b, a11, a22, a33, a23, a13, a12), in the order of the refinement.
+        let mut d = SMatrix::<f64, 3, 9>::zeros();
+        for k in 0..3 {
+            d.set_column(k, &(-a.column(k)));
+            let mut e = Vector3::zeros();
+            e[k] = x[k];
+            d.set_column(3 + k, &e);
+        }
+        for (col, (i, j)) in [(6, (1, 2)), (7, (0, 2)), (8, (0, 1))] {
+            let mut e = Vector3::zeros();
+            e[i] = x[j];
+            e[j] = x[i];
+            d.set_column(col, &e);
+        }
+        let mut b = SMatrix::<f64, 3, 4>::zeros();
+        b.set_column(0, &u);
+        for k in 0..3 {
+            let mut axis = Vector3::zeros();
+            axis[k] = 1.0;
+            b.set_column(1 + k, &axis.cross(&u));
+        }
+        btb += b.transpose() * b;
+        btd += b.transpose() * d;
+        dtd += d.transpose() * d;
+    }
+    let btb_inv = btb.try_inverse().unwrap_or_else(SMatrix::zeros);
+    dtd - btd.transpose() * btb_inv * btd
+}
+
+/// Effective number of independent residuals, `N / τ` with τ the integrated
+/// autocorrelation time (Geyer's initial positive sequence).
+pub fn effective_samples(residuals: &[f64]) -> f64 {
+    let n = residuals.len();
+    if n < 4 {
+        return n as f64;
+    }
+    let mean = residuals.iter().sum::<f64>() / n as f64;
+    let centred: Vec<f64> = residuals.iter().map(|r| r - mean).collect();
+    let c0: f64 = centred.iter().map(|r| r * r).sum();
+    if !(c0 > 0.0) {
+        return n as f64;
+    }
+    let rho = |lag: usize| centred[..n - lag].iter().zip(&centred[lag..]).map(|(a, b)| a * b).sum::<f64>() / c0;
+    let mut tau = -1.0;
+    let mut lag = 0;
+    while lag + 1 < (n / 2).min(MAX_LAG) {
+        let pair = rho(lag) + rho(lag + 1);
+        if !(pair > 0.0) {
+            break;
+        }
+        tau += 2.0 * pair;
+        lag += 2;
+    }
+    (n as f64 / tau.max(1.0)).max(1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::{fit, FitOptions};
+    use crate::sim::{random_distortion, Coverage, Random, Simulation};
+    use crate::vector_error;
+
+    #[test]
+    fn white_noise_has_all_its_samples() {
+        let mut rng = Random::new(1);
+        let r: Vec<f64> = (0..5000).map(|_| rng.normal()).collect();
+        let n = effective_samples(&r);
+        assert!(n > 4000.0, "{n}");
+        // A slow random walk has far fewer.
+        let mut x = 0.0;
+        let walk: Vec<f64> = (0..5000).map(|_| {
+            x = 0.99 * x + rng.normal();
+            x
+        }).collect();
+        assert!(effective_samples(&walk) < 100.0);
+    }
+
+    #[test]
+    fn predicts_the_error_of_full_and_partial_coverage() {
+        // Over many full-coverage fits, the prediction matches the RMS actual error.
+        let (mut predicted, mut actual) = (0.0, 0.0);
+        for seed in 0..40 {
+            let mut s = Simulation::new(Coverage::Full, 300, seed);
+            s.parts = random_distortion(&mut Random::new(seed + 100), 50.0);
+            s.noise = 0.5;
+            let out = s.run();
+            let f = fit(&out.samples, &FitOptions::default()).unwrap();
+            predicted += predicted_error(&out.samples, &f.calibration).unwrap().powi(2);
+            actual += vector_error(&f.calibration, &out.distortion).powi(2);
+        }
+        let ratio = sqrt(predicted / actual);
+        assert!(ratio > 0.8 && ratio < 1.25, "predicted / actual = {ratio}");
+
+        // On a 60° cap the residual stays at the noise floor; the prediction does not.
+        let mut s = Simulation::new(Coverage::Cap(60.0), 300, 7);
+        s.noise = 0.5;
+        let out = s.run();
+        let f = fit(&out.samples, &FitOptions::default()).unwrap();
+        assert!(f.residual_rms < 0.015);
+        let p = predicted_error(&out.samples, &f.calibration).unwrap();
+        assert!(p > 0.02, "cap prediction {p}");
+    }
+}

@@ -1,0 +1,80 @@
+//! Convex-hull volume, the paper's index Z (eq. 8).
+//!
+//! The hull itself comes from parry's quickhull; the volume is the sum of the signed
+//! tetrahedra from an interior point to each facet. Degenerate input (fewer than four
+//! distinct points, or all points on one plane or line) has volume 0 by definition and
+//! never reaches the hull algorithm.
+
+use crate::math::sym_eigen;
+use alloc::vec::Vec;
+use nalgebra::{Matrix3, Vector3};
+use parry3d_f64::math::Vector as PVector;
+
+/// Relative thickness below which the points count as flat (volume 0).
+const FLAT: f64 = 1e-9;
+
+/// Volume of the convex hull of `points`, in the points' units cubed.
+pub fn hull_volume(points: &[Vector3<f64>]) -> f64 {
+    if points.len() < 4 {
+        return 0.0;
+    }
+    let n = points.len() as f64;
+    let centre = points.iter().fold(Vector3::zeros(), |a, p| a + p / n);
+    let cov = points.iter().fold(Matrix3::zeros(), |a, p| a + (p - centre) * (p - centre).transpose() / n);
+    let eig = sym_eigen(&cov).0;
+    if !(eig[0] > FLAT * FLAT * eig[2]) {
+        return 0.0;
+    }
+    // Work about the centroid, in units of the spread: parry's tolerances are absolute.
+    let scale = crate::math::sqrt(eig[2]);
+    let local: Vec<PVector> = points
+        .iter()
+        .map(|p| {
+            let q = (p - centre) / scale;
+            PVector::new(q.x, q.y, q.z)
+        })
+        .collect();
+    let Ok((vertices, faces)) = parry3d_f64::transformation::try_convex_hull(&local) else {
+        return 0.0;
+    };
+    let six_volume: f64 = faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|i| vertices[i as usize]);
+            a.dot(b.cross(c))
+        })
+        .sum();
+    (six_volume / 6.0).abs() * scale * scale * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cube_and_sphere_volumes() {
+        let mut cube = Vec::new();
+        for i in 0..8 {
+            cube.push(Vector3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64) * 2.0);
+        }
+        cube.push(Vector3::new(1.0, 1.0, 1.0)); // interior
+        assert!((hull_volume(&cube) - 8.0).abs() < 1e-9);
+        let sphere: Vec<_> = crate::sphere_grid(2000).iter().map(|u| u * 3.0).collect();
+        let v = hull_volume(&sphere);
+        let exact = 4.0 / 3.0 * core::f64::consts::PI * 27.0;
+        assert!(v < exact && v > 0.99 * exact, "{v} vs {exact}");
+    }
+
+    #[test]
+    fn degenerate_input_has_zero_volume() {
+        assert_eq!(hull_volume(&[]), 0.0);
+        assert_eq!(hull_volume(&[Vector3::new(1.0, 2.0, 3.0); 50]), 0.0);
+        let plane: Vec<_> = crate::sphere_grid(100).iter().map(|u| Vector3::new(u.x, u.y, 5.0)).collect();
+        assert_eq!(hull_volume(&plane), 0.0);
+        let line: Vec<_> = (0..30).map(|i| Vector3::new(i as f64, 2.0 * i as f64, 1.0)).collect();
+        assert_eq!(hull_volume(&line), 0.0);
+        let mut dupes = alloc::vec![Vector3::new(0.0, 0.0, 0.0); 20];
+        dupes.extend([Vector3::x(), Vector3::y(), Vector3::z()]);
+        assert!((hull_volume(&dupes) - 1.0 / 6.0).abs() < 1e-12);
+    }
+}

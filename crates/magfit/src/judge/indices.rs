@@ -1,0 +1,135 @@
+//! The paper's three indices of how the data spread over the sphere (eq. 6–8).
+//!
+//! * X — empty bins of the 10° × 10° φ–θ grid (36 × 18 = 648 bins), angles taken about
+//!   the estimated offset (raw readings carry a large hard-iron offset). Smaller is better.
+//! * Y — the sum of the three axis spans, `Σ (max h_i − min h_i)`. Larger is better.
+//! * Z — the convex-hull volume of the samples. Larger is better.
+//!
+//! Normalised scale-free by default: `X/648`, `Y/(6R)`, `Z/(4/3·π·R³)` with `R` the field
+//! radius, so a full sphere scores about (small, 1, 1) whatever the units. The paper's
+//! own constants (`X/648`, `Y/555`, `Z/3.28e6`) fit only its sensor.
+
+use super::hull::hull_volume;
+use core::f64::consts::PI;
+use nalgebra::Vector3;
+
+/// Number of φ–θ bins: 36 in φ by 18 in θ.
+pub const BINS: usize = 648;
+
+/// How to normalise the indices.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Normalisation {
+    /// `X/648`, `Y/(6R)`, `Z/(4/3·π·R³)` for a field radius `R` in input units.
+    ScaleFree {
+        /// Field radius, input units.
+        radius: f64,
+    },
+    /// The paper's constants: `X/648`, `Y/555`, `Z/3.28e6`.
+    Paper,
+}
+
+/// The three indices, raw and normalised.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Indices {
+    /// X: empty φ–θ bins (of 648).
+    pub x_empty_bins: usize,
+    /// X normalised.
+    pub x_norm: f64,
+    /// Y: sum of the axis spans, input units.
+    pub y_span: f64,
+    /// Y normalised.
+    pub y_norm: f64,
+    /// Z: convex-hull volume, input units cubed.
+    pub z_hull_volume: f64,
+    /// Z normalised.
+    pub z_norm: f64,
+}
+
+/// Compute X, Y and Z of `samples`, with X's angles about `centre`.
+pub fn indices(samples: &[Vector3<f64>], centre: &Vector3<f64>, normalisation: Normalisation) -> Indices {
+    let x_empty_bins = empty_bins(samples, centre);
+    let y_span = axis_span(samples);
+    let z_hull_volume = hull_volume(samples);
+    let (y_ref, z_ref) = match normalisation {
+        Normalisation::ScaleFree { radius } => (6.0 * radius, 4.0 / 3.0 * PI * radius * radius * radius),
+        Normalisation::Paper => (555.0, 3.28e6),
+    };
+    Indices {
+        x_empty_bins,
+        x_norm: x_empty_bins as f64 / BINS as f64,
+        y_span,
+        y_norm: y_span / y_ref,
+        z_hull_volume,
+        z_norm: z_hull_volume / z_ref,
+    }
+}
+
+/// X: the number of 10° × 10° bins of `φ ∈ [−180°, 180°)`, `θ ∈ [−90°, 90°]` with no sample.
+pub fn empty_bins(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> usize {
+    let mut occupied = [false; BINS];
+    for h in samples {
+        let d = h - centre;
+        let r = d.norm();
+        if !(r > 0.0) {
+            continue;
+        }
+        let phi = libm::atan2(d.y, d.x).to_degrees();
+        let theta = libm::asin((d.z / r).clamp(-1.0, 1.0)).to_degrees();
+        let i = (((phi + 180.0) / 10.0) as usize).min(35);
+        let j = (((theta + 90.0) / 10.0) as usize).min(17);
+        occupied[j * 36 + i] = true;
+    }
+    occupied.iter().filter(|&&o| !o).count()
+}
+
+/// Y: `Σ (max h_i − min h_i)` over the three axes.
+pub fn axis_span(samples: &[Vector3<f64>]) -> f64 {
+    if samples.is_empty() {
+        return 0.0;
+    }
+    let (lo, hi) = samples.iter().fold(
+        (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), h| (lo.inf(h), hi.sup(h)),
+    );
+    (hi - lo).sum()
+}
+
+/// Samples on a sphere about a centre, for the tests.
+#[cfg(test)]
+fn on_sphere(n: usize, radius: f64, centre: Vector3<f64>) -> alloc::vec::Vec<Vector3<f64>> {
+    crate::sphere_grid(n).iter().map(|u| u * radius + centre).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_sphere_leaves_few_bins_empty_and_scores_one() {
+        let c = Vector3::new(6000.0, 200.0, 3000.0);
+        let full = indices(&on_sphere(5000, 1000.0, c), &c, Normalisation::ScaleFree { radius: 1000.0 });
+        assert!(full.x_empty_bins <= 10, "{}", full.x_empty_bins);
+        assert!((full.y_norm - 1.0).abs() < 0.01, "{}", full.y_norm);
+        assert!(full.z_norm > 0.99 && full.z_norm <= 1.0, "{}", full.z_norm);
+        // About the raw origin instead of the offset, nearly every bin is empty.
+        assert!(empty_bins(&on_sphere(5000, 1000.0, c), &Vector3::zeros()) > 600);
+    }
+
+    #[test]
+    fn a_cap_and_a_plane() {
+        let c = Vector3::zeros();
+        let cap: alloc::vec::Vec<_> = on_sphere(100_000, 1.0, c).into_iter().filter(|u| u.z > 0.5).collect();
+        let i = indices(&cap, &c, Normalisation::ScaleFree { radius: 1.0 });
+        // θ > 30°: only the 6 upper rows of 36 bins can hold samples.
+        assert_eq!(i.x_empty_bins, BINS - 6 * 36);
+        // Spans 2·sin 60° on x and y, 0.5 on z.
+        let expect = (2.0 * 2.0 * 60f64.to_radians().sin() + 0.5) / 6.0;
+        assert!((i.y_norm - expect).abs() < 0.01, "{} vs {expect}", i.y_norm);
+        // Cap volume π h² (3 − h) / 3 with h = 0.5, over the sphere's 4π/3.
+        let vol = PI * 0.25 * 2.5 / 3.0 / (4.0 / 3.0 * PI);
+        assert!((i.z_norm - vol).abs() < 0.01, "{} vs {vol}", i.z_norm);
+
+        let plane: alloc::vec::Vec<_> = on_sphere(500, 1.0, c).iter().map(|u| Vector3::new(u.x, u.y, 0.0)).collect();
+        assert_eq!(indices(&plane, &c, Normalisation::Paper).z_hull_volume, 0.0);
+    }
+}

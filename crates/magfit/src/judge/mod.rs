@@ -1,0 +1,175 @@
+//! Judging calibration data: is it good enough to trust, and if not, why and where to
+//! rotate next.
+//!
+//! * [`indices`] — the paper's X, Y, Z (eq. 6–8) and their normalisation;
+//! * [`hull`] — the convex-hull volume behind Z;
+//! * [`fuzzy`] — a small fuzzy inference engine (TSK and Mamdani);
+//! * [`rules`] — the paper's 27-rule system, its output a prediction of ε;
+//! * [`fisher`] — ε predicted from the fit's own information matrix;
+//! * [`coverage`] — equal-area coverage and the missing directions;
+//! * [`verdict`] — accept or reject, with reasons.
+
+pub mod coverage;
+pub mod fisher;
+pub mod fuzzy;
+pub mod hull;
+pub mod indices;
+pub mod rules;
+pub mod verdict;
+
+use crate::fit::{fit, FitOptions, FitResult, Model};
+use crate::{Calibration, Error};
+use alloc::string::String;
+use alloc::vec::Vec;
+use coverage::MissingDirection;
+use indices::{Indices, Normalisation};
+use nalgebra::Vector3;
+pub use verdict::Verdict;
+
+/// How to judge.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JudgeOptions {
+    /// Known field strength, input units (the radius for normalising Y and Z).
+    pub field: Option<f64>,
+    /// The full-sphere vector error ε a user accepts (default 0.01).
+    pub max_error: f64,
+    /// Normalise with the paper's constants 648, 555, 3.28e6.
+    pub paper_constants: bool,
+}
+
+impl Default for JudgeOptions {
+    fn default() -> Self {
+        JudgeOptions { field: None, max_error: 0.01, paper_constants: false }
+    }
+}
+
+/// The judgement of one set of samples (a whole file or a window of it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Judgement {
+    /// First sample, 0-based.
+    pub start: usize,
+    /// One past the last sample.
+    pub end: usize,
+    /// The paper's indices.
+    pub indices: Indices,
+    /// The paper's fuzzy system's prediction of ε.
+    pub fuzzy_error: f64,
+    /// Each of the 27 rules' firing strength.
+    pub rule_firing: Vec<f64>,
+    /// ε predicted from the fit's information matrix (`None`: undetermined).
+    pub predicted_error: Option<f64>,
+    /// Fraction of equal-area cells holding a calibrated direction.
+    pub coverage: f64,
+    /// The largest empty regions.
+    pub missing_directions: Vec<MissingDirection>,
+    /// Accept or reject.
+    pub verdict: Verdict,
+    /// Why, for a person.
+    pub reasons: Vec<String>,
+    /// The fit of these samples.
+    pub fit: Result<FitResult, Error>,
+}
+
+/// Judge `samples` as a whole: fit them, then judge the fit and the spread of the data.
+///
+/// ```
+/// use magfit::judge::{judge, JudgeOptions, Verdict};
+/// use nalgebra::Vector3;
+///
+/// let full: Vec<_> = magfit::sphere_grid(600).iter().enumerate()
+///     .map(|(i, u)| u * 50.0 + Vector3::new(3.0, 1.0, -2.0) + Vector3::repeat(0.2 * ((i * 7919 % 13) as f64 - 6.0) / 6.0))
+///     .collect();
+/// assert_eq!(judge(&full, &JudgeOptions::default()).verdict, Verdict::Accept);
+///
+/// let cap: Vec<_> = full.iter().copied().filter(|h| h.z > 20.0).collect();
+/// let j = judge(&cap, &JudgeOptions::default());
+/// assert_eq!(j.verdict, Verdict::Reject);
+/// assert!(j.missing_directions[0].direction.z < -0.5);
+/// ```
+pub fn judge(samples: &[Vector3<f64>], options: &JudgeOptions) -> Judgement {
+    judge_range(samples, 0, samples.len(), None, options)
+}
+
+/// Judge the windows `[k·size, (k+1)·size)` of `samples` (a shorter last window is
+/// dropped when it has fewer than half `size` samples). Each window's angles and
+/// normalisation use `reference`, the whole file's calibration, when there is one.
+pub fn judge_windows(
+    samples: &[Vector3<f64>],
+    size: usize,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+) -> Vec<Judgement> {
+    let size = size.max(1);
+    (0..samples.len())
+        .step_by(size)
+        .map(|start| (start, (start + size).min(samples.len())))
+        .filter(|(s, e)| e - s >= size.div_ceil(2))
+        .map(|(s, e)| judge_range(&samples[s..e], s, e, reference, options))
+        .collect()
+}
+
+fn judge_range(
+    samples: &[Vector3<f64>],
+    start: usize,
+    end: usize,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+) -> Judgement {
+    let fitted = fit(samples, &FitOptions { field: options.field, ..FitOptions::default() });
+    let own = fitted.as_ref().ok().map(|f| f.calibration);
+    // The best calibration known for angles and directions: the whole file's, else this one's.
+    let calibration = reference.copied().or(own);
+    let mean = if samples.is_empty() {
+        Vector3::zeros()
+    } else {
+        samples.iter().fold(Vector3::zeros(), |a, h| a + h / samples.len() as f64)
+    };
+    let centre = calibration.map_or(mean, |c| c.offset);
+    let radius = options.field.or(reference.map(|c| c.field)).or_else(|| {
+        fit(samples, &FitOptions { model: Model::Sphere, refine: false, field: None })
+            .ok()
+            .map(|f| f.calibration.field)
+    });
+    let normalisation = match (options.paper_constants, radius) {
+        (true, _) => Normalisation::Paper,
+        (false, Some(radius)) => Normalisation::ScaleFree { radius },
+        // No radius to be had (a plane, identical samples): the data's own RMS radius.
+        (false, None) => Normalisation::ScaleFree {
+            radius: crate::math::sqrt(
+                samples.iter().map(|h| (h - mean).norm_squared()).sum::<f64>() / samples.len().max(1) as f64,
+            )
+            .max(f64::MIN_POSITIVE),
+        },
+    };
+    let indices = indices::indices(samples, &centre, normalisation);
+    let system = rules::paper_system();
+    let (fuzzy_error, rule_firing) =
+        rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
+    let predicted_error = own.and_then(|c| fisher::predicted_error(samples, &c));
+    let directions: Vec<Vector3<f64>> = match calibration {
+        Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
+        None => samples.iter().map(|h| h - mean).collect(),
+    };
+    let (coverage, missing_directions) = coverage::coverage(&directions);
+    let (verdict, reasons) = verdict::verdict(&verdict::Evidence {
+        fit: &fitted,
+        predicted_error,
+        fuzzy_error,
+        coverage,
+        missing: &missing_directions,
+        max_error: options.max_error,
+    });
+    Judgement {
+        start,
+        end,
+        indices,
+        fuzzy_error,
+        rule_firing,
+        predicted_error,
+        coverage,
+        missing_directions,
+        verdict,
+        reasons,
+        fit: fitted,
+    }
+}
