@@ -3,7 +3,7 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
-const EXIT_CODES: &str = "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments.";
+const EXIT_CODES: &str = "Exit codes: 0 success (for judge: the verdict is accept); 1 judge: the verdict is reject;\n2 bad input, a fit that cannot be made, or bad arguments.";
 
 #[derive(Parser, Debug)]
 #[command(name = "magfit", version, about = "Calibrate three-axis magnetometers, and know when the data is good enough", after_help = EXIT_CODES)]
@@ -27,6 +27,32 @@ pub enum Command {
         "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
     ))]
     Apply(ApplyArgs),
+    /// Judge whether the data are good enough to calibrate from, and where to rotate next.
+    #[command(after_help = concat!(
+        "Example:\n  magfit judge tests/data/real/hamagure_set2/data-set_2.csv --window 1000\n\n",
+        "Exit codes: 0 the overall verdict is accept; 1 it is reject; 2 bad input or bad arguments."
+    ))]
+    Judge(JudgeArgs),
+    /// Rerun the paper's experiment (section 4) on simulated data with a known truth.
+    #[command(after_help = concat!(
+        "Example:\n  magfit experiment --seed 1 --out experiment/\n\n",
+        "Writes experiment.json, experiment.csv and fig5.svg to --out.\n\n",
+        "Exit codes: 0 success; 2 bad arguments or an unwritable directory."
+    ))]
+    Experiment(ExperimentArgs),
+    /// Measure how well each judge predicts the actual error, on simulated windows.
+    #[command(after_help = concat!(
+        "Example:\n  magfit evaluate --windows 2000 --seed 2 --oracle 32\n\n",
+        "Exit codes: 0 success; 2 bad arguments."
+    ))]
+    Evaluate(EvaluateArgs),
+    /// Tune the paper's fuzzy system on simulated windows; prints the constants for
+    /// crates/magfit/src/judge/rules.rs.
+    #[command(name = "tune-fuzzy", after_help = concat!(
+        "Example:\n  magfit tune-fuzzy --windows 3000 --seed 1\n\n",
+        "Exit codes: 0 success; 2 bad arguments."
+    ))]
+    TuneFuzzy(TuneArgs),
     /// Simulate raw samples of the paper's error model (eq. 1).
     #[command(after_help = concat!(
         "Example:\n  magfit simulate --coverage cap:60 --random-distortion --seed 3 --truth truth.json > cap.csv\n\n",
@@ -82,6 +108,79 @@ pub struct FitArgs {
     /// Also write the result as JSON to this file (readable by `magfit apply`).
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub judge: JudgeFlags,
+}
+
+/// What the judgement needs besides the input.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct JudgeFlags {
+    /// The full-sphere vector error ε you accept (0.01 = 1 %, about 0.6° of heading).
+    #[arg(long, value_name = "E", default_value_t = 0.01)]
+    pub max_error: f64,
+    /// Normalise the paper's indices by its own constants (648, 555, 3.28e6) instead of
+    /// the field radius.
+    #[arg(long)]
+    pub paper_constants: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct JudgeArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Also judge consecutive windows of N samples (as the paper's groups of 200).
+    #[arg(long, value_name = "N")]
+    pub window: Option<usize>,
+    /// Known field strength in input units (else the whole file's fit gives the radius).
+    #[arg(long, value_name = "F")]
+    pub field: Option<f64>,
+    #[command(flatten)]
+    pub judge: JudgeFlags,
+    /// Output format on standard output.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// Number of simulated windows.
+    #[arg(long, default_value_t = 2000)]
+    pub windows: usize,
+    /// Random seed (the fuzzy system was tuned on seed 1: evaluate on another).
+    #[arg(long, default_value_t = 2)]
+    pub seed: u64,
+    /// A window is bad when the actual ε of magfit's fit exceeds this.
+    #[arg(long, value_name = "E", default_value_t = 0.01)]
+    pub max_error: f64,
+    /// Also score the oracle, P(ε > limit) from this many re-simulations of each window
+    /// with its true distortion: the ceiling any judge can reach (0 to skip).
+    #[arg(long, value_name = "R", default_value_t = 0)]
+    pub oracle: usize,
+    /// Output format on standard output.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+}
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Directory for experiment.json, experiment.csv and fig5.svg (created if missing).
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub judge: JudgeFlags,
+}
+
+#[derive(Args, Debug)]
+pub struct TuneArgs {
+    /// Number of simulated windows.
+    #[arg(long, default_value_t = 3000)]
+    pub windows: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 #[derive(Args, Debug)]

@@ -6,25 +6,32 @@ mod commands;
 mod error;
 mod input;
 mod output;
+mod plot;
 
 use clap::Parser;
-use error::{EXIT_ERROR, EXIT_OK};
+use error::{EXIT_ERROR, EXIT_OK, EXIT_REJECT};
 use std::io::Write;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = args::Cli::parse();
     let result = match &cli.command {
-        args::Command::Fit(a) => commands::fit::run(a),
-        args::Command::Apply(a) => commands::apply::run(a),
-        args::Command::Simulate(a) => commands::simulate::run(a),
+        args::Command::Fit(a) => commands::fit::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Apply(a) => commands::apply::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Judge(a) => {
+            commands::judge::run(a).map(|(t, accept)| (t, if accept { EXIT_OK } else { EXIT_REJECT }))
+        }
+        args::Command::Experiment(a) => commands::experiment::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Evaluate(a) => commands::evaluate::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::TuneFuzzy(a) => commands::tune::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Simulate(a) => commands::simulate::run(a).map(|t| (t, EXIT_OK)),
     };
     match result {
-        Ok(text) => {
+        Ok((text, code)) => {
             let mut stdout = std::io::stdout().lock();
             // A closed pipe (`magfit … | head`) is not an error worth a message.
             let _ = stdout.write_all(text.as_bytes()).and_then(|_| stdout.flush());
-            ExitCode::from(EXIT_OK)
+            ExitCode::from(code)
         }
         Err(e) => {
             eprintln!("magfit: error: {e}");

@@ -2,6 +2,7 @@
 //!
 //! JSON field names are snake_case and stable; README.md documents each one.
 
+use magfit::judge::{Judgement, Verdict};
 use magfit::{Calibration, FitResult};
 use serde::Serialize;
 use std::fmt::Write;
@@ -31,11 +32,24 @@ pub struct FitReport {
     pub residual_rms_units: f64,
     /// What the user should know about this fit.
     pub warnings: Vec<String>,
+    /// ε predicted from the fit's information matrix (`null`: undetermined).
+    pub predicted_error: Option<f64>,
+    /// The paper's fuzzy system's prediction of ε.
+    pub fuzzy_error: f64,
+    /// Share of equal-area cells holding a calibrated direction.
+    pub coverage: f64,
+    /// `accept` or `reject` (see `magfit judge`).
+    pub verdict: Verdict,
+    /// Why, for a person.
+    pub reasons: Vec<String>,
+    /// The largest empty regions of the sphere.
+    pub missing_directions: Vec<MissingJson>,
 }
 
 impl FitReport {
-    pub fn new(source: &str, columns: &[String; 3], fit: &FitResult) -> Self {
+    pub fn new(source: &str, columns: &[String; 3], fit: &FitResult, judgement: &Judgement) -> Self {
         let c = &fit.calibration;
+        let j = JudgementJson::new(judgement);
         FitReport {
             source: source.to_string(),
             columns: columns.clone(),
@@ -48,6 +62,12 @@ impl FitReport {
             residual_rms: fit.residual_rms,
             residual_rms_units: fit.residual_rms * c.field,
             warnings: fit.warnings.iter().map(ToString::to_string).collect(),
+            predicted_error: j.predicted_error,
+            fuzzy_error: j.fuzzy_error,
+            coverage: j.coverage,
+            verdict: j.verdict,
+            reasons: j.reasons,
+            missing_directions: j.missing_directions,
         }
     }
 
@@ -75,6 +95,14 @@ impl FitReport {
         for w in &self.warnings {
             let _ = writeln!(s, "warning: {w}");
         }
+        let predicted = self.predicted_error.map_or("undetermined".to_string(), pct);
+        let _ = writeln!(
+            s,
+            "error     predicted {predicted}   fuzzy {}   coverage {:.0} %",
+            pct(self.fuzzy_error),
+            self.coverage * 100.0
+        );
+        verdict_text(&mut s, self.verdict, &self.reasons, &self.missing_directions);
         s
     }
 }
@@ -91,4 +119,144 @@ fn row(r: &[f64; 3]) -> String {
 pub fn calibrated_row(out: &mut String, cal: &Calibration, raw: &magfit::nalgebra::Vector3<f64>) {
     let c = cal.apply(raw);
     let _ = writeln!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm());
+}
+
+/// One judgement in JSON (`J` in README).
+#[derive(Serialize, Debug)]
+pub struct JudgementJson {
+    pub start: usize,
+    pub end: usize,
+    pub samples: usize,
+    pub x_empty_bins: usize,
+    pub x_norm: f64,
+    pub y_span: f64,
+    pub y_norm: f64,
+    pub z_hull_volume: f64,
+    pub z_norm: f64,
+    pub fuzzy_error: f64,
+    /// `null` when the data do not determine the calibration at all.
+    pub predicted_error: Option<f64>,
+    pub coverage: f64,
+    pub missing_directions: Vec<MissingJson>,
+    pub verdict: Verdict,
+    pub reasons: Vec<String>,
+}
+
+#[derive(Serialize, Debug)]
+pub struct MissingJson {
+    /// Unit vector, sensor frame.
+    pub direction: [f64; 3],
+    /// Share of the sphere.
+    pub fraction: f64,
+    pub advice: String,
+}
+
+impl JudgementJson {
+    pub fn new(j: &Judgement) -> Self {
+        let i = &j.indices;
+        JudgementJson {
+            start: j.start,
+            end: j.end,
+            samples: j.end - j.start,
+            x_empty_bins: i.x_empty_bins,
+            x_norm: i.x_norm,
+            y_span: i.y_span,
+            y_norm: i.y_norm,
+            z_hull_volume: i.z_hull_volume,
+            z_norm: i.z_norm,
+            fuzzy_error: j.fuzzy_error,
+            predicted_error: j.predicted_error,
+            coverage: j.coverage,
+            missing_directions: j
+                .missing_directions
+                .iter()
+                .map(|m| MissingJson {
+                    direction: [m.direction.x, m.direction.y, m.direction.z],
+                    fraction: m.fraction,
+                    advice: m.advice.clone(),
+                })
+                .collect(),
+            verdict: j.verdict,
+            reasons: j.reasons.clone(),
+        }
+    }
+}
+
+/// The JSON document of `magfit judge`.
+#[derive(Serialize, Debug)]
+pub struct JudgeReport {
+    pub overall: JudgementJson,
+    pub windows: Vec<JudgementJson>,
+}
+
+fn verdict_word(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Accept => "ACCEPT",
+        Verdict::Reject => "REJECT",
+    }
+}
+
+fn pct(x: f64) -> String {
+    if x >= 10.0 {
+        ">1000 %".to_string()
+    } else {
+        format!("{:.2} %", x * 100.0)
+    }
+}
+
+/// The verdict, reasons and missing directions, for people.
+fn verdict_text(s: &mut String, verdict: Verdict, reasons: &[String], missing: &[MissingJson]) {
+    let _ = writeln!(s, "verdict   {}", verdict_word(verdict));
+    for r in reasons {
+        let _ = writeln!(s, "  - {r}");
+    }
+    for m in missing {
+        let d = m.direction;
+        let _ = writeln!(s, "missing   ({:+.2}, {:+.2}, {:+.2}): {}", d[0], d[1], d[2], m.advice);
+    }
+}
+
+impl JudgeReport {
+    pub fn text(&self, source: &str) -> String {
+        let o = &self.overall;
+        let mut s = String::new();
+        let _ = writeln!(s, "{source}: {} samples", o.samples);
+        let _ = writeln!(
+            s,
+            "indices   X {} empty bins of 648 ({:.3})   Y span {:.6} ({:.3})   Z hull {:.6e} ({:.3})",
+            o.x_empty_bins, o.x_norm, o.y_span, o.y_norm, o.z_hull_volume, o.z_norm
+        );
+        let predicted = o.predicted_error.map_or("undetermined".to_string(), pct);
+        let _ = writeln!(
+            s,
+            "error     predicted {predicted}   fuzzy {}   coverage {:.0} %",
+            pct(o.fuzzy_error),
+            o.coverage * 100.0
+        );
+        verdict_text(&mut s, o.verdict, &o.reasons, &o.missing_directions);
+        if !self.windows.is_empty() {
+            let _ = writeln!(s, "\nwindows");
+            let _ = writeln!(
+                s,
+                "{:>7} {:>7} {:>6} {:>6} {:>6} {:>10} {:>12} {:>9}  verdict",
+                "start", "end", "X", "Y", "Z", "fuzzy", "predicted", "coverage"
+            );
+            for w in &self.windows {
+                let _ = writeln!(
+                    s,
+                    "{:>7} {:>7} {:>6.3} {:>6.3} {:>6.3} {:>10} {:>12} {:>8.0}%  {}",
+                    w.start,
+                    w.end,
+                    w.x_norm,
+                    w.y_norm,
+                    w.z_norm,
+                    pct(w.fuzzy_error),
+                    w.predicted_error.map_or("undetermined".to_string(), pct),
+                    w.coverage * 100.0,
+                    verdict_word(w.verdict)
+                );
+            }
+        }
+        s
+    }
 }

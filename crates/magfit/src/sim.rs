@@ -203,6 +203,11 @@ impl Simulation {
     pub fn run(&self) -> Simulated {
         let mut rng = Random::new(self.seed);
         let directions = directions(&mut rng, self.coverage, self.samples, self.inclination_deg);
+        self.observe(&mut rng, directions)
+    }
+
+    /// Readings of given field directions under this set-up's distortion and noise.
+    pub fn observe(&self, rng: &mut Random, directions: Vec<Vector3<f64>>) -> Simulated {
         let distortion = self.parts.distortion(self.field);
         let samples = directions
             .iter()
@@ -257,26 +262,33 @@ pub fn directions(rng: &mut Random, coverage: Coverage, n: usize, inclination_de
                 })
                 .collect()
         }
-        Coverage::Walk => {
-            // Angular rate: an Ornstein–Uhlenbeck process (correlation 1 s, σ 1 rad/s)
-            // integrated at 50 Hz from a random start.
-            const DT: f64 = 0.02;
-            const TAU: f64 = 1.0;
-            const SIGMA: f64 = 1.0;
-            let rho = libm::exp(-DT / TAU);
-            let kick = SIGMA * sqrt(1.0 - rho * rho);
-            let mut attitude = UnitQuaternion::from_rotation_matrix(&rng.rotation());
-            let mut rate = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * SIGMA;
-            (0..n)
-                .map(|_| {
-                    let u = attitude.inverse() * field;
-                    rate = rate * rho + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * kick;
-                    attitude *= UnitQuaternion::from_scaled_axis(rate * DT);
-                    u
-                })
-                .collect()
-        }
+        Coverage::Walk => walk(rng, &alloc::vec![WALK_RATE; n], inclination_deg),
     }
+}
+
+/// Typical angular rate of a hand turning a sensor, rad/s (σ of each rate component).
+pub const WALK_RATE: f64 = 1.0;
+
+/// A smooth random rotation sampled at 50 Hz: the angular rate is an Ornstein–Uhlenbeck
+/// process (correlation time 1 s) whose σ at sample `k` is `rates[k]` rad/s. Returns the
+/// unit field direction in the sensor frame at each sample.
+pub fn walk(rng: &mut Random, rates: &[f64], inclination_deg: f64) -> Vec<Vector3<f64>> {
+    const DT: f64 = 0.02;
+    const TAU: f64 = 1.0;
+    let field = earth_field(inclination_deg);
+    let rho = libm::exp(-DT / TAU);
+    let kick = sqrt(1.0 - rho * rho);
+    let mut attitude = UnitQuaternion::from_rotation_matrix(&rng.rotation());
+    let mut rate = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+    rates
+        .iter()
+        .map(|&sigma| {
+            let u = attitude.inverse() * field;
+            rate = rate * rho + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * kick;
+            attitude *= UnitQuaternion::from_scaled_axis(rate * sigma * DT);
+            u
+        })
+        .collect()
 }
 
 /// A direction uniform in area with `z` in `[zmin, zmax]`.

@@ -10,13 +10,7 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         .map_err(|e| CliError::input(&name, None, format!("cannot read calibration: {e}")))?;
     let cal: Calibration = serde_json::from_str(&text)
         .map_err(|e| CliError::input(&name, Some(e.line()), format!("not a calibration: {e}")))?;
-    let columns = args
-        .input
-        .columns
-        .as_deref()
-        .map(input::parse_columns)
-        .transpose()
-        .map_err(|m| CliError::input("--columns", None, m))?;
+    let columns = super::columns(&args.input)?;
     let samples = input::read(&args.input.file, columns.as_ref())?;
     let mut out = String::with_capacity(samples.points.len() * 64 + 32);
     out.push_str("x,y,z,magnitude\n");

@@ -2,21 +2,12 @@ use crate::args::{FitArgs, Format, ModelArg};
 use crate::error::CliError;
 use crate::input;
 use crate::output::FitReport;
+use magfit::judge::judge_fit;
 use magfit::{FitOptions, Model};
 
 pub fn run(args: &FitArgs) -> Result<String, CliError> {
-    let columns = args
-        .input
-        .columns
-        .as_deref()
-        .map(input::parse_columns)
-        .transpose()
-        .map_err(|m| CliError::input("--columns", None, m))?;
-    if let Some(f) = args.field {
-        if !(f.is_finite() && f > 0.0) {
-            return Err(CliError::input("--field", None, format!("must be a positive number, got {f}")));
-        }
-    }
+    let columns = super::columns(&args.input)?;
+    let judge_options = super::judge_options(&args.judge, args.field)?;
     let samples = input::read(&args.input.file, columns.as_ref())?;
     let options = FitOptions {
         model: match args.model {
@@ -30,7 +21,8 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
     };
     let fit = magfit::fit(&samples.points, &options)
         .map_err(|e| CliError::input(&samples.source, None, e.to_string()))?;
-    let report = FitReport::new(&samples.source, &samples.columns, &fit);
+    let judgement = judge_fit(&samples.points, Ok(fit.clone()), &judge_options);
+    let report = FitReport::new(&samples.source, &samples.columns, &fit, &judgement);
     if let Some(path) = &args.output {
         super::write_file(path, &report.json())?;
     }

@@ -1,11 +1,44 @@
 //! One module per subcommand: parse nothing, compute nothing; call the core and print.
 
 pub mod apply;
+pub mod evaluate;
+pub mod experiment;
 pub mod fit;
+pub mod judge;
 pub mod simulate;
+pub mod tune;
 
+use crate::args::{InputArgs, JudgeFlags};
 use crate::error::CliError;
+use crate::input::{self, Column};
+use magfit::judge::JudgeOptions;
 use std::path::Path;
+
+/// The `--columns` flag, parsed.
+pub fn columns(args: &InputArgs) -> Result<Option<[Column; 3]>, CliError> {
+    args.columns
+        .as_deref()
+        .map(input::parse_columns)
+        .transpose()
+        .map_err(|m| CliError::input("--columns", None, m))
+}
+
+/// Judgement options from the flags, checked.
+pub fn judge_options(flags: &JudgeFlags, field: Option<f64>) -> Result<JudgeOptions, CliError> {
+    if let Some(f) = field {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(CliError::input("--field", None, format!("must be a positive number, got {f}")));
+        }
+    }
+    if !(flags.max_error.is_finite() && flags.max_error > 0.0) {
+        return Err(CliError::input(
+            "--max-error",
+            None,
+            format!("must be a positive number, got {}", flags.max_error),
+        ));
+    }
+    Ok(JudgeOptions { field, max_error: flags.max_error, paper_constants: flags.paper_constants })
+}
 
 /// Write `text` to `path`, naming the file in the error.
 pub fn write_file(path: &Path, text: &str) -> Result<(), CliError> {

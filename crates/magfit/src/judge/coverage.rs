@@ -148,7 +148,7 @@ pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
         sizes[r].1 += centres[c];
     }
     let mut regions: Vec<(usize, Vector3<f64>)> = sizes.into_iter().filter(|(k, _)| *k >= 2).collect();
-    regions.sort_by(|a, b| b.0.cmp(&a.0));
+    regions.sort_by_key(|r| core::cmp::Reverse(r.0));
     let missing = regions
         .into_iter()
         .take(3)

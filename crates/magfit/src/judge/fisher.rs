@@ -3,11 +3,8 @@
 //!
 //! At the solution, the geometric residual `r = |Ã x − …| − 1` has Jacobian `J` in the
 //! nine parameters (offset and symmetric matrix, in units of the field). With σ̂² the
-//! residual variance, the parameters' covariance is `Σ = σ̂² (JᵀJ)⁻¹`, inflated by
-//! `N / N_eff` when the residuals are correlated along the recording (a slow rotation
-//! with an unmodelled distortion gives long runs of same-sign residuals, and those
-//! carry less information than independent noise would). A parameter error `δθ`
-//! changes the calibrated vector of the direction `u` by
+//! residual variance, the parameters' covariance is `Σ = σ̂² (JᵀJ)⁻¹`. A parameter error
+//! `δθ` changes the calibrated vector of the direction `u` by
 //! `δc(u) = δÃ·Ã⁻¹u − Ã·δb`; ε counts what of `δc` no rotation or scale absorbs. So,
 //! with `D` stacking `∂δc/∂θ` over a grid of `u` and `P` projecting out `u` (scale) and
 //! `eₖ × u` (rotation), `E[ε²] = tr(Dᵀ P D Σ) / M`. The prediction is `√E[ε²]`.
@@ -15,6 +12,13 @@
 //! Why it works where the residual cannot: on a cap of the sphere the residual stays at
 //! the noise floor while `JᵀJ` loses rank in the directions the cap does not constrain,
 //! and `Σ` grows accordingly.
+//!
+//! What it assumes: a linear model near the solution and residuals independent from
+//! sample to sample. On partial coverage the cost's valley curves and the linearisation
+//! underestimates large errors (by 2–5× once it predicts more than 1 %; README,
+//! "Evaluating the judges"), which costs little in ranking. A real recording whose
+//! residual is mostly systematic (a disturbance, a nonlinearity) varies slowly along the
+//! path, carries less information than that, and the prediction is then optimistic.
 
 use crate::fit::moments::Ellipsoid;
 use crate::fit::refine::normal_equations;
@@ -28,8 +32,6 @@ type M9 = SMatrix<f64, 9, 9>;
 
 /// Grid directions for the expectation over the sphere.
 const GRID: usize = 400;
-/// Longest lag examined for the residuals' autocorrelation.
-const MAX_LAG: usize = 2000;
 
 /// The predicted full-sphere vector error ε of `calibration` fitted to `samples`, or
 /// `None` when the data do not determine the nine parameters at all.
@@ -45,13 +47,9 @@ pub fn predicted_error(samples: &[Vector3<f64>], calibration: &Calibration) -> O
     let points: Vec<Vector3<f64>> = samples.iter().map(|h| (h - offset) / radius).collect();
     let fitted = Ellipsoid { centre: Vector3::zeros(), shape: a };
     let (jtj, _, rss) = normal_equations(Model::Ellipsoid, &points, &fitted);
-    let n = points.len() as f64;
-    let sigma2 = rss / (n - 9.0);
-    let residuals: Vec<f64> = points.iter().map(|x| (a * x).norm() - 1.0).collect();
-    let inflation = n / effective_samples(&residuals);
-    let jtj = M9::from_fn(|i, j| jtj[(i, j)]);
-    let covariance = jtj.try_inverse()? * (sigma2 * inflation);
-    let expected = sqrt((projected_sensitivity(&a).component_mul(&covariance)).sum().max(0.0) / GRID as f64);
+    let sigma2 = rss / (points.len() as f64 - 9.0);
+    let covariance = M9::from_fn(|i, j| jtj[(i, j)]).try_inverse()? * sigma2;
+    let expected = sqrt(projected_sensitivity(&a).component_mul(&covariance).sum().max(0.0) / GRID as f64);
     expected.is_finite().then_some(expected)
 }
 
@@ -92,54 +90,12 @@ fn projected_sensitivity(a: &Matrix3<f64>) -> M9 {
     dtd - btd.transpose() * btb_inv * btd
 }
 
-/// Effective number of independent residuals, `N / τ` with τ the integrated
-/// autocorrelation time (Geyer's initial positive sequence).
-pub fn effective_samples(residuals: &[f64]) -> f64 {
-    let n = residuals.len();
-    if n < 4 {
-        return n as f64;
-    }
-    let mean = residuals.iter().sum::<f64>() / n as f64;
-    let centred: Vec<f64> = residuals.iter().map(|r| r - mean).collect();
-    let c0: f64 = centred.iter().map(|r| r * r).sum();
-    if !(c0 > 0.0) {
-        return n as f64;
-    }
-    let rho = |lag: usize| centred[..n - lag].iter().zip(&centred[lag..]).map(|(a, b)| a * b).sum::<f64>() / c0;
-    let mut tau = -1.0;
-    let mut lag = 0;
-    while lag + 1 < (n / 2).min(MAX_LAG) {
-        let pair = rho(lag) + rho(lag + 1);
-        if !(pair > 0.0) {
-            break;
-        }
-        tau += 2.0 * pair;
-        lag += 2;
-    }
-    (n as f64 / tau.max(1.0)).max(1.0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::fit::{fit, FitOptions};
     use crate::sim::{random_distortion, Coverage, Random, Simulation};
     use crate::vector_error;
-
-    #[test]
-    fn white_noise_has_all_its_samples() {
-        let mut rng = Random::new(1);
-        let r: Vec<f64> = (0..5000).map(|_| rng.normal()).collect();
-        let n = effective_samples(&r);
-        assert!(n > 4000.0, "{n}");
-        // A slow random walk has far fewer.
-        let mut x = 0.0;
-        let walk: Vec<f64> = (0..5000).map(|_| {
-            x = 0.99 * x + rng.normal();
-            x
-        }).collect();
-        assert!(effective_samples(&walk) < 100.0);
-    }
 
     #[test]
     fn predicts_the_error_of_full_and_partial_coverage() {

@@ -179,13 +179,15 @@ mod tests {
     #[test]
     fn membership_shapes_by_hand() {
         let tri = Membership::Triangular { a: 1.0, b: 2.0, c: 4.0 };
-        assert_eq!([tri.degree(1.0), tri.degree(1.5), tri.degree(2.0), tri.degree(3.0), tri.degree(5.0)], [
-            0.0, 0.5, 1.0, 0.5, 0.0
-        ]);
+        assert_eq!(
+            [tri.degree(1.0), tri.degree(1.5), tri.degree(2.0), tri.degree(3.0), tri.degree(5.0)],
+            [0.0, 0.5, 1.0, 0.5, 0.0]
+        );
         let trap = Membership::Trapezoidal { a: 0.0, b: 1.0, c: 2.0, d: 4.0 };
-        assert_eq!([trap.degree(0.25), trap.degree(1.5), trap.degree(3.0), trap.degree(-1.0)], [
-            0.25, 1.0, 0.5, 0.0
-        ]);
+        assert_eq!(
+            [trap.degree(0.25), trap.degree(1.5), trap.degree(3.0), trap.degree(-1.0)],
+            [0.25, 1.0, 0.5, 0.0]
+        );
         let left = Membership::Trapezoidal { a: -INF, b: -INF, c: 0.25, d: 0.75 };
         assert_eq!([left.degree(-100.0), left.degree(0.5), left.degree(0.75)], [1.0, 0.5, 0.0]);
         let g = Membership::Gaussian { mean: 1.0, sigma: 2.0 };
@@ -236,11 +238,10 @@ mod tests {
             ],
             and: And::Minimum,
         };
-        let out = [Membership::Triangular { a: 0.0, b: 2.0, c: 4.0 }, Membership::Triangular {
-            a: 6.0,
-            b: 8.0,
-            c: 10.0,
-        }];
+        let out = [
+            Membership::Triangular { a: 0.0, b: 2.0, c: 4.0 },
+            Membership::Triangular { a: 6.0, b: 8.0, c: 10.0 },
+        ];
         let mid = s.mamdani(&[0.5], &out, 0.0, 10.0, 10_000).unwrap();
         assert!((mid - 5.0).abs() < 1e-9, "{mid}");
         // Only the first rule fires at x = 0: the centroid of the first output set, 2.

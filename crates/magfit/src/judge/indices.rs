@@ -87,10 +87,11 @@ pub fn axis_span(samples: &[Vector3<f64>]) -> f64 {
     if samples.is_empty() {
         return 0.0;
     }
-    let (lo, hi) = samples.iter().fold(
-        (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
-        |(lo, hi), h| (lo.inf(h), hi.sup(h)),
-    );
+    let (lo, hi) = samples
+        .iter()
+        .fold((Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)), |(lo, hi), h| {
+            (lo.inf(h), hi.sup(h))
+        });
     (hi - lo).sum()
 }
 
@@ -129,7 +130,8 @@ mod tests {
         let vol = PI * 0.25 * 2.5 / 3.0 / (4.0 / 3.0 * PI);
         assert!((i.z_norm - vol).abs() < 0.01, "{} vs {vol}", i.z_norm);
 
-        let plane: alloc::vec::Vec<_> = on_sphere(500, 1.0, c).iter().map(|u| Vector3::new(u.x, u.y, 0.0)).collect();
+        let plane: alloc::vec::Vec<_> =
+            on_sphere(500, 1.0, c).iter().map(|u| Vector3::new(u.x, u.y, 0.0)).collect();
         assert_eq!(indices(&plane, &c, Normalisation::Paper).z_hull_volume, 0.0);
     }
 }

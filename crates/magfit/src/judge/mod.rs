@@ -10,6 +10,10 @@
 //! * [`verdict`] — accept or reject, with reasons.
 
 pub mod coverage;
+#[cfg(feature = "sim")]
+pub mod evaluate;
+#[cfg(feature = "sim")]
+pub mod experiment;
 pub mod fisher;
 pub mod fuzzy;
 pub mod hull;
@@ -108,6 +112,16 @@ pub fn judge_windows(
         .collect()
 }
 
+/// Judge `samples` with a fit already made of them (as `magfit fit` does, with whatever
+/// model and options the user chose).
+pub fn judge_fit(
+    samples: &[Vector3<f64>],
+    fitted: Result<FitResult, Error>,
+    options: &JudgeOptions,
+) -> Judgement {
+    assess(samples, 0, samples.len(), fitted, None, options)
+}
+
 fn judge_range(
     samples: &[Vector3<f64>],
     start: usize,
@@ -116,6 +130,17 @@ fn judge_range(
     options: &JudgeOptions,
 ) -> Judgement {
     let fitted = fit(samples, &FitOptions { field: options.field, ..FitOptions::default() });
+    assess(samples, start, end, fitted, reference, options)
+}
+
+fn assess(
+    samples: &[Vector3<f64>],
+    start: usize,
+    end: usize,
+    fitted: Result<FitResult, Error>,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+) -> Judgement {
     let own = fitted.as_ref().ok().map(|f| f.calibration);
     // The best calibration known for angles and directions: the whole file's, else this one's.
     let calibration = reference.copied().or(own);

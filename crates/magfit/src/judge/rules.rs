@@ -41,11 +41,14 @@ pub const PAPER_RULES: [([usize; 3], usize); 9] = [
 ];
 
 /// Membership breakpoints `(lo, mid, hi)` of X/648, Y/(6R), Z/(4/3πR³).
-/// Tuned by `magfit tune-fuzzy --windows 3000 --seed 1`.
-pub const BREAKPOINTS: [[f64; 3]; 3] = [[0.70, 0.85, 0.97], [0.40, 0.70, 0.95], [0.10, 0.40, 0.80]];
+/// Tuned by `magfit tune-fuzzy --windows 3000 --seed 1` (RMS log₁₀ error 0.573).
+pub const BREAKPOINTS: [[f64; 3]; 3] =
+    [[0.5556, 0.5787, 0.7253], [0.4263, 0.7650, 0.8452], [0.0215, 0.2476, 0.7791]];
 
-/// log₁₀ ε of the outputs S, M, L. Tuned by `magfit tune-fuzzy --windows 3000 --seed 1`.
-pub const OUTPUTS: [f64; 3] = [-2.7, -1.7, -0.7];
+/// log₁₀ ε of the outputs S, M, L (increasing, checked at compile time). Tuned by `magfit tune-fuzzy --windows 3000 --seed 1`.
+pub const OUTPUTS: [f64; 3] = [-2.7268, -1.7930, -0.5108];
+
+const _: () = assert!(OUTPUTS[0] < OUTPUTS[1] && OUTPUTS[1] < OUTPUTS[2]);
 
 /// Names of the levels, for people.
 pub const LEVELS: [&str; 3] = ["S", "M", "L"];
@@ -141,6 +144,5 @@ mod tests {
         let (full, _) = fuzzy_error(&s, &OUTPUTS, [0.7, 1.0, 0.95]);
         let (patch, _) = fuzzy_error(&s, &OUTPUTS, [0.98, 0.2, 0.01]);
         assert!(full < 0.005 && patch > 0.1, "{full} {patch}");
-        assert!(OUTPUTS[0] < OUTPUTS[1] && OUTPUTS[1] < OUTPUTS[2]);
     }
 }

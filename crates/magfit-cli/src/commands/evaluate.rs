@@ -1,0 +1,74 @@
+use crate::args::{EvaluateArgs, Format};
+use crate::error::CliError;
+use magfit::judge::evaluate::{evaluate, oracle, score, simulated_windows};
+use magfit::judge::JudgeOptions;
+use serde::Serialize;
+use std::fmt::Write;
+
+#[derive(Serialize)]
+struct JudgeJson {
+    judge: &'static str,
+    roc_auc: f64,
+    spearman: f64,
+}
+
+#[derive(Serialize)]
+struct EvaluationJson {
+    windows: usize,
+    seed: u64,
+    max_error: f64,
+    refused: usize,
+    bad: usize,
+    judges: Vec<JudgeJson>,
+}
+
+pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
+    if args.windows < 10 {
+        return Err(CliError::input("--windows", None, "must be at least 10".into()));
+    }
+    if !(args.max_error.is_finite() && args.max_error > 0.0) {
+        return Err(CliError::input("--max-error", None, "must be a positive number".into()));
+    }
+    let options = JudgeOptions { max_error: args.max_error, ..JudgeOptions::default() };
+    let windows = simulated_windows(args.windows, args.seed);
+    let scored: Vec<_> = windows
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let mut s = score(w, &options);
+            if args.oracle > 0 && s.actual.is_some() {
+                s.oracle = Some(oracle(w, args.oracle, args.max_error, args.seed ^ (i as u64 + 1)));
+            }
+            s
+        })
+        .collect();
+    let e = evaluate(&scored, args.max_error);
+    let json = EvaluationJson {
+        windows: e.windows,
+        seed: args.seed,
+        max_error: args.max_error,
+        refused: e.refused,
+        bad: e.bad,
+        judges: e
+            .judges
+            .iter()
+            .map(|j| JudgeJson { judge: j.name, roc_auc: j.auc, spearman: j.spearman })
+            .collect(),
+    };
+    Ok(match args.format {
+        Format::Json => serde_json::to_string_pretty(&json).expect("plain data serialises") + "\n",
+        Format::Text => {
+            let mut s = String::new();
+            let _ = writeln!(
+                s,
+                "{} simulated windows (seed {}): {} refused by the fit, {} of the rest bad (ε > {})",
+                e.windows, args.seed, e.refused, e.bad, args.max_error
+            );
+            let _ = writeln!(s, "{:<20} {:>8} {:>9}", "judge", "ROC AUC", "Spearman");
+            for j in &json.judges {
+                let _ = writeln!(s, "{:<20} {:>8.4} {:>9.4}", j.judge, j.roc_auc, j.spearman);
+            }
+            s
+        }
+    })
+}

@@ -1,0 +1,32 @@
+use crate::args::{Format, JudgeArgs};
+use crate::error::CliError;
+use crate::input;
+use crate::output::{JudgeReport, JudgementJson};
+use magfit::judge::{judge_fit, judge_windows, Verdict};
+use magfit::FitOptions;
+
+/// Returns the output and whether the overall verdict is accept.
+pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
+    let columns = super::columns(&args.input)?;
+    let options = super::judge_options(&args.judge, args.field)?;
+    if args.window == Some(0) {
+        return Err(CliError::input("--window", None, "must be at least 1".into()));
+    }
+    let samples = input::read(&args.input.file, columns.as_ref())?;
+    let fitted = magfit::fit(&samples.points, &FitOptions { field: args.field, ..FitOptions::default() });
+    let reference = fitted.as_ref().ok().map(|f| f.calibration);
+    let overall = judge_fit(&samples.points, fitted, &options);
+    let windows = match args.window {
+        Some(n) => judge_windows(&samples.points, n, reference.as_ref(), &options),
+        None => Vec::new(),
+    };
+    let report = JudgeReport {
+        overall: JudgementJson::new(&overall),
+        windows: windows.iter().map(JudgementJson::new).collect(),
+    };
+    let text = match args.format {
+        Format::Text => report.text(&samples.source),
+        Format::Json => serde_json::to_string_pretty(&report).expect("plain data serialises") + "\n",
+    };
+    Ok((text, overall.verdict == Verdict::Accept))
+}

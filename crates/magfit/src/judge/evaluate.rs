@@ -1,0 +1,335 @@
+//! How well each judge predicts the real error, on simulated windows with a known truth.
+//!
+//! Windows span the whole range of coverage (full, walk, caps of 30–150°, bands, one to
+//! three circles, planes), sizes 100–1000, noise 0.3–2 % of the field and random
+//! distortions. Each is labelled bad when the actual ε of magfit's fit exceeds
+//! `max_error`; each judge is scored by the area under its ROC curve (how well its
+//! prediction separates bad from good) and by the Spearman rank correlation between its
+//! prediction and the actual ε. Windows the fit refuses outright (planes, mostly) are
+//! counted apart: every judge rejects those, and including them would flatter them all.
+
+use super::{judge, JudgeOptions};
+use crate::sim::{random_distortion, Coverage, Random, Simulation};
+use crate::{vector_error, Distortion};
+use alloc::string::String;
+use alloc::vec::Vec;
+use nalgebra::Vector3;
+
+/// One simulated window.
+#[derive(Debug, Clone)]
+pub struct Window {
+    /// Raw readings.
+    pub samples: Vec<Vector3<f64>>,
+    /// The truth.
+    pub distortion: Distortion,
+    /// How it was made, e.g. `cap:60`.
+    pub coverage: String,
+    /// Noise σ as a fraction of the field.
+    pub noise: f64,
+    /// The true field directions in the sensor frame, one per sample.
+    pub directions: Vec<Vector3<f64>>,
+}
+
+/// The windows of an evaluation (deterministic for a seed).
+pub fn simulated_windows(count: usize, seed: u64) -> Vec<Window> {
+    let mut rng = Random::new(seed);
+    (0..count)
+        .map(|i| {
+            let pick = rng.uniform();
+            let coverage = if pick < 0.15 {
+                Coverage::Full
+            } else if pick < 0.40 {
+                Coverage::Walk
+            } else if pick < 0.65 {
+                Coverage::Cap(libm::round(rng.range(30.0, 150.0)))
+            } else if pick < 0.78 {
+                Coverage::Band(libm::round(rng.range(20.0, 120.0)))
+            } else if pick < 0.95 {
+                Coverage::Circles(1 + (rng.uniform() * 3.0) as usize)
+            } else {
+                Coverage::Plane
+            };
+            let n = rng.range(100.0, 1000.0) as usize;
+            let noise = [0.003, 0.01, 0.02][(rng.uniform() * 3.0) as usize % 3];
+            let mut sim = Simulation::new(coverage, n, seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
+            sim.parts = random_distortion(&mut rng, sim.field);
+            sim.noise = noise * sim.field;
+            sim.inclination_deg = rng.range(-70.0, 70.0);
+            let out = sim.run();
+            Window {
+                samples: out.samples,
+                distortion: out.distortion,
+                coverage: name(coverage),
+                noise,
+                directions: out.directions,
+            }
+        })
+        .collect()
+}
+
+fn name(c: Coverage) -> String {
+    match c {
+        Coverage::Full => "full".into(),
+        Coverage::Walk => "walk".into(),
+        Coverage::Cap(d) => alloc::format!("cap:{d}"),
+        Coverage::Band(d) => alloc::format!("band:{d}"),
+        Coverage::Circles(k) => alloc::format!("circles:{k}"),
+        Coverage::Plane => "plane".into(),
+    }
+}
+
+/// What each judge said about a window, and the truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scored {
+    /// Actual ε of magfit's fit; `None` when the fit refused the data.
+    pub actual: Option<f64>,
+    /// The oracle's `P(ε > max_error)`, when computed (see [`oracle`]).
+    pub oracle: Option<f64>,
+    /// The paper's fuzzy prediction.
+    pub fuzzy: f64,
+    /// The information-based prediction (`INFINITY` when undetermined).
+    pub predicted: f64,
+    /// Coverage of the equal-area cells.
+    pub coverage: f64,
+    /// RMS residual of the fit.
+    pub residual: f64,
+    /// Normalised X, Y, Z.
+    pub indices: [f64; 3],
+}
+
+/// Judge one window and measure its actual error.
+pub fn score(window: &Window, options: &JudgeOptions) -> Scored {
+    let j = judge(&window.samples, options);
+    let (actual, residual) = match &j.fit {
+        Ok(f) => (Some(vector_error(&f.calibration, &window.distortion)), f.residual_rms),
+        Err(_) => (None, f64::INFINITY),
+    };
+    Scored {
+        actual,
+        oracle: None,
+        fuzzy: j.fuzzy_error,
+        predicted: j.predicted_error.unwrap_or(f64::INFINITY),
+        coverage: j.coverage,
+        residual,
+        indices: [j.indices.x_norm, j.indices.y_norm, j.indices.z_norm],
+    }
+}
+
+/// The best any judge can do on a window: `P(ε > max_error)` over `replicas` fresh
+/// draws of the noise with the same directions and the same true distortion. The
+/// realised ε of one window is one such draw, so even this oracle misorders windows
+/// whose error is as likely above the limit as below; its ROC AUC is the ceiling.
+pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f64 {
+    let mut rng = Random::new(seed);
+    let sigma = window.noise * window.distortion.field;
+    let over = (0..replicas)
+        .filter(|_| {
+            let samples: Vec<Vector3<f64>> = window
+                .directions
+                .iter()
+                .map(|u| {
+                    window.distortion.reading(u)
+                        + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma
+                })
+                .collect();
+            crate::fit(&samples, &crate::FitOptions::default())
+                .map_or(true, |f| vector_error(&f.calibration, &window.distortion) > max_error)
+        })
+        .count();
+    over as f64 / replicas as f64
+}
+
+/// Area under the ROC curve of `score` (higher = more likely bad) against `bad`, with
+/// ties counted half (the Mann–Whitney statistic). `NaN` when a class is empty.
+pub fn roc_auc(score: &[f64], bad: &[bool]) -> f64 {
+    let ranks = ranks(score);
+    let n_bad = bad.iter().filter(|&&b| b).count() as f64;
+    let n_good = bad.len() as f64 - n_bad;
+    let rank_sum: f64 = ranks.iter().zip(bad).filter(|(_, &b)| b).map(|(r, _)| r).sum();
+    (rank_sum - n_bad * (n_bad + 1.0) / 2.0) / (n_bad * n_good)
+}
+
+/// Spearman's rank correlation.
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = ra.len() as f64;
+    let mean = (n + 1.0) / 2.0;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        sab += (x - mean) * (y - mean);
+        saa += (x - mean) * (x - mean);
+        sbb += (y - mean) * (y - mean);
+    }
+    sab / crate::math::sqrt(saa * sbb)
+}
+
+/// 1-based ranks, ties given their average rank.
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..v.len()).collect();
+    order.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = alloc::vec![0.0; v.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && v[order[j + 1]] == v[order[i]] {
+            j += 1;
+        }
+        let avg = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &order[i..=j] {
+            r[k] = avg;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// How one judge did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JudgeQuality {
+    /// Its name.
+    pub name: &'static str,
+    /// ROC AUC.
+    pub auc: f64,
+    /// Spearman correlation of its prediction with the actual ε.
+    pub spearman: f64,
+}
+
+/// An evaluation's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// Windows simulated.
+    pub windows: usize,
+    /// Windows the fit refused (not scored).
+    pub refused: usize,
+    /// Scored windows labelled bad.
+    pub bad: usize,
+    /// Each judge's quality.
+    pub judges: Vec<JudgeQuality>,
+}
+
+/// What a judge predicts of a window (higher: more likely bad).
+type Prediction = fn(&Scored) -> f64;
+
+/// Score the judges over scored windows.
+pub fn evaluate(scored: &[Scored], max_error: f64) -> Evaluation {
+    let fitted: Vec<&Scored> = scored.iter().filter(|s| s.actual.is_some()).collect();
+    let actual: Vec<f64> = fitted.iter().map(|s| s.actual.unwrap_or(f64::INFINITY)).collect();
+    let bad: Vec<bool> = actual.iter().map(|&a| a > max_error).collect();
+    let judges: [(&'static str, Prediction); 5] = [
+        ("information-based", |s| s.predicted),
+        ("paper fuzzy", |s| s.fuzzy),
+        ("coverage only", |s| 1.0 - s.coverage),
+        ("residual only", |s| s.residual),
+        ("oracle (ceiling)", |s| s.oracle.unwrap_or(f64::NAN)),
+    ];
+    Evaluation {
+        windows: scored.len(),
+        refused: scored.len() - fitted.len(),
+        bad: bad.iter().filter(|&&b| b).count(),
+        judges: judges
+            .iter()
+            .filter(|(name, _)| !name.starts_with("oracle") || fitted.iter().all(|s| s.oracle.is_some()))
+            .map(|(name, f)| {
+                let p: Vec<f64> = fitted.iter().map(|s| f(s)).collect();
+                JudgeQuality { name, auc: roc_auc(&p, &bad), spearman: spearman(&p, &actual) }
+            })
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auc_and_spearman_by_hand() {
+        // Bad windows score 3 and 4, good 1 and 2: perfect separation.
+        assert_eq!(roc_auc(&[1.0, 3.0, 2.0, 4.0], &[false, true, false, true]), 1.0);
+        // Bad 1 and 3 against good 2 and 2.5: two of the four pairs are ordered.
+        assert_eq!(roc_auc(&[1.0, 2.5, 2.0, 3.0], &[true, false, false, true]), 0.5);
+        assert_eq!(roc_auc(&[1.0, 1.0], &[true, false]), 0.5);
+        assert!((spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 30.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        assert_eq!(ranks(&[5.0, 1.0, 5.0]), alloc::vec![2.5, 1.0, 2.5]);
+    }
+}
+
+/// The paper's fuzzy system tuned on scored windows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tuned {
+    /// Membership breakpoints `(lo, mid, hi)` of X, Y, Z normalised.
+    pub breakpoints: [[f64; 3]; 3],
+    /// log₁₀ ε of the outputs S, M, L.
+    pub outputs: [f64; 3],
+    /// RMS of log₁₀(fuzzy / actual) over the windows.
+    pub rms_log_error: f64,
+}
+
+/// Tune the paper's membership breakpoints and output constants to predict log₁₀ ε.
+///
+/// For given breakpoints the TSK output is linear in the three output constants, so
+/// those come from least squares; the breakpoints are chosen by coordinate descent over
+/// the quantiles of each index (keeping `lo < mid < hi`).
+pub fn tune(scored: &[Scored]) -> Tuned {
+    use super::rules::{system_with, OUTPUTS};
+    let fitted: Vec<&Scored> = scored.iter().filter(|s| s.actual.is_some()).collect();
+    let target: Vec<f64> =
+        fitted.iter().map(|s| libm::log10(s.actual.unwrap_or(1.0).clamp(1e-4, 1.0))).collect();
+    let inputs: Vec<[f64; 3]> = fitted.iter().map(|s| s.indices).collect();
+    // Candidate breakpoints: 2.5 %, 5 %, … 97.5 % quantiles of each index.
+    let quantiles: Vec<Vec<f64>> = (0..3)
+        .map(|k| {
+            let mut v: Vec<f64> = inputs.iter().map(|x| x[k]).collect();
+            v.sort_by(f64::total_cmp);
+            (1..40).map(|q| v[(q * (v.len() - 1)) / 40]).collect()
+        })
+        .collect();
+    let evaluate = |bp: &[[f64; 3]; 3]| -> ([f64; 3], f64) {
+        let system = system_with(bp);
+        // Normal equations of Σ (Σ_l f_l o_l − t)², f_l = share of firing with output l.
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atb = nalgebra::Vector3::<f64>::zeros();
+        let features: Vec<nalgebra::Vector3<f64>> = inputs
+            .iter()
+            .map(|x| {
+                let w = system.firing(x);
+                let total: f64 = w.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+                let mut f = nalgebra::Vector3::zeros();
+                for (w, r) in w.iter().zip(&system.rules) {
+                    f[r.consequent] += w / total;
+                }
+                f
+            })
+            .collect();
+        for (f, t) in features.iter().zip(&target) {
+            ata += f * f.transpose();
+            atb += f * *t;
+        }
+        let o = ata.try_inverse().map_or(nalgebra::Vector3::from(OUTPUTS), |inv| inv * atb);
+        let sse: f64 = features.iter().zip(&target).map(|(f, t)| (f.dot(&o) - t).powi(2)).sum();
+        ([o[0], o[1], o[2]], crate::math::sqrt(sse / target.len() as f64))
+    };
+    let mut best = [[0.0; 3]; 3];
+    for k in 0..3 {
+        best[k] = [quantiles[k][9], quantiles[k][19], quantiles[k][29]];
+    }
+    let (mut outputs, mut score) = evaluate(&best);
+    for _sweep in 0..3 {
+        for k in 0..3 {
+            for j in 0..3 {
+                for &candidate in &quantiles[k] {
+                    let mut trial = best;
+                    trial[k][j] = candidate;
+                    if !(trial[k][0] < trial[k][1] && trial[k][1] < trial[k][2]) {
+                        continue;
+                    }
+                    let (o, s) = evaluate(&trial);
+                    if s < score && o[0] < o[1] && o[1] < o[2] {
+                        (best, outputs, score) = (trial, o, s);
+                    }
+                }
+            }
+        }
+    }
+    Tuned { breakpoints: best, outputs, rms_log_error: score }
+}
