@@ -320,10 +320,109 @@ fn simulate_fit_apply_round_trip() {
 
 #[test]
 fn help_documents_exit_codes_and_examples() {
-    for sub in ["fit", "apply", "simulate"] {
+    for sub in ["fit", "apply", "judge", "simulate", "experiment", "evaluate", "tune-fuzzy"] {
         let out = magfit(&[sub, "--help"]);
         let text = String::from_utf8(out.stdout).unwrap();
         assert!(text.contains("Example:"), "{sub}");
         assert!(text.contains("Exit codes: 0"), "{sub}");
     }
+}
+
+fn judge_json(file: &str, extra: &[&str]) -> (i32, Value) {
+    let mut args = vec!["judge", file, "--format", "json"];
+    args.extend(extra);
+    let out = magfit(&args);
+    let code = out.status.code().unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&out.stderr)));
+    (code, v)
+}
+
+#[test]
+fn judge_accepts_full_coverage_and_flags_half_a_sphere() {
+    for r in REFERENCES.iter().filter(|r| !r.file.contains("hamagure_set2") && !r.file.contains("caribou")) {
+        let file = real(r.file);
+        let mut extra = vec![];
+        if let Some(c) = r.columns {
+            extra.extend(["--columns", c]);
+        }
+        let (code, v) = judge_json(&file, &extra);
+        assert_eq!(code, 0, "{}: {}", r.file, v["overall"]["reasons"]);
+        assert_eq!(v["overall"]["verdict"], "accept");
+        assert!(v["overall"]["coverage"].as_f64().unwrap() > 0.8, "{}", r.file);
+        assert_eq!(v["windows"], Value::Array(vec![]));
+    }
+    let (code, v) = judge_json(&real("hamagure_set2/data-set_2.csv"), &[]);
+    assert_eq!(code, 1);
+    let o = &v["overall"];
+    assert_eq!(o["verdict"], "reject");
+    let missing = o["missing_directions"].as_array().unwrap();
+    assert!(
+        missing.iter().any(|m| m["direction"][2].as_f64().unwrap() > 0.8 && m["advice"].as_str().unwrap().contains("+z")),
+        "{missing:?}"
+    );
+    assert!(o["coverage"].as_f64().unwrap() < 0.5);
+    for key in [
+        "start", "end", "samples", "x_empty_bins", "x_norm", "y_span", "y_norm", "z_hull_volume", "z_norm",
+        "fuzzy_error", "predicted_error", "coverage", "missing_directions", "verdict", "reasons",
+    ] {
+        assert!(o.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(o["start"], 0);
+    assert_eq!(o["end"], 9765);
+}
+
+#[test]
+fn judge_windows_and_paper_constants() {
+    let (_, v) = judge_json(&real("hamagure_set1/data-set_1.csv"), &["--window", "1000"]);
+    let w = v["windows"].as_array().unwrap();
+    assert_eq!(w.len(), 3);
+    assert_eq!((w[1]["start"].as_u64(), w[1]["end"].as_u64(), w[1]["samples"].as_u64()), (Some(1000), Some(2000), Some(1000)));
+    // The paper's constants fit its sensor (radius ≈ 92.5 units), not a log in gauss.
+    let (_, p) = judge_json(&real("hamagure_set1/data-set_1.csv"), &["--paper-constants"]);
+    let y = p["overall"]["y_span"].as_f64().unwrap();
+    assert!((p["overall"]["y_norm"].as_f64().unwrap() - y / 555.0).abs() < 1e-12);
+    // A tighter limit rejects what the default accepts.
+    let (code, _) = judge_json(&real("hamagure_set1/data-set_1.csv"), &["--max-error", "0.0001"]);
+    assert_eq!(code, 1);
+}
+
+#[test]
+fn judge_rejects_a_plane_with_a_reason_and_fit_reports_the_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("yaw.csv");
+    let sim = magfit(&["simulate", "--coverage", "plane", "-n", "400", "-o", path.to_str().unwrap()]);
+    assert!(sim.status.success());
+    let (code, v) = judge_json(path.to_str().unwrap(), &[]);
+    assert_eq!(code, 1);
+    // Noise gives the circle of samples a little thickness, and no more.
+    assert!(v["overall"]["z_norm"].as_f64().unwrap() < 0.1);
+    assert_eq!(v["overall"]["predicted_error"], Value::Null);
+    assert!(v["overall"]["reasons"][0].as_str().unwrap().contains("rotate about another axis"));
+
+    let fit = fit_json(&REFERENCES[3], &[]);
+    assert_eq!(fit["verdict"], "reject");
+    assert!(fit["reasons"].as_array().unwrap().len() >= 2);
+    let fit = fit_json(&REFERENCES[2], &[]);
+    assert_eq!(fit["verdict"], "accept");
+    assert!(fit["predicted_error"].as_f64().unwrap() < 0.01);
+}
+
+#[test]
+fn experiment_writes_its_table_and_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = magfit(&["experiment", "--seed", "2", "--out", dir.path().to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("experiment.json")).unwrap()).unwrap();
+    let groups = v["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 15);
+    let labels: Vec<u64> = groups.iter().map(|g| g["label"].as_u64().unwrap()).collect();
+    let expected: Vec<u64> = (1..=15).map(|g| u64::from(g != 1 && g != 9)).collect();
+    assert_eq!(labels, expected);
+    let csv = std::fs::read_to_string(dir.path().join("experiment.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 16);
+    let svg = std::fs::read_to_string(dir.path().join("fig5.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("information-based") && svg.trim_end().ends_with("</svg>"));
+    // Deterministic for a seed.
+    let again = magfit(&["experiment", "--seed", "2", "--out", dir.path().to_str().unwrap()]);
+    assert_eq!(out.stdout, again.stdout);
 }

@@ -333,3 +333,24 @@ pub fn tune(scored: &[Scored]) -> Tuned {
     }
     Tuned { breakpoints: best, outputs, rms_log_error: score }
 }
+
+#[cfg(test)]
+mod quality {
+    use super::*;
+
+    /// On windows the fuzzy system was not tuned on, the information-based judge ranks
+    /// bad windows above good ones far better than the paper's indices or the residual.
+    #[test]
+    fn the_information_based_judge_separates_bad_windows_best() {
+        let options = JudgeOptions::default();
+        let scored: Vec<Scored> = simulated_windows(600, 7).iter().map(|w| score(w, &options)).collect();
+        let e = evaluate(&scored, 0.01);
+        assert!(e.bad > 50 && e.bad < 500, "{} bad", e.bad);
+        let auc = |name: &str| e.judges.iter().find(|j| j.name == name).unwrap().auc;
+        assert!(auc("information-based") > 0.97, "{:?}", e.judges);
+        for other in ["paper fuzzy", "coverage only", "residual only"] {
+            assert!(auc("information-based") > auc(other) + 0.03, "{:?}", e.judges);
+        }
+        assert!(auc("paper fuzzy") > auc("residual only"), "{:?}", e.judges);
+    }
+}
