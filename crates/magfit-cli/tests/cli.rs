@@ -333,7 +333,8 @@ fn judge_json(file: &str, extra: &[&str]) -> (i32, Value) {
     args.extend(extra);
     let out = magfit(&args);
     let code = out.status.code().unwrap();
-    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&out.stderr)));
+    let v = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&out.stderr)));
     (code, v)
 }
 
@@ -357,13 +358,28 @@ fn judge_accepts_full_coverage_and_flags_half_a_sphere() {
     assert_eq!(o["verdict"], "reject");
     let missing = o["missing_directions"].as_array().unwrap();
     assert!(
-        missing.iter().any(|m| m["direction"][2].as_f64().unwrap() > 0.8 && m["advice"].as_str().unwrap().contains("+z")),
+        missing.iter().any(
+            |m| m["direction"][2].as_f64().unwrap() > 0.8 && m["advice"].as_str().unwrap().contains("+z")
+        ),
         "{missing:?}"
     );
     assert!(o["coverage"].as_f64().unwrap() < 0.5);
     for key in [
-        "start", "end", "samples", "x_empty_bins", "x_norm", "y_span", "y_norm", "z_hull_volume", "z_norm",
-        "fuzzy_error", "predicted_error", "coverage", "missing_directions", "verdict", "reasons",
+        "start",
+        "end",
+        "samples",
+        "x_empty_bins",
+        "x_norm",
+        "y_span",
+        "y_norm",
+        "z_hull_volume",
+        "z_norm",
+        "fuzzy_error",
+        "predicted_error",
+        "coverage",
+        "missing_directions",
+        "verdict",
+        "reasons",
     ] {
         assert!(o.get(key).is_some(), "missing {key}");
     }
@@ -376,7 +392,10 @@ fn judge_windows_and_paper_constants() {
     let (_, v) = judge_json(&real("hamagure_set1/data-set_1.csv"), &["--window", "1000"]);
     let w = v["windows"].as_array().unwrap();
     assert_eq!(w.len(), 3);
-    assert_eq!((w[1]["start"].as_u64(), w[1]["end"].as_u64(), w[1]["samples"].as_u64()), (Some(1000), Some(2000), Some(1000)));
+    assert_eq!(
+        (w[1]["start"].as_u64(), w[1]["end"].as_u64(), w[1]["samples"].as_u64()),
+        (Some(1000), Some(2000), Some(1000))
+    );
     // The paper's constants fit its sensor (radius ≈ 92.5 units), not a log in gauss.
     let (_, p) = judge_json(&real("hamagure_set1/data-set_1.csv"), &["--paper-constants"]);
     let y = p["overall"]["y_span"].as_f64().unwrap();
@@ -412,7 +431,8 @@ fn experiment_writes_its_table_and_figure() {
     let dir = tempfile::tempdir().unwrap();
     let out = magfit(&["experiment", "--seed", "2", "--out", dir.path().to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("experiment.json")).unwrap()).unwrap();
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("experiment.json")).unwrap()).unwrap();
     let groups = v["groups"].as_array().unwrap();
     assert_eq!(groups.len(), 15);
     let labels: Vec<u64> = groups.iter().map(|g| g["label"].as_u64().unwrap()).collect();
@@ -421,7 +441,9 @@ fn experiment_writes_its_table_and_figure() {
     let csv = std::fs::read_to_string(dir.path().join("experiment.csv")).unwrap();
     assert_eq!(csv.lines().count(), 16);
     let svg = std::fs::read_to_string(dir.path().join("fig5.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("information-based") && svg.trim_end().ends_with("</svg>"));
+    assert!(
+        svg.starts_with("<svg") && svg.contains("information-based") && svg.trim_end().ends_with("</svg>")
+    );
     // Deterministic for a seed.
     let again = magfit(&["experiment", "--seed", "2", "--out", dir.path().to_str().unwrap()]);
     assert_eq!(out.stdout, again.stdout);

@@ -105,27 +105,28 @@ pub enum RunawayReason {
     AxisRatio(f64),
 }
 
+impl fmt::Display for RunawayReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RunawayReason::OffsetMoved(x) => {
+                write!(f, "it moved the offset by {:.0} % of the field", x * 100.0)
+            }
+            RunawayReason::RadiusChanged(x) => write!(f, "it changed the field radius by a factor {x:.2}"),
+            RunawayReason::AxisRatio(x) => {
+                write!(f, "it gave semi-axes {x:.1}:1, which soft iron does not produce")
+            }
+        }
+    }
+}
+
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Warning::RefinementRejected { reason } => {
-                write!(f, "geometric refinement rejected (")?;
-                match reason {
-                    RunawayReason::OffsetMoved(x) => {
-                        write!(f, "it moved the offset by {:.0} % of the field", x * 100.0)?
-                    }
-                    RunawayReason::RadiusChanged(x) => {
-                        write!(f, "it changed the field radius by a factor {x:.2}")?
-                    }
-                    RunawayReason::AxisRatio(x) => {
-                        write!(f, "it gave semi-axes {x:.1}:1, which soft iron does not produce")?
-                    }
-                }
-                write!(
-                    f,
-                    "), which means the data cover too little of the sphere; the closed-form fit is kept"
-                )
-            }
+            Warning::RefinementRejected { reason } => write!(
+                f,
+                "geometric refinement rejected ({reason}), which means the data cover too little of the \
+                 sphere; the closed-form fit is kept"
+            ),
             Warning::RefinementNotConverged => {
                 write!(f, "geometric refinement did not converge; the closed-form fit is kept")
             }

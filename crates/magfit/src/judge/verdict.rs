@@ -45,8 +45,11 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     let mut reasons = Vec::new();
     let mut reject = false;
     let where_to = || match e.missing.first() {
-        Some(m) => format!("; {}", m.advice),
-        None => String::new(),
+        Some(m) => {
+            let axis = super::coverage::axis_label(&m.direction);
+            format!("; rotate the sensor so that its {axis} axis points along the Earth's field")
+        }
+        None => String::from("; rotate the sensor through more orientations"),
     };
     match e.fit {
         Err(err) => {
@@ -55,10 +58,11 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
         }
         Ok(fit) => {
             for w in &fit.warnings {
-                if let Warning::RefinementRejected { .. } = w {
+                if let Warning::RefinementRejected { reason } = w {
                     reject = true;
                     reasons.push(format!(
-                        "the data fit a very different ellipsoid almost as well ({w}){}",
+                        "the data do not pin the ellipsoid down: the geometric fit finds a very different \
+                         one almost as good ({reason}){}",
                         where_to()
                     ));
                 }
