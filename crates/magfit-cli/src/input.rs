@@ -7,6 +7,7 @@
 
 use crate::error::CliError;
 use magfit::nalgebra::Vector3;
+use rayon::prelude::*;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 
@@ -89,6 +90,89 @@ impl Delimiter {
     }
 }
 
+/// Text per block and blocks per batch of the parallel parse (8 MiB held at most).
+const BLOCK: usize = 1 << 20;
+const BATCH: usize = 8;
+
+/// A line without its end, comment, surrounding blanks and (on the first line) BOM.
+fn clean(line: &[u8], first: bool) -> &[u8] {
+    let mut line = line;
+    if first {
+        line = line.strip_prefix(b"\xef\xbb\xbf".as_slice()).unwrap_or(line);
+    }
+    if let Some(hash) = line.iter().position(|&b| b == b'#') {
+        line = &line[..hash];
+    }
+    line.trim_ascii()
+}
+
+/// The readings of one block of whole lines, or the first problem (line 1-based within it).
+struct Block {
+    points: Vec<[f64; 3]>,
+    lines: usize,
+    error: Option<(usize, String)>,
+}
+
+fn parse_block(text: &[u8], row: &RowParser) -> Block {
+    let mut points = Vec::with_capacity(text.len() / 24);
+    let mut lines = 0;
+    for raw in text.split_inclusive(|&b| b == b'\n') {
+        lines += 1;
+        let line = clean(raw, false);
+        if line.is_empty() {
+            continue;
+        }
+        match row.parse(line) {
+            Ok(v) => points.push(v),
+            Err(message) => return Block { points, lines, error: Some((lines, message)) },
+        }
+    }
+    Block { points, lines, error: None }
+}
+
+/// Decodes the chosen columns of a data row.
+#[derive(Clone, Copy)]
+struct RowParser {
+    delimiter: Delimiter,
+    columns: [usize; 3],
+}
+
+impl RowParser {
+    fn parse(&self, line: &[u8]) -> Result<[f64; 3], String> {
+        let line = std::str::from_utf8(line).map_err(|_| "not valid UTF-8 text".to_string())?;
+        let last = self.columns.iter().copied().max().unwrap_or(0);
+        let mut v = [0.0f64; 3];
+        let mut count = 0;
+        let mut fields = self.delimiter.fields(line);
+        for (i, field) in fields.by_ref().enumerate().take(last + 1) {
+            count = i + 1;
+            for (k, &c) in self.columns.iter().enumerate() {
+                if c == i {
+                    v[k] = value(field, c)?;
+                }
+            }
+        }
+        if count <= last {
+            let found = count + fields.count();
+            return Err(format!("expected at least {} fields, found {found}", last + 1));
+        }
+        Ok(v)
+    }
+}
+
+/// One reading from a field (0-based column `c`), checked.
+fn value(field: &str, c: usize) -> Result<f64, String> {
+    let field = unquote(field);
+    let value: f64 = field.parse().map_err(|_| format!("column {}: '{field}' is not a number", c + 1))?;
+    if !value.is_finite() {
+        return Err(format!("column {}: value '{field}' is not finite", c + 1));
+    }
+    if value.abs() > MAX_VALUE {
+        return Err(format!("column {}: value {field} is out of range (|value| > {MAX_VALUE:e})", c + 1));
+    }
+    Ok(value)
+}
+
 /// The column triplets recognised by name, in order of preference.
 const NAMED: [[&str; 3]; 6] = [
     ["x", "y", "z"],
@@ -100,7 +184,10 @@ const NAMED: [[&str; 3]; 6] = [
 ];
 
 fn unquote(s: &str) -> &str {
-    s.trim().trim_matches('"').trim()
+    match s.as_bytes() {
+        [b'"' | b' ' | b'\t', ..] | [.., b'"' | b' ' | b'\t'] => s.trim().trim_matches('"').trim(),
+        _ => s,
+    }
 }
 
 /// Parse samples from a reader; `source` names it in messages.
@@ -114,67 +201,69 @@ pub fn parse<R: BufRead>(
     let mut number = 0usize;
     let mut delimiter = None;
     let mut header: Option<(usize, Vec<String>)> = None;
-    let mut selected: Option<[usize; 3]> = None;
     let mut names: [String; 3] = Default::default();
     let mut points = Vec::new();
-    loop {
+    // The header and the first data row, line by line.
+    let row = loop {
         bytes.clear();
         let read = reader
             .read_until(b'\n', &mut bytes)
             .map_err(|e| CliError::input(&source, Some(number + 1), format!("read failed: {e}")))?;
         if read == 0 {
-            break;
+            break None;
         }
         number += 1;
-        let text =
-            std::str::from_utf8(&bytes).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
-        let text = if number == 1 { text.trim_start_matches('\u{feff}') } else { text };
-        let text = text.split('#').next().unwrap_or("").trim();
-        if text.is_empty() {
+        let line = clean(&bytes, number == 1);
+        if line.is_empty() {
             continue;
         }
+        let text = std::str::from_utf8(line).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
         let delim = *delimiter.get_or_insert_with(|| Delimiter::detect(text));
         let fields: Vec<&str> = delim.fields(text).collect();
-        if selected.is_none() {
-            if fields[0].parse::<f64>().is_err() {
-                header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
-                continue;
-            }
-            let cols = choose_columns(columns, header.as_ref(), &fields).map_err(|m| match &header {
-                Some((l, _)) if columns.is_some() => err(*l, m),
-                _ => err(number, m),
-            })?;
-            names = cols.map(|c| match &header {
-                Some((_, h)) if h.len() > c => h[c].clone(),
-                _ => format!("column {}", c + 1),
-            });
-            selected = Some(cols);
+        if fields[0].parse::<f64>().is_err() {
+            header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
+            continue;
         }
-        let cols = selected.expect("set above");
-        let mut v = [0.0f64; 3];
-        for (k, &c) in cols.iter().enumerate() {
-            let Some(field) = fields.get(c) else {
-                return Err(err(
-                    number,
-                    format!("expected at least {} fields, found {}", c + 1, fields.len()),
-                ));
-            };
-            let field = unquote(field);
-            let value: f64 = field
-                .parse()
-                .map_err(|_| err(number, format!("column {}: '{field}' is not a number", c + 1)))?;
-            if !value.is_finite() {
-                return Err(err(number, format!("column {}: value '{field}' is not finite", c + 1)));
+        let cols = choose_columns(columns, header.as_ref(), &fields).map_err(|m| match &header {
+            Some((l, _)) if columns.is_some() => err(*l, m),
+            _ => err(number, m),
+        })?;
+        names = cols.map(|c| match &header {
+            Some((_, h)) if h.len() > c => h[c].clone(),
+            _ => format!("column {}", c + 1),
+        });
+        let row = RowParser { delimiter: delim, columns: cols };
+        points.push(Vector3::from(row.parse(line).map_err(|m| err(number, m))?));
+        break Some(row);
+    };
+    // The rest in blocks of whole lines, parsed in parallel and joined in order, so that
+    // at most a batch of blocks of text is ever held.
+    if let Some(row) = row {
+        let mut done = false;
+        while !done {
+            let mut batch = Vec::with_capacity(BATCH);
+            while batch.len() < BATCH {
+                let mut block = Vec::with_capacity(BLOCK + 256);
+                let read = (&mut reader)
+                    .take(BLOCK as u64)
+                    .read_to_end(&mut block)
+                    .and_then(|_| reader.read_until(b'\n', &mut block))
+                    .map_err(|e| CliError::input(&source, Some(number + 1), format!("read failed: {e}")))?;
+                if block.is_empty() && read == 0 {
+                    done = true;
+                    break;
+                }
+                batch.push(block);
             }
-            if value.abs() > MAX_VALUE {
-                return Err(err(
-                    number,
-                    format!("column {}: value {field} is out of range (|value| > {MAX_VALUE:e})", c + 1),
-                ));
+            let parsed: Vec<Block> = batch.par_iter().map(|b| parse_block(b, &row)).collect();
+            for block in parsed {
+                if let Some((line, message)) = block.error {
+                    return Err(err(number + line, message));
+                }
+                points.extend(block.points.into_iter().map(Vector3::from));
+                number += block.lines;
             }
-            v[k] = value;
         }
-        points.push(Vector3::from(v));
     }
     if points.is_empty() {
         let msg = if header.is_some() { "header only, no samples" } else { "empty file, no samples" };

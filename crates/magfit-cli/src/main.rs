@@ -1,15 +1,9 @@
 //! `magfit`: a thin command line over the `magfit` library. Arguments become calls,
 //! results become output, errors become one line and an exit code.
 
-mod args;
-mod commands;
-mod error;
-mod input;
-mod output;
-mod plot;
-
 use clap::Parser;
-use error::{EXIT_ERROR, EXIT_OK, EXIT_REJECT};
+use magfit_cli::error::{EXIT_ERROR, EXIT_OK, EXIT_REJECT};
+use magfit_cli::{args, commands};
 use std::io::Write;
 use std::process::ExitCode;
 

@@ -41,6 +41,7 @@ extern crate std;
 
 mod error;
 pub mod fit;
+pub mod grid;
 pub mod judge;
 mod math;
 mod metric;

@@ -47,6 +47,49 @@ pub(crate) fn sym_pow(m: &Matrix3<f64>, p: f64) -> Option<Matrix3<f64>> {
     Some(0.5 * (r + r.transpose()))
 }
 
+/// A monotone stand-in for the angle of `(x, y)` from the +x axis, counter-clockwise,
+/// in `[0, 4)` (the "diamond angle"): comparing it against the same function of bin
+/// boundaries bins an azimuth exactly, without the cost of `atan2` in hot loops.
+pub(crate) fn diamond_angle(x: f64, y: f64) -> f64 {
+    let l1 = x.abs() + y.abs();
+    if !(l1 > 0.0) {
+        return 0.0;
+    }
+    let (x, y) = (x / l1, y / l1);
+    match (y >= 0.0, x >= 0.0) {
+        (true, true) => y,
+        (true, false) => 1.0 - x,
+        (false, false) => 2.0 - y,
+        (false, true) => 3.0 + x,
+    }
+}
+
+/// Equal azimuth bins, measured as `atan2(y, x) + π`: bin `j` of `m` covers
+/// `[2πj/m, 2π(j+1)/m)` from the −x axis.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct AzimuthBins {
+    /// Diamond angles of the interior boundaries, increasing.
+    bounds: Vec<f64>,
+}
+
+impl AzimuthBins {
+    pub fn new(m: usize) -> Self {
+        let bounds = (1..m)
+            .map(|j| {
+                let t = 2.0 * core::f64::consts::PI * j as f64 / m as f64;
+                diamond_angle(cos(t), sin(t))
+            })
+            .collect();
+        AzimuthBins { bounds }
+    }
+
+    /// The bin of the direction `(x, y)`.
+    pub fn bin(&self, x: f64, y: f64) -> usize {
+        let p = diamond_angle(-x, -y);
+        self.bounds.partition_point(|&b| b <= p)
+    }
+}
+
 /// `n` directions spread uniformly over the unit sphere (a Fibonacci lattice).
 ///
 /// Used as the "uniform grid of u" of the full-sphere vector error and wherever an
@@ -61,4 +104,24 @@ pub fn sphere_grid(n: usize) -> Vec<Vector3<f64>> {
             Vector3::new(r * cos(phi), r * sin(phi), z)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn azimuth_bins_agree_with_atan2() {
+        for m in [1, 3, 36, 100] {
+            let bins = AzimuthBins::new(m);
+            for k in 0..10_000 {
+                // Avoid exact boundaries, where rounding may go either way.
+                let t = (k as f64 + 0.37) / 10_000.0 * 2.0 * core::f64::consts::PI;
+                let (x, y) = (cos(t) * 3.0, sin(t) * 3.0);
+                let phi = libm::atan2(y, x) + core::f64::consts::PI;
+                let expect = ((phi / (2.0 * core::f64::consts::PI) * m as f64) as usize).min(m - 1);
+                assert_eq!(bins.bin(x, y), expect, "m {m} t {t}");
+            }
+        }
+    }
 }

@@ -89,10 +89,13 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         let json = serde_json::to_string_pretty(&truth).expect("plain data serialises") + "\n";
         super::write_file(path, &json)?;
     }
-    let mut csv = String::with_capacity(out.samples.len() * 60 + 8);
+    // Seven significant digits of the field, like a real sensor's resolution and far finer
+    // than any noise worth simulating.
+    let decimals = (6 - args.field.log10().floor() as i32).clamp(0, 17) as usize;
+    let mut csv = String::with_capacity(out.samples.len() * (3 * (decimals + 6)) + 8);
     csv.push_str("x,y,z\n");
     for h in &out.samples {
-        let _ = writeln!(csv, "{},{},{}", h.x, h.y, h.z);
+        let _ = writeln!(csv, "{:.*},{:.*},{:.*}", decimals, h.x, decimals, h.y, decimals, h.z);
     }
     if let Some(path) = &args.output {
         super::write_file(path, &csv)?;

@@ -22,7 +22,7 @@ use crate::math::{cbrt, ln, sym_eigen};
 use crate::{Calibration, Error};
 use alloc::vec::Vec;
 use core::fmt;
-use moments::{scatter, Ellipsoid, Normalised};
+use moments::{covariance, scatter, Ellipsoid, Frame};
 use nalgebra::Vector3;
 
 /// The calibration model to fit.
@@ -162,6 +162,12 @@ const PLANAR_THICKNESS: f64 = 0.03;
 const MAX_OFFSET_MOVE: f64 = 0.5;
 const MAX_RADIUS_CHANGE: f64 = 1.5;
 const MAX_AXIS_RATIO: f64 = 3.0;
+/// Above this many samples the refinement works on an angularly spread subset of about
+/// this size (see [`spread_subset`]); the closed form, the field and the residual still
+/// use every sample.
+pub const REFINE_SAMPLES: usize = 50_000;
+/// Cells of the equal-area grid that spreads the refinement's subset.
+const SUBSET_CELLS: usize = 2000;
 
 /// Fit a calibration to raw samples.
 ///
@@ -186,22 +192,22 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
     if samples.len() < needed {
         return Err(Error::TooFewSamples { needed, got: samples.len() });
     }
-    let data = Normalised::new(samples)?;
-    let thickness = crate::math::sqrt(sym_eigen(&data.covariance()).0[0].max(0.0));
+    let data = Frame::normalised(samples)?;
+    let s = scatter(data.points());
+    let thickness = crate::math::sqrt(sym_eigen(&covariance(&s)).0[0].max(0.0));
     if thickness < PLANAR_THICKNESS {
         return Err(Error::Planar { thickness });
     }
-    let s = scatter(&data.points);
 
     let fitted = match options.model {
         Model::Auto => {
-            let n = data.points.len() as f64;
+            let n = data.len() as f64;
             let mut best: Option<(f64, Fitted)> = None;
             for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
                 let Ok(candidate) = fit_model(model, &data, &s, options.refine) else {
                     continue;
                 };
-                let rss = refine::cost(&data.points, &candidate.ellipsoid).max(f64::MIN_POSITIVE);
+                let rss = refine::cost(&data, &candidate.ellipsoid).max(f64::MIN_POSITIVE);
                 let k = refine::parameter_count(model) as f64;
                 let bic = n * ln(rss / n) + k * ln(n);
                 if best.as_ref().is_none_or(|(b, _)| bic < *b) {
@@ -213,7 +219,7 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
         model => fit_model(model, &data, &s, options.refine)?,
     };
 
-    let offset = data.to_raw(&fitted.ellipsoid.centre);
+    let offset = data.raw_point(&fitted.ellipsoid.centre);
     // |shape (x − centre)| ≈ 1 in normalised units, x = (h − mean) / scale. Fix the scale
     // by the determinant or the given field, working in normalised units so that extreme
     // inputs neither overflow nor underflow.
@@ -225,14 +231,14 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
     };
     let unit_field = options.field.unwrap_or_else(|| data.scale / cbrt(det));
     // Magnitudes in normalised units avoid overflow for extreme inputs.
-    let magnitudes: Vec<f64> =
-        data.points.iter().map(|x| (fitted.ellipsoid.shape * (x - fitted.ellipsoid.centre)).norm()).collect();
-    let n = magnitudes.len() as f64;
-    let mean = magnitudes.iter().sum::<f64>() / n;
+    let e = fitted.ellipsoid;
+    let magnitudes = || data.points().map(move |x| (e.shape * (x - e.centre)).norm());
+    let n = data.len() as f64;
+    let mean = magnitudes().sum::<f64>() / n;
     let field = options.field.unwrap_or(unit_field * mean);
     let reference = if options.field.is_some() { 1.0 } else { mean };
     let residual_rms = crate::math::sqrt(
-        magnitudes.iter().map(|m| (m / reference - 1.0) * (m / reference - 1.0)).sum::<f64>() / n,
+        magnitudes().map(|m| (m / reference - 1.0) * (m / reference - 1.0)).sum::<f64>() / n,
     );
     let calibration = Calibration::new(offset, matrix, field).map_err(|_| Error::NotEllipsoid)?;
     Ok(FitResult {
@@ -254,7 +260,7 @@ struct Fitted {
 
 fn fit_model(
     model: Model,
-    data: &Normalised,
+    data: &Frame<'_>,
     s: &nalgebra::SMatrix<f64, 10, 10>,
     refine_it: bool,
 ) -> Result<Fitted, Error> {
@@ -273,7 +279,12 @@ fn fit_model(
     if !refine_it {
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
     }
-    let refined = refine::refine(model, &data.points, &start, |e| runaway(&start, e).is_some());
+    let subset = (data.len() > REFINE_SAMPLES).then(|| spread_subset(data, &start));
+    let points = match &subset {
+        Some(s) => Frame::new(s, data.centre, data.scale),
+        None => *data,
+    };
+    let refined = refine::refine(model, &points, &start, |e| runaway(&start, e).is_some());
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
@@ -283,6 +294,35 @@ fn fit_model(
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
     }
     Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings })
+}
+
+/// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated
+/// directions (by the closed-form fit) fall into equal-area cells, and each cell keeps an
+/// even selection through the recording of at most its share. A million samples refine
+/// twenty times faster this way, and a sensor left lying still for a minute no longer
+/// weighs more than a turn through every orientation.
+fn spread_subset(data: &Frame<'_>, start: &Ellipsoid) -> Vec<Vector3<f64>> {
+    let grid = crate::grid::EqualAreaGrid::new(SUBSET_CELLS);
+    let share = REFINE_SAMPLES.div_ceil(SUBSET_CELLS);
+    let cell = |x: Vector3<f64>| {
+        let u = start.shape * (x - start.centre);
+        grid.cell(&(u / u.norm().max(f64::MIN_POSITIVE)))
+    };
+    let mut count = alloc::vec![0usize; SUBSET_CELLS];
+    for x in data.points() {
+        count[cell(x)] += 1;
+    }
+    let stride: Vec<usize> = count.iter().map(|&c| c.div_ceil(share).max(1)).collect();
+    let mut seen = alloc::vec![0usize; SUBSET_CELLS];
+    let mut subset = Vec::with_capacity(REFINE_SAMPLES + SUBSET_CELLS);
+    for x in data.points() {
+        let c = cell(x);
+        if seen[c] % stride[c] == 0 {
+            subset.push(data.raw_point(&x));
+        }
+        seen[c] += 1;
+    }
+    subset
 }
 
 /// Whether a refinement ran off from its start (see [`RunawayReason`]).

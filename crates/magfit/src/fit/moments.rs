@@ -8,19 +8,25 @@
 
 use crate::math::sqrt;
 use crate::Error;
-use alloc::vec::Vec;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
-/// Data mapped to zero mean and unit RMS radius.
-#[derive(Debug, Clone)]
-pub(crate) struct Normalised {
+/// Samples seen in a local frame, `x = (h − centre) / scale`, mapped as they are read
+/// rather than copied: a million samples cost no second buffer.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Frame<'a> {
+    samples: &'a [Vector3<f64>],
     pub centre: Vector3<f64>,
     pub scale: f64,
-    pub points: Vec<Vector3<f64>>,
 }
 
-impl Normalised {
-    pub fn new(samples: &[Vector3<f64>]) -> Result<Self, Error> {
+impl<'a> Frame<'a> {
+    /// The frame about `centre` in units of `scale`.
+    pub fn new(samples: &'a [Vector3<f64>], centre: Vector3<f64>, scale: f64) -> Self {
+        Frame { samples, centre, scale }
+    }
+
+    /// The frame of zero mean and unit RMS radius: the fits' working coordinates.
+    pub fn normalised(samples: &'a [Vector3<f64>]) -> Result<Self, Error> {
         if let Some(index) = samples.iter().position(|s| !s.iter().all(|v| v.is_finite())) {
             return Err(Error::NonFinite { index });
         }
@@ -33,21 +39,31 @@ impl Normalised {
             return Err(Error::Identical);
         }
         let rms = sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() / n);
-        let scale = rms * max_dev;
-        let points = samples.iter().map(|s| (s - centre) / scale).collect();
-        Ok(Normalised { centre, scale, points })
+        Ok(Frame { samples, centre, scale: rms * max_dev })
     }
 
-    /// Map a point in normalised coordinates back to raw ones.
-    pub fn to_raw(&self, x: &Vector3<f64>) -> Vector3<f64> {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// The samples in this frame.
+    pub fn points(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
+        let inv = 1.0 / self.scale;
+        self.samples.iter().map(move |h| (h - self.centre) * inv)
+    }
+
+    /// Map a point of this frame back to raw coordinates.
+    pub fn raw_point(&self, x: &Vector3<f64>) -> Vector3<f64> {
         self.centre + x * self.scale
     }
+}
 
-    /// Covariance of the normalised points (trace 1).
-    pub fn covariance(&self) -> Matrix3<f64> {
-        let n = self.points.len() as f64;
-        self.points.iter().fold(Matrix3::zeros(), |acc, p| acc + p * p.transpose() / n)
-    }
+/// Covariance of points with zero mean, read off their scatter matrix: the monomials
+/// `2x, 2y, 2z` make `S[6 + i][6 + j] = 4 Σ xᵢ xⱼ`.
+pub(crate) fn covariance(s: &SMatrix<f64, 10, 10>) -> Matrix3<f64> {
+    let n = s[(9, 9)];
+    Matrix3::from_fn(|i, j| s[(6 + i, 6 + j)] / (4.0 * n))
 }
 
 /// An ellipsoid `{x : |shape · (x − centre)| = 1}` with `shape` symmetric positive
@@ -69,10 +85,10 @@ pub(crate) fn monomials(p: &Vector3<f64>) -> [f64; 10] {
 
 /// The scatter matrix `S = Σ d dᵀ` of the monomials `d` over all points: the sufficient
 /// statistic of every algebraic fit (sphere, axis-aligned and Li–Griffiths alike).
-pub(crate) fn scatter(points: &[Vector3<f64>]) -> SMatrix<f64, 10, 10> {
+pub(crate) fn scatter(points: impl Iterator<Item = Vector3<f64>>) -> SMatrix<f64, 10, 10> {
     let mut s = [[0.0f64; 10]; 10];
     for p in points {
-        let d = monomials(p);
+        let d = monomials(&p);
         for i in 0..10 {
             for j in i..10 {
                 s[i][j] += d[i] * d[j];

@@ -7,7 +7,7 @@
 //! accumulates `JᵀJ` and `Jᵀr` (at most 9×9) in one pass over the data: memory stays
 //! constant for millions of samples and no N×9 Jacobian is ever formed.
 
-use super::moments::Ellipsoid;
+use super::moments::{Ellipsoid, Frame};
 use super::Model;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
@@ -51,22 +51,47 @@ fn unpack(model: Model, p: &DVector<f64>) -> Ellipsoid {
 }
 
 /// Sum of squared geometric residuals `Σ (|A(x − b)| − 1)²`.
-pub(crate) fn cost(points: &[Vector3<f64>], e: &Ellipsoid) -> f64 {
-    points.iter().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).map(|r| r * r).sum()
+pub(crate) fn cost(points: &Frame<'_>, e: &Ellipsoid) -> f64 {
+    points.points().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).map(|r| r * r).sum()
 }
 
 /// One pass: `JᵀJ`, `Jᵀr` and the cost at `e`.
 pub(crate) fn normal_equations(
     model: Model,
-    points: &[Vector3<f64>],
+    points: &Frame<'_>,
     e: &Ellipsoid,
 ) -> (DMatrix<f64>, DVector<f64>, f64) {
-    let n = parameter_count(model);
-    let mut jtj = DMatrix::zeros(n, n);
-    let mut jtr = DVector::zeros(n);
-    let mut row = [0.0f64; 9];
+    // ∂r/∂b = −A ŷ (A symmetric); ∂r/∂A_ij = ŷ_i d_j, summed over the entries a parameter sets.
+    match model {
+        Model::Sphere => accumulate::<4>(points, e, |y, d, row| row[3] = y.dot(d)),
+        Model::Axis => accumulate::<6>(points, e, |y, d, row| {
+            for i in 0..3 {
+                row[3 + i] = y[i] * d[i];
+            }
+        }),
+        Model::Ellipsoid | Model::Auto => accumulate::<9>(points, e, |y, d, row| {
+            for i in 0..3 {
+                row[3 + i] = y[i] * d[i];
+            }
+            row[6] = y[1] * d[2] + y[2] * d[1];
+            row[7] = y[0] * d[2] + y[2] * d[0];
+            row[8] = y[0] * d[1] + y[1] * d[0];
+        }),
+    }
+}
+
+/// The pass itself, for `N` parameters: fixed sizes so that the compiler unrolls it, as
+/// this loop is the whole cost of the refinement.
+fn accumulate<const N: usize>(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    matrix_part: impl Fn(&Vector3<f64>, &Vector3<f64>, &mut [f64; N]),
+) -> (DMatrix<f64>, DVector<f64>, f64) {
+    let mut jtj = [[0.0f64; N]; N];
+    let mut jtr = [0.0f64; N];
+    let mut row = [0.0f64; N];
     let mut cost = 0.0;
-    for x in points {
+    for x in points.points() {
         let d = x - e.centre;
         let y = e.shape * d;
         let norm = y.norm();
@@ -75,38 +100,21 @@ pub(crate) fn normal_equations(
         }
         let r = norm - 1.0;
         let yhat = y / norm;
-        // ∂r/∂b = −A ŷ (A symmetric); ∂r/∂A_ij = ŷ_i d_j.
         let db = -(e.shape * yhat);
-        row[..3].copy_from_slice(db.as_slice());
-        match model {
-            Model::Sphere => row[3] = yhat.dot(&d),
-            Model::Axis => {
-                for i in 0..3 {
-                    row[3 + i] = yhat[i] * d[i];
-                }
-            }
-            Model::Ellipsoid | Model::Auto => {
-                for i in 0..3 {
-                    row[3 + i] = yhat[i] * d[i];
-                }
-                row[6] = yhat[1] * d[2] + yhat[2] * d[1];
-                row[7] = yhat[0] * d[2] + yhat[2] * d[0];
-                row[8] = yhat[0] * d[1] + yhat[1] * d[0];
-            }
-        }
-        for i in 0..n {
+        row[0] = db.x;
+        row[1] = db.y;
+        row[2] = db.z;
+        matrix_part(&yhat, &d, &mut row);
+        for i in 0..N {
             jtr[i] += row[i] * r;
-            for j in i..n {
-                jtj[(i, j)] += row[i] * row[j];
+            for j in i..N {
+                jtj[i][j] += row[i] * row[j];
             }
         }
         cost += r * r;
     }
-    for i in 0..n {
-        for j in 0..i {
-            jtj[(i, j)] = jtj[(j, i)];
-        }
-    }
+    let jtj = DMatrix::from_fn(N, N, |i, j| if i <= j { jtj[i][j] } else { jtj[j][i] });
+    let jtr = DVector::from_fn(N, |i, _| jtr[i]);
     (jtj, jtr, cost)
 }
 
@@ -114,7 +122,7 @@ pub(crate) fn normal_equations(
 /// as soon as `give_up` holds for an accepted iterate (a runaway needs no more work).
 pub(crate) fn refine(
     model: Model,
-    points: &[Vector3<f64>],
+    points: &Frame<'_>,
     start: &Ellipsoid,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Refined {
@@ -138,7 +146,8 @@ pub(crate) fn refine(
         let (cjtj, cjtr, cf) = normal_equations(model, points, &candidate);
         if cf.is_finite() && cf <= f {
             let small_step = step.norm() <= 1e-12 * (1.0 + p.norm());
-            let small_gain = f - cf <= 1e-14 * f.max(f64::MIN_POSITIVE);
+            // Gains below 1e-12 of the cost are rounding, not progress.
+            let small_gain = f - cf <= 1e-12 * f.max(f64::MIN_POSITIVE);
             p = candidate_p;
             current = candidate;
             (jtj, jtr, f) = (cjtj, cjtr, cf);

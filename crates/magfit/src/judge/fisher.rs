@@ -20,12 +20,11 @@
 //! residual is mostly systematic (a disturbance, a nonlinearity) varies slowly along the
 //! path, carries less information than that, and the prediction is then optimistic.
 
-use crate::fit::moments::Ellipsoid;
+use crate::fit::moments::{Ellipsoid, Frame};
 use crate::fit::refine::normal_equations;
 use crate::fit::Model;
 use crate::math::{cbrt, sqrt};
 use crate::Calibration;
-use alloc::vec::Vec;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 type M9 = SMatrix<f64, 9, 9>;
@@ -44,7 +43,7 @@ pub fn predicted_error(samples: &[Vector3<f64>], calibration: &Calibration) -> O
     let radius = 1.0 / cbrt(shape.determinant());
     let a = shape * radius;
     let offset = calibration.offset;
-    let points: Vec<Vector3<f64>> = samples.iter().map(|h| (h - offset) / radius).collect();
+    let points = Frame::new(samples, offset, radius);
     let fitted = Ellipsoid { centre: Vector3::zeros(), shape: a };
     let (jtj, _, rss) = normal_equations(Model::Ellipsoid, &points, &fitted);
     let sigma2 = rss / (points.len() as f64 - 9.0);

@@ -1,0 +1,12 @@
+//! The `magfit` command line, as a library so that benchmarks and tests can reach its
+//! input parsing and commands. The binary (`src/main.rs`) only dispatches.
+//!
+//! No mathematics lives here: it parses arguments and files, calls the `magfit` core and
+//! formats results.
+
+pub mod args;
+pub mod commands;
+pub mod error;
+pub mod input;
+pub mod output;
+pub mod plot;
