@@ -448,3 +448,52 @@ fn experiment_writes_its_table_and_figure() {
     let again = magfit(&["experiment", "--seed", "2", "--out", dir.path().to_str().unwrap()]);
     assert_eq!(out.stdout, again.stdout);
 }
+
+#[test]
+fn large_files_parse_in_blocks_with_exact_line_numbers() {
+    // ~4 MB: several parallel blocks. Blank and comment lines sit inside later blocks.
+    let mut text = String::from("# big\nx,y,z\n");
+    let grid = magfit::sphere_grid(150_000);
+    for (i, u) in grid.iter().enumerate() {
+        if i % 10_000 == 5 {
+            text.push_str("\n# a note\n");
+        }
+        text.push_str(&format!("{:.5},{:.5},{:.5}\n", 48.0 * u.x + 3.0, 48.0 * u.y, 48.0 * u.z - 1.0));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("big.csv");
+    std::fs::write(&good, &text).unwrap();
+    let v = json(&magfit(&["fit", good.to_str().unwrap(), "--format", "json"]));
+    assert_eq!(v["samples"], 150_000);
+    assert!((floats(&v["offset"])[0] - 3.0).abs() < 1e-3);
+
+    // Break one value deep inside: the message names its exact line.
+    let mut lines: Vec<&str> = text.lines().collect();
+    let target = 123_457; // 1-based
+    assert!(!lines[target - 1].starts_with('#') && !lines[target - 1].is_empty());
+    let broken = lines[target - 1].replacen(',', ",x", 1);
+    lines[target - 1] = &broken;
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let out = magfit(&["fit", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains(&format!("bad.csv:{target}: column 2: 'x")), "{stderr}");
+}
+
+#[test]
+fn parallel_windows_match_the_sequential_library() {
+    let file = real("hamagure_set1/data-set_1.csv");
+    let out = magfit(&["judge", &file, "--window", "200", "--format", "json"]);
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let samples = magfit_cli::input::read(&file, None).unwrap().points;
+    let fit = magfit::fit(&samples, &magfit::FitOptions::default()).unwrap();
+    let seq = magfit::judge::judge_windows(&samples, 200, Some(&fit.calibration), &Default::default());
+    let windows = v["windows"].as_array().unwrap();
+    assert_eq!(windows.len(), seq.len());
+    assert_eq!(windows.len(), 15);
+    for (w, j) in windows.iter().zip(&seq) {
+        let expected = serde_json::to_value(magfit_cli::output::JudgementJson::new(j)).unwrap();
+        assert_eq!(w, &expected);
+    }
+}

@@ -175,3 +175,23 @@ fn huge_values_fit_without_overflow() {
     assert!((r.calibration.field / 1e300 - 1.0).abs() < 1e-9);
     assert!(r.residual_rms < 1e-9);
 }
+
+#[test]
+fn large_recordings_refine_on_a_spread_subset_without_losing_accuracy() {
+    // 200 000 samples, a third of them with the sensor lying still: the subset keeps the
+    // still part from dominating, and the error stays within the property-test bound.
+    let mut s = Simulation::new(Coverage::Full, 200_000, 21);
+    s.parts = random_distortion(&mut Random::new(5), s.field);
+    s.noise = 0.01 * s.field;
+    let mut out = s.run();
+    let still = out.distortion.reading(&out.directions[0]);
+    for (h, u) in out.samples.iter_mut().zip(&out.directions).take(66_000) {
+        // Same direction, each its own noise.
+        *h = still + (*h - out.distortion.reading(u));
+    }
+    let r = fit(&out.samples, &FitOptions::default()).unwrap();
+    assert!(r.refined);
+    let eps = vector_error(&r.calibration, &out.distortion);
+    let bound = 0.5 * 0.01 * (1000.0f64 / 134_000.0).sqrt();
+    assert!(eps < bound, "ε = {eps}, bound {bound}");
+}

@@ -2,7 +2,8 @@ use crate::args::{Format, JudgeArgs};
 use crate::error::CliError;
 use crate::input;
 use crate::output::{JudgeReport, JudgementJson};
-use magfit::judge::{judge_fit, judge_windows, Verdict};
+use magfit::judge::{judge_fit, judge_window, window_ranges, Verdict};
+use rayon::prelude::*;
 use magfit::FitOptions;
 
 /// Returns the output and whether the overall verdict is accept.
@@ -16,8 +17,12 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
     let fitted = magfit::fit(&samples.points, &FitOptions { field: args.field, ..FitOptions::default() });
     let reference = fitted.as_ref().ok().map(|f| f.calibration);
     let overall = judge_fit(&samples.points, fitted, &options);
-    let windows = match args.window {
-        Some(n) => judge_windows(&samples.points, n, reference.as_ref(), &options),
+    // Windows are independent: judge them on every core, in order.
+    let windows: Vec<_> = match args.window {
+        Some(n) => window_ranges(samples.points.len(), n)
+            .par_iter()
+            .map(|&(start, end)| judge_window(&samples.points, start, end, reference.as_ref(), &options))
+            .collect(),
         None => Vec::new(),
     };
     let report = JudgeReport {

@@ -103,13 +103,32 @@ pub fn judge_windows(
     reference: Option<&Calibration>,
     options: &JudgeOptions,
 ) -> Vec<Judgement> {
-    let size = size.max(1);
-    (0..samples.len())
-        .step_by(size)
-        .map(|start| (start, (start + size).min(samples.len())))
-        .filter(|(s, e)| e - s >= size.div_ceil(2))
-        .map(|(s, e)| judge_range(&samples[s..e], s, e, reference, options))
+    window_ranges(samples.len(), size)
+        .into_iter()
+        .map(|(start, end)| judge_window(samples, start, end, reference, options))
         .collect()
+}
+
+/// The windows `[start, end)` of [`judge_windows`]; each can be judged on its own (in
+/// parallel, say) by [`judge_window`] with identical results.
+pub fn window_ranges(len: usize, size: usize) -> Vec<(usize, usize)> {
+    let size = size.max(1);
+    (0..len)
+        .step_by(size)
+        .map(|start| (start, (start + size).min(len)))
+        .filter(|(s, e)| e - s >= size.div_ceil(2))
+        .collect()
+}
+
+/// Judge `samples[start..end]` as one window (see [`judge_windows`]).
+pub fn judge_window(
+    samples: &[Vector3<f64>],
+    start: usize,
+    end: usize,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+) -> Judgement {
+    judge_range(&samples[start..end], start, end, reference, options)
 }
 
 /// Judge `samples` with a fit already made of them (as `magfit fit` does, with whatever

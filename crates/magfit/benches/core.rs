@@ -1,0 +1,83 @@
+//! Criterion benchmarks of the core: every fit, closed form and refined, at N = 200, 3000
+//! and 100 000; each judgement piece at N = 200; a whole windowed judgement.
+//!
+//! Run with `cargo bench -p magfit` (or `cargo bench` for everything).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use magfit::judge::{coverage, fisher, hull, indices, judge, judge_windows, rules, JudgeOptions};
+use magfit::nalgebra::{Matrix3, Vector3};
+use magfit::sim::{random_distortion, Coverage, Random, Simulation};
+use magfit::{fit, FitOptions, Model};
+use std::hint::black_box;
+use std::time::Duration;
+
+fn samples(n: usize, coverage: Coverage) -> Vec<Vector3<f64>> {
+    let mut s = Simulation::new(coverage, n, 42);
+    s.parts = random_distortion(&mut Random::new(7), s.field);
+    s.noise = 0.01 * s.field;
+    s.run().samples
+}
+
+/// Full coverage with per-axis gains, which every model can fit.
+fn axis_samples(n: usize) -> Vec<Vector3<f64>> {
+    let mut s = Simulation::new(Coverage::Full, n, 42);
+    s.parts.soft_iron = Matrix3::from_diagonal(&Vector3::new(1.1, 0.9, 1.02));
+    s.parts.offset = Vector3::new(20.0, -12.0, 7.0);
+    s.noise = 0.01 * s.field;
+    s.run().samples
+}
+
+fn fits(c: &mut Criterion) {
+    let mut group = c.benchmark_group("fit");
+    for n in [200usize, 3000, 100_000] {
+        let data = axis_samples(n);
+        group.throughput(Throughput::Elements(n as u64));
+        for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
+            for refine in [false, true] {
+                let name = format!("{}/{}", model.name(), if refine { "refined" } else { "closed" });
+                let options = FitOptions { model, refine, field: None };
+                group.bench_with_input(BenchmarkId::new(name, n), &data, |b, d| {
+                    b.iter(|| fit(black_box(d), &options).unwrap())
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
+fn judgement(c: &mut Criterion) {
+    let data = samples(200, Coverage::Walk);
+    let result = fit(&data, &FitOptions::default()).unwrap();
+    let cal = result.calibration;
+    let mut group = c.benchmark_group("judge/200");
+    group.bench_function("indices_x_y", |b| {
+        b.iter(|| (indices::empty_bins(black_box(&data), &cal.offset), indices::axis_span(black_box(&data))))
+    });
+    group.bench_function("hull", |b| b.iter(|| hull::hull_volume(black_box(&data))));
+    let system = rules::paper_system();
+    group.bench_function("fuzzy_inference", |b| {
+        b.iter(|| rules::fuzzy_error(&system, &rules::OUTPUTS, black_box([0.8, 0.7, 0.4])))
+    });
+    group.bench_function("information_prediction", |b| {
+        b.iter(|| fisher::predicted_error(black_box(&data), &cal))
+    });
+    let directions: Vec<_> = data.iter().map(|h| cal.apply(h)).collect();
+    group.bench_function("coverage", |b| b.iter(|| coverage::coverage(black_box(&directions))));
+    group.bench_function("fit_refine_and_judge", |b| {
+        b.iter(|| judge(black_box(&data), &JudgeOptions::default()))
+    });
+    group.finish();
+
+    let long = samples(3000, Coverage::Walk);
+    let reference = fit(&long, &FitOptions::default()).unwrap().calibration;
+    c.bench_function("judge_windows/200_of_3000", |b| {
+        b.iter(|| judge_windows(black_box(&long), 200, Some(&reference), &JudgeOptions::default()))
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    targets = fits, judgement
+}
+criterion_main!(benches);
