@@ -51,7 +51,7 @@ pub mod sim;
 
 pub use error::Error;
 pub use fit::{fit, FitOptions, FitResult, Model, Warning};
-pub use math::sphere_grid;
+pub use math::{sphere_grid, sphere_rule};
 pub use metric::{vector_error, Distortion};
 pub use model::Calibration;
 pub use nalgebra;

@@ -90,6 +90,14 @@ impl AzimuthBins {
     }
 }
 
+/// The six directions ±x, ±y, ±z: with equal weights, a quadrature rule that gives the
+/// exact mean over the sphere of any polynomial in `u` of degree up to 3. The full-sphere
+/// error and its prediction only ever average quadratics in `u`, so six points do exactly
+/// what a fine grid does approximately.
+pub fn sphere_rule() -> [Vector3<f64>; 6] {
+    [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y(), Vector3::z(), -Vector3::z()]
+}
+
 /// `n` directions spread uniformly over the unit sphere (a Fibonacci lattice).
 ///
 /// Used as the "uniform grid of u" of the full-sphere vector error and wherever an

@@ -1,7 +1,7 @@
 //! The full-sphere vector error ε of a calibration against a known distortion.
 //!
 //! For a true distortion `h = F·W·u + b` (unit directions `u`) and an estimate
-//! `(b̂, A)`, over a uniform grid of `u` with `c = A(h − b̂)`:
+//! `(b̂, A)`, over uniformly distributed `u` with `c = A(h − b̂)`:
 //!
 //! `ε = min over rotations Q and scales s of RMS |c/s − Q·u|`.
 //!
@@ -10,7 +10,7 @@
 //! the judgement predicts.
 
 use crate::math::{cbrt, sqrt, sym_pow};
-use crate::{sphere_grid, Calibration};
+use crate::Calibration;
 use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3};
 
@@ -43,9 +43,6 @@ impl Distortion {
     }
 }
 
-/// Number of grid directions for ε; the error of the grid average is far below 1e-4 ε.
-const GRID: usize = 2000;
-
 /// The full-sphere vector error ε of `estimate` against `truth` (a fraction, 0.01 = 1 %).
 ///
 /// ```
@@ -59,7 +56,9 @@ const GRID: usize = 2000;
 /// assert!((vector_error(&wrong, &truth) - 0.01).abs() < 2e-4);
 /// ```
 pub fn vector_error(estimate: &Calibration, truth: &Distortion) -> f64 {
-    let grid = sphere_grid(GRID);
+    // c is affine in u and every sum below is quadratic in u: the six-point rule gives the
+    // exact mean over a uniform sphere of directions.
+    let grid = crate::sphere_rule();
     let calibrated: Vec<Vector3<f64>> = grid.iter().map(|u| estimate.apply(&truth.reading(u))).collect();
     // Orthogonal Procrustes with scale: the best rotation maximises Σ cᵀ Q u.
     let k = grid.iter().zip(&calibrated).fold(Matrix3::zeros(), |acc, (u, c)| acc + c * u.transpose());
@@ -77,7 +76,7 @@ pub fn vector_error(estimate: &Calibration, truth: &Distortion) -> f64 {
         .fold((0.0, 0.0), |(a, b), (u, c)| (a + c.dot(&(q * u)), b + c.norm_squared()));
     let t = cqu / cc;
     let sum: f64 = grid.iter().zip(&calibrated).map(|(u, c)| (c * t - q * u).norm_squared()).sum();
-    sqrt(sum / GRID as f64)
+    sqrt(sum / grid.len() as f64)
 }
 
 #[cfg(feature = "serde")]
@@ -128,6 +127,29 @@ mod tests {
         assert!(vector_error(&cal, &truth) < 1e-10);
         let c = cal.apply(&truth.reading(&Vector3::new(0.0, 0.6, 0.8)));
         assert!((c.norm() - cal.field).abs() < 1e-9);
+    }
+
+    #[test]
+    fn six_points_average_as_a_fine_grid_does() {
+        // The same ε over 20 000 Fibonacci directions, by brute force over rotations
+        // given by the six-point solution (the optimum is the same rotation and scale).
+        let w = Matrix3::new(1.2, 0.1, -0.05, 0.1, 0.9, 0.08, -0.05, 0.08, 1.05);
+        let truth = Distortion { field: 50.0, w, offset: Vector3::new(20.0, -7.0, 3.0) };
+        let mut est = truth.exact_calibration();
+        est.offset += Vector3::new(0.4, -0.3, 0.2);
+        est.matrix[(0, 1)] += 0.01;
+        est.matrix[(1, 0)] += 0.01;
+        let exact = vector_error(&est, &truth);
+        let grid = crate::sphere_grid(20_000);
+        let c: Vec<Vector3<f64>> = grid.iter().map(|u| est.apply(&truth.reading(u))).collect();
+        let k = grid.iter().zip(&c).fold(Matrix3::zeros(), |a, (u, c)| a + c * u.transpose());
+        let svd = k.svd(true, true);
+        let q = svd.u.unwrap() * svd.v_t.unwrap();
+        let t = grid.iter().zip(&c).map(|(u, c)| c.dot(&(q * u))).sum::<f64>()
+            / c.iter().map(|c| c.norm_squared()).sum::<f64>();
+        let dense =
+            sqrt(grid.iter().zip(&c).map(|(u, c)| (c * t - q * u).norm_squared()).sum::<f64>() / 20_000.0);
+        assert!((dense / exact - 1.0).abs() < 1e-3, "{dense} vs {exact}");
     }
 
     #[test]

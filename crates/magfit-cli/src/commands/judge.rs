@@ -3,8 +3,8 @@ use crate::error::CliError;
 use crate::input;
 use crate::output::{JudgeReport, JudgementJson};
 use magfit::judge::{judge_fit, judge_window, window_ranges, Verdict};
-use rayon::prelude::*;
 use magfit::FitOptions;
+use rayon::prelude::*;
 
 /// Returns the output and whether the overall verdict is accept.
 pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {

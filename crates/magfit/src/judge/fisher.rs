@@ -6,8 +6,9 @@
 //! residual variance, the parameters' covariance is `Σ = σ̂² (JᵀJ)⁻¹`. A parameter error
 //! `δθ` changes the calibrated vector of the direction `u` by
 //! `δc(u) = δÃ·Ã⁻¹u − Ã·δb`; ε counts what of `δc` no rotation or scale absorbs. So,
-//! with `D` stacking `∂δc/∂θ` over a grid of `u` and `P` projecting out `u` (scale) and
-//! `eₖ × u` (rotation), `E[ε²] = tr(Dᵀ P D Σ) / M`. The prediction is `√E[ε²]`.
+//! with `D` stacking `∂δc/∂θ` over directions `u` and `P` projecting out `u` (scale) and
+//! `eₖ × u` (rotation), `E[ε²] = tr(Dᵀ P D Σ) / M`. The prediction is `√E[ε²]`. Every
+//! term is a quadratic in `u`, so the six-point rule averages it over the sphere exactly.
 //!
 //! Why it works where the residual cannot: on a cap of the sphere the residual stays at
 //! the noise floor while `JᵀJ` loses rank in the directions the cap does not constrain,
@@ -29,8 +30,9 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 
 type M9 = SMatrix<f64, 9, 9>;
 
-/// Grid directions for the expectation over the sphere.
-const GRID: usize = 400;
+/// Points of the quadrature rule for the mean over the sphere (exact here: see
+/// [`crate::sphere_rule`]).
+const GRID: usize = 6;
 
 /// The predicted full-sphere vector error ε of `calibration` fitted to `samples`, or
 /// `None` when the data do not determine the nine parameters at all.
@@ -58,7 +60,7 @@ fn projected_sensitivity(a: &Matrix3<f64>) -> M9 {
     let mut btb = SMatrix::<f64, 4, 4>::zeros();
     let mut btd = SMatrix::<f64, 4, 9>::zeros();
     let mut dtd = M9::zeros();
-    for u in crate::sphere_grid(GRID) {
+    for u in crate::sphere_rule() {
         let x = a_inv * u;
         // ∂δc/∂θ, θ = (b, a11, a22, a33, a23, a13, a12), in the order of the refinement.
         let mut d = SMatrix::<f64, 3, 9>::zeros();

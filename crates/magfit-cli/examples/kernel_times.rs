@@ -1,0 +1,62 @@
+//! In-process kernel times for `bench/compare`: the same kernels as
+//! `bench/python/magfit_ref.py time`, timed the same way (mean of REPS calls after one
+//! warm-up call). Not a criterion benchmark: its job is one comparable number per kernel.
+//!
+//! `cargo run --release -p magfit-cli --example kernel_times -- FILE REPS`
+
+use magfit::judge::{fisher, hull, judge, JudgeOptions};
+use magfit::{fit, FitOptions};
+use std::hint::black_box;
+use std::time::Instant;
+
+fn time(reps: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        f();
+    }
+    t0.elapsed().as_secs_f64() / reps as f64
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let (path, reps) = (&args[1], args[2].parse::<usize>().expect("REPS"));
+    let samples = magfit_cli::input::read(path, None).expect("readable input").points;
+    let cal = fit(&samples, &FitOptions::default()).expect("fittable input").calibration;
+    let closed = FitOptions { refine: false, ..FitOptions::default() };
+    let options = JudgeOptions::default();
+    let kernels: [(&str, f64); 5] = [
+        (
+            "ellipsoid_closed",
+            time(reps, || {
+                let _ = black_box(fit(black_box(&samples), &closed));
+            }),
+        ),
+        (
+            "fit_refined",
+            time(reps, || {
+                let _ = black_box(fit(black_box(&samples), &FitOptions::default()));
+            }),
+        ),
+        (
+            "hull",
+            time(reps, || {
+                let _ = black_box(hull::hull_volume(black_box(&samples)));
+            }),
+        ),
+        (
+            "information_prediction",
+            time(reps, || {
+                let _ = black_box(fisher::predicted_error(&samples, &cal));
+            }),
+        ),
+        (
+            "fit_refine_and_judge",
+            time(reps, || {
+                let _ = black_box(judge(black_box(&samples), &options));
+            }),
+        ),
+    ];
+    let body: Vec<String> = kernels.iter().map(|(k, t)| format!("\"{k}\": {t:e}")).collect();
+    println!("{{{}}}", body.join(", "));
+}
