@@ -16,7 +16,7 @@ pub struct Cli {
 pub enum Command {
     /// Fit a calibration (offset, matrix, field) to raw samples.
     #[command(after_help = concat!(
-        "Example:\n  magfit fit tests/data/real/hamagure_set1/data-set_1.csv --format json -o cal.json\n\n",
+        "Examples:\n  magfit fit tests/data/real/hamagure_set1/data-set_1.csv --format json -o cal.json\n  magfit fit tests/data/real/hamagure_set1/data-set_1.csv --format c > mag_calibration.h\n\n",
         "calibrated = matrix · (raw − offset); matrix symmetric positive definite, determinant 1 unless --field is given.\n\n",
         "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
     ))]
@@ -53,6 +53,14 @@ pub enum Command {
         "Exit codes: 0 success; 2 bad arguments."
     ))]
     TuneFuzzy(TuneArgs),
+    /// Write a self-contained HTML report: verdict, calibration, plots of the data.
+    #[command(after_help = concat!(
+        "Example:\n  magfit report tests/data/real/hamagure_set2/data-set_2.csv --window 2000 -o report.html\n\n",
+        "The report needs no network: styles and SVG plots are inside the file. --svg DIR also writes\n",
+        "each plot as its own SVG file.\n\n",
+        "Exit codes: 0 the report was written (whatever the verdict); 2 bad input or bad arguments."
+    ))]
+    Report(ReportArgs),
     /// Simulate raw samples of the paper's error model (eq. 1).
     #[command(after_help = concat!(
         "Example:\n  magfit simulate --coverage cap:60 --random-distortion --seed 3 --truth truth.json > cap.csv\n\n",
@@ -88,6 +96,17 @@ pub enum Format {
     Json,
 }
 
+/// `magfit fit` can also print the calibration as source code for a firmware.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FitFormat {
+    Text,
+    Json,
+    /// A C header: `static const float` offset and matrix.
+    C,
+    /// Rust constants.
+    Rust,
+}
+
 #[derive(Args, Debug)]
 pub struct FitArgs {
     #[command(flatten)]
@@ -102,9 +121,9 @@ pub struct FitArgs {
     /// Known field strength in input units: scale the matrix so |calibrated| equals it.
     #[arg(long, value_name = "F")]
     pub field: Option<f64>,
-    /// Output format on standard output.
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    pub format: Format,
+    /// Output format on standard output: text, json, or c / rust source for a firmware.
+    #[arg(long, value_enum, default_value_t = FitFormat::Text)]
+    pub format: FitFormat,
     /// Also write the result as JSON to this file (readable by `magfit apply`).
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
@@ -181,6 +200,26 @@ pub struct TuneArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Where to write the HTML report.
+    #[arg(short, long, value_name = "FILE", default_value = "report.html")]
+    pub output: PathBuf,
+    /// Also judge consecutive windows of N samples.
+    #[arg(long, value_name = "N")]
+    pub window: Option<usize>,
+    /// Known field strength in input units.
+    #[arg(long, value_name = "F")]
+    pub field: Option<f64>,
+    /// Also write each plot as an SVG file into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub svg: Option<PathBuf>,
+    #[command(flatten)]
+    pub judge: JudgeFlags,
 }
 
 #[derive(Args, Debug)]

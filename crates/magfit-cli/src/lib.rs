@@ -10,3 +10,4 @@ pub mod error;
 pub mod input;
 pub mod output;
 pub mod plot;
+pub mod report;

@@ -16,6 +16,7 @@ fn main() -> ExitCode {
             commands::judge::run(a).map(|(t, accept)| (t, if accept { EXIT_OK } else { EXIT_REJECT }))
         }
         args::Command::Experiment(a) => commands::experiment::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Report(a) => commands::report::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Evaluate(a) => commands::evaluate::run(a).map(|t| (t, EXIT_OK)),
         args::Command::TuneFuzzy(a) => commands::tune::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Simulate(a) => commands::simulate::run(a).map(|t| (t, EXIT_OK)),

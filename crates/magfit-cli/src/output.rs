@@ -75,6 +75,80 @@ impl FitReport {
         serde_json::to_string_pretty(self).expect("plain data serialises") + "\n"
     }
 
+    /// A C header for a firmware.
+    pub fn c_header(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "/* Magnetometer calibration by magfit {} from {} ({} samples, model {}).",
+            env!("CARGO_PKG_VERSION"),
+            comment_safe(&self.source),
+            self.samples,
+            self.model
+        );
+        let _ = writeln!(
+            s,
+            " * Units: those of the input ({}). Field strength after calibration: {:.9}.",
+            self.columns.iter().map(|c| comment_safe(c)).collect::<Vec<_>>().join(", "),
+            self.field
+        );
+        let _ = writeln!(
+            s,
+            " * Residual: {:.3} % of the field RMS. Verdict on the data: {:?}.",
+            self.residual_rms * 100.0,
+            self.verdict
+        );
+        let _ = writeln!(s, " *");
+        let _ = writeln!(s, " * Apply to each raw reading r[3]:");
+        let _ = writeln!(s, " *   for (int i = 0; i < 3; i++)");
+        let _ = writeln!(s, " *     c[i] = MAG_MATRIX[i][0] * (r[0] - MAG_OFFSET[0])");
+        let _ = writeln!(s, " *          + MAG_MATRIX[i][1] * (r[1] - MAG_OFFSET[1])");
+        let _ = writeln!(s, " *          + MAG_MATRIX[i][2] * (r[2] - MAG_OFFSET[2]);");
+        let _ = writeln!(s, " */");
+        let _ = writeln!(s, "#ifndef MAGFIT_CALIBRATION_H\n#define MAGFIT_CALIBRATION_H\n");
+        let _ = writeln!(s, "static const float MAG_OFFSET[3] = {{{}}};", self.offset.map(cfloat).join(", "));
+        let _ = writeln!(s, "static const float MAG_MATRIX[3][3] = {{");
+        for r in &self.matrix {
+            let _ = writeln!(s, "    {{{}}},", r.map(cfloat).join(", "));
+        }
+        let _ = writeln!(s, "}};");
+        let _ = writeln!(s, "static const float MAG_FIELD = {};", cfloat(self.field));
+        let _ = writeln!(s, "\n#endif /* MAGFIT_CALIBRATION_H */");
+        s
+    }
+
+    /// Rust constants for a firmware.
+    pub fn rust_source(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "// Magnetometer calibration by magfit {} from {} ({} samples, model {}).",
+            env!("CARGO_PKG_VERSION"),
+            comment_safe(&self.source),
+            self.samples,
+            self.model
+        );
+        let _ = writeln!(
+            s,
+            "// Units: those of the input. Residual {:.3} % of the field RMS; verdict on the data: {:?}.",
+            self.residual_rms * 100.0,
+            self.verdict
+        );
+        let _ = writeln!(
+            s,
+            "// Apply: calibrated[i] = sum over j of MAG_MATRIX[i][j] * (raw[j] - MAG_OFFSET[j])."
+        );
+        let _ = writeln!(s, "pub const MAG_OFFSET: [f32; 3] = [{}];", self.offset.map(rfloat).join(", "));
+        let _ = writeln!(s, "pub const MAG_MATRIX: [[f32; 3]; 3] = [");
+        for r in &self.matrix {
+            let _ = writeln!(s, "    [{}],", r.map(rfloat).join(", "));
+        }
+        let _ = writeln!(s, "];");
+        let _ = writeln!(s, "/// Calibrated field magnitude, input units.");
+        let _ = writeln!(s, "pub const MAG_FIELD: f32 = {};", rfloat(self.field));
+        s
+    }
+
     pub fn text(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "{}: {} samples, columns {}", self.source, self.samples, self.columns.join(", "));
@@ -105,6 +179,21 @@ impl FitReport {
         verdict_text(&mut s, self.verdict, &self.reasons, &self.missing_directions);
         s
     }
+}
+
+/// A C `float` literal with the precision a float holds.
+fn cfloat(x: f64) -> String {
+    format!("{x:.9e}f")
+}
+
+/// A Rust `f32` literal.
+fn rfloat(x: f64) -> String {
+    format!("{x:.9e}")
+}
+
+/// Text safe inside a C or Rust comment: no comment terminators, no line breaks.
+fn comment_safe(s: &str) -> String {
+    s.replace("*/", "* /").replace(['\n', '\r'], " ")
 }
 
 fn num(x: f64) -> String {
@@ -189,7 +278,7 @@ pub struct JudgeReport {
     pub windows: Vec<JudgementJson>,
 }
 
-fn verdict_word(v: Verdict) -> &'static str {
+pub fn verdict_word(v: Verdict) -> &'static str {
     match v {
         Verdict::Accept => "ACCEPT",
         Verdict::Reject => "REJECT",

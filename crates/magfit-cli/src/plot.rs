@@ -63,9 +63,10 @@ pub fn per_group(title: &str, series: &[Series<'_>], labels: &[String], limits: 
             let _ = chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())));
         }
         let top = lo * 1.6;
-        let _ = chart.draw_series(labels.iter().enumerate().map(|(i, l)| {
-            Text::new(format!("label {l}"), ((i + 1) as f64 - 0.3, top), ("sans-serif", 12).into_font())
-        }));
+        let _ =
+            chart.draw_series(labels.iter().enumerate().map(|(i, l)| {
+                Text::new(l.clone(), ((i + 1) as f64 - 0.3, top), ("sans-serif", 12).into_font())
+            }));
         let _ = chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -79,4 +80,192 @@ pub fn per_group(title: &str, series: &[Series<'_>], labels: &[String], limits: 
 
 fn svg_fallback(title: &str) -> String {
     format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"820\" height=\"60\"><text x=\"10\" y=\"30\">{title}: no data</text></svg>")
+}
+
+/// At most this many points per scatter plot: enough to see the shape, small enough that
+/// a report of a million samples stays a few megabytes.
+const MAX_POINTS: usize = 3000;
+
+fn thin<T: Copy>(v: &[T]) -> impl Iterator<Item = T> + '_ {
+    v.iter().step_by(v.len().div_ceil(MAX_POINTS).max(1)).copied()
+}
+
+/// One projection panel: points and an outline.
+pub struct Panel {
+    pub title: String,
+    pub points: Vec<(f64, f64)>,
+    pub outline: Vec<(f64, f64)>,
+    pub colour: RGBColor,
+}
+
+/// Raw and calibrated points in the three projections, each with its fitted outline:
+/// a grid of `columns` panels per row, equal scales on both axes.
+pub fn projections(panels: &[Panel], columns: usize) -> String {
+    let rows = panels.len().div_ceil(columns);
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (330 * columns as u32, 330 * rows as u32)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        for (area, panel) in root.split_evenly((rows, columns)).iter().zip(panels) {
+            let all = panel.points.iter().chain(&panel.outline);
+            let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
+            for &(x, y) in all {
+                lo = (lo.0.min(x), lo.1.min(y));
+                hi = (hi.0.max(x), hi.1.max(y));
+            }
+            if !lo.0.is_finite() {
+                continue;
+            }
+            // Equal scales: a circle must look like one.
+            let half = 0.55 * (hi.0 - lo.0).max(hi.1 - lo.1).max(f64::MIN_POSITIVE);
+            let (cx, cy) = (0.5 * (lo.0 + hi.0), 0.5 * (lo.1 + hi.1));
+            let Ok(mut chart) = ChartBuilder::on(area)
+                .caption(&panel.title, ("sans-serif", 14))
+                .margin(8)
+                .x_label_area_size(24)
+                .y_label_area_size(44)
+                .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
+            else {
+                continue;
+            };
+            let _ = chart.configure_mesh().x_labels(5).y_labels(5).light_line_style(WHITE).draw();
+            let colour = panel.colour;
+            let _ =
+                chart.draw_series(thin(&panel.points).map(|p| Circle::new(p, 1, colour.mix(0.5).filled())));
+            let mut outline = panel.outline.clone();
+            if let Some(&first) = outline.first() {
+                outline.push(first);
+            }
+            let _ = chart.draw_series(LineSeries::new(outline, BLACK.stroke_width(2)));
+        }
+        let _ = root.present();
+    }
+    svg
+}
+
+/// A missing region to mark on the coverage map.
+pub struct Mark {
+    pub phi: f64,
+    pub theta: f64,
+    pub label: String,
+}
+
+/// The paper's Fig. 1: the φ–θ plane cut into 10° × 10° bins, empty bins shaded, samples
+/// as dots, the centres of the largest empty regions marked.
+pub fn coverage_map(occupied: &[bool], points: &[(f64, f64)], marks: &[Mark]) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (820, 440)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption("Sample directions in the φ–θ plane (grey: empty 10° bins)", ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(-180f64..180f64, -90f64..90f64)
+        else {
+            return svg_fallback("coverage");
+        };
+        let _ = chart.configure_mesh().x_desc("φ (°)").y_desc("θ (°)").x_labels(13).y_labels(7).draw();
+        let _ = chart.draw_series(occupied.iter().enumerate().filter(|(_, o)| !**o).map(|(k, _)| {
+            let (i, j) = ((k % 36) as f64, (k / 36) as f64);
+            let x0 = -180.0 + 10.0 * i;
+            let y0 = -90.0 + 10.0 * j;
+            Rectangle::new([(x0, y0), (x0 + 10.0, y0 + 10.0)], RGBColor(200, 200, 200).filled())
+        }));
+        let _ = chart.draw_series(thin(points).map(|p| Circle::new(p, 1, RGBColor(30, 90, 200).filled())));
+        for m in marks {
+            let _ = chart.draw_series(std::iter::once(Cross::new((m.phi, m.theta), 8, RED.stroke_width(3))));
+            let _ = chart.draw_series(std::iter::once(Text::new(
+                m.label.clone(),
+                (m.phi + 4.0, m.theta + 4.0),
+                ("sans-serif", 14).into_font().color(&RED),
+            )));
+        }
+        let _ = root.present();
+    }
+    svg
+}
+
+/// Histograms of |B| / mean |B| before and after calibration.
+pub fn magnitude_histogram(before: &[f64], after: &[f64]) -> String {
+    const BINS: usize = 60;
+    let (lo, hi) = (0.5, 1.5);
+    let count = |v: &[f64]| {
+        let mut c = vec![0usize; BINS];
+        for &x in v {
+            let k = ((x - lo) / (hi - lo) * BINS as f64).floor();
+            if (0.0..BINS as f64).contains(&k) {
+                c[k as usize] += 1;
+            }
+        }
+        c
+    };
+    let (cb, ca) = (count(before), count(after));
+    let top = cb.iter().chain(&ca).copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (820, 360)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption("|B| relative to its mean, before and after calibration", ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, 0f64..top)
+        else {
+            return svg_fallback("histogram");
+        };
+        let _ = chart.configure_mesh().x_desc("|B| / mean |B|").y_desc("samples").draw();
+        let width = (hi - lo) / BINS as f64;
+        for (counts, colour, name) in
+            [(&cb, RGBColor(200, 40, 40), "before (raw)"), (&ca, RGBColor(30, 90, 200), "after")]
+        {
+            let _ = chart
+                .draw_series(counts.iter().enumerate().map(|(k, &c)| {
+                    let x0 = lo + k as f64 * width;
+                    Rectangle::new([(x0, 0.0), (x0 + width, c as f64)], colour.mix(0.45).filled())
+                }))
+                .map(|s| {
+                    s.label(name).legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.mix(0.45).filled())
+                    })
+                });
+        }
+        let _ = chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw();
+        let _ = root.present();
+    }
+    svg
+}
+
+/// Firing strength of each of the 27 rules.
+pub fn rule_firing(labels: &[String], firing: &[f64]) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (820, 360)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let top = firing.iter().copied().fold(0.0f64, f64::max).max(1e-6) * 1.1;
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption("Firing strength of the 27 rules (X Y Z → error)", ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(70)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0f64..firing.len() as f64, 0f64..top)
+        else {
+            return svg_fallback("rules");
+        };
+        let _ = chart
+            .configure_mesh()
+            .x_labels(firing.len())
+            .x_label_formatter(&|x| labels.get(*x as usize).cloned().unwrap_or_default())
+            .x_label_style(("sans-serif", 11).into_font().transform(FontTransform::Rotate90))
+            .y_desc("firing strength")
+            .draw();
+        let _ = chart.draw_series(firing.iter().enumerate().map(|(k, &w)| {
+            Rectangle::new([(k as f64 + 0.1, 0.0), (k as f64 + 0.9, w)], RGBColor(120, 60, 170).filled())
+        }));
+        let _ = root.present();
+    }
+    svg
 }

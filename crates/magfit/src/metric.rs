@@ -34,6 +34,15 @@ impl Distortion {
         self.w * u * self.field + self.offset
     }
 
+    /// The distortion that `calibration` undoes exactly (up to a rotation): the reference
+    /// against which another calibration of the same sensor is compared when there is no
+    /// truth, e.g. a window's fit against the whole file's.
+    pub fn undone_by(calibration: &Calibration) -> Distortion {
+        let shape = calibration.matrix / calibration.field;
+        let w = shape.try_inverse().unwrap_or_else(Matrix3::identity);
+        Distortion { field: 1.0, w, offset: calibration.offset }
+    }
+
     /// The exact calibration that undoes this distortion: `matrix = (W Wᵀ)^(−1/2)`
     /// scaled to determinant 1, so that `matrix · W` is a rotation times a scale.
     pub fn exact_calibration(&self) -> Calibration {
@@ -150,6 +159,14 @@ mod tests {
         let dense =
             sqrt(grid.iter().zip(&c).map(|(u, c)| (c * t - q * u).norm_squared()).sum::<f64>() / 20_000.0);
         assert!((dense / exact - 1.0).abs() < 1e-3, "{dense} vs {exact}");
+    }
+
+    #[test]
+    fn a_calibration_does_not_differ_from_itself() {
+        let w = Matrix3::new(1.3, 0.1, 0.0, 0.1, 0.8, 0.02, 0.0, 0.02, 1.1);
+        let truth = Distortion { field: 48.0, w, offset: Vector3::new(1.0, 2.0, 3.0) };
+        let cal = truth.exact_calibration();
+        assert!(vector_error(&cal, &Distortion::undone_by(&cal)) < 1e-12);
     }
 
     #[test]

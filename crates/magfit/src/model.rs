@@ -70,6 +70,40 @@ impl Calibration {
     pub fn apply(&self, raw: &Vector3<f64>) -> Vector3<f64> {
         self.matrix * (raw - self.offset)
     }
+
+    /// The outline, in raw coordinates, of the ellipsoid this calibration maps onto the
+    /// sphere of radius `field`, seen along the third axis: the shadow it casts on the
+    /// plane of axes `i` and `j` (0 = x, 1 = y, 2 = z), as `points` points.
+    ///
+    /// The shadow of `{d : dᵀMd ≤ 1}` on a plane is the ellipse `pᵀ(P M⁻¹ Pᵀ)⁻¹p ≤ 1`.
+    ///
+    /// ```
+    /// use magfit::Calibration;
+    /// use nalgebra::{Matrix3, Vector3};
+    ///
+    /// // Readings on a sphere of radius 2 about (1, 0, 0): its outline is that circle.
+    /// let cal = Calibration::new(Vector3::new(1.0, 0.0, 0.0), Matrix3::identity(), 2.0)?;
+    /// for (x, y) in cal.outline(0, 1, 8) {
+    ///     assert!((((x - 1.0).powi(2) + y * y).sqrt() - 2.0).abs() < 1e-12);
+    /// }
+    /// # Ok::<(), magfit::Error>(())
+    /// ```
+    pub fn outline(&self, i: usize, j: usize, points: usize) -> alloc::vec::Vec<(f64, f64)> {
+        let shape = self.matrix / self.field;
+        let m_inv = (shape.transpose() * shape).try_inverse().unwrap_or_else(Matrix3::identity);
+        let (a, b, c) = (m_inv[(i, i)], m_inv[(i, j)], m_inv[(j, j)]);
+        // Cholesky of [[a, b], [b, c]].
+        let l11 = crate::math::sqrt(a.max(0.0));
+        let l21 = if l11 > 0.0 { b / l11 } else { 0.0 };
+        let l22 = crate::math::sqrt((c - l21 * l21).max(0.0));
+        (0..points)
+            .map(|k| {
+                let t = 2.0 * core::f64::consts::PI * k as f64 / points.max(1) as f64;
+                let (u, v) = (crate::math::cos(t), crate::math::sin(t));
+                (self.offset[i] + l11 * u, self.offset[j] + l21 * u + l22 * v)
+            })
+            .collect()
+    }
 }
 
 /// The serde form: plain arrays, `matrix` as rows.

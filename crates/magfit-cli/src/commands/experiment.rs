@@ -104,7 +104,7 @@ pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
             j.label
         );
     }
-    let labels: Vec<String> = e.groups.iter().map(|g| u8::from(g.label).to_string()).collect();
+    let labels: Vec<String> = e.groups.iter().map(|g| format!("label {}", u8::from(g.label))).collect();
     let svg = per_group(
         "Actual and predicted error per group (label 1 = reasonable, MSE < 0.02)",
         &[

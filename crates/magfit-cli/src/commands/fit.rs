@@ -1,4 +1,4 @@
-use crate::args::{FitArgs, Format, ModelArg};
+use crate::args::{FitArgs, FitFormat, ModelArg};
 use crate::error::CliError;
 use crate::input;
 use crate::output::FitReport;
@@ -27,7 +27,9 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         super::write_file(path, &report.json())?;
     }
     Ok(match args.format {
-        Format::Text => report.text(),
-        Format::Json => report.json(),
+        FitFormat::Text => report.text(),
+        FitFormat::Json => report.json(),
+        FitFormat::C => report.c_header(),
+        FitFormat::Rust => report.rust_source(),
     })
 }

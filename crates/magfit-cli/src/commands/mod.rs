@@ -5,6 +5,7 @@ pub mod evaluate;
 pub mod experiment;
 pub mod fit;
 pub mod judge;
+pub mod report;
 pub mod simulate;
 pub mod tune;
 

@@ -75,8 +75,9 @@ pub fn indices(samples: &[Vector3<f64>], centre: &Vector3<f64>, normalisation: N
     }
 }
 
-/// X: the number of 10° × 10° bins of `φ ∈ [−180°, 180°)`, `θ ∈ [−90°, 90°]` with no sample.
-pub fn empty_bins(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> usize {
+/// Which of the 648 φ–θ bins hold a sample (row-major: θ rows from −90°, φ columns from
+/// −180°), with angles about `centre`.
+pub fn occupancy(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS] {
     // φ bins by diamond angle, θ bins by sin θ = z/r: exact, and no trigonometry per sample.
     let phi_bins = crate::math::AzimuthBins::new(36);
     let sin_theta: [f64; 17] =
@@ -92,7 +93,19 @@ pub fn empty_bins(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> usize {
         let j = sin_theta.partition_point(|&s| s <= d.z / r);
         occupied[j * 36 + i] = true;
     }
-    occupied.iter().filter(|&&o| !o).count()
+    occupied
+}
+
+/// The paper's spherical angles of a direction, degrees: `φ ∈ [−180, 180)` (azimuth from
+/// +x), `θ ∈ [−90, 90]` (elevation).
+pub fn spherical(d: &Vector3<f64>) -> (f64, f64) {
+    let r = d.norm().max(f64::MIN_POSITIVE);
+    (libm::atan2(d.y, d.x).to_degrees(), libm::asin((d.z / r).clamp(-1.0, 1.0)).to_degrees())
+}
+
+/// X: the number of 10° × 10° bins of `φ ∈ [−180°, 180°)`, `θ ∈ [−90°, 90°]` with no sample.
+pub fn empty_bins(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> usize {
+    occupancy(samples, centre).iter().filter(|&&o| !o).count()
 }
 
 /// Y: `Σ (max h_i − min h_i)` over the three axes.

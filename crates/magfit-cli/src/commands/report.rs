@@ -1,0 +1,305 @@
+use crate::args::ReportArgs;
+use crate::error::CliError;
+use crate::input;
+use crate::output::{verdict_word, JudgementJson};
+use crate::plot::{self, Mark, Panel, Series};
+use crate::report::{escape, Html};
+use magfit::judge::coverage::axis_label;
+use magfit::judge::indices::{occupancy, spherical};
+use magfit::judge::rules::{self, LEVELS, PAPER_RULES};
+use magfit::judge::{judge_fit, judge_window, window_ranges, Verdict};
+use magfit::{vector_error, Calibration, Distortion, FitOptions};
+use plotters::style::RGBColor;
+use rayon::prelude::*;
+use std::fmt::Write;
+
+fn pct(x: f64) -> String {
+    if x >= 10.0 {
+        ">1000 %".into()
+    } else {
+        format!("{:.2} %", x * 100.0)
+    }
+}
+
+fn spread(v: &[f64]) -> f64 {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt() / mean
+}
+
+pub fn run(args: &ReportArgs) -> Result<String, CliError> {
+    let columns = super::columns(&args.input)?;
+    let options = super::judge_options(&args.judge, args.field)?;
+    if args.window == Some(0) {
+        return Err(CliError::input("--window", None, "must be at least 1".into()));
+    }
+    let samples = input::read(&args.input.file, columns.as_ref())?;
+    let points = &samples.points;
+    let fitted = magfit::fit(points, &FitOptions { field: args.field, ..FitOptions::default() })
+        .map_err(|e| CliError::input(&samples.source, None, e.to_string()))?;
+    let cal = fitted.calibration;
+    let overall = judge_fit(points, Ok(fitted.clone()), &options);
+    let windows: Vec<_> = match args.window {
+        Some(n) => window_ranges(points.len(), n)
+            .par_iter()
+            .map(|&(s, e)| judge_window(points, s, e, Some(&cal), &options))
+            .collect(),
+        None => Vec::new(),
+    };
+
+    let mut html = Html::new(&format!("magfit report: {}", samples.source));
+    let mut svgs: Vec<(&str, String)> = Vec::new();
+    let j = JudgementJson::new(&overall);
+
+    // Verdict first: what a person came for.
+    let class = if overall.verdict == Verdict::Accept { "accept" } else { "reject" };
+    let mut v = format!(
+        "<div id=\"verdict\" class=\"verdict {class}\">{} — {} samples of {}</div>\n<ul id=\"reasons\">",
+        verdict_word(overall.verdict),
+        points.len(),
+        escape(&samples.source)
+    );
+    for r in &j.reasons {
+        let _ = write!(v, "<li>{}</li>", escape(r));
+    }
+    v.push_str("</ul>");
+    if !j.missing_directions.is_empty() {
+        v.push_str("<p>Missing directions (sensor frame):</p><ul id=\"missing\">");
+        for m in &j.missing_directions {
+            let d = m.direction;
+            let _ = write!(v, "<li>({:+.2}, {:+.2}, {:+.2}): {}</li>", d[0], d[1], d[2], escape(&m.advice));
+        }
+        v.push_str("</ul>");
+    }
+    html.raw(&v);
+
+    // The calibration, and the residual before and after.
+    html.section("calibration", "Calibration");
+    html.text(&format!(
+        "calibrated = matrix · (raw − offset), in the input's units (columns {}). Model {}, {}.",
+        samples.columns.join(", "),
+        fitted.model.name(),
+        if fitted.refined { "geometrically refined" } else { "closed form" }
+    ));
+    let m = cal.matrix;
+    html.table(
+        "calibration",
+        &["", "x", "y", "z"],
+        &[
+            vec![
+                "offset".into(),
+                format!("{:.6}", cal.offset.x),
+                format!("{:.6}", cal.offset.y),
+                format!("{:.6}", cal.offset.z),
+            ],
+            vec![
+                "matrix row 1".into(),
+                format!("{:.6}", m[(0, 0)]),
+                format!("{:.6}", m[(0, 1)]),
+                format!("{:.6}", m[(0, 2)]),
+            ],
+            vec![
+                "matrix row 2".into(),
+                format!("{:.6}", m[(1, 0)]),
+                format!("{:.6}", m[(1, 1)]),
+                format!("{:.6}", m[(1, 2)]),
+            ],
+            vec![
+                "matrix row 3".into(),
+                format!("{:.6}", m[(2, 0)]),
+                format!("{:.6}", m[(2, 1)]),
+                format!("{:.6}", m[(2, 2)]),
+            ],
+        ],
+    );
+    let raw_mag: Vec<f64> = points.iter().map(|h| h.norm()).collect();
+    let cal_mag: Vec<f64> = points.iter().map(|h| cal.apply(h).norm()).collect();
+    html.table(
+        "residual",
+        &["", "value"],
+        &[
+            vec!["field (mean |calibrated|)".into(), format!("{:.6}", cal.field)],
+            vec!["spread of |B| before (std / mean of |raw|)".into(), pct(spread(&raw_mag))],
+            vec!["residual after (RMS of |calibrated| / field − 1)".into(), pct(fitted.residual_rms)],
+            vec!["predicted full-sphere error".into(), j.predicted_error.map_or("undetermined".into(), pct)],
+            vec!["the paper's fuzzy prediction".into(), pct(j.fuzzy_error)],
+        ],
+    );
+    for w in &fitted.warnings {
+        html.text(&format!("Warning: {w}"));
+    }
+
+    // Projections with outlines.
+    html.section("projections", "Raw and calibrated samples");
+    let planes = [(0, 1, "xy"), (1, 2, "yz"), (0, 2, "xz")];
+    let sphere = Calibration::identity(cal.field);
+    let calibrated: Vec<_> = points.iter().map(|h| cal.apply(h)).collect();
+    let mut panels = Vec::new();
+    for (i, k, name) in planes {
+        panels.push(Panel {
+            title: format!("raw, {name}"),
+            points: points.iter().map(|h| (h[i], h[k])).collect(),
+            outline: cal.outline(i, k, 200),
+            colour: RGBColor(200, 40, 40),
+        });
+    }
+    for (i, k, name) in planes {
+        panels.push(Panel {
+            title: format!("calibrated, {name}"),
+            points: calibrated.iter().map(|c| (c[i], c[k])).collect(),
+            outline: sphere.outline(i, k, 200),
+            colour: RGBColor(30, 90, 200),
+        });
+    }
+    let svg = plot::projections(&panels, 3);
+    html.figure("fig-projections", &svg, "Top: raw samples with the outline of the fitted ellipsoid. Bottom: calibrated samples with the circle of radius `field`.");
+    svgs.push(("projections", svg));
+
+    // Coverage: the paper's Fig. 1 and the equal-area share.
+    html.section("coverage", "Coverage of the sphere");
+    let occupied = occupancy(points, &cal.offset);
+    let angles: Vec<(f64, f64)> = points.iter().map(|h| spherical(&(h - cal.offset))).collect();
+    let marks: Vec<Mark> = overall
+        .missing_directions
+        .iter()
+        .map(|m| {
+            let (phi, theta) = spherical(&m.direction);
+            Mark { phi, theta, label: axis_label(&m.direction) }
+        })
+        .collect();
+    let svg = plot::coverage_map(&occupied, &angles, &marks);
+    html.figure(
+        "fig-coverage",
+        &svg,
+        &format!(
+            "X = {} of 648 bins empty. Equal-area coverage: {:.0} % of 100 cells hold a calibrated direction. Red crosses: centres of the largest empty regions.",
+            j.x_empty_bins,
+            j.coverage * 100.0
+        ),
+    );
+    svgs.push(("coverage", svg));
+
+    // |B| before and after.
+    html.section("histogram", "Field magnitude before and after");
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (mr, mc) = (mean(&raw_mag), mean(&cal_mag));
+    let svg = plot::magnitude_histogram(
+        &raw_mag.iter().map(|x| x / mr).collect::<Vec<_>>(),
+        &cal_mag.iter().map(|x| x / mc).collect::<Vec<_>>(),
+    );
+    html.figure("fig-histogram", &svg, "A calibrated sensor reads the same |B| in every orientation: the blue histogram should be one narrow peak at 1.");
+    svgs.push(("histogram", svg));
+
+    // Windows.
+    if !windows.is_empty() {
+        html.section("windows", "Windows");
+        let reference = Distortion::undone_by(&cal);
+        let against: Vec<Option<f64>> = windows
+            .iter()
+            .map(|w| w.fit.as_ref().ok().map(|f| vector_error(&f.calibration, &reference)))
+            .collect();
+        let rows: Vec<Vec<String>> = windows
+            .iter()
+            .zip(&against)
+            .map(|(w, a)| {
+                vec![
+                    format!("{}–{}", w.start, w.end),
+                    format!("{:.3}", w.indices.x_norm),
+                    format!("{:.3}", w.indices.y_norm),
+                    format!("{:.3}", w.indices.z_norm),
+                    pct(w.fuzzy_error),
+                    w.predicted_error.map_or("undetermined".into(), pct),
+                    a.map_or("no fit".into(), pct),
+                    format!("{:.0} %", w.coverage * 100.0),
+                    verdict_word(w.verdict).into(),
+                ]
+            })
+            .collect();
+        html.table(
+            "windows",
+            &["samples", "X", "Y", "Z", "fuzzy", "predicted", "vs whole file", "coverage", "verdict"],
+            &rows,
+        );
+        let labels: Vec<String> = windows
+            .iter()
+            .map(|w| if w.verdict == Verdict::Accept { "A".into() } else { "R".into() })
+            .collect();
+        let svg = plot::per_group(
+            "Per window: predicted error and the error against the whole file's calibration",
+            &[
+                Series { name: "vs whole file", values: against.clone(), colour: RGBColor(0, 0, 0) },
+                Series {
+                    name: "fuzzy (paper)",
+                    values: windows.iter().map(|w| Some(w.fuzzy_error)).collect(),
+                    colour: RGBColor(200, 40, 40),
+                },
+                Series {
+                    name: "information-based",
+                    values: windows.iter().map(|w| w.predicted_error).collect(),
+                    colour: RGBColor(30, 90, 200),
+                },
+            ],
+            &labels,
+            &[("max error", options.max_error)],
+        );
+        html.figure("fig-windows", &svg, "As the paper's Fig. 5. With real data the true error is unknown; each window's calibration is compared with the whole file's instead. Labels: A accept, R reject.");
+        svgs.push(("windows", svg));
+    }
+
+    // The fuzzy system: inputs, memberships, and which rules fired.
+    html.section("fuzzy", "The paper's fuzzy system");
+    let system = rules::paper_system();
+    let inputs = [("X (empty bins)", j.x_norm), ("Y (axis span)", j.y_norm), ("Z (hull volume)", j.z_norm)];
+    let rows: Vec<Vec<String>> = inputs
+        .iter()
+        .zip(&system.inputs)
+        .map(|((name, x), sets)| {
+            let mut row = vec![name.to_string(), format!("{x:.3}")];
+            row.extend(sets.iter().map(|s| format!("{:.3}", s.degree(*x))));
+            row
+        })
+        .collect();
+    html.table("fuzzy-inputs", &["input", "normalised", "μ S", "μ M", "μ L"], &rows);
+    let labels: Vec<String> = system
+        .rules
+        .iter()
+        .map(|r| {
+            let l: String = r.antecedent.iter().map(|s| s.map_or("*", |k| LEVELS[k])).collect();
+            format!("{l}→{}", LEVELS[r.consequent])
+        })
+        .collect();
+    let svg = plot::rule_firing(&labels, &overall.rule_firing);
+    html.figure(
+        "fig-rules",
+        &svg,
+        &format!("Output: fuzzy error {} (a prediction of the full-sphere error ε).", pct(j.fuzzy_error)),
+    );
+    svgs.push(("rules", svg));
+    let mut fired: Vec<(usize, f64)> =
+        overall.rule_firing.iter().copied().enumerate().filter(|(_, w)| *w > 1e-3).collect();
+    fired.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let rows: Vec<Vec<String>> = fired
+        .iter()
+        .map(|&(k, w)| {
+            let levels = [k / 9, (k / 3) % 3, k % 3];
+            let paper = PAPER_RULES
+                .iter()
+                .position(|(l, _)| *l == levels)
+                .map_or(String::new(), |p| format!("rule {}", p + 1));
+            vec![labels[k].clone(), format!("{w:.3}"), paper]
+        })
+        .collect();
+    html.table("fuzzy-rules", &["rule (X Y Z → error)", "firing strength", "in the paper"], &rows);
+    html.text("Rules: S small, M middle, L large. The paper gives nine of the 27; the rest follow its monotone logic (see README).");
+
+    let text = html.finish();
+    super::write_file(&args.output, &text)?;
+    if let Some(dir) = &args.svg {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::input(&dir.display().to_string(), None, format!("cannot create: {e}")))?;
+        for (name, svg) in &svgs {
+            super::write_file(&dir.join(format!("{name}.svg")), svg)?;
+        }
+    }
+    Ok(format!("{}: {} — wrote {}\n", samples.source, verdict_word(overall.verdict), args.output.display()))
+}
