@@ -15,6 +15,9 @@ use std::io::{BufRead, BufReader, Read};
 /// yet small enough that squares and sums of squares stay finite.
 const MAX_VALUE: f64 = 1e15;
 
+/// Files at least this large show a progress bar while being read (on a terminal).
+const LARGE_FILE: u64 = 64 << 20;
+
 /// Which three columns hold x, y and z.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Column {
@@ -55,7 +58,15 @@ pub fn read(path: &str, columns: Option<&[Column; 3]>) -> Result<Samples, CliErr
     let reader: Box<dyn Read> = if path == "-" {
         Box::new(std::io::stdin().lock())
     } else {
-        Box::new(File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?)
+        let file = File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
+        let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+        // A progress bar only where reading takes a noticeable time (about 1 s per 100 MB).
+        if size >= LARGE_FILE {
+            let bar = crate::terminal::byte_progress(size, "reading");
+            Box::new(bar.wrap_read(file))
+        } else {
+            Box::new(file)
+        }
     };
     parse(BufReader::with_capacity(1 << 16, reader), source, columns)
 }

@@ -11,3 +11,4 @@ pub mod input;
 pub mod output;
 pub mod plot;
 pub mod report;
+pub mod terminal;

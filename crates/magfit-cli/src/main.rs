@@ -3,7 +3,7 @@
 
 use clap::Parser;
 use magfit_cli::error::{EXIT_ERROR, EXIT_OK, EXIT_REJECT};
-use magfit_cli::{args, commands};
+use magfit_cli::{args, commands, terminal};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -29,7 +29,8 @@ fn main() -> ExitCode {
             ExitCode::from(code)
         }
         Err(e) => {
-            eprintln!("magfit: error: {e}");
+            let label = terminal::stderr_paint("magfit: error:", terminal::Colour::Red);
+            eprintln!("{label} {e}");
             ExitCode::from(EXIT_ERROR)
         }
     }

@@ -2,6 +2,7 @@
 //!
 //! JSON field names are snake_case and stable; README.md documents each one.
 
+use crate::terminal::{stdout_paint, Colour};
 use magfit::judge::{Judgement, Verdict};
 use magfit::{Calibration, FitResult};
 use serde::Serialize;
@@ -278,6 +279,12 @@ pub struct JudgeReport {
     pub windows: Vec<JudgementJson>,
 }
 
+/// The verdict word, green or red on a terminal.
+fn coloured_verdict(v: Verdict) -> String {
+    let colour = if v == Verdict::Accept { Colour::Green } else { Colour::Red };
+    stdout_paint(verdict_word(v), colour)
+}
+
 pub fn verdict_word(v: Verdict) -> &'static str {
     match v {
         Verdict::Accept => "ACCEPT",
@@ -295,7 +302,7 @@ fn pct(x: f64) -> String {
 
 /// The verdict, reasons and missing directions, for people.
 fn verdict_text(s: &mut String, verdict: Verdict, reasons: &[String], missing: &[MissingJson]) {
-    let _ = writeln!(s, "verdict   {}", verdict_word(verdict));
+    let _ = writeln!(s, "verdict   {}", coloured_verdict(verdict));
     for r in reasons {
         let _ = writeln!(s, "  - {r}");
     }
@@ -342,7 +349,7 @@ impl JudgeReport {
                     pct(w.fuzzy_error),
                     w.predicted_error.map_or("undetermined".to_string(), pct),
                     w.coverage * 100.0,
-                    verdict_word(w.verdict)
+                    coloured_verdict(w.verdict)
                 );
             }
         }

@@ -34,8 +34,11 @@ fn report(dir: &Path, input: &str, extra: &[&str]) -> (String, Html) {
 fn the_report_has_every_part_and_needs_no_network() {
     let dir = tempfile::tempdir().unwrap();
     let svg_dir = dir.path().join("svg");
-    let (text, doc) =
-        report(dir.path(), &real("hamagure_set2/data-set_2.csv"), &["--window", "2000", "--svg", svg_dir.to_str().unwrap()]);
+    let (text, doc) = report(
+        dir.path(),
+        &real("hamagure_set2/data-set_2.csv"),
+        &["--window", "2000", "--svg", svg_dir.to_str().unwrap()],
+    );
     // The verdict comes first, with its reasons.
     let verdict = select(&doc, "#verdict");
     assert_eq!(verdict.len(), 1);
@@ -88,7 +91,8 @@ fn the_c_header_compiles_and_calibrates_like_magfit() {
     let header = magfit(&["fit", &input, "--format", "c"]);
     assert!(header.status.success());
     std::fs::write(dir.path().join("mag.h"), &header.stdout).unwrap();
-    let cal: serde_json::Value = serde_json::from_slice(&magfit(&["fit", &input, "--format", "json"]).stdout).unwrap();
+    let cal: serde_json::Value =
+        serde_json::from_slice(&magfit(&["fit", &input, "--format", "json"]).stdout).unwrap();
     let main = r#"#include <stdio.h>
 #include "mag.h"
 int main(void) {
@@ -148,9 +152,13 @@ fn the_rust_constants_compile() {
 /// chromium is there and says so when it is not.
 #[test]
 fn the_report_renders_in_headless_chromium() {
-    let chromium = ["/usr/bin/chromium", "/usr/bin/chromium-browser"].into_iter().find(|p| Path::new(p).exists());
+    let chromium =
+        ["/usr/bin/chromium", "/usr/bin/chromium-browser"].into_iter().find(|p| Path::new(p).exists());
     let Some(chromium) = chromium else {
-        assert!(std::env::var_os("MAGFIT_BROWSER_TEST").is_none(), "MAGFIT_BROWSER_TEST is set but chromium is missing");
+        assert!(
+            std::env::var_os("MAGFIT_BROWSER_TEST").is_none(),
+            "MAGFIT_BROWSER_TEST is set but chromium is missing"
+        );
         eprintln!("chromium not installed: browser test not run (apt-get install chromium)");
         return;
     };
@@ -186,7 +194,10 @@ fn the_report_renders_in_headless_chromium() {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let png = std::fs::read(&shot).expect("a screenshot");
     assert_eq!(&png[1..4], b"PNG");
-    let (w, h) = (u32::from_be_bytes(png[16..20].try_into().unwrap()), u32::from_be_bytes(png[20..24].try_into().unwrap()));
+    let (w, h) = (
+        u32::from_be_bytes(png[16..20].try_into().unwrap()),
+        u32::from_be_bytes(png[20..24].try_into().unwrap()),
+    );
     assert_eq!((w, h), (1100, 2000));
     assert!(png.len() > 50_000, "a blank page compresses to almost nothing: {} bytes", png.len());
     // Keep the screenshot where a person can look at it.

@@ -2,6 +2,7 @@ use crate::args::{EvaluateArgs, Format};
 use crate::error::CliError;
 use magfit::judge::evaluate::{evaluate, oracle, score, simulated_windows};
 use magfit::judge::JudgeOptions;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::fmt::Write;
 
@@ -31,10 +32,12 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     }
     let options = JudgeOptions { max_error: args.max_error, ..JudgeOptions::default() };
     let windows = simulated_windows(args.windows, args.seed);
+    let bar = crate::terminal::progress(windows.len() as u64, "windows");
     let scored: Vec<_> = windows
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, w)| {
+            bar.inc(1);
             let mut s = score(w, &options);
             if args.oracle > 0 && s.actual.is_some() {
                 s.oracle = Some(oracle(w, args.oracle, args.max_error, args.seed ^ (i as u64 + 1)));
@@ -42,6 +45,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
             s
         })
         .collect();
+    bar.finish_and_clear();
     let e = evaluate(&scored, args.max_error);
     let json = EvaluationJson {
         windows: e.windows,

@@ -34,7 +34,9 @@ fn opt(x: Option<f64>) -> String {
 
 pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
     let options = super::judge_options(&args.judge, None)?;
+    let spinner = crate::terminal::progress(1, "experiment");
     let e = experiment(args.seed, &options);
+    spinner.finish_and_clear();
     let dir = &args.out;
     std::fs::create_dir_all(dir)
         .map_err(|err| CliError::input(&dir.display().to_string(), None, format!("cannot create: {err}")))?;

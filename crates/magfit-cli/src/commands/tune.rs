@@ -2,6 +2,7 @@ use crate::args::TuneArgs;
 use crate::error::CliError;
 use magfit::judge::evaluate::{score, simulated_windows, tune};
 use magfit::judge::JudgeOptions;
+use rayon::prelude::*;
 use std::fmt::Write;
 
 pub fn run(args: &TuneArgs) -> Result<String, CliError> {
@@ -9,8 +10,16 @@ pub fn run(args: &TuneArgs) -> Result<String, CliError> {
         return Err(CliError::input("--windows", None, "must be at least 100".into()));
     }
     let options = JudgeOptions::default();
-    let scored: Vec<_> =
-        simulated_windows(args.windows, args.seed).iter().map(|w| score(w, &options)).collect();
+    let windows = simulated_windows(args.windows, args.seed);
+    let bar = crate::terminal::progress(windows.len() as u64, "windows");
+    let scored: Vec<_> = windows
+        .par_iter()
+        .map(|w| {
+            bar.inc(1);
+            score(w, &options)
+        })
+        .collect();
+    bar.finish_and_clear();
     let t = tune(&scored);
     let mut s = String::new();
     let _ = writeln!(s, "// Tuned by `magfit tune-fuzzy --windows {} --seed {}`:", args.windows, args.seed);

@@ -46,7 +46,7 @@ pub const BREAKPOINTS: [[f64; 3]; 3] =
     [[0.5556, 0.5787, 0.7253], [0.4263, 0.7650, 0.8452], [0.0215, 0.2476, 0.7791]];
 
 /// log₁₀ ε of the outputs S, M, L (increasing, checked at compile time). Tuned by `magfit tune-fuzzy --windows 3000 --seed 1`.
-pub const OUTPUTS: [f64; 3] = [-2.7268, -1.7930, -0.5108];
+pub const OUTPUTS: [f64; 3] = [-2.8042, -1.8942, -0.5686];
 
 const _: () = assert!(OUTPUTS[0] < OUTPUTS[1] && OUTPUTS[1] < OUTPUTS[2]);
 
