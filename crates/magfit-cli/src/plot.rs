@@ -179,7 +179,7 @@ pub fn coverage_map(occupied: &[bool], points: &[(f64, f64)], marks: &[Mark]) ->
             let _ = chart.draw_series(std::iter::once(Cross::new((m.phi, m.theta), 8, RED.stroke_width(3))));
             let _ = chart.draw_series(std::iter::once(Text::new(
                 m.label.clone(),
-                (m.phi + 4.0, m.theta + 4.0),
+                ((m.phi + 4.0).min(150.0), (m.theta + 4.0).min(82.0)),
                 ("sans-serif", 14).into_font().color(&RED),
             )));
         }

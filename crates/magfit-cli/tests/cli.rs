@@ -497,3 +497,31 @@ fn parallel_windows_match_the_sequential_library() {
         assert_eq!(w, &expected);
     }
 }
+
+#[test]
+fn colour_only_on_a_terminal_and_never_with_no_color() {
+    let file = real("hamagure_set1/data-set_1.csv");
+    // Off a terminal: no escape codes, and no progress bars on standard error.
+    let out = magfit(&["judge", &file]);
+    assert!(!String::from_utf8_lossy(&out.stdout).contains('\x1b'));
+    assert!(out.stderr.is_empty());
+    let eval = magfit(&["evaluate", "--windows", "20"]);
+    assert!(eval.status.success() && eval.stderr.is_empty());
+    // On a terminal (`script` gives the command a pty): colour, unless NO_COLOR is set.
+    if !std::path::Path::new("/usr/bin/script").exists() {
+        eprintln!("script(1) not installed: terminal colour not checked");
+        return;
+    }
+    let cmd = format!("{} judge {}", env!("CARGO_BIN_EXE_magfit"), file);
+    let tty = |no_color: bool| {
+        let mut c = Command::new("script");
+        c.args(["-qc", &cmd, "/dev/null"]).env_remove("NO_COLOR");
+        if no_color {
+            c.env("NO_COLOR", "1");
+        }
+        String::from_utf8_lossy(&c.output().unwrap().stdout).into_owned()
+    };
+    assert!(tty(false).contains("\x1b[1;32mACCEPT\x1b[0m"));
+    let plain = tty(true);
+    assert!(plain.contains("ACCEPT") && !plain.contains('\x1b'));
+}
