@@ -199,6 +199,14 @@ impl Simulation {
         }
     }
 
+    /// ```
+    /// use magfit::sim::{Coverage, Simulation};
+    ///
+    /// let out = Simulation::new(Coverage::Cap(40.0), 500, 1).run();
+    /// assert_eq!(out.samples.len(), 500);
+    /// // Deterministic for a seed.
+    /// assert_eq!(out.samples, Simulation::new(Coverage::Cap(40.0), 500, 1).run().samples);
+    /// ```
     /// Run it.
     pub fn run(&self) -> Simulated {
         let mut rng = Random::new(self.seed);

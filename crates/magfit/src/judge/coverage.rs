@@ -25,6 +25,15 @@ pub struct MissingDirection {
 
 /// Coverage of calibrated directions: the fraction of cells holding a sample, and the
 /// largest empty regions (at most three, each of at least two adjacent empty cells).
+///
+/// ```
+/// use magfit::judge::coverage::coverage;
+///
+/// let upper: Vec<_> = magfit::sphere_grid(5000).into_iter().filter(|u| u.z > 0.0).collect();
+/// let (fraction, missing) = coverage(&upper);
+/// assert!((fraction - 0.5).abs() < 0.05);
+/// assert!(missing[0].direction.z < -0.9 && missing[0].advice.contains("-z"));
+/// ```
 pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
     let grid = EqualAreaGrid::new(COVERAGE_CELLS);
     let n = grid.len();

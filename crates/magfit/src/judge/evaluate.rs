@@ -211,6 +211,16 @@ pub struct Evaluation {
 type Prediction = fn(&Scored) -> f64;
 
 /// Score the judges over scored windows.
+///
+/// ```
+/// use magfit::judge::evaluate::{evaluate, score, simulated_windows};
+/// use magfit::judge::JudgeOptions;
+///
+/// let scored: Vec<_> = simulated_windows(60, 3).iter().map(|w| score(w, &JudgeOptions::default())).collect();
+/// let e = evaluate(&scored, 0.01);
+/// assert_eq!(e.windows, 60);
+/// assert!(e.judges.iter().any(|j| j.name == "information-based"));
+/// ```
 pub fn evaluate(scored: &[Scored], max_error: f64) -> Evaluation {
     let fitted: Vec<&Scored> = scored.iter().filter(|s| s.actual.is_some()).collect();
     let actual: Vec<f64> = fitted.iter().map(|s| s.actual.unwrap_or(f64::INFINITY)).collect();

@@ -55,6 +55,14 @@ pub struct Experiment {
 }
 
 /// Run the experiment for a seed.
+///
+/// ```
+/// use magfit::judge::{experiment::experiment, JudgeOptions};
+///
+/// let e = experiment(1, &JudgeOptions::default());
+/// let unreasonable: Vec<usize> = e.groups.iter().filter(|g| !g.label).map(|g| g.number).collect();
+/// assert_eq!(unreasonable, [1, 9]);
+/// ```
 pub fn experiment(seed: u64, options: &JudgeOptions) -> Experiment {
     let mut rng = Random::new(seed);
     let mut sim = Simulation::new(crate::sim::Coverage::Walk, SAMPLES, seed);

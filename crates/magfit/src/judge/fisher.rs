@@ -36,6 +36,22 @@ const GRID: usize = 6;
 
 /// The predicted full-sphere vector error ε of `calibration` fitted to `samples`, or
 /// `None` when the data do not determine the nine parameters at all.
+///
+/// ```
+/// use magfit::judge::fisher::predicted_error;
+/// use magfit::{fit, FitOptions};
+/// use nalgebra::Vector3;
+///
+/// // A sphere of samples with a little deterministic noise, then only a cap of it.
+/// let noisy: Vec<Vector3<f64>> = magfit::sphere_grid(800).iter().enumerate()
+///     .map(|(i, u)| u * (50.0 + 0.5 * ((i * 7919 % 17) as f64 - 8.0) / 8.0))
+///     .collect();
+/// let cap: Vec<_> = noisy.iter().copied().filter(|h| h.z > 25.0).collect();
+/// let full = predicted_error(&noisy, &fit(&noisy, &FitOptions::default())?.calibration).unwrap();
+/// let partial = predicted_error(&cap, &fit(&cap, &FitOptions::default())?.calibration).unwrap();
+/// assert!(full < 0.003 && partial > 5.0 * full, "{full} {partial}");
+/// # Ok::<(), magfit::Error>(())
+/// ```
 pub fn predicted_error(samples: &[Vector3<f64>], calibration: &Calibration) -> Option<f64> {
     if samples.len() <= 9 {
         return None;

@@ -14,6 +14,15 @@ use parry3d_f64::math::Vector as PVector;
 const FLAT: f64 = 1e-9;
 
 /// Volume of the convex hull of `points`, in the points' units cubed.
+///
+/// ```
+/// use magfit::judge::hull::hull_volume;
+/// use nalgebra::Vector3;
+///
+/// let tetrahedron = [Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::z()];
+/// assert!((hull_volume(&tetrahedron) - 1.0 / 6.0).abs() < 1e-12);
+/// assert_eq!(hull_volume(&[Vector3::x(), Vector3::y(), -Vector3::x(), -Vector3::y()]), 0.0);
+/// ```
 pub fn hull_volume(points: &[Vector3<f64>]) -> f64 {
     if points.len() < 4 {
         return 0.0;

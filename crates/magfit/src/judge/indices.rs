@@ -51,6 +51,16 @@ pub struct Indices {
 }
 
 /// Compute X, Y and Z of `samples`, with X's angles about `centre`.
+///
+/// ```
+/// use magfit::judge::indices::{indices, Normalisation};
+/// use nalgebra::Vector3;
+///
+/// let sphere: Vec<_> = magfit::sphere_grid(20_000).iter().map(|u| u * 2.0).collect();
+/// let i = indices(&sphere, &Vector3::zeros(), Normalisation::ScaleFree { radius: 2.0 });
+/// assert_eq!(i.x_empty_bins, 0);
+/// assert!((i.y_norm - 1.0).abs() < 0.01 && (i.z_norm - 1.0).abs() < 0.01);
+/// ```
 pub fn indices(samples: &[Vector3<f64>], centre: &Vector3<f64>, normalisation: Normalisation) -> Indices {
     let x_empty_bins = empty_bins(samples, centre);
     let y_span = axis_span(samples);

@@ -97,6 +97,17 @@ pub fn judge(samples: &[Vector3<f64>], options: &JudgeOptions) -> Judgement {
 /// Judge the windows `[k·size, (k+1)·size)` of `samples` (a shorter last window is
 /// dropped when it has fewer than half `size` samples). Each window's angles and
 /// normalisation use `reference`, the whole file's calibration, when there is one.
+///
+/// ```
+/// use magfit::judge::{judge_windows, JudgeOptions};
+/// use nalgebra::Vector3;
+///
+/// // 600 samples: three windows of 200, each a full turn of the sensor.
+/// let one_turn = magfit::sphere_grid(200);
+/// let samples: Vec<Vector3<f64>> = (0..3).flat_map(|_| one_turn.iter().map(|u| u * 50.0)).collect();
+/// let windows = judge_windows(&samples, 200, None, &JudgeOptions::default());
+/// assert_eq!(windows.iter().map(|w| (w.start, w.end)).collect::<Vec<_>>(), [(0, 200), (200, 400), (400, 600)]);
+/// ```
 pub fn judge_windows(
     samples: &[Vector3<f64>],
     size: usize,
