@@ -1,15 +1,15 @@
 //! Fitting a calibration to raw samples.
 //!
 //! One module per method, all fed by the same centred, scaled data and the same
-//! moment accumulation ([`moments`]):
+//! moment accumulation (`moments.rs`):
 //!
-//! * [`Model::Sphere`] — offset and radius, 4 parameters ([`sphere`]).
-//! * [`Model::Axis`] — per-axis scale and offset, the paper's eq. 4 ([`axis`]).
-//! * [`Model::Ellipsoid`] — Li–Griffiths ellipsoid-specific fit, 9 parameters ([`ellipsoid`]).
+//! * [`Model::Sphere`] — offset and radius, 4 parameters (`sphere.rs`).
+//! * [`Model::Axis`] — per-axis scale and offset, the paper's eq. 4 (`axis.rs`).
+//! * [`Model::Ellipsoid`] — Li–Griffiths ellipsoid-specific fit, 9 parameters (`ellipsoid.rs`).
 //! * [`Model::Auto`] — the model the data supports, by the Bayesian information criterion.
 //!
 //! Each closed-form result is refined by default by minimising the geometric residual
-//! (the paper's eq. 5) with Levenberg–Marquardt ([`refine`]), guarded against the
+//! (the paper's eq. 5) with Levenberg–Marquardt (`refine.rs`), guarded against the
 //! runaway that partial coverage invites.
 
 mod axis;
@@ -163,7 +163,7 @@ const MAX_OFFSET_MOVE: f64 = 0.5;
 const MAX_RADIUS_CHANGE: f64 = 1.5;
 const MAX_AXIS_RATIO: f64 = 3.0;
 /// Above this many samples the refinement works on an angularly spread subset of about
-/// this size (see [`spread_subset`]); the closed form, the field and the residual still
+/// this size (see `spread_subset`); the closed form, the field and the residual still
 /// use every sample.
 pub const REFINE_SAMPLES: usize = 50_000;
 /// Cells of the equal-area grid that spreads the refinement's subset.
