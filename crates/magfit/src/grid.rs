@@ -9,6 +9,15 @@ use nalgebra::Vector3;
 
 /// An equal-area partition of the unit sphere.
 #[derive(Debug, Clone, PartialEq)]
+///
+/// ```
+/// use magfit::grid::EqualAreaGrid;
+///
+/// let grid = EqualAreaGrid::new(100);
+/// assert_eq!(grid.len(), 100);
+/// // Every cell's centre lies in that cell.
+/// assert!((0..100).all(|c| grid.cell(&grid.centre(c)) == c));
+/// ```
 pub struct EqualAreaGrid {
     /// Boundaries in z, from +1 down to −1 (one more than the number of zones).
     z_bounds: Vec<f64>,

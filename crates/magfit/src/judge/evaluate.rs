@@ -141,6 +141,11 @@ pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f6
 
 /// Area under the ROC curve of `score` (higher = more likely bad) against `bad`, with
 /// ties counted half (the Mann–Whitney statistic). `NaN` when a class is empty.
+///
+/// ```
+/// use magfit::judge::evaluate::roc_auc;
+/// assert_eq!(roc_auc(&[0.1, 0.9, 0.2, 0.8], &[false, true, false, true]), 1.0);
+/// ```
 pub fn roc_auc(score: &[f64], bad: &[bool]) -> f64 {
     let ranks = ranks(score);
     let n_bad = bad.iter().filter(|&&b| b).count() as f64;

@@ -91,7 +91,7 @@ pub struct Judgement {
 /// assert!(j.missing_directions[0].direction.z < -0.5);
 /// ```
 pub fn judge(samples: &[Vector3<f64>], options: &JudgeOptions) -> Judgement {
-    judge_range(samples, 0, samples.len(), None, options)
+    judge_window(samples, 0, samples.len(), None, options)
 }
 
 /// Judge the windows `[k·size, (k+1)·size)` of `samples` (a shorter last window is
@@ -139,28 +139,28 @@ pub fn judge_window(
     reference: Option<&Calibration>,
     options: &JudgeOptions,
 ) -> Judgement {
-    judge_range(&samples[start..end], start, end, reference, options)
+    let window = &samples[start..end];
+    let fitted = fit(window, &FitOptions { field: options.field, ..FitOptions::default() });
+    assess(window, start, end, fitted, reference, options)
 }
 
 /// Judge `samples` with a fit already made of them (as `magfit fit` does, with whatever
 /// model and options the user chose).
+///
+/// ```
+/// use magfit::judge::{judge_fit, JudgeOptions, Verdict};
+/// use magfit::{fit, FitOptions, Model};
+///
+/// let samples: Vec<_> = magfit::sphere_grid(400).iter().map(|u| u * 30.0).collect();
+/// let sphere = fit(&samples, &FitOptions { model: Model::Sphere, ..FitOptions::default() });
+/// assert_eq!(judge_fit(&samples, sphere, &JudgeOptions::default()).verdict, Verdict::Accept);
+/// ```
 pub fn judge_fit(
     samples: &[Vector3<f64>],
     fitted: Result<FitResult, Error>,
     options: &JudgeOptions,
 ) -> Judgement {
     assess(samples, 0, samples.len(), fitted, None, options)
-}
-
-fn judge_range(
-    samples: &[Vector3<f64>],
-    start: usize,
-    end: usize,
-    reference: Option<&Calibration>,
-    options: &JudgeOptions,
-) -> Judgement {
-    let fitted = fit(samples, &FitOptions { field: options.field, ..FitOptions::default() });
-    assess(samples, start, end, fitted, reference, options)
 }
 
 fn assess(

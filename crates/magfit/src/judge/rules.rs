@@ -96,6 +96,18 @@ pub fn paper_system() -> FuzzySystem {
 }
 
 /// The fuzzy prediction of ε from normalised indices, and each rule's firing strength.
+///
+/// ```
+/// use magfit::judge::rules::{fuzzy_error, paper_system, OUTPUTS};
+///
+/// let system = paper_system();
+/// // Few empty bins, full spans, full volume: a small predicted error.
+/// let (good, firing) = fuzzy_error(&system, &OUTPUTS, [0.3, 1.0, 1.0]);
+/// // Most bins empty, a narrow patch: a large one.
+/// let (bad, _) = fuzzy_error(&system, &OUTPUTS, [0.95, 0.2, 0.01]);
+/// assert!(good < 0.01 && bad > 0.1);
+/// assert_eq!(firing.len(), 27);
+/// ```
 pub fn fuzzy_error(system: &FuzzySystem, outputs: &[f64; 3], x: [f64; 3]) -> (f64, Vec<f64>) {
     let firing = system.firing(&x);
     // The shoulders cover the whole line, so some rule always fires.
