@@ -38,13 +38,13 @@ impl EqualAreaGrid {
         let theta_cap = libm::acos(1.0 - 2.0 / n as f64);
         let mut cells = alloc::vec![1usize];
         if n > 2 {
-            let collars = ((PI - 2.0 * theta_cap) / crate::math::sqrt(area)).round().max(1.0) as usize;
+            let collars = libm::round((PI - 2.0 * theta_cap) / crate::math::sqrt(area)).max(1.0) as usize;
             let width = (PI - 2.0 * theta_cap) / collars as f64;
             let mut carry = 0.0;
             for i in 0..collars {
                 let (t0, t1) = (theta_cap + i as f64 * width, theta_cap + (i + 1) as f64 * width);
                 let ideal = 2.0 * PI * (libm::cos(t0) - libm::cos(t1)) / area + carry;
-                let m = ideal.round().max(1.0);
+                let m = libm::round(ideal).max(1.0);
                 carry = ideal - m;
                 cells.push(m as usize);
             }

@@ -91,6 +91,8 @@ pub struct Scored {
     pub predicted: f64,
     /// Coverage of the equal-area cells.
     pub coverage: f64,
+    /// Whether the fit's geometric refinement ran away (a reject reason of its own).
+    pub runaway: bool,
     /// RMS residual of the fit.
     pub residual: f64,
     /// Normalised X, Y, Z.
@@ -104,12 +106,16 @@ pub fn score(window: &Window, options: &JudgeOptions) -> Scored {
         Ok(f) => (Some(vector_error(&f.calibration, &window.distortion)), f.residual_rms),
         Err(_) => (None, f64::INFINITY),
     };
+    let runaway = j.fit.as_ref().is_ok_and(|f| {
+        f.warnings.iter().any(|w| matches!(w, crate::fit::Warning::RefinementRejected { .. }))
+    });
     Scored {
         actual,
         oracle: None,
         fuzzy: j.fuzzy_error,
         predicted: j.predicted_error.unwrap_or(f64::INFINITY),
         coverage: j.coverage,
+        runaway,
         residual,
         indices: [j.indices.x_norm, j.indices.y_norm, j.indices.z_norm],
     }
@@ -230,7 +236,8 @@ pub fn evaluate(scored: &[Scored], max_error: f64) -> Evaluation {
     let fitted: Vec<&Scored> = scored.iter().filter(|s| s.actual.is_some()).collect();
     let actual: Vec<f64> = fitted.iter().map(|s| s.actual.unwrap_or(f64::INFINITY)).collect();
     let bad: Vec<bool> = actual.iter().map(|&a| a > max_error).collect();
-    let judges: [(&'static str, Prediction); 5] = [
+    let judges: [(&'static str, Prediction); 6] = [
+        ("magfit verdict", |s| if s.runaway { f64::INFINITY } else { s.predicted }),
         ("information-based", |s| s.predicted),
         ("paper fuzzy", |s| s.fuzzy),
         ("coverage only", |s| 1.0 - s.coverage),
@@ -321,7 +328,7 @@ pub fn tune(scored: &[Scored]) -> Tuned {
             atb += f * *t;
         }
         let o = ata.try_inverse().map_or(nalgebra::Vector3::from(OUTPUTS), |inv| inv * atb);
-        let sse: f64 = features.iter().zip(&target).map(|(f, t)| (f.dot(&o) - t).powi(2)).sum();
+        let sse: f64 = features.iter().zip(&target).map(|(f, t)| (f.dot(&o) - t) * (f.dot(&o) - t)).sum();
         ([o[0], o[1], o[2]], crate::math::sqrt(sse / target.len() as f64))
     };
     let mut best = [[0.0; 3]; 3];

@@ -84,7 +84,7 @@ pub fn experiment(seed: u64, options: &JudgeOptions) -> Experiment {
             let own = fit(&out.samples[judgement.start..judgement.end], &FitOptions::default()).ok();
             let mse = own.as_ref().map(|f| {
                 let c = &f.calibration;
-                out.samples.iter().map(|h| (c.apply(h).norm() / c.field - 1.0).powi(2)).sum::<f64>()
+                out.samples.iter().map(|h| c.apply(h).norm() / c.field - 1.0).map(|r| r * r).sum::<f64>()
                     / SAMPLES as f64
             });
             let epsilon = own.as_ref().map(|f| vector_error(&f.calibration, &out.distortion));
