@@ -1,6 +1,6 @@
 use crate::args::{EvaluateArgs, Format};
 use crate::error::CliError;
-use magfit::judge::evaluate::{evaluate, oracle, score, simulated_windows};
+use magfit::judge::evaluate::{calibration_table, evaluate, oracle, score, simulated_windows};
 use magfit::judge::JudgeOptions;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -14,6 +14,15 @@ struct JudgeJson {
 }
 
 #[derive(Serialize)]
+struct CalibrationJson {
+    class: String,
+    predicted_from: f64,
+    predicted_to: Option<f64>,
+    windows: usize,
+    median_actual_over_predicted: f64,
+}
+
+#[derive(Serialize)]
 struct EvaluationJson {
     windows: usize,
     seed: u64,
@@ -21,6 +30,8 @@ struct EvaluationJson {
     refused: usize,
     bad: usize,
     judges: Vec<JudgeJson>,
+    /// How well the information-based prediction is calibrated.
+    calibration: Vec<CalibrationJson>,
 }
 
 pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
@@ -47,6 +58,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
         .collect();
     bar.finish_and_clear();
     let e = evaluate(&scored, args.max_error);
+    let table = calibration_table(&windows, &scored);
     let json = EvaluationJson {
         windows: e.windows,
         seed: args.seed,
@@ -57,6 +69,16 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
             .judges
             .iter()
             .map(|j| JudgeJson { judge: j.name, roc_auc: j.auc, spearman: j.spearman })
+            .collect(),
+        calibration: table
+            .iter()
+            .map(|r| CalibrationJson {
+                class: r.class.clone(),
+                predicted_from: r.predicted.0,
+                predicted_to: r.predicted.1.is_finite().then_some(r.predicted.1),
+                windows: r.windows,
+                median_actual_over_predicted: r.median_ratio,
+            })
             .collect(),
     };
     Ok(match args.format {
@@ -71,6 +93,23 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
             let _ = writeln!(s, "{:<20} {:>8} {:>9}", "judge", "ROC AUC", "Spearman");
             for j in &json.judges {
                 let _ = writeln!(s, "{:<20} {:>8.4} {:>9.4}", j.judge, j.roc_auc, j.spearman);
+            }
+            let _ = writeln!(s, "\ninformation-based prediction: median actual / predicted ε (windows)");
+            let bands = ["< 0.5 %", "0.5-1 %", "1-3 %", ">= 3 %"];
+            let _ = writeln!(s, "{:<8} {}", "class", bands.map(|b| format!("{b:>14}")).join(""));
+            for class in ["full", "walk", "cap", "band", "circles", "plane"] {
+                let cells: Vec<String> = magfit::judge::evaluate::PREDICTED_BANDS
+                    .iter()
+                    .map(|band| {
+                        table
+                            .iter()
+                            .find(|r| r.class == class && r.predicted == *band)
+                            .map_or(format!("{:>14}", "-"), |r| {
+                                format!("{:>14}", format!("{:.2} ({})", r.median_ratio, r.windows))
+                            })
+                    })
+                    .collect();
+                let _ = writeln!(s, "{class:<8} {}", cells.join(""));
             }
             s
         }

@@ -376,3 +376,52 @@ mod quality {
         assert!(auc("paper fuzzy") > auc("residual only"), "{:?}", e.judges);
     }
 }
+
+/// How well the information-based prediction is calibrated: for each coverage class and
+/// band of predicted error, the number of windows and the median of actual / predicted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationRow {
+    /// Coverage class (`full`, `walk`, `cap`, `band`, `circles`, `plane`).
+    pub class: String,
+    /// The band of predicted error, `[lo, hi)`.
+    pub predicted: (f64, f64),
+    /// Windows in the cell.
+    pub windows: usize,
+    /// Median of actual ε / predicted ε.
+    pub median_ratio: f64,
+}
+
+/// Bands of predicted ε for [`calibration_table`].
+pub const PREDICTED_BANDS: [(f64, f64); 4] =
+    [(0.0, 0.005), (0.005, 0.01), (0.01, 0.03), (0.03, f64::INFINITY)];
+
+/// The calibration of the information-based prediction over scored windows.
+pub fn calibration_table(windows: &[Window], scored: &[Scored]) -> Vec<CalibrationRow> {
+    let mut rows = Vec::new();
+    for class in ["full", "walk", "cap", "band", "circles", "plane"] {
+        for band in PREDICTED_BANDS {
+            let mut ratios: Vec<f64> = windows
+                .iter()
+                .zip(scored)
+                .filter(|(w, s)| {
+                    w.coverage.split(':').next() == Some(class)
+                        && s.predicted.is_finite()
+                        && (band.0..band.1).contains(&s.predicted)
+                })
+                .filter_map(|(_, s)| s.actual.map(|a| a / s.predicted))
+                .collect();
+            if ratios.is_empty() {
+                continue;
+            }
+            ratios.sort_by(f64::total_cmp);
+            let median = ratios[ratios.len() / 2];
+            rows.push(CalibrationRow {
+                class: class.into(),
+                predicted: band,
+                windows: ratios.len(),
+                median_ratio: median,
+            });
+        }
+    }
+    rows
+}

@@ -16,8 +16,8 @@
 //!
 //! What it assumes: a linear model near the solution and residuals independent from
 //! sample to sample. On partial coverage the cost's valley curves and the linearisation
-//! underestimates large errors (by 2–5× once it predicts more than 1 %; README,
-//! "Evaluating the judges"), which costs little in ranking. A real recording whose
+//! underestimates large errors (by 2–9× on caps and short walks once it predicts more
+//! than 1 %; `magfit evaluate` prints the table), which costs little in ranking. A real recording whose
 //! residual is mostly systematic (a disturbance, a nonlinearity) varies slowly along the
 //! path, carries less information than that, and the prediction is then optimistic.
 
