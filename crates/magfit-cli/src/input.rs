@@ -93,10 +93,26 @@ impl Delimiter {
             .map_or(Delimiter::Whitespace, Delimiter::Char)
     }
 
-    fn fields<'a>(self, line: &'a str) -> Box<dyn Iterator<Item = &'a str> + 'a> {
+    fn fields(self, line: &str) -> Fields<'_> {
         match self {
-            Delimiter::Char(c) => Box::new(line.split(c).map(str::trim)),
-            Delimiter::Whitespace => Box::new(line.split_whitespace()),
+            Delimiter::Char(c) => Fields::Char(line.split(c)),
+            Delimiter::Whitespace => Fields::Whitespace(line.split_whitespace()),
+        }
+    }
+}
+
+/// The fields of a line, without allocating (this runs once per line).
+enum Fields<'a> {
+    Char(std::str::Split<'a, char>),
+    Whitespace(std::str::SplitWhitespace<'a>),
+}
+
+impl<'a> Iterator for Fields<'a> {
+    type Item = &'a str;
+    fn next(&mut self) -> Option<&'a str> {
+        match self {
+            Fields::Char(s) => s.next().map(str::trim),
+            Fields::Whitespace(s) => s.next(),
         }
     }
 }

@@ -2,9 +2,8 @@ use crate::args::{Format, JudgeArgs};
 use crate::error::CliError;
 use crate::input;
 use crate::output::{JudgeReport, JudgementJson};
-use magfit::judge::{judge_fit, judge_window, window_ranges, Verdict};
+use magfit::judge::{judge_fit, Verdict};
 use magfit::FitOptions;
-use rayon::prelude::*;
 
 /// Returns the output and whether the overall verdict is accept.
 pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
@@ -17,12 +16,8 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
     let fitted = magfit::fit(&samples.points, &FitOptions { field: args.field, ..FitOptions::default() });
     let reference = fitted.as_ref().ok().map(|f| f.calibration);
     let overall = judge_fit(&samples.points, fitted, &options);
-    // Windows are independent: judge them on every core, in order.
-    let windows: Vec<_> = match args.window {
-        Some(n) => window_ranges(samples.points.len(), n)
-            .par_iter()
-            .map(|&(start, end)| judge_window(&samples.points, start, end, reference.as_ref(), &options))
-            .collect(),
+    let windows = match args.window {
+        Some(n) => super::judge_windows_parallel(&samples.points, n, reference.as_ref(), &options),
         None => Vec::new(),
     };
     let report = JudgeReport {

@@ -15,6 +15,21 @@ use crate::input::{self, Column};
 use magfit::judge::JudgeOptions;
 use std::path::Path;
 
+/// Judge the windows of `size` samples on every core, in order; the results equal the
+/// library's single-threaded `judge_windows`.
+pub fn judge_windows_parallel(
+    points: &[magfit::nalgebra::Vector3<f64>],
+    size: usize,
+    reference: Option<&magfit::Calibration>,
+    options: &JudgeOptions,
+) -> Vec<magfit::judge::Judgement> {
+    use rayon::prelude::*;
+    magfit::judge::window_ranges(points.len(), size)
+        .par_iter()
+        .map(|&(start, end)| magfit::judge::judge_window(points, start, end, reference, options))
+        .collect()
+}
+
 /// The `--columns` flag, parsed.
 pub fn columns(args: &InputArgs) -> Result<Option<[Column; 3]>, CliError> {
     args.columns

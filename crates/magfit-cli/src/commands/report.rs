@@ -7,10 +7,9 @@ use crate::report::{escape, Html};
 use magfit::judge::coverage::axis_label;
 use magfit::judge::indices::{occupancy, spherical};
 use magfit::judge::rules::{self, LEVELS, PAPER_RULES};
-use magfit::judge::{judge_fit, judge_window, window_ranges, Verdict};
+use magfit::judge::{judge_fit, Verdict};
 use magfit::{vector_error, Calibration, Distortion, FitOptions};
 use plotters::style::RGBColor;
-use rayon::prelude::*;
 use std::fmt::Write;
 
 fn pct(x: f64) -> String {
@@ -39,11 +38,8 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         .map_err(|e| CliError::input(&samples.source, None, e.to_string()))?;
     let cal = fitted.calibration;
     let overall = judge_fit(points, Ok(fitted.clone()), &options);
-    let windows: Vec<_> = match args.window {
-        Some(n) => window_ranges(points.len(), n)
-            .par_iter()
-            .map(|&(s, e)| judge_window(points, s, e, Some(&cal), &options))
-            .collect(),
+    let windows = match args.window {
+        Some(n) => super::judge_windows_parallel(points, n, Some(&cal), &options),
         None => Vec::new(),
     };
 

@@ -167,7 +167,7 @@ const MAX_AXIS_RATIO: f64 = 3.0;
 /// use every sample.
 pub const REFINE_SAMPLES: usize = 50_000;
 /// Cells of the equal-area grid that spreads the refinement's subset.
-const SUBSET_CELLS: usize = 2000;
+const SUBSET_CELLS: usize = 2000; // fits a u16 cell index
 
 /// Fit a calibration to raw samples.
 ///
@@ -308,15 +308,17 @@ fn spread_subset(data: &Frame<'_>, start: &Ellipsoid) -> Vec<Vector3<f64>> {
         let u = start.shape * (x - start.centre);
         grid.cell(&(u / u.norm().max(f64::MIN_POSITIVE)))
     };
+    // One cell lookup per sample: it is the costly part.
+    let cells: Vec<u16> = data.points().map(|x| cell(x) as u16).collect();
     let mut count = alloc::vec![0usize; SUBSET_CELLS];
-    for x in data.points() {
-        count[cell(x)] += 1;
+    for &c in &cells {
+        count[usize::from(c)] += 1;
     }
     let stride: Vec<usize> = count.iter().map(|&c| c.div_ceil(share).max(1)).collect();
     let mut seen = alloc::vec![0usize; SUBSET_CELLS];
     let mut subset = Vec::with_capacity(REFINE_SAMPLES + SUBSET_CELLS);
-    for x in data.points() {
-        let c = cell(x);
+    for (x, &c) in data.points().zip(&cells) {
+        let c = usize::from(c);
         if seen[c] % stride[c] == 0 {
             subset.push(data.raw_point(&x));
         }
