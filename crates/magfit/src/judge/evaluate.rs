@@ -360,6 +360,18 @@ pub fn tune(scored: &[Scored]) -> Tuned {
 mod quality {
     use super::*;
 
+    /// The constants in `rules.rs` are exactly what `magfit tune-fuzzy --windows 3000
+    /// --seed 1` prints: rerunning the tuning reproduces the code.
+    #[test]
+    fn the_fuzzy_constants_are_the_tuning_commands_output() {
+        let options = JudgeOptions::default();
+        let scored: Vec<Scored> = simulated_windows(3000, 1).iter().map(|w| score(w, &options)).collect();
+        let t = tune(&scored);
+        let round = |x: f64| libm::round(x * 1e4) / 1e4;
+        assert_eq!(t.breakpoints.map(|b| b.map(round)), super::super::rules::BREAKPOINTS);
+        assert_eq!(t.outputs.map(round), super::super::rules::OUTPUTS);
+    }
+
     /// On windows the fuzzy system was not tuned on, the information-based judge ranks
     /// bad windows above good ones far better than the paper's indices or the residual.
     #[test]
