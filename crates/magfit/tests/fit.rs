@@ -195,3 +195,31 @@ fn large_recordings_refine_on_a_spread_subset_without_losing_accuracy() {
     let bound = 0.5 * 0.01 * (1000.0f64 / 134_000.0).sqrt();
     assert!(eps < bound, "ε = {eps}, bound {bound}");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    /// Whatever the input, every model and the judgement return a value or a named
+    /// error; nothing panics and no calibration comes back non-finite.
+    #[test]
+    fn arbitrary_input_never_panics(
+        raw in proptest::collection::vec((-1e6f64..1e6, -1e6f64..1e6, -1e6f64..1e6), 0..40),
+        repeat in 1usize..4,
+    ) {
+        let samples: Vec<Vector3<f64>> = raw
+            .iter()
+            .flat_map(|&(x, y, z)| std::iter::repeat_n(Vector3::new(x, y, z), repeat))
+            .collect();
+        for model in [Model::Sphere, Model::Axis, Model::Ellipsoid, Model::Auto] {
+            for refine in [false, true] {
+                if let Ok(r) = fit(&samples, &FitOptions { model, refine, field: None }) {
+                    let c = r.calibration;
+                    prop_assert!(c.offset.iter().chain(c.matrix.iter()).all(|v| v.is_finite()));
+                    prop_assert!(c.field.is_finite() && c.field > 0.0);
+                }
+            }
+        }
+        let j = magfit::judge::judge(&samples, &Default::default());
+        prop_assert!(j.fuzzy_error.is_finite());
+    }
+}
