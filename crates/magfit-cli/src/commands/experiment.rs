@@ -72,37 +72,28 @@ pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
         let jj = &j.judgement;
         let residual = g.judgement.fit.as_ref().ok().map(|f| f.residual_rms);
         let verdict = format!("{:?}", jj.verdict).to_lowercase();
+        // One row of values, written twice: aligned for people, plain for the CSV.
+        let indices = [jj.x_norm, jj.y_norm, jj.z_norm];
+        let errors = [residual, g.mse, g.epsilon, Some(jj.fuzzy_error), jj.predicted_error];
         let _ = writeln!(
             table,
-            "{:>5} {:>5}-{:<5} {:>6.3} {:>6.3} {:>6.3} {:>10} {:>10} {:>10} {:>10} {:>10} {:>5}  {verdict}",
+            "{:>5} {:>5}-{:<5} {} {} {:>5}  {verdict}",
             g.number,
             jj.start,
             jj.end,
-            jj.x_norm,
-            jj.y_norm,
-            jj.z_norm,
-            opt(residual),
-            opt(g.mse),
-            opt(g.epsilon),
-            opt(Some(jj.fuzzy_error)),
-            opt(jj.predicted_error),
+            indices.map(|v| format!("{v:>6.3}")).join(" "),
+            errors.map(|v| format!("{:>10}", opt(v))).join(" "),
             j.label
         );
-        let o = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
+        let plain = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{verdict}",
+            "{},{},{},{},{},{},{verdict}",
             g.number,
             jj.start,
             jj.end,
-            jj.x_norm,
-            jj.y_norm,
-            jj.z_norm,
-            o(residual),
-            o(g.mse),
-            o(g.epsilon),
-            jj.fuzzy_error,
-            o(jj.predicted_error),
+            indices.map(|v| v.to_string()).join(","),
+            errors.map(plain).join(","),
             j.label
         );
     }
