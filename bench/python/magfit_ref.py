@@ -21,8 +21,8 @@ from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, QhullError
 
 # The paper's fuzzy system with magfit's tuned constants (crates/magfit/src/judge/rules.rs).
-BREAKPOINTS = [[0.3627, 0.8488, 0.8858], [0.5075, 0.7809, 0.8572], [0.0443, 0.2855, 0.9735]]
-OUTPUTS = [-2.8042, -1.8942, -0.5686]
+BREAKPOINTS = [[0.5556, 0.5787, 0.8426], [0.4263, 0.7650, 0.8452], [0.0215, 0.2476, 0.7791]]
+OUTPUTS = [-2.7268, -1.7930, -0.5108]
 HULL_SAMPLES = 20_000
 
 

@@ -346,7 +346,9 @@ pub fn tune(scored: &[Scored]) -> Tuned {
                         continue;
                     }
                     let (o, s) = evaluate(&trial);
-                    if s < score && o[0] < o[1] && o[1] < o[2] {
+                    // Only a real gain moves a breakpoint: gains at rounding level would make
+                    // the result hinge on the last bits of the indices.
+                    if s < score - 1e-6 && o[0] < o[1] && o[1] < o[2] {
                         (best, outputs, score) = (trial, o, s);
                     }
                 }

@@ -1,14 +1,14 @@
 //! Convex-hull volume, the paper's index Z (eq. 8).
 //!
-//! The hull itself comes from parry's quickhull; the volume is the sum of the signed
-//! tetrahedra from an interior point to each facet. Degenerate input (fewer than four
-//! distinct points, or all points on one plane or line) has volume 0 by definition and
-//! never reaches the hull algorithm.
+//! The hull comes from magfit's own quickhull (`quickhull.rs`: faster than parry's for
+//! the windows magfit judges, and checked against parry in the tests); the volume is the
+//! sum of the signed tetrahedra from the centroid to each facet. Degenerate input (fewer
+//! than four distinct points, or all points on one plane or line) has volume 0 by
+//! definition and never reaches the hull algorithm.
 
 use crate::math::sym_eigen;
 use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3};
-use parry3d_f64::math::Vector as PVector;
 
 /// Relative thickness below which the points count as flat (volume 0).
 const FLAT: f64 = 1e-9;
@@ -34,31 +34,59 @@ pub fn hull_volume(points: &[Vector3<f64>]) -> f64 {
     if !(eig[0] > FLAT * FLAT * eig[2]) {
         return 0.0;
     }
-    // Work about the centroid, in units of the spread: parry's tolerances are absolute.
+    // Work about the centroid, in units of the spread: the hull's tolerance is relative.
     let scale = crate::math::sqrt(eig[2]);
-    let local: Vec<PVector> = points
-        .iter()
-        .map(|p| {
-            let q = (p - centre) / scale;
-            PVector::new(q.x, q.y, q.z)
-        })
-        .collect();
-    let Ok((vertices, faces)) = parry3d_f64::transformation::try_convex_hull(&local) else {
+    let local: Vec<Vector3<f64>> = points.iter().map(|p| (p - centre) / scale).collect();
+    super::quickhull::volume(&local).unwrap_or(0.0) * scale * scale * scale
+}
+
+/// The same volume by parry's hull, the reference the tests hold magfit's to.
+#[cfg(test)]
+fn parry_volume(points: &[Vector3<f64>]) -> f64 {
+    use parry3d_f64::math::Vector as PVector;
+    let n = points.len() as f64;
+    let centre = points.iter().fold(Vector3::zeros(), |a, p| a + p / n);
+    let cov = points.iter().fold(Matrix3::zeros(), |a, p| a + (p - centre) * (p - centre).transpose() / n);
+    let eig = sym_eigen(&cov).0;
+    if points.len() < 4 || !(eig[0] > FLAT * FLAT * eig[2]) {
         return 0.0;
-    };
-    let six_volume: f64 = faces
+    }
+    let local: Vec<PVector> =
+        points.iter().map(|p| p - centre).map(|q| PVector::new(q.x, q.y, q.z)).collect();
+    let Ok((v, faces)) = parry3d_f64::transformation::try_convex_hull(&local) else { return 0.0 };
+    let six: f64 = faces
         .iter()
         .map(|f| {
-            let [a, b, c] = f.map(|i| vertices[i as usize]);
+            let [a, b, c] = f.map(|i| v[i as usize]);
             a.dot(b.cross(c))
         })
         .sum();
-    (six_volume / 6.0).abs() * scale * scale * scale
+    (six / 6.0).abs()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quickhull_agrees_with_parry() {
+        let mut rng = crate::sim::Random::new(4);
+        for case in 0..400 {
+            let n = if case % 50 == 7 { 5000 } else { 4 + case % 300 };
+            let pts: Vec<Vector3<f64>> = (0..n)
+                .map(|_| match case % 4 {
+                    0 => rng.direction(),
+                    1 => Vector3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)),
+                    // Quantised: many duplicates and coplanar points.
+                    2 => rng.direction().map(|c| libm::round(c * 4.0)),
+                    _ => rng.direction() * 0.01 + Vector3::new(0.0, 0.0, 1.0),
+                })
+                .collect();
+            let ours = hull_volume(&pts);
+            let theirs = parry_volume(&pts);
+            assert!((ours - theirs).abs() <= 1e-9 * theirs.max(1e-12), "case {case}: {ours} vs {theirs}");
+        }
+    }
 
     #[test]
     fn cube_and_sphere_volumes() {

@@ -18,6 +18,7 @@ pub mod fisher;
 pub mod fuzzy;
 pub mod hull;
 pub mod indices;
+mod quickhull;
 pub mod rules;
 pub mod verdict;
 
