@@ -4,7 +4,7 @@
 
 use crate::terminal::{stdout_paint, Colour};
 use magfit::judge::{Judgement, Verdict};
-use magfit::{Calibration, FitResult};
+use magfit::FitResult;
 use serde::Serialize;
 use std::fmt::Write;
 
@@ -203,12 +203,6 @@ fn num(x: f64) -> String {
 
 fn row(r: &[f64; 3]) -> String {
     r.iter().map(|&x| num(x)).collect::<Vec<_>>().join(" ")
-}
-
-/// One calibrated sample as a CSV row: x, y, z, magnitude.
-pub fn calibrated_row(out: &mut String, cal: &Calibration, raw: &magfit::nalgebra::Vector3<f64>) {
-    let c = cal.apply(raw);
-    let _ = writeln!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm());
 }
 
 /// One judgement in JSON (`J` in README).

@@ -1,7 +1,6 @@
 use crate::args::ApplyArgs;
 use crate::error::CliError;
 use crate::input;
-use crate::output::calibrated_row;
 use magfit::Calibration;
 
 pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
@@ -12,14 +11,13 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         .map_err(|e| CliError::input(&name, Some(e.line()), format!("not a calibration: {e}")))?;
     let columns = super::columns(&args.input)?;
     let samples = input::read(&args.input.file, columns.as_ref())?;
-    let mut out = String::with_capacity(samples.points.len() * 64 + 32);
-    out.push_str("x,y,z,magnitude\n");
-    for p in &samples.points {
-        calibrated_row(&mut out, &cal, p);
-    }
-    if let Some(path) = &args.output {
-        super::write_file(path, &out)?;
-        return Ok(String::new());
-    }
-    Ok(out)
+    super::stream(args.output.as_deref(), |out| {
+        writeln!(out, "x,y,z,magnitude")?;
+        for p in &samples.points {
+            let c = cal.apply(p);
+            writeln!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm())?;
+        }
+        Ok(())
+    })?;
+    Ok(String::new())
 }

@@ -56,6 +56,32 @@ pub fn judge_options(flags: &JudgeFlags, field: Option<f64>) -> Result<JudgeOpti
     Ok(JudgeOptions { field, max_error: flags.max_error, paper_constants: flags.paper_constants })
 }
 
+/// Stream lines to `path`, or to standard output when there is none, through a buffer:
+/// large outputs are never held whole in memory. A closed pipe (`| head`) ends quietly.
+pub fn stream(
+    path: Option<&Path>,
+    write: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> Result<(), CliError> {
+    use std::io::Write;
+    let name = path.map_or("<stdout>".to_string(), |p| p.display().to_string());
+    let fail = |e: std::io::Error| CliError::input(&name, None, format!("cannot write: {e}"));
+    let result = match path {
+        Some(p) => {
+            let file = std::fs::File::create(p).map_err(fail)?;
+            let mut out = std::io::BufWriter::with_capacity(1 << 16, file);
+            write(&mut out).and_then(|_| out.flush())
+        }
+        None => {
+            let mut out = std::io::BufWriter::with_capacity(1 << 16, std::io::stdout().lock());
+            write(&mut out).and_then(|_| out.flush())
+        }
+    };
+    match result {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe && path.is_none() => Ok(()),
+        other => other.map_err(fail),
+    }
+}
+
 /// Write `text` to `path`, naming the file in the error.
 pub fn write_file(path: &Path, text: &str) -> Result<(), CliError> {
     std::fs::write(path, text)

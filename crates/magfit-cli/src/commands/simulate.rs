@@ -4,7 +4,6 @@ use magfit::nalgebra::{Matrix3, Vector3};
 use magfit::sim::{non_orthogonality, random_distortion, Coverage, DistortionParts, Random, Simulation};
 use magfit::{Calibration, Distortion};
 use serde::Serialize;
-use std::fmt::Write;
 
 /// The `--truth` document.
 #[derive(Serialize)]
@@ -92,14 +91,12 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
     // Seven significant digits of the field, like a real sensor's resolution and far finer
     // than any noise worth simulating.
     let decimals = (6 - args.field.log10().floor() as i32).clamp(0, 17) as usize;
-    let mut csv = String::with_capacity(out.samples.len() * (3 * (decimals + 6)) + 8);
-    csv.push_str("x,y,z\n");
-    for h in &out.samples {
-        let _ = writeln!(csv, "{:.*},{:.*},{:.*}", decimals, h.x, decimals, h.y, decimals, h.z);
-    }
-    if let Some(path) = &args.output {
-        super::write_file(path, &csv)?;
-        return Ok(String::new());
-    }
-    Ok(csv)
+    super::stream(args.output.as_deref(), |w| {
+        writeln!(w, "x,y,z")?;
+        for h in &out.samples {
+            writeln!(w, "{:.*},{:.*},{:.*}", decimals, h.x, decimals, h.y, decimals, h.z)?;
+        }
+        Ok(())
+    })?;
+    Ok(String::new())
 }
