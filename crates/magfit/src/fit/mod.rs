@@ -153,6 +153,10 @@ pub struct FitResult {
     pub samples: usize,
     /// What the user should know.
     pub warnings: Vec<Warning>,
+    /// The field of the closed-form sphere fit (offset and radius only) of the same
+    /// samples, which the judgement uses to make the paper's indices scale-free. Read off
+    /// the moments this fit accumulated anyway, so it costs one pass, not a second fit.
+    pub sphere_field: Option<f64>,
 }
 
 /// Thinnest extent of the data, as a fraction of its RMS radius, below which the
@@ -241,6 +245,12 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
         magnitudes().map(|m| (m / reference - 1.0) * (m / reference - 1.0)).sum::<f64>() / n,
     );
     let calibration = Calibration::new(offset, matrix, field).map_err(|_| Error::NotEllipsoid)?;
+    // Exactly what fitting Model::Sphere without refinement would report as its field.
+    let sphere_field = sphere::fit(&s).ok().map(|e| {
+        let mean = data.points().map(|x| (e.shape * (x - e.centre)).norm()).sum::<f64>() / n;
+        data.scale / cbrt(e.shape.determinant()) * mean
+    });
+    let sphere_field = sphere_field.filter(|f| f.is_finite() && *f > 0.0);
     Ok(FitResult {
         calibration,
         model: fitted.model,
@@ -248,6 +258,7 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
         residual_rms,
         samples: samples.len(),
         warnings: fitted.warnings,
+        sphere_field,
     })
 }
 

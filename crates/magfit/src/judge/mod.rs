@@ -181,11 +181,15 @@ fn assess(
         samples.iter().fold(Vector3::zeros(), |a, h| a + h / samples.len() as f64)
     };
     let centre = calibration.map_or(mean, |c| c.offset);
-    let radius = options.field.or(reference.map(|c| c.field)).or_else(|| {
-        fit(samples, &FitOptions { model: Model::Sphere, refine: false, field: None })
-            .ok()
-            .map(|f| f.calibration.field)
-    });
+    let radius = options
+        .field
+        .or(reference.map(|c| c.field))
+        .or(fitted.as_ref().ok().and_then(|f| f.sphere_field))
+        .or_else(|| {
+            fit(samples, &FitOptions { model: Model::Sphere, refine: false, field: None })
+                .ok()
+                .map(|f| f.calibration.field)
+        });
     let normalisation = match (options.paper_constants, radius) {
         (true, _) => Normalisation::Paper,
         (false, Some(radius)) => Normalisation::ScaleFree { radius },
