@@ -170,14 +170,15 @@ impl FitReport {
         for w in &self.warnings {
             let _ = writeln!(s, "warning: {w}");
         }
-        let predicted = self.predicted_error.map_or("undetermined".to_string(), pct);
-        let _ = writeln!(
-            s,
-            "error     predicted {predicted}   fuzzy {}   coverage {:.0} %",
-            pct(self.fuzzy_error),
-            self.coverage * 100.0
+        judgement_text(
+            &mut s,
+            self.predicted_error,
+            self.fuzzy_error,
+            self.coverage,
+            self.verdict,
+            &self.reasons,
+            &self.missing_directions,
         );
-        verdict_text(&mut s, self.verdict, &self.reasons, &self.missing_directions);
         s
     }
 }
@@ -286,7 +287,8 @@ pub fn verdict_word(v: Verdict) -> &'static str {
     }
 }
 
-fn pct(x: f64) -> String {
+/// A fraction as a percentage for people; beyond 1000 % the digits mean nothing.
+pub fn pct(x: f64) -> String {
     if x >= 10.0 {
         ">1000 %".to_string()
     } else {
@@ -294,8 +296,23 @@ fn pct(x: f64) -> String {
     }
 }
 
-/// The verdict, reasons and missing directions, for people.
-fn verdict_text(s: &mut String, verdict: Verdict, reasons: &[String], missing: &[MissingJson]) {
+/// The predictions, verdict, reasons and missing directions, for people.
+fn judgement_text(
+    s: &mut String,
+    predicted: Option<f64>,
+    fuzzy: f64,
+    coverage: f64,
+    verdict: Verdict,
+    reasons: &[String],
+    missing: &[MissingJson],
+) {
+    let predicted = predicted.map_or("undetermined".to_string(), pct);
+    let _ = writeln!(
+        s,
+        "error     predicted {predicted}   fuzzy {}   coverage {:.0} %",
+        pct(fuzzy),
+        coverage * 100.0
+    );
     let _ = writeln!(s, "verdict   {}", coloured_verdict(verdict));
     for r in reasons {
         let _ = writeln!(s, "  - {r}");
@@ -316,14 +333,15 @@ impl JudgeReport {
             "indices   X {} empty bins of 648 ({:.3})   Y span {:.6} ({:.3})   Z hull {:.6e} ({:.3})",
             o.x_empty_bins, o.x_norm, o.y_span, o.y_norm, o.z_hull_volume, o.z_norm
         );
-        let predicted = o.predicted_error.map_or("undetermined".to_string(), pct);
-        let _ = writeln!(
-            s,
-            "error     predicted {predicted}   fuzzy {}   coverage {:.0} %",
-            pct(o.fuzzy_error),
-            o.coverage * 100.0
+        judgement_text(
+            &mut s,
+            o.predicted_error,
+            o.fuzzy_error,
+            o.coverage,
+            o.verdict,
+            &o.reasons,
+            &o.missing_directions,
         );
-        verdict_text(&mut s, o.verdict, &o.reasons, &o.missing_directions);
         if !self.windows.is_empty() {
             let _ = writeln!(s, "\nwindows");
             let _ = writeln!(

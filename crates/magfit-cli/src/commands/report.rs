@@ -1,7 +1,7 @@
 use crate::args::ReportArgs;
 use crate::error::CliError;
 use crate::input;
-use crate::output::{verdict_word, JudgementJson};
+use crate::output::{pct, verdict_word, JudgementJson};
 use crate::plot::{self, Mark, Panel, Series};
 use crate::report::{escape, Html};
 use magfit::judge::coverage::axis_label;
@@ -11,14 +11,6 @@ use magfit::judge::{judge_fit, Verdict};
 use magfit::{vector_error, Calibration, Distortion, FitOptions};
 use plotters::style::RGBColor;
 use std::fmt::Write;
-
-fn pct(x: f64) -> String {
-    if x >= 10.0 {
-        ">1000 %".into()
-    } else {
-        format!("{:.2} %", x * 100.0)
-    }
-}
 
 fn spread(v: &[f64]) -> f64 {
     let n = v.len() as f64;

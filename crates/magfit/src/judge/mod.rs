@@ -175,12 +175,12 @@ fn assess(
     let own = fitted.as_ref().ok().map(|f| f.calibration);
     // The best calibration known for angles and directions: the whole file's, else this one's.
     let calibration = reference.copied().or(own);
-    let mean = if samples.is_empty() {
-        Vector3::zeros()
-    } else {
-        samples.iter().fold(Vector3::zeros(), |a, h| a + h / samples.len() as f64)
+    // The plain mean is only a fallback, when nothing could be fitted: a pass spent on demand.
+    let mean = || {
+        let n = samples.len().max(1) as f64;
+        samples.iter().fold(Vector3::zeros(), |a, h| a + h / n)
     };
-    let centre = calibration.map_or(mean, |c| c.offset);
+    let centre = calibration.map_or_else(mean, |c| c.offset);
     let radius = options
         .field
         .or(reference.map(|c| c.field))
@@ -194,12 +194,13 @@ fn assess(
         (true, _) => Normalisation::Paper,
         (false, Some(radius)) => Normalisation::ScaleFree { radius },
         // No radius to be had (a plane, identical samples): the data's own RMS radius.
-        (false, None) => Normalisation::ScaleFree {
-            radius: crate::math::sqrt(
-                samples.iter().map(|h| (h - mean).norm_squared()).sum::<f64>() / samples.len().max(1) as f64,
-            )
-            .max(f64::MIN_POSITIVE),
-        },
+        (false, None) => {
+            let m = mean();
+            let rms = crate::math::sqrt(
+                samples.iter().map(|h| (h - m).norm_squared()).sum::<f64>() / samples.len().max(1) as f64,
+            );
+            Normalisation::ScaleFree { radius: rms.max(f64::MIN_POSITIVE) }
+        }
     };
     let indices = indices::indices(samples, &centre, normalisation);
     let system = rules::paper_system();
@@ -208,7 +209,10 @@ fn assess(
     let predicted_error = own.and_then(|c| fisher::predicted_error(samples, &c));
     let directions: Vec<Vector3<f64>> = match calibration {
         Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
-        None => samples.iter().map(|h| h - mean).collect(),
+        None => {
+            let m = mean();
+            samples.iter().map(|h| h - m).collect()
+        }
     };
     let (coverage, missing_directions) = coverage::coverage(&directions);
     let (verdict, reasons) = verdict::verdict(&verdict::Evidence {
