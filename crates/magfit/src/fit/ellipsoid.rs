@@ -4,10 +4,15 @@
 //! Minimise `vᵀ S v` over the quadric coefficients `v` subject to `k·J − I² = 1`, with
 //! `I = a + b + c` and `J = ab + bc + ca − f² − g² − h²`. Eliminating the linear part
 //! leaves the generalised eigenproblem `S̃ v₁ = λ C v₁` with
-//! `S̃ = S₁₁ − S₁₂ S₂₂⁻¹ S₂₁`. The reduced matrix `C⁻¹ S̃` is **not symmetric**: it is
-//! solved here by a real Schur decomposition for the eigenvalues and a null vector of
-//! `C⁻¹S̃ − λI` for each eigenvector (a symmetric solver would silently give wrong
-//! answers).
+//! `S̃ = S₁₁ − S₁₂ S₂₂⁻¹ S₂₁`. `C⁻¹ S̃` is **not symmetric** (a symmetric solver applied
+//! to it silently gives wrong answers), but with `S̃ = L Lᵀ` (Cholesky: `S̃` is a Schur
+//! complement of a scatter matrix, positive definite for noisy data) and `w = Lᵀ v₁` the
+//! problem becomes the symmetric `L⁻¹ C L⁻ᵀ w = (1/λ) w`. The wanted `v₁` minimises
+//! `v₁ᵀS̃v₁ / v₁ᵀCv₁ = 1/μ` over `μ = 1/λ > 0`: the eigenvector of the largest eigenvalue.
+//! One 6×6 symmetric eigen-solution replaces a real Schur decomposition and six SVDs
+//! (25 µs to a few on 200 samples). Exact, noise-free data leave `S̃` singular; they take
+//! the general route, Schur decomposition for the eigenvalues and a null vector of
+//! `C⁻¹S̃ − λI` for each.
 //!
 //! With `k = 4` the result is guaranteed to be an ellipsoid, and it is the right one
 //! while the longest semi-axis is under twice the shortest. Beyond that the constrained
@@ -85,10 +90,32 @@ fn constraint(k: f64) -> M6 {
     })
 }
 
-/// Minimise `v₁ᵀ S̃ v₁` subject to `v₁ᵀ C v₁ = 1`: among the eigenvectors of the
-/// non-symmetric `C⁻¹ S̃` with `vᵀCv > 0`, the one of least `vᵀS̃v / vᵀCv`.
+/// Minimise `v₁ᵀ S̃ v₁` subject to `v₁ᵀ C v₁ = 1`.
 fn constrained(reduced: &M6, k: f64) -> Result<Vector6<f64>, Error> {
     let c = constraint(k);
+    symmetric_route(reduced, &c).map_or_else(|| general_route(reduced, &c), Ok)
+}
+
+/// Through the Cholesky factor of `S̃`: the eigenvector of the largest eigenvalue of
+/// `L⁻¹ C L⁻ᵀ`, or `None` when `S̃` is not positive definite.
+fn symmetric_route(reduced: &M6, c: &M6) -> Option<Vector6<f64>> {
+    let l = reduced.cholesky()?.l();
+    let l_inv = l.solve_lower_triangular(&M6::identity())?;
+    let k = l_inv * c * l_inv.transpose();
+    let eigen = SymmetricEigen::new(0.5 * (k + k.transpose()));
+    let i = eigen.eigenvalues.imax();
+    if !(eigen.eigenvalues[i] > 0.0) {
+        return None;
+    }
+    let v = l_inv.transpose() * eigen.eigenvectors.column(i);
+    let norm = v.dot(&(c * v));
+    (norm > 0.0 && v.iter().all(|x| x.is_finite())).then(|| v / crate::math::sqrt(norm))
+}
+
+/// Among the eigenvectors of the non-symmetric `C⁻¹ S̃` with `vᵀCv > 0`, the one of least
+/// `vᵀS̃v / vᵀCv`: for any `S̃`, singular ones included.
+fn general_route(reduced: &M6, c: &M6) -> Result<Vector6<f64>, Error> {
+    let c = *c;
     let m = c.try_inverse().ok_or(Error::NotEllipsoid)? * reduced;
     let scale = m.amax().max(f64::MIN_POSITIVE);
     let eigenvalues = m.schur().complex_eigenvalues();
@@ -111,4 +138,54 @@ fn constrained(reduced: &M6, k: f64) -> Result<Vector6<f64>, Error> {
         }
     }
     best.map(|(_, v)| v).ok_or(Error::NotEllipsoid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::moments::{scatter, Frame};
+    use crate::sim::{random_distortion, Coverage, Random, Simulation};
+
+    fn reduced_scatter(samples: &[nalgebra::Vector3<f64>]) -> M6 {
+        let s = scatter(Frame::normalised(samples).unwrap().points());
+        let s22_inv = s.fixed_view::<4, 4>(6, 6).into_owned().try_inverse().unwrap();
+        let s12 = s.fixed_view::<6, 4>(0, 6).into_owned();
+        let r = s.fixed_view::<6, 6>(0, 0).into_owned() - s12 * s22_inv * s12.transpose();
+        0.5 * (r + r.transpose())
+    }
+
+    /// The quadric is defined up to sign: compare directions.
+    fn same_direction(a: &Vector6<f64>, b: &Vector6<f64>) -> f64 {
+        1.0 - a.normalize().dot(&b.normalize()).abs()
+    }
+
+    #[test]
+    fn symmetric_route_finds_the_general_routes_eigenvector() {
+        for seed in 0..60 {
+            let coverage = [Coverage::Full, Coverage::Cap(70.0), Coverage::Walk][seed as usize % 3];
+            let mut sim = Simulation::new(coverage, 100 + 40 * seed as usize, seed);
+            sim.parts = random_distortion(&mut Random::new(seed + 500), 1000.0);
+            sim.noise = 5.0;
+            let reduced = reduced_scatter(&sim.run().samples);
+            for k in [4.0, 6.5] {
+                let c = constraint(k);
+                let fast = symmetric_route(&reduced, &c).expect("noisy data: S̃ positive definite");
+                let general = general_route(&reduced, &c).unwrap();
+                assert!(same_direction(&fast, &general) < 1e-10, "seed {seed} k {k}");
+                assert!((fast.dot(&(c * fast)) - 1.0).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn exact_data_still_fit() {
+        // Noise-free samples make S̃ singular: whichever route runs, the fit is exact.
+        let gains = nalgebra::Matrix3::new(1.1, 0.05, 0.0, 0.05, 0.9, 0.02, 0.0, 0.02, 1.0);
+        let raw: alloc::vec::Vec<_> = crate::sphere_grid(300).iter().map(|u| gains * u).collect();
+        let s = scatter(Frame::normalised(&raw).unwrap().points());
+        let e = fit(&s).unwrap().ellipsoid;
+        let frame = Frame::normalised(&raw).unwrap();
+        let worst = frame.points().map(|x| ((e.shape * (x - e.centre)).norm() - 1.0).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-9, "{worst}");
+    }
 }
