@@ -1,11 +1,13 @@
 //! A 3-D convex hull by quickhull (Barber, Dobkin & Huhdanpaa 1996), for volumes only.
 //!
 //! Written here because the hull is the largest part of judging a window: parry's
-//! general-purpose hull took 43–109 µs of a 170–210 µs judgement of 200 samples. This
-//! one keeps, for every face, the points outside it (its conflict list) and its three
-//! neighbours, so each new point touches only the faces it sees. Points within `EPS` of
-//! a face's plane count as inside, which makes quantised readings (many coplanar
-//! samples) safe; the volume is then short by at most `EPS` times the surface area.
+//! general-purpose hull took 43–109 µs of a 170–210 µs judgement of 200 samples. Every
+//! face keeps the points outside it (its conflict list, a linked list through one array,
+//! with the farthest point noted as points arrive) and its three neighbours, so each new
+//! apex touches only the faces it sees; dead faces' slots are reused so the working set
+//! stays small. Points within `EPS` of a face's plane count as inside, which makes
+//! quantised readings (many coplanar samples) safe; the volume is then short by at most
+//! `EPS` times the surface area.
 //!
 //! Input is expected centred and scaled to unit spread (see `hull::hull_volume`).
 
@@ -15,84 +17,121 @@ use nalgebra::Vector3;
 
 /// Distance from a face's plane, in units of the spread, below which a point is inside.
 const EPS: f64 = 1e-10;
+/// No point / no face.
+const NONE: u32 = u32::MAX;
 
+#[derive(Clone, Copy)]
 struct Face {
-    v: [usize; 3],
+    /// Unit outward normal.
     normal: Vector3<f64>,
+    /// `normal · x` on the plane.
     offset: f64,
+    v: [u32; 3],
     /// Neighbour across edge `v[k] → v[k + 1]`.
-    next: [usize; 3],
-    outside: Vec<usize>,
+    next: [u32; 3],
+    /// First point of the conflict list.
+    head: u32,
+    /// The conflict list's farthest point, and its distance.
+    far: u32,
+    far_distance: f64,
     alive: bool,
 }
 
-fn plane(p: &[Vector3<f64>], v: [usize; 3]) -> (Vector3<f64>, f64) {
-    let n = (p[v[1]] - p[v[0]]).cross(&(p[v[2]] - p[v[0]]));
-    let n = n / n.norm().max(f64::MIN_POSITIVE);
-    (n, n.dot(&p[v[0]]))
+impl Face {
+    fn new(p: &[Vector3<f64>], v: [u32; 3], next: [u32; 3]) -> Face {
+        let [a, b, c] = v.map(|i| p[i as usize]);
+        let n = (b - a).cross(&(c - a));
+        let normal = n / n.norm().max(f64::MIN_POSITIVE);
+        Face {
+            normal,
+            offset: normal.dot(&a),
+            v,
+            next,
+            head: NONE,
+            far: NONE,
+            far_distance: f64::NEG_INFINITY,
+            alive: true,
+        }
+    }
+
+    fn distance(&self, q: &Vector3<f64>) -> f64 {
+        self.normal.dot(q) - self.offset
+    }
+}
+
+/// The faces of one hull and the links of their conflict lists.
+struct Hull {
+    faces: Vec<Face>,
+    /// Next point in the same conflict list.
+    link: Vec<u32>,
+}
+
+impl Hull {
+    fn add_conflict(&mut self, f: u32, i: u32, distance: f64) {
+        let face = &mut self.faces[f as usize];
+        self.link[i as usize] = face.head;
+        face.head = i;
+        if distance > face.far_distance {
+            face.far_distance = distance;
+            face.far = i;
+        }
+    }
 }
 
 /// Volume of the convex hull of `p`, or `None` when the points span no volume.
 pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
-    let start = initial_tetrahedron(p)?;
-    let centroid = start.iter().fold(Vector3::zeros(), |a, &i| a + p[i]) / 4.0;
+    let n = u32::try_from(p.len()).ok()?;
+    let start = initial_tetrahedron(p)?.map(|i| i as u32);
+    let centroid = start.iter().fold(Vector3::zeros(), |a, &i| a + p[i as usize]) / 4.0;
+    let mut hull = Hull { faces: Vec::with_capacity(2 * p.len() + 8), link: vec![NONE; p.len()] };
     // Four faces, each oriented so that the centroid is inside (negative side).
-    let mut faces: Vec<Face> = Vec::with_capacity(4 * p.len().min(4096));
-    let tri = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]];
-    for t in tri {
+    for t in [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]] {
         let mut v = t.map(|k| start[k]);
-        let (mut n, mut d) = plane(p, v);
-        if n.dot(&centroid) - d > 0.0 {
+        if Face::new(p, v, [NONE; 3]).distance(&centroid) > 0.0 {
             v.swap(1, 2);
-            (n, d) = plane(p, v);
         }
-        faces.push(Face { v, normal: n, offset: d, next: [0; 3], outside: Vec::new(), alive: true });
+        hull.faces.push(Face::new(p, v, [NONE; 3]));
     }
-    link_all(&mut faces);
+    link_all(&mut hull.faces);
     // Conflict lists: each remaining point goes to the first face it is outside of.
-    for (i, q) in p.iter().enumerate() {
-        if start.contains(&i) {
-            continue;
-        }
-        if let Some(f) = (0..4).find(|&f| faces[f].normal.dot(q) - faces[f].offset > EPS) {
-            faces[f].outside.push(i);
+    for i in (0..n).filter(|i| !start.contains(i)) {
+        let q = &p[i as usize];
+        if let Some((f, d)) = (0..4).map(|f| (f, hull.faces[f as usize].distance(q))).find(|&(_, d)| d > EPS) {
+            hull.add_conflict(f, i, d);
         }
     }
-    let mut visible: Vec<usize> = Vec::new();
-    let mut horizon: Vec<(usize, usize, usize)> = Vec::new();
-    let mut stack: Vec<usize> = Vec::new();
-    let mut mark = vec![0usize; faces.len()];
-    let mut round = 0usize;
-    // Emptied conflict lists, kept for reuse: allocation would otherwise dominate.
-    let mut pool: Vec<Vec<usize>> = Vec::new();
-    // Faces that may have points outside them; dead or emptied ones are skipped.
-    let mut pending: Vec<usize> = (0..4).filter(|&f| !faces[f].outside.is_empty()).collect();
+
+    let mut pending: Vec<u32> = (0..4).filter(|&f| hull.faces[f as usize].head != NONE).collect();
+    let mut free: Vec<u32> = Vec::new();
+    let mut visible: Vec<u32> = Vec::new();
+    let mut stack: Vec<u32> = Vec::new();
+    let mut horizon: Vec<(u32, u32, u32)> = Vec::new();
+    let mut cone: Vec<u32> = Vec::new();
+    let mut orphans: Vec<u32> = Vec::new();
+    let mut mark: Vec<u32> = Vec::new();
+    // Where each vertex's horizon edge is, valid when its stamp is this round's.
+    let mut edge_from = vec![0u32; p.len()];
+    let mut edge_stamp = vec![0u32; p.len()];
+    let mut round = 0u32;
     while let Some(f0) = pending.pop() {
-        if !faces[f0].alive || faces[f0].outside.is_empty() {
+        let face0 = hull.faces[f0 as usize];
+        if !face0.alive || face0.head == NONE {
             continue;
         }
-        // The farthest point outside this face.
-        let apex = *faces[f0]
-            .outside
-            .iter()
-            .max_by(|&&a, &&b| {
-                let fa = &faces[f0];
-                (fa.normal.dot(&p[a]) - fa.offset).total_cmp(&(fa.normal.dot(&p[b]) - fa.offset))
-            })
-            .expect("non-empty");
+        let apex = face0.far;
+        let top = p[apex as usize];
         round += 1;
-        mark.resize(faces.len(), 0);
+        mark.resize(hull.faces.len(), 0);
         // Faces the apex sees, by search over neighbours from f0.
         visible.clear();
         stack.clear();
         stack.push(f0);
-        mark[f0] = round;
+        mark[f0 as usize] = round;
         while let Some(f) = stack.pop() {
             visible.push(f);
-            for k in 0..3 {
-                let g = faces[f].next[k];
-                if mark[g] != round && faces[g].normal.dot(&p[apex]) - faces[g].offset > EPS {
-                    mark[g] = round;
+            for g in hull.faces[f as usize].next {
+                if mark[g as usize] != round && hull.faces[g as usize].distance(&top) > EPS {
+                    mark[g as usize] = round;
                     stack.push(g);
                 }
             }
@@ -100,57 +139,84 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         // Horizon: edges of visible faces whose neighbour is not visible, as (a, b, across).
         horizon.clear();
         for &f in &visible {
+            let face = &hull.faces[f as usize];
             for k in 0..3 {
-                let g = faces[f].next[k];
-                if mark[g] != round {
-                    horizon.push((faces[f].v[k], faces[f].v[(k + 1) % 3], g));
+                let g = face.next[k];
+                if mark[g as usize] != round {
+                    let a = face.v[k];
+                    if edge_stamp[a as usize] == round {
+                        return None; // two horizon edges leave one vertex: not a simple loop
+                    }
+                    edge_stamp[a as usize] = round;
+                    edge_from[a as usize] = horizon.len() as u32;
+                    horizon.push((a, face.v[(k + 1) % 3], g));
                 }
             }
         }
-        // Order the horizon into a loop a → b → …
-        for k in 0..horizon.len().saturating_sub(1) {
-            let b = horizon[k].1;
-            let j = (k + 1..horizon.len()).find(|&j| horizon[j].0 == b)?;
-            horizon.swap(k + 1, j);
-        }
-        // A cone of new faces from the horizon to the apex.
-        let first = faces.len();
-        let m = horizon.len();
-        for (k, &(a, b, across)) in horizon.iter().enumerate() {
-            let v = [a, b, apex];
-            let (normal, offset) = plane(p, v);
-            let id = first + k;
-            let prev = first + (k + m - 1) % m;
-            let next = first + (k + 1) % m;
-            let outside = pool.pop().unwrap_or_default();
-            faces.push(Face { v, normal, offset, next: [across, next, prev], outside, alive: true });
-            // The old neighbour now borders the new face across (b, a).
-            let g = &mut faces[across];
-            if let Some(e) = (0..3).find(|&e| g.v[e] == b && g.v[(e + 1) % 3] == a) {
-                g.next[e] = id;
-            }
-        }
-        // Hand the visible faces' points to the new faces; points inside all are dropped.
+        // The points of the visible faces lose their face.
+        orphans.clear();
         for &f in &visible {
-            faces[f].alive = false;
-            let mut points = core::mem::take(&mut faces[f].outside);
-            for &i in &points {
-                if i == apex {
-                    continue;
+            let face = &mut hull.faces[f as usize];
+            face.alive = false;
+            let mut i = face.head;
+            while i != NONE {
+                if i != apex {
+                    orphans.push(i);
                 }
-                if let Some(g) =
-                    (first..first + m).find(|&g| faces[g].normal.dot(&p[i]) - faces[g].offset > EPS)
-                {
-                    faces[g].outside.push(i);
-                }
+                i = hull.link[i as usize];
             }
-            points.clear();
-            pool.push(points);
+            free.push(f);
         }
-        pending.extend((first..first + m).filter(|&g| !faces[g].outside.is_empty()));
+        // A cone of new faces from the horizon, walked as a loop a → b → …, to the apex.
+        let m = horizon.len();
+        cone.clear();
+        for _ in 0..m {
+            cone.push(free.pop().unwrap_or_else(|| {
+                hull.faces.push(hull.faces[0]);
+                (hull.faces.len() - 1) as u32
+            }));
+        }
+        let mut at = 0usize;
+        for k in 0..m {
+            let (a, b, across) = horizon[at];
+            if k > 0 && at == 0 {
+                return None; // the horizon closed early: more than one loop
+            }
+            let next = [across, cone[(k + 1) % m], cone[(k + m - 1) % m]];
+            hull.faces[cone[k] as usize] = Face::new(p, [a, b, apex], next);
+            // The old neighbour now borders the new face across (b, a).
+            let g = &mut hull.faces[across as usize];
+            if let Some(e) = (0..3).find(|&e| g.v[e] == b && g.v[(e + 1) % 3] == a) {
+                g.next[e] = cone[k];
+            }
+            if edge_stamp[b as usize] != round {
+                return None; // the horizon does not close
+            }
+            at = edge_from[b as usize] as usize;
+        }
+        if at != 0 {
+            return None;
+        }
+        // Hand the orphans to the new faces; points inside all of them are inside the hull.
+        for &i in &orphans {
+            let q = &p[i as usize];
+            if let Some((f, d)) =
+                cone.iter().map(|&f| (f, hull.faces[f as usize].distance(q))).find(|&(_, d)| d > EPS)
+            {
+                hull.add_conflict(f, i, d);
+            }
+        }
+        pending.extend(cone.iter().copied().filter(|&f| hull.faces[f as usize].head != NONE));
     }
-    let six: f64 =
-        faces.iter().filter(|f| f.alive).map(|f| p[f.v[0]].dot(&p[f.v[1]].cross(&p[f.v[2]]))).sum();
+    let six: f64 = hull
+        .faces
+        .iter()
+        .filter(|f| f.alive)
+        .map(|f| {
+            let [a, b, c] = f.v.map(|i| p[i as usize]);
+            a.dot(&b.cross(&c))
+        })
+        .sum();
     Some(six.abs() / 6.0)
 }
 
@@ -197,7 +263,7 @@ fn link_all(faces: &mut [Face]) {
             let g = (0..faces.len())
                 .find(|&g| g != f && (0..3).any(|e| faces[g].v[e] == b && faces[g].v[(e + 1) % 3] == a))
                 .unwrap_or(f);
-            faces[f].next[k] = g;
+            faces[f].next[k] = g as u32;
         }
     }
 }
