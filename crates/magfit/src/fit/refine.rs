@@ -5,11 +5,13 @@
 //! distance in quadric space, the geometric residual weights them by the error in the
 //! calibrated field itself. Written here rather than taken from a crate because it
 //! accumulates `JᵀJ` and `Jᵀr` (at most 9×9) in one pass over the data: memory stays
-//! constant for millions of samples and no N×9 Jacobian is ever formed.
+//! constant for millions of samples and no N×9 Jacobian is ever formed. Every size is
+//! fixed at compile time (one instance per model), so a pass allocates nothing and the
+//! compiler unrolls it: on a 200-sample window the passes are most of the work.
 
 use super::moments::{Ellipsoid, Frame};
 use super::Model;
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// How the refinement ended.
 pub(crate) struct Refined {
@@ -26,28 +28,79 @@ pub(crate) fn parameter_count(model: Model) -> usize {
     }
 }
 
-/// Parameter vector: offset, then the matrix entries the model frees.
-fn pack(model: Model, e: &Ellipsoid) -> DVector<f64> {
-    let a = &e.shape;
-    let mut p = alloc::vec![e.centre.x, e.centre.y, e.centre.z];
-    match model {
-        Model::Sphere => p.push((a[(0, 0)] + a[(1, 1)] + a[(2, 2)]) / 3.0),
-        Model::Axis => p.extend([a[(0, 0)], a[(1, 1)], a[(2, 2)]]),
-        Model::Ellipsoid | Model::Auto => {
-            p.extend([a[(0, 0)], a[(1, 1)], a[(2, 2)], a[(1, 2)], a[(0, 2)], a[(0, 1)]])
-        }
-    }
-    DVector::from_vec(p)
+/// A model's parameters: the offset, then the matrix entries the model frees.
+trait Parameters<const N: usize> {
+    fn pack(e: &Ellipsoid) -> SVector<f64, N>;
+    fn unpack(p: &SVector<f64, N>) -> Ellipsoid;
+    /// `∂r/∂(matrix entries)` into `row[3..]`, from `ŷ = y/|y|` and `d = x − b`:
+    /// `∂r/∂A_ij = ŷ_i d_j`, summed over the entries a parameter sets.
+    fn matrix_part(y: &Vector3<f64>, d: &Vector3<f64>, row: &mut [f64; N]);
 }
 
-fn unpack(model: Model, p: &DVector<f64>) -> Ellipsoid {
-    let centre = Vector3::new(p[0], p[1], p[2]);
-    let shape = match model {
-        Model::Sphere => Matrix3::identity() * p[3],
-        Model::Axis => Matrix3::from_diagonal(&Vector3::new(p[3], p[4], p[5])),
-        Model::Ellipsoid | Model::Auto => Matrix3::new(p[3], p[8], p[7], p[8], p[4], p[6], p[7], p[6], p[5]),
-    };
-    Ellipsoid { centre, shape }
+struct Sphere;
+struct Axis;
+struct General;
+
+impl Parameters<4> for Sphere {
+    fn pack(e: &Ellipsoid) -> SVector<f64, 4> {
+        let a = &e.shape;
+        SVector::from([e.centre.x, e.centre.y, e.centre.z, (a[(0, 0)] + a[(1, 1)] + a[(2, 2)]) / 3.0])
+    }
+    fn unpack(p: &SVector<f64, 4>) -> Ellipsoid {
+        Ellipsoid { centre: Vector3::new(p[0], p[1], p[2]), shape: Matrix3::identity() * p[3] }
+    }
+    fn matrix_part(y: &Vector3<f64>, d: &Vector3<f64>, row: &mut [f64; 4]) {
+        row[3] = y.dot(d);
+    }
+}
+
+impl Parameters<6> for Axis {
+    fn pack(e: &Ellipsoid) -> SVector<f64, 6> {
+        let a = &e.shape;
+        SVector::from([e.centre.x, e.centre.y, e.centre.z, a[(0, 0)], a[(1, 1)], a[(2, 2)]])
+    }
+    fn unpack(p: &SVector<f64, 6>) -> Ellipsoid {
+        Ellipsoid {
+            centre: Vector3::new(p[0], p[1], p[2]),
+            shape: Matrix3::from_diagonal(&Vector3::new(p[3], p[4], p[5])),
+        }
+    }
+    fn matrix_part(y: &Vector3<f64>, d: &Vector3<f64>, row: &mut [f64; 6]) {
+        for i in 0..3 {
+            row[3 + i] = y[i] * d[i];
+        }
+    }
+}
+
+impl Parameters<9> for General {
+    fn pack(e: &Ellipsoid) -> SVector<f64, 9> {
+        let a = &e.shape;
+        SVector::from([
+            e.centre.x,
+            e.centre.y,
+            e.centre.z,
+            a[(0, 0)],
+            a[(1, 1)],
+            a[(2, 2)],
+            a[(1, 2)],
+            a[(0, 2)],
+            a[(0, 1)],
+        ])
+    }
+    fn unpack(p: &SVector<f64, 9>) -> Ellipsoid {
+        Ellipsoid {
+            centre: Vector3::new(p[0], p[1], p[2]),
+            shape: Matrix3::new(p[3], p[8], p[7], p[8], p[4], p[6], p[7], p[6], p[5]),
+        }
+    }
+    fn matrix_part(y: &Vector3<f64>, d: &Vector3<f64>, row: &mut [f64; 9]) {
+        for i in 0..3 {
+            row[3 + i] = y[i] * d[i];
+        }
+        row[6] = y[1] * d[2] + y[2] * d[1];
+        row[7] = y[0] * d[2] + y[2] * d[0];
+        row[8] = y[0] * d[1] + y[1] * d[0];
+    }
 }
 
 /// Sum of squared geometric residuals `Σ (|A(x − b)| − 1)²`.
@@ -55,38 +108,20 @@ pub(crate) fn cost(points: &Frame<'_>, e: &Ellipsoid) -> f64 {
     points.points().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).map(|r| r * r).sum()
 }
 
-/// One pass: `JᵀJ`, `Jᵀr` and the cost at `e`.
-pub(crate) fn normal_equations(
-    model: Model,
-    points: &Frame<'_>,
-    e: &Ellipsoid,
-) -> (DMatrix<f64>, DVector<f64>, f64) {
-    // ∂r/∂b = −A ŷ (A symmetric); ∂r/∂A_ij = ŷ_i d_j, summed over the entries a parameter sets.
-    match model {
-        Model::Sphere => accumulate::<4>(points, e, |y, d, row| row[3] = y.dot(d)),
-        Model::Axis => accumulate::<6>(points, e, |y, d, row| {
-            for i in 0..3 {
-                row[3 + i] = y[i] * d[i];
-            }
-        }),
-        Model::Ellipsoid | Model::Auto => accumulate::<9>(points, e, |y, d, row| {
-            for i in 0..3 {
-                row[3 + i] = y[i] * d[i];
-            }
-            row[6] = y[1] * d[2] + y[2] * d[1];
-            row[7] = y[0] * d[2] + y[2] * d[0];
-            row[8] = y[0] * d[1] + y[1] * d[0];
-        }),
-    }
+/// What one pass over the data gives: `JᵀJ`, `Jᵀr` and the cost `Σ r²`.
+pub(crate) struct NormalEquations<const N: usize> {
+    pub jtj: SMatrix<f64, N, N>,
+    pub jtr: SVector<f64, N>,
+    pub cost: f64,
 }
 
-/// The pass itself, for `N` parameters: fixed sizes so that the compiler unrolls it, as
-/// this loop is the whole cost of the refinement.
-fn accumulate<const N: usize>(
-    points: &Frame<'_>,
-    e: &Ellipsoid,
-    matrix_part: impl Fn(&Vector3<f64>, &Vector3<f64>, &mut [f64; N]),
-) -> (DMatrix<f64>, DVector<f64>, f64) {
+/// The normal equations of the nine-parameter model (offset and symmetric matrix) at `e`.
+pub(crate) fn ellipsoid_normal_equations(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<9> {
+    accumulate::<General, 9>(points, e)
+}
+
+/// One pass: `∂r/∂b = −A ŷ` (A symmetric), the matrix part from the model.
+fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<N> {
     let mut jtj = [[0.0f64; N]; N];
     let mut jtr = [0.0f64; N];
     let mut row = [0.0f64; N];
@@ -104,7 +139,7 @@ fn accumulate<const N: usize>(
         row[0] = db.x;
         row[1] = db.y;
         row[2] = db.z;
-        matrix_part(&yhat, &d, &mut row);
+        P::matrix_part(&yhat, &d, &mut row);
         for i in 0..N {
             jtr[i] += row[i] * r;
             for j in i..N {
@@ -113,66 +148,87 @@ fn accumulate<const N: usize>(
         }
         cost += r * r;
     }
-    let jtj = DMatrix::from_fn(N, N, |i, j| if i <= j { jtj[i][j] } else { jtj[j][i] });
-    let jtr = DVector::from_fn(N, |i, _| jtr[i]);
-    (jtj, jtr, cost)
+    NormalEquations {
+        jtj: SMatrix::from_fn(|i, j| if i <= j { jtj[i][j] } else { jtj[j][i] }),
+        jtr: SVector::from(jtr),
+        cost,
+    }
 }
 
-/// Levenberg–Marquardt with Marquardt's diagonal scaling. Stops early, unconverged,
-/// as soon as `give_up` holds for an accepted iterate (a runaway needs no more work).
+/// Refine `start` for `model`. Stops early, unconverged, as soon as `give_up` holds for
+/// an accepted iterate (a runaway needs no more work).
 pub(crate) fn refine(
     model: Model,
     points: &Frame<'_>,
     start: &Ellipsoid,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Refined {
+    let refined = match model {
+        Model::Sphere => levenberg_marquardt::<Sphere, 4>(points, start, give_up),
+        Model::Axis => levenberg_marquardt::<Axis, 6>(points, start, give_up),
+        Model::Ellipsoid | Model::Auto => levenberg_marquardt::<General, 9>(points, start, give_up),
+    };
+    // The matrix must stay symmetric positive definite; a sign flip of A is the same
+    // ellipsoid, so take the positive root.
+    match crate::math::sym_pow(&(refined.ellipsoid.shape * refined.ellipsoid.shape), 0.5) {
+        Some(shape) => Refined { ellipsoid: Ellipsoid { centre: refined.ellipsoid.centre, shape }, ..refined },
+        None => Refined { ellipsoid: *start, converged: false },
+    }
+}
+
+/// Relative step below which the iterate counts as converged. The iteration converges
+/// linearly at a rate of about the noise level (the problem has non-zero residuals), so
+/// what remains after such a step is of its order: 1e-9 of the field, far below any
+/// sensor's resolution. Tested before the step is taken, it saves the pass that would
+/// only confirm it.
+const STEP_TOLERANCE: f64 = 1e-9;
+
+/// Levenberg–Marquardt with Marquardt's diagonal scaling.
+fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
+    points: &Frame<'_>,
+    start: &Ellipsoid,
+    give_up: impl Fn(&Ellipsoid) -> bool,
+) -> Refined {
     const MAX_ITERATIONS: usize = 100;
-    let mut p = pack(model, start);
-    let mut current = unpack(model, &p);
-    let (mut jtj, mut jtr, mut f) = normal_equations(model, points, &current);
+    let mut p = P::pack(start);
+    let mut current = P::unpack(&p);
+    let mut at = accumulate::<P, N>(points, &current);
     let mut lambda = 1e-3;
-    let mut converged = false;
     for _ in 0..MAX_ITERATIONS {
-        let mut damped = jtj.clone();
-        for i in 0..damped.nrows() {
-            damped[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+        let mut damped = at.jtj;
+        for i in 0..N {
+            damped[(i, i)] += lambda * at.jtj[(i, i)].max(1e-12);
         }
-        let Some(step) = damped.cholesky().map(|c| c.solve(&(-&jtr))) else {
+        let Some(step) = damped.cholesky().map(|c| c.solve(&(-at.jtr))) else {
             lambda *= 10.0;
             continue;
         };
-        let candidate_p = &p + &step;
-        let candidate = unpack(model, &candidate_p);
-        let (cjtj, cjtr, cf) = normal_equations(model, points, &candidate);
-        if cf.is_finite() && cf <= f {
-            let small_step = step.norm() <= 1e-12 * (1.0 + p.norm());
+        if step.norm() <= STEP_TOLERANCE * (1.0 + p.norm()) {
+            return Refined { ellipsoid: current, converged: true };
+        }
+        let candidate_p = p + step;
+        let candidate = P::unpack(&candidate_p);
+        let next = accumulate::<P, N>(points, &candidate);
+        if next.cost.is_finite() && next.cost <= at.cost {
             // Gains below 1e-12 of the cost are rounding, not progress.
-            let small_gain = f - cf <= 1e-12 * f.max(f64::MIN_POSITIVE);
+            let small_gain = at.cost - next.cost <= 1e-12 * at.cost.max(f64::MIN_POSITIVE);
             p = candidate_p;
             current = candidate;
-            (jtj, jtr, f) = (cjtj, cjtr, cf);
+            at = next;
             lambda = (lambda / 3.0).max(1e-12);
             if give_up(&current) {
-                break;
+                return Refined { ellipsoid: current, converged: false };
             }
-            if small_step || small_gain {
-                converged = true;
-                break;
+            if small_gain {
+                return Refined { ellipsoid: current, converged: true };
             }
         } else {
             lambda *= 4.0;
             if lambda > 1e12 {
                 // No descent direction left: the start is a minimum to working precision.
-                converged = true;
-                break;
+                return Refined { ellipsoid: current, converged: true };
             }
         }
     }
-    // The matrix must stay symmetric positive definite; a sign flip of A is the same
-    // ellipsoid, so take the positive root.
-    let shape = crate::math::sym_pow(&(current.shape * current.shape), 0.5);
-    match shape {
-        Some(shape) => Refined { ellipsoid: Ellipsoid { centre: current.centre, shape }, converged },
-        None => Refined { ellipsoid: *start, converged: false },
-    }
+    Refined { ellipsoid: current, converged: false }
 }

@@ -22,8 +22,7 @@
 //! path, carries less information than that, and the prediction is then optimistic.
 
 use crate::fit::moments::{Ellipsoid, Frame};
-use crate::fit::refine::normal_equations;
-use crate::fit::Model;
+use crate::fit::refine::ellipsoid_normal_equations;
 use crate::math::{cbrt, sqrt};
 use crate::Calibration;
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -63,9 +62,9 @@ pub fn predicted_error(samples: &[Vector3<f64>], calibration: &Calibration) -> O
     let offset = calibration.offset;
     let points = Frame::new(samples, offset, radius);
     let fitted = Ellipsoid { centre: Vector3::zeros(), shape: a };
-    let (jtj, _, rss) = normal_equations(Model::Ellipsoid, &points, &fitted);
-    let sigma2 = rss / (points.len() as f64 - 9.0);
-    let covariance = M9::from_fn(|i, j| jtj[(i, j)]).try_inverse()? * sigma2;
+    let normal = ellipsoid_normal_equations(&points, &fitted);
+    let sigma2 = normal.cost / (points.len() as f64 - 9.0);
+    let covariance = normal.jtj.try_inverse()? * sigma2;
     let expected = sqrt(projected_sensitivity(&a).component_mul(&covariance).sum().max(0.0) / GRID as f64);
     expected.is_finite().then_some(expected)
 }

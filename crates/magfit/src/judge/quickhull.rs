@@ -38,8 +38,11 @@ struct Face {
 }
 
 impl Face {
+    // Inlined by force: left to itself the compiler calls these out of line from the main
+    // loop, which measured 1.5–2× slower.
+    #[inline(always)]
     fn new(p: &[Vector3<f64>], v: [u32; 3], next: [u32; 3]) -> Face {
-        let [a, b, c] = v.map(|i| p[i as usize]);
+        let (a, b, c) = (p[v[0] as usize], p[v[1] as usize], p[v[2] as usize]);
         let n = (b - a).cross(&(c - a));
         let normal = n / n.norm().max(f64::MIN_POSITIVE);
         Face {
@@ -54,6 +57,7 @@ impl Face {
         }
     }
 
+    #[inline(always)]
     fn distance(&self, q: &Vector3<f64>) -> f64 {
         self.normal.dot(q) - self.offset
     }
@@ -67,6 +71,7 @@ struct Hull {
 }
 
 impl Hull {
+    #[inline(always)]
     fn add_conflict(&mut self, f: u32, i: u32, distance: f64) {
         let face = &mut self.faces[f as usize];
         self.link[i as usize] = face.head;
@@ -213,7 +218,7 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         .iter()
         .filter(|f| f.alive)
         .map(|f| {
-            let [a, b, c] = f.v.map(|i| p[i as usize]);
+            let (a, b, c) = (p[f.v[0] as usize], p[f.v[1] as usize], p[f.v[2] as usize]);
             a.dot(&b.cross(&c))
         })
         .sum();
