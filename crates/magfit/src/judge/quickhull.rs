@@ -22,10 +22,13 @@ const NONE: u32 = u32::MAX;
 
 #[derive(Clone, Copy)]
 struct Face {
-    /// Unit outward normal.
+    /// Outward normal, not normalised: a square root and a division per face were the
+    /// largest single cost of the hull (their latency).
     normal: Vector3<f64>,
     /// `normal · x` on the plane.
     offset: f64,
+    /// `(EPS · |normal|)²`: distances compare squared, without the square root.
+    tolerance: f64,
     v: [u32; 3],
     /// Neighbour across edge `v[k] → v[k + 1]`.
     next: [u32; 3],
@@ -43,11 +46,11 @@ impl Face {
     #[inline(always)]
     fn new(p: &[Vector3<f64>], v: [u32; 3], next: [u32; 3]) -> Face {
         let (a, b, c) = (p[v[0] as usize], p[v[1] as usize], p[v[2] as usize]);
-        let n = (b - a).cross(&(c - a));
-        let normal = n / n.norm().max(f64::MIN_POSITIVE);
+        let normal = (b - a).cross(&(c - a));
         Face {
             normal,
             offset: normal.dot(&a),
+            tolerance: EPS * EPS * normal.norm_squared(),
             v,
             next,
             head: NONE,
@@ -60,6 +63,13 @@ impl Face {
     #[inline(always)]
     fn distance(&self, q: &Vector3<f64>) -> f64 {
         self.normal.dot(q) - self.offset
+    }
+
+    /// Whether a point `distance` above the plane (in units of `|normal|`) is outside by
+    /// more than `EPS`.
+    #[inline(always)]
+    fn outside(&self, distance: f64) -> bool {
+        distance > 0.0 && distance * distance > self.tolerance
     }
 }
 
@@ -101,7 +111,7 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
     // Conflict lists: each remaining point goes to the first face it is outside of.
     for i in (0..n).filter(|i| !start.contains(i)) {
         let q = &p[i as usize];
-        if let Some((f, d)) = (0..4).map(|f| (f, hull.faces[f as usize].distance(q))).find(|&(_, d)| d > EPS) {
+        if let Some((f, d)) = (0..4).map(|f| (f, hull.faces[f as usize].distance(q))).find(|&(f, d)| hull.faces[f as usize].outside(d)) {
             hull.add_conflict(f, i, d);
         }
     }
@@ -135,7 +145,7 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         while let Some(f) = stack.pop() {
             visible.push(f);
             for g in hull.faces[f as usize].next {
-                if mark[g as usize] != round && hull.faces[g as usize].distance(&top) > EPS {
+                if mark[g as usize] != round && hull.faces[g as usize].outside(hull.faces[g as usize].distance(&top)) {
                     mark[g as usize] = round;
                     stack.push(g);
                 }
@@ -206,7 +216,7 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         for &i in &orphans {
             let q = &p[i as usize];
             if let Some((f, d)) =
-                cone.iter().map(|&f| (f, hull.faces[f as usize].distance(q))).find(|&(_, d)| d > EPS)
+                cone.iter().map(|&f| (f, hull.faces[f as usize].distance(q))).find(|&(f, d)| hull.faces[f as usize].outside(d))
             {
                 hull.add_conflict(f, i, d);
             }
