@@ -8,9 +8,17 @@ use alloc::string::String;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
 use nalgebra::Vector3;
+use once_cell::race::OnceBox;
 
 /// Cells of the equal-area grid used for coverage; MotionCal uses 100 as well.
 pub const COVERAGE_CELLS: usize = 100;
+
+/// The coverage grid, built once: building it costs as much as judging a window's
+/// coverage with it.
+pub fn coverage_grid() -> &'static EqualAreaGrid {
+    static GRID: OnceBox<EqualAreaGrid> = OnceBox::new();
+    GRID.get_or_init(|| alloc::boxed::Box::new(EqualAreaGrid::new(COVERAGE_CELLS)))
+}
 
 /// A region of the sphere with no sample.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,7 +43,7 @@ pub struct MissingDirection {
 /// assert!(missing[0].direction.z < -0.9 && missing[0].advice.contains("-z"));
 /// ```
 pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
-    let grid = EqualAreaGrid::new(COVERAGE_CELLS);
+    let grid = coverage_grid();
     let n = grid.len();
     let mut occupied = alloc::vec![false; n];
     for u in directions {
@@ -47,10 +55,11 @@ pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
     let fraction = occupied.iter().filter(|&&o| o).count() as f64 / n as f64;
 
     // Group empty cells into regions: neighbours are cells whose centres are within 1.6
-    // cell spacings (a spacing is √(4π/n) radians).
-    let centres: Vec<Vector3<f64>> = (0..n).map(|c| grid.centre(c)).collect();
+    // cell spacings (a spacing is √(4π/n) radians). Only empty cells need their centres.
+    let empty: Vec<usize> = (0..n).filter(|&c| !occupied[c]).collect();
+    let centres: Vec<Vector3<f64>> = empty.iter().map(|&c| grid.centre(c)).collect();
     let reach = libm::cos(1.6 * crate::math::sqrt(4.0 * PI / n as f64));
-    let mut region: Vec<usize> = (0..n).collect();
+    let mut region: Vec<usize> = (0..empty.len()).collect();
     fn root(region: &mut [usize], mut i: usize) -> usize {
         while region[i] != i {
             region[i] = region[region[i]];
@@ -58,19 +67,19 @@ pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
         }
         i
     }
-    for a in (0..n).filter(|&a| !occupied[a]) {
-        for b in (a + 1..n).filter(|&b| !occupied[b]) {
+    for a in 0..empty.len() {
+        for b in a + 1..empty.len() {
             if centres[a].dot(&centres[b]) >= reach {
                 let (ra, rb) = (root(&mut region, a), root(&mut region, b));
                 region[ra] = rb;
             }
         }
     }
-    let mut sizes: Vec<(usize, Vector3<f64>)> = alloc::vec![(0, Vector3::zeros()); n];
-    for c in (0..n).filter(|&c| !occupied[c]) {
+    let mut sizes: Vec<(usize, Vector3<f64>)> = alloc::vec![(0, Vector3::zeros()); empty.len()];
+    for (c, centre) in centres.iter().enumerate() {
         let r = root(&mut region, c);
         sizes[r].0 += 1;
-        sizes[r].1 += centres[c];
+        sizes[r].1 += centre;
     }
     let mut regions: Vec<(usize, Vector3<f64>)> = sizes.into_iter().filter(|(k, _)| *k >= 2).collect();
     regions.sort_by_key(|r| core::cmp::Reverse(r.0));

@@ -12,6 +12,7 @@
 use super::hull::hull_volume;
 use core::f64::consts::PI;
 use nalgebra::Vector3;
+use once_cell::race::OnceBox;
 
 /// Number of φ–θ bins: 36 in φ by 18 in θ.
 pub const BINS: usize = 648;
@@ -88,10 +89,19 @@ pub fn indices(samples: &[Vector3<f64>], centre: &Vector3<f64>, normalisation: N
 /// Which of the 648 φ–θ bins hold a sample (row-major: θ rows from −90°, φ columns from
 /// −180°), with angles about `centre`.
 pub fn occupancy(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS] {
-    // φ bins by diamond angle, θ bins by sin θ = z/r: exact, and no trigonometry per sample.
-    let phi_bins = crate::math::AzimuthBins::new(36);
-    let sin_theta: [f64; 17] =
-        core::array::from_fn(|j| libm::sin(((j as f64 + 1.0) * 10.0 - 90.0).to_radians()));
+    // φ bins by diamond angle, θ bins by sin θ = z/r: exact, and no trigonometry per
+    // sample. The boundaries are computed once.
+    struct Bounds {
+        phi: crate::math::AzimuthBins,
+        sin_theta: [f64; 17],
+    }
+    static BOUNDS: OnceBox<Bounds> = OnceBox::new();
+    let Bounds { phi: phi_bins, sin_theta } = BOUNDS.get_or_init(|| {
+        alloc::boxed::Box::new(Bounds {
+            phi: crate::math::AzimuthBins::new(36),
+            sin_theta: core::array::from_fn(|j| libm::sin(((j as f64 + 1.0) * 10.0 - 90.0).to_radians())),
+        })
+    });
     let mut occupied = [false; BINS];
     for h in samples {
         let d = h - centre;
