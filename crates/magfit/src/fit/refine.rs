@@ -127,8 +127,9 @@ const BLOCK: usize = 8;
 ///
 /// The Jacobian rows of [`BLOCK`] points at a time are gathered column by column and
 /// `JᵀJ` takes them as 45 short dot products: a rank-one update per point keeps 54
-/// accumulators live, more than the registers hold, and spent most of its time storing
-/// and reloading them (measured 3× slower).
+/// accumulators live, more than the registers hold, and spends its time storing and
+/// reloading them (the information-based prediction of 200 samples, one such pass and a
+/// 9×9 inverse, took 6.4 µs that way and takes 5.2 µs blocked, best of five runs).
 fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<N> {
     let mut jtj = [[0.0f64; N]; N];
     let mut jtr = [0.0f64; N];
