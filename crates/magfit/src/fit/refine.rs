@@ -216,12 +216,13 @@ pub(crate) fn refine(
     }
 }
 
-/// Relative step below which the iterate counts as converged. The iteration converges
-/// linearly at a rate of about the noise level (the problem has non-zero residuals), so
-/// what remains after such a step is of its order: 1e-9 of the field, far below any
-/// sensor's resolution. Tested before the step is taken, it saves the pass that would
-/// only confirm it.
-const STEP_TOLERANCE: f64 = 1e-9;
+/// Relative step below which the iteration has converged. Gauss–Newton converges
+/// linearly here, at a rate of about the noise level (the residuals are not zero): from
+/// the closed form, steps of 1e-4, 1e-7 and 1e-10 of the field are typical. A step this
+/// small is taken without the pass that would evaluate it (second-order in the cost, it
+/// cannot run away); what remains is about the noise level times it, far below the
+/// statistical error of any fit (σ/√N ≥ 1e-6 for a million samples at σ = 0.1 %).
+const STEP_TOLERANCE: f64 = 1e-7;
 
 /// Levenberg–Marquardt with Marquardt's diagonal scaling.
 fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
@@ -244,7 +245,7 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
             continue;
         };
         if step.norm() <= STEP_TOLERANCE * (1.0 + p.norm()) {
-            return Refined { ellipsoid: current, converged: true };
+            return Refined { ellipsoid: P::unpack(&(p + step)), converged: true };
         }
         let candidate_p = p + step;
         let candidate = P::unpack(&candidate_p);
