@@ -185,7 +185,8 @@ mod tests {
         let s = scatter(Frame::normalised(&raw).unwrap().points());
         let e = fit(&s).unwrap().ellipsoid;
         let frame = Frame::normalised(&raw).unwrap();
-        let worst = frame.points().map(|x| ((e.shape * (x - e.centre)).norm() - 1.0).abs()).fold(0.0, f64::max);
+        let worst =
+            frame.points().map(|x| ((e.shape * (x - e.centre)).norm() - 1.0).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-9, "{worst}");
     }
 }

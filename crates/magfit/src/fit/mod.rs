@@ -157,6 +157,10 @@ pub struct FitResult {
     /// samples, which the judgement uses to make the paper's indices scale-free. Read off
     /// the moments this fit accumulated anyway, so it costs one pass, not a second fit.
     pub sphere_field: Option<f64>,
+    /// The information matrix of the refinement's last pass, mapped to the calibration,
+    /// when this fit has one (the nine-parameter model, refined on every sample): the
+    /// judgement's error prediction then costs no pass of its own.
+    pub(crate) information: Option<crate::judge::fisher::Information>,
 }
 
 /// Thinnest extent of the data, as a fraction of its RMS radius, below which the
@@ -259,6 +263,9 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
         samples: samples.len(),
         warnings: fitted.warnings,
         sphere_field,
+        information: fitted.last_pass.and_then(|pass| {
+            crate::judge::fisher::Information::from_refinement(&pass, &e.shape, reference, data.len())
+        }),
     })
 }
 
@@ -267,6 +274,8 @@ struct Fitted {
     ellipsoid: Ellipsoid,
     refined: bool,
     warnings: Vec<Warning>,
+    /// The refinement's last pass of the nine-parameter model over every sample.
+    last_pass: Option<refine::NormalEquations<9>>,
 }
 
 fn fit_model(
@@ -288,7 +297,7 @@ fn fit_model(
         }
     };
     if !refine_it {
-        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
+        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
     let subset = (data.len() > REFINE_SAMPLES).then(|| spread_subset(data, &start));
     let points = match &subset {
@@ -298,13 +307,14 @@ fn fit_model(
     let refined = refine::refine(model, &points, &start, |e| runaway(&start, e).is_some());
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
-        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
+        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
     if !refined.converged {
         warnings.push(Warning::RefinementNotConverged);
-        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings });
+        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
-    Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings })
+    let last_pass = refined.last_pass.filter(|_| subset.is_none());
+    Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings, last_pass })
 }
 
 /// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated

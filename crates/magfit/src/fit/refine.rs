@@ -17,6 +17,16 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 pub(crate) struct Refined {
     pub ellipsoid: Ellipsoid,
     pub converged: bool,
+    /// The nine-parameter model's last pass, at the last iterate evaluated: the
+    /// information matrix the judgement needs, so it need not make that pass again.
+    pub last_pass: Option<NormalEquations<9>>,
+}
+
+/// What a generic iteration ends with.
+struct Ended<const N: usize> {
+    ellipsoid: Ellipsoid,
+    converged: bool,
+    last_pass: NormalEquations<N>,
 }
 
 /// Number of free parameters of a model's calibration (offset + matrix).
@@ -108,11 +118,13 @@ pub(crate) fn cost(points: &Frame<'_>, e: &Ellipsoid) -> f64 {
     points.points().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).map(|r| r * r).sum()
 }
 
-/// What one pass over the data gives: `JᵀJ`, `Jᵀr` and the cost `Σ r²`.
+/// What one pass over the data gives: `JᵀJ`, `Jᵀr`, the cost `Σ r²` and `Σ r`.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct NormalEquations<const N: usize> {
     pub jtj: SMatrix<f64, N, N>,
     pub jtr: SVector<f64, N>,
     pub cost: f64,
+    pub sum: f64,
 }
 
 /// The normal equations of the nine-parameter model (offset and symmetric matrix) at `e`.
@@ -134,6 +146,7 @@ fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
     let mut jtj = [[0.0f64; N]; N];
     let mut jtr = [0.0f64; N];
     let mut cost = 0.0;
+    let mut sum = 0.0;
     // columns[i][k]: entry i of point k's row; a point with |y| = 0 keeps a zero row.
     let mut columns = [[0.0f64; BLOCK]; N];
     let mut residuals = [0.0f64; BLOCK];
@@ -164,6 +177,7 @@ fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
             }
             residuals[fill] = r;
             cost += r * r;
+            sum += r;
             fill += 1;
             if fill == BLOCK {
                 flush(&columns, &residuals, &mut jtj);
@@ -182,6 +196,7 @@ fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
         jtj: SMatrix::from_fn(|i, j| if i <= j { jtj[i][j] } else { jtj[j][i] }),
         jtr: SVector::from(jtr),
         cost,
+        sum,
     }
 }
 
@@ -203,16 +218,27 @@ pub(crate) fn refine(
     start: &Ellipsoid,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Refined {
-    let refined = match model {
-        Model::Sphere => levenberg_marquardt::<Sphere, 4>(points, start, give_up),
-        Model::Axis => levenberg_marquardt::<Axis, 6>(points, start, give_up),
-        Model::Ellipsoid | Model::Auto => levenberg_marquardt::<General, 9>(points, start, give_up),
+    let (ellipsoid, converged, last_pass) = match model {
+        Model::Sphere => {
+            let e = levenberg_marquardt::<Sphere, 4>(points, start, give_up);
+            (e.ellipsoid, e.converged, None)
+        }
+        Model::Axis => {
+            let e = levenberg_marquardt::<Axis, 6>(points, start, give_up);
+            (e.ellipsoid, e.converged, None)
+        }
+        Model::Ellipsoid | Model::Auto => {
+            let e = levenberg_marquardt::<General, 9>(points, start, give_up);
+            (e.ellipsoid, e.converged, Some(e.last_pass))
+        }
     };
     // The matrix must stay symmetric positive definite; a sign flip of A is the same
     // ellipsoid, so take the positive root.
-    match crate::math::sym_pow(&(refined.ellipsoid.shape * refined.ellipsoid.shape), 0.5) {
-        Some(shape) => Refined { ellipsoid: Ellipsoid { centre: refined.ellipsoid.centre, shape }, ..refined },
-        None => Refined { ellipsoid: *start, converged: false },
+    match crate::math::sym_pow(&(ellipsoid.shape * ellipsoid.shape), 0.5) {
+        Some(shape) => {
+            Refined { ellipsoid: Ellipsoid { centre: ellipsoid.centre, shape }, converged, last_pass }
+        }
+        None => Refined { ellipsoid: *start, converged: false, last_pass: None },
     }
 }
 
@@ -229,7 +255,7 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
     points: &Frame<'_>,
     start: &Ellipsoid,
     give_up: impl Fn(&Ellipsoid) -> bool,
-) -> Refined {
+) -> Ended<N> {
     const MAX_ITERATIONS: usize = 100;
     let mut p = P::pack(start);
     let mut current = P::unpack(&p);
@@ -245,7 +271,7 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
             continue;
         };
         if step.norm() <= STEP_TOLERANCE * (1.0 + p.norm()) {
-            return Refined { ellipsoid: P::unpack(&(p + step)), converged: true };
+            return Ended { ellipsoid: P::unpack(&(p + step)), converged: true, last_pass: at };
         }
         let candidate_p = p + step;
         let candidate = P::unpack(&candidate_p);
@@ -258,18 +284,18 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
             at = next;
             lambda = (lambda / 3.0).max(1e-12);
             if give_up(&current) {
-                return Refined { ellipsoid: current, converged: false };
+                return Ended { ellipsoid: current, converged: false, last_pass: at };
             }
             if small_gain {
-                return Refined { ellipsoid: current, converged: true };
+                return Ended { ellipsoid: current, converged: true, last_pass: at };
             }
         } else {
             lambda *= 4.0;
             if lambda > 1e12 {
                 // No descent direction left: the start is a minimum to working precision.
-                return Refined { ellipsoid: current, converged: true };
+                return Ended { ellipsoid: current, converged: true, last_pass: at };
             }
         }
     }
-    Refined { ellipsoid: current, converged: false }
+    Ended { ellipsoid: current, converged: false, last_pass: at }
 }

@@ -22,7 +22,7 @@
 //! path, carries less information than that, and the prediction is then optimistic.
 
 use crate::fit::moments::{Ellipsoid, Frame};
-use crate::fit::refine::ellipsoid_normal_equations;
+use crate::fit::refine::{ellipsoid_normal_equations, NormalEquations};
 use crate::math::{cbrt, sqrt};
 use crate::Calibration;
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -59,14 +59,61 @@ pub fn predicted_error(samples: &[Vector3<f64>], calibration: &Calibration) -> O
     let shape = calibration.matrix / calibration.field;
     let radius = 1.0 / cbrt(shape.determinant());
     let a = shape * radius;
-    let offset = calibration.offset;
-    let points = Frame::new(samples, offset, radius);
-    let fitted = Ellipsoid { centre: Vector3::zeros(), shape: a };
-    let normal = ellipsoid_normal_equations(&points, &fitted);
-    let sigma2 = normal.cost / (points.len() as f64 - 9.0);
-    let covariance = normal.jtj.try_inverse()? * sigma2;
-    let expected = sqrt(projected_sensitivity(&a).component_mul(&covariance).sum().max(0.0) / GRID as f64);
-    expected.is_finite().then_some(expected)
+    let points = Frame::new(samples, calibration.offset, radius);
+    let pass = ellipsoid_normal_equations(&points, &Ellipsoid { centre: Vector3::zeros(), shape: a });
+    Information { jtj: pass.jtj, rss: pass.cost, samples: samples.len(), shape: a }.predicted_error()
+}
+
+/// What the prediction needs of a fit: `JᵀJ` and the residual sum of squares of the
+/// nine parameters in this module's units (offset in units of the radius, `Ã` of
+/// determinant 1), at the fitted calibration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Information {
+    jtj: M9,
+    rss: f64,
+    samples: usize,
+    shape: Matrix3<f64>,
+}
+
+impl Information {
+    /// The information the refinement's last pass already holds, so that judging a fit
+    /// costs no pass of its own. That pass worked in the fit's frame: samples
+    /// `x = (h − m)/s`, residual `r = |A(x − c)| − 1`. With `g = ∛det A` and `κ` the mean
+    /// `|A(x − c)|` that fixed the field (1 when the field was given), this module's
+    /// residual is `r' = (r + 1)/κ − 1`, its parameters are `c' = (c − c₀)·g` and
+    /// `Ã = A/g` up to the factor `κ`, so `J' = J·diag(1/g ×3, g/κ ×6)` and
+    /// `Σr'² = (Σr² + 2(1 − κ)Σr + N(1 − κ)²)/κ²` exactly. The pass was made at the last
+    /// iterate evaluated, at most a step of 1e-7 of the field from the result, which
+    /// changes the prediction by about as much.
+    pub(crate) fn from_refinement(
+        pass: &NormalEquations<9>,
+        shape: &Matrix3<f64>,
+        kappa: f64,
+        samples: usize,
+    ) -> Option<Self> {
+        let g = cbrt(shape.determinant());
+        if !(g > 0.0 && kappa > 0.0) {
+            return None;
+        }
+        let d = SMatrix::<f64, 9, 1>::from_fn(|i, _| if i < 3 { 1.0 / g } else { g / kappa });
+        let jtj = M9::from_fn(|i, j| pass.jtj[(i, j)] * d[i] * d[j]);
+        let n = samples as f64;
+        let rss = (pass.cost + 2.0 * (1.0 - kappa) * pass.sum + n * (1.0 - kappa) * (1.0 - kappa))
+            / (kappa * kappa);
+        Some(Information { jtj, rss, samples, shape: shape / g })
+    }
+
+    /// The predicted ε, or `None` when the data do not determine the nine parameters.
+    pub fn predicted_error(&self) -> Option<f64> {
+        if self.samples <= 9 {
+            return None;
+        }
+        let sigma2 = self.rss / (self.samples as f64 - 9.0);
+        let covariance = self.jtj.try_inverse()? * sigma2;
+        let expected =
+            sqrt(projected_sensitivity(&self.shape).component_mul(&covariance).sum().max(0.0) / GRID as f64);
+        expected.is_finite().then_some(expected)
+    }
 }
 
 /// `Dᵀ P D` over the grid: how parameter errors turn into ε² (summed over the grid).
@@ -112,6 +159,28 @@ mod tests {
     use crate::fit::{fit, FitOptions};
     use crate::sim::{random_distortion, Coverage, Random, Simulation};
     use crate::vector_error;
+
+    #[test]
+    fn the_refinements_information_gives_the_same_prediction() {
+        let mut checked = 0;
+        for seed in 0..30 {
+            let coverage = [Coverage::Full, Coverage::Walk, Coverage::Cap(120.0)][seed as usize % 3];
+            let mut s = Simulation::new(coverage, 150 + 30 * seed as usize, seed);
+            s.parts = random_distortion(&mut Random::new(seed + 300), 50.0);
+            s.noise = 0.5;
+            let out = s.run();
+            for field in [None, Some(47.0)] {
+                let f = fit(&out.samples, &FitOptions { field, ..FitOptions::default() }).unwrap();
+                let Some(information) = f.information else { continue };
+                let reused = information.predicted_error().unwrap();
+                let own_pass = predicted_error(&out.samples, &f.calibration).unwrap();
+                // Equal but for the last, unevaluated step of at most 1e-7 of the field.
+                assert!((reused / own_pass - 1.0).abs() < 1e-6, "seed {seed}: {reused} vs {own_pass}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 40, "{checked} fits carried their information");
+    }
 
     #[test]
     fn predicts_the_error_of_full_and_partial_coverage() {

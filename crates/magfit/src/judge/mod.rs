@@ -206,7 +206,11 @@ fn assess(
     let system = rules::paper_system();
     let (fuzzy_error, rule_firing) =
         rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
-    let predicted_error = own.and_then(|c| fisher::predicted_error(samples, &c));
+    let information = fitted.as_ref().ok().and_then(|f| f.information);
+    let predicted_error = match information {
+        Some(information) => information.predicted_error(),
+        None => own.and_then(|c| fisher::predicted_error(samples, &c)),
+    };
     let directions: Vec<Vector3<f64>> = match calibration {
         Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
         None => {

@@ -111,7 +111,10 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
     // Conflict lists: each remaining point goes to the first face it is outside of.
     for i in (0..n).filter(|i| !start.contains(i)) {
         let q = &p[i as usize];
-        if let Some((f, d)) = (0..4).map(|f| (f, hull.faces[f as usize].distance(q))).find(|&(f, d)| hull.faces[f as usize].outside(d)) {
+        if let Some((f, d)) = (0..4)
+            .map(|f| (f, hull.faces[f as usize].distance(q)))
+            .find(|&(f, d)| hull.faces[f as usize].outside(d))
+        {
             hull.add_conflict(f, i, d);
         }
     }
@@ -145,7 +148,9 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         while let Some(f) = stack.pop() {
             visible.push(f);
             for g in hull.faces[f as usize].next {
-                if mark[g as usize] != round && hull.faces[g as usize].outside(hull.faces[g as usize].distance(&top)) {
+                if mark[g as usize] != round
+                    && hull.faces[g as usize].outside(hull.faces[g as usize].distance(&top))
+                {
                     mark[g as usize] = round;
                     stack.push(g);
                 }
@@ -215,8 +220,10 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         // Hand the orphans to the new faces; points inside all of them are inside the hull.
         for &i in &orphans {
             let q = &p[i as usize];
-            if let Some((f, d)) =
-                cone.iter().map(|&f| (f, hull.faces[f as usize].distance(q))).find(|&(f, d)| hull.faces[f as usize].outside(d))
+            if let Some((f, d)) = cone
+                .iter()
+                .map(|&f| (f, hull.faces[f as usize].distance(q)))
+                .find(|&(f, d)| hull.faces[f as usize].outside(d))
             {
                 hull.add_conflict(f, i, d);
             }
