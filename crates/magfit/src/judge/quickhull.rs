@@ -4,8 +4,8 @@
 //! general-purpose hull took 43–109 µs of a 170–210 µs judgement of 200 samples. Every
 //! face keeps the points outside it (its conflict list, a linked list through one array,
 //! with the farthest point noted as points arrive) and its three neighbours, so each new
-//! apex touches only the faces it sees; dead faces' slots are reused so the working set
-//! stays small. Points within `EPS` of a face's plane count as inside, which makes
+//! apex touches only the faces it sees. Faces are only appended and visited once, in
+//! the order they were made, so no queue is kept. Points within `EPS` of a face's plane count as inside, which makes
 //! quantised readings (many coplanar samples) safe; the volume is then short by at most
 //! `EPS` times the surface area.
 //!
@@ -91,6 +91,19 @@ impl Hull {
             face.far = i;
         }
     }
+
+    /// Give point `i` to the first of `faces` it is outside of, if any.
+    #[inline(always)]
+    fn assign(&mut self, p: &[Vector3<f64>], faces: core::ops::Range<u32>, i: u32) {
+        let q = &p[i as usize];
+        for f in faces {
+            let d = self.faces[f as usize].distance(q);
+            if self.faces[f as usize].outside(d) {
+                self.add_conflict(f, i, d);
+                return;
+            }
+        }
+    }
 }
 
 /// Volume of the convex hull of `p`, or `None` when the points span no volume.
@@ -98,7 +111,7 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
     let n = u32::try_from(p.len()).ok()?;
     let start = initial_tetrahedron(p)?.map(|i| i as u32);
     let centroid = start.iter().fold(Vector3::zeros(), |a, &i| a + p[i as usize]) / 4.0;
-    let mut hull = Hull { faces: Vec::with_capacity(2 * p.len() + 8), link: vec![NONE; p.len()] };
+    let mut hull = Hull { faces: Vec::with_capacity(6 * p.len() + 8), link: vec![NONE; p.len()] };
     // Four faces, each oriented so that the centroid is inside (negative side).
     for t in [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]] {
         let mut v = t.map(|k| start[k]);
@@ -110,36 +123,35 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
     link_all(&mut hull.faces);
     // Conflict lists: each remaining point goes to the first face it is outside of.
     for i in (0..n).filter(|i| !start.contains(i)) {
-        let q = &p[i as usize];
-        if let Some((f, d)) = (0..4)
-            .map(|f| (f, hull.faces[f as usize].distance(q)))
-            .find(|&(f, d)| hull.faces[f as usize].outside(d))
-        {
-            hull.add_conflict(f, i, d);
-        }
+        hull.assign(p, 0..4, i);
     }
 
-    let mut pending: Vec<u32> = (0..4).filter(|&f| hull.faces[f as usize].head != NONE).collect();
-    let mut free: Vec<u32> = Vec::new();
-    let mut visible: Vec<u32> = Vec::new();
-    let mut stack: Vec<u32> = Vec::new();
-    let mut horizon: Vec<(u32, u32, u32)> = Vec::new();
-    let mut cone: Vec<u32> = Vec::new();
-    let mut orphans: Vec<u32> = Vec::new();
-    let mut mark: Vec<u32> = Vec::new();
+    let mut visible: Vec<u32> = Vec::with_capacity(64);
+    let mut stack: Vec<u32> = Vec::with_capacity(64);
+    let mut horizon: Vec<(u32, u32, u32)> = Vec::with_capacity(64);
+    let mut mark: Vec<u32> = vec![0; hull.faces.capacity()];
     // Where each vertex's horizon edge is, valid when its stamp is this round's.
     let mut edge_from = vec![0u32; p.len()];
     let mut edge_stamp = vec![0u32; p.len()];
     let mut round = 0u32;
-    while let Some(f0) = pending.pop() {
-        let face0 = hull.faces[f0 as usize];
-        if !face0.alive || face0.head == NONE {
+    // Faces are only ever appended, and only new faces receive points: one pass over the
+    // faces in the order they were made visits every face that has points outside it.
+    let mut cursor = 0;
+    while cursor < hull.faces.len() {
+        let f0 = cursor as u32;
+        cursor += 1;
+        let (alive, head, apex) = {
+            let face = &hull.faces[f0 as usize];
+            (face.alive, face.head, face.far)
+        };
+        if !alive || head == NONE {
             continue;
         }
-        let apex = face0.far;
         let top = p[apex as usize];
         round += 1;
-        mark.resize(hull.faces.len(), 0);
+        if mark.len() < hull.faces.len() + 64 {
+            mark.resize(2 * mark.len() + 64, 0);
+        }
         // Faces the apex sees, by search over neighbours from f0.
         visible.clear();
         stack.clear();
@@ -148,9 +160,8 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         while let Some(f) = stack.pop() {
             visible.push(f);
             for g in hull.faces[f as usize].next {
-                if mark[g as usize] != round
-                    && hull.faces[g as usize].outside(hull.faces[g as usize].distance(&top))
-                {
+                let face = &hull.faces[g as usize];
+                if mark[g as usize] != round && face.outside(face.distance(&top)) {
                     mark[g as usize] = round;
                     stack.push(g);
                 }
@@ -159,7 +170,8 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         // Horizon: edges of visible faces whose neighbour is not visible, as (a, b, across).
         horizon.clear();
         for &f in &visible {
-            let face = &hull.faces[f as usize];
+            let face = &mut hull.faces[f as usize];
+            face.alive = false;
             for k in 0..3 {
                 let g = face.next[k];
                 if mark[g as usize] != round {
@@ -173,41 +185,21 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
                 }
             }
         }
-        // The points of the visible faces lose their face.
-        orphans.clear();
-        for &f in &visible {
-            let face = &mut hull.faces[f as usize];
-            face.alive = false;
-            let mut i = face.head;
-            while i != NONE {
-                if i != apex {
-                    orphans.push(i);
-                }
-                i = hull.link[i as usize];
-            }
-            free.push(f);
-        }
         // A cone of new faces from the horizon, walked as a loop a → b → …, to the apex.
-        let m = horizon.len();
-        cone.clear();
-        for _ in 0..m {
-            cone.push(free.pop().unwrap_or_else(|| {
-                hull.faces.push(hull.faces[0]);
-                (hull.faces.len() - 1) as u32
-            }));
-        }
+        let m = horizon.len() as u32;
+        let first = hull.faces.len() as u32;
         let mut at = 0usize;
         for k in 0..m {
             let (a, b, across) = horizon[at];
             if k > 0 && at == 0 {
                 return None; // the horizon closed early: more than one loop
             }
-            let next = [across, cone[(k + 1) % m], cone[(k + m - 1) % m]];
-            hull.faces[cone[k] as usize] = Face::new(p, [a, b, apex], next);
+            let next = [across, first + (k + 1) % m, first + (k + m - 1) % m];
+            hull.faces.push(Face::new(p, [a, b, apex], next));
             // The old neighbour now borders the new face across (b, a).
             let g = &mut hull.faces[across as usize];
             if let Some(e) = (0..3).find(|&e| g.v[e] == b && g.v[(e + 1) % 3] == a) {
-                g.next[e] = cone[k];
+                g.next[e] = first + k;
             }
             if edge_stamp[b as usize] != round {
                 return None; // the horizon does not close
@@ -217,18 +209,18 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         if at != 0 {
             return None;
         }
-        // Hand the orphans to the new faces; points inside all of them are inside the hull.
-        for &i in &orphans {
-            let q = &p[i as usize];
-            if let Some((f, d)) = cone
-                .iter()
-                .map(|&f| (f, hull.faces[f as usize].distance(q)))
-                .find(|&(f, d)| hull.faces[f as usize].outside(d))
-            {
-                hull.add_conflict(f, i, d);
+        // Hand the visible faces' points to the new faces; points inside all of them are
+        // inside the hull. A point's link is read before its new list overwrites it.
+        for &f in &visible {
+            let mut i = hull.faces[f as usize].head;
+            while i != NONE {
+                let next = hull.link[i as usize];
+                if i != apex {
+                    hull.assign(p, first..first + m, i);
+                }
+                i = next;
             }
         }
-        pending.extend(cone.iter().copied().filter(|&f| hull.faces[f as usize].head != NONE));
     }
     let six: f64 = hull
         .faces
