@@ -238,22 +238,31 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
         None => shape / cbrt(det),
     };
     let unit_field = options.field.unwrap_or_else(|| data.scale / cbrt(det));
-    // Magnitudes in normalised units avoid overflow for extreme inputs.
+    // One pass over the magnitudes, in normalised units so that extreme inputs do not
+    // overflow: the fit's, as t = m − 1 (m ≈ 1, so sums of t and t² lose nothing to
+    // cancellation), and the closed-form sphere's, whose mean is exactly the field that
+    // fitting Model::Sphere without refinement would report.
     let e = fitted.ellipsoid;
-    let magnitudes = || data.points().map(move |x| (e.shape * (x - e.centre)).norm());
+    let sphere = sphere::fit(&s).ok();
+    let (mut sum_t, mut sum_t2, mut sum_sphere) = (0.0, 0.0, 0.0);
+    for x in data.points() {
+        let t = (e.shape * (x - e.centre)).norm() - 1.0;
+        sum_t += t;
+        sum_t2 += t * t;
+        if let Some(sp) = &sphere {
+            sum_sphere += (sp.shape * (x - sp.centre)).norm();
+        }
+    }
     let n = data.len() as f64;
-    let mean = magnitudes().sum::<f64>() / n;
+    let mean = 1.0 + sum_t / n;
     let field = options.field.unwrap_or(unit_field * mean);
     let reference = if options.field.is_some() { 1.0 } else { mean };
-    let residual_rms = crate::math::sqrt(
-        magnitudes().map(|m| (m / reference - 1.0) * (m / reference - 1.0)).sum::<f64>() / n,
-    );
+    // Σ (m/ref − 1)² = Σ (t + 1 − ref)² / ref², expanded.
+    let shift = 1.0 - reference;
+    let squares = sum_t2 + 2.0 * shift * sum_t + n * shift * shift;
+    let residual_rms = crate::math::sqrt((squares / (reference * reference) / n).max(0.0));
     let calibration = Calibration::new(offset, matrix, field).map_err(|_| Error::NotEllipsoid)?;
-    // Exactly what fitting Model::Sphere without refinement would report as its field.
-    let sphere_field = sphere::fit(&s).ok().map(|e| {
-        let mean = data.points().map(|x| (e.shape * (x - e.centre)).norm()).sum::<f64>() / n;
-        data.scale / cbrt(e.shape.determinant()) * mean
-    });
+    let sphere_field = sphere.map(|sp| data.scale / cbrt(sp.shape.determinant()) * (sum_sphere / n));
     let sphere_field = sphere_field.filter(|f| f.is_finite() && *f > 0.0);
     Ok(FitResult {
         calibration,

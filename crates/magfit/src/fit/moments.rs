@@ -31,15 +31,25 @@ impl<'a> Frame<'a> {
             return Err(Error::NonFinite { index });
         }
         let n = samples.len() as f64;
-        // Mean without overflow for values near f64::MAX: divide before summing.
-        let centre = samples.iter().fold(Vector3::zeros(), |acc, s| acc + s / n);
-        let max_dev = samples.iter().map(|s| (s - centre).amax()).fold(0.0, f64::max);
+        // Mean without overflow for values near f64::MAX: scale before summing.
+        let inv_n = 1.0 / n;
+        let centre = samples.iter().fold(Vector3::zeros(), |acc, s| acc + s * inv_n);
+        let (max_dev, squares) = samples.iter().fold((0.0f64, 0.0), |(m, q), s| {
+            let d = s - centre;
+            (m.max(d.amax()), q + d.norm_squared())
+        });
         let magnitude = centre.amax().max(max_dev);
         if !(max_dev > 1e-12 * magnitude) {
             return Err(Error::Identical);
         }
-        let rms = sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() / n);
-        Ok(Frame { samples, centre, scale: rms * max_dev })
+        // The plain sum of squares overflows or underflows only for extreme inputs; they
+        // take a second pass in units of the largest deviation.
+        let rms = if squares.is_finite() && squares > 1e-200 {
+            sqrt(squares * inv_n)
+        } else {
+            sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() * inv_n) * max_dev
+        };
+        Ok(Frame { samples, centre, scale: rms })
     }
 
     /// Number of samples.
@@ -85,15 +95,43 @@ pub(crate) fn monomials(p: &Vector3<f64>) -> [f64; 10] {
 
 /// The scatter matrix `S = Σ d dᵀ` of the monomials `d` over all points: the sufficient
 /// statistic of every algebraic fit (sphere, axis-aligned and Li–Griffiths alike).
+///
+/// Eight points' monomials are gathered column by column and `S` takes them as 55 short
+/// dot products (as the refinement's pass does): a rank-one update per point keeps 55
+/// accumulators live, more than the registers hold.
 pub(crate) fn scatter(points: impl Iterator<Item = Vector3<f64>>) -> SMatrix<f64, 10, 10> {
+    const BLOCK: usize = 8;
     let mut s = [[0.0f64; 10]; 10];
+    let mut columns = [[0.0f64; BLOCK]; 10];
+    let mut fill = 0;
+    let flush = |columns: &[[f64; BLOCK]; 10], s: &mut [[f64; 10]; 10]| {
+        for i in 0..10 {
+            for j in i..10 {
+                let mut acc = [0.0f64; 2];
+                for k in (0..BLOCK).step_by(2) {
+                    acc[0] += columns[i][k] * columns[j][k];
+                    acc[1] += columns[i][k + 1] * columns[j][k + 1];
+                }
+                s[i][j] += acc[0] + acc[1];
+            }
+        }
+    };
     for p in points {
         let d = monomials(&p);
         for i in 0..10 {
-            for j in i..10 {
-                s[i][j] += d[i] * d[j];
-            }
+            columns[i][fill] = d[i];
         }
+        fill += 1;
+        if fill == BLOCK {
+            flush(&columns, &mut s);
+            fill = 0;
+        }
+    }
+    if fill > 0 {
+        for column in columns.iter_mut() {
+            column[fill..].fill(0.0);
+        }
+        flush(&columns, &mut s);
     }
     SMatrix::from_fn(|i, j| if i <= j { s[i][j] } else { s[j][i] })
 }
