@@ -2,7 +2,7 @@
 //! two polar caps and collars between them, each collar cut into equal cells in
 //! longitude, the collar boundaries placed so that every cell has area `4π/n`.
 
-use crate::math::AzimuthBins;
+use crate::math::{AzimuthBins, Bounds};
 use alloc::vec::Vec;
 use core::f64::consts::PI;
 use nalgebra::Vector3;
@@ -27,6 +27,8 @@ pub struct EqualAreaGrid {
     first: Vec<usize>,
     /// Each zone's azimuth bins.
     azimuth: Vec<AzimuthBins>,
+    /// The zone boundaries below the north pole, increasing (−1 first), for lookups.
+    zones: Bounds,
 }
 
 impl EqualAreaGrid {
@@ -65,7 +67,8 @@ impl EqualAreaGrid {
             z_bounds.push(1.0 - 2.0 * cumulative as f64 / total as f64);
         }
         let azimuth = cells.iter().map(|&m| AzimuthBins::new(m)).collect();
-        EqualAreaGrid { z_bounds, cells, first, azimuth }
+        let zones = Bounds::new(z_bounds[1..].iter().rev().copied().collect(), -1.0, 1.0);
+        EqualAreaGrid { z_bounds, cells, first, azimuth, zones }
     }
 
     /// Number of cells.
@@ -81,8 +84,9 @@ impl EqualAreaGrid {
     /// The cell holding unit direction `u`.
     pub fn cell(&self, u: &Vector3<f64>) -> usize {
         let z = u.z.clamp(-1.0, 1.0);
-        // Zones run from the north pole down: count the boundaries above z.
-        let zone = self.z_bounds[1..].partition_point(|&b| b > z).min(self.cells.len() - 1);
+        // Zones run from the north pole down: the boundaries above z, counted as all but
+        // those at or below it.
+        let zone = (self.zones.len() - self.zones.count_at_most(z)).min(self.cells.len() - 1);
         self.first[zone] + self.azimuth[zone].bin(u.x, u.y)
     }
 

@@ -64,12 +64,54 @@ pub(crate) fn diamond_angle(x: f64, y: f64) -> f64 {
     }
 }
 
+/// Increasing boundaries inside `[lo, hi]`, with a table over that range so that a
+/// lookup is one table read and a step or two instead of a binary search (whose
+/// unpredictable branches were the cost of binning directions).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Bounds {
+    bounds: Vec<f64>,
+    /// `table[t]`: how many boundaries lie at or below the left edge of cell `t`.
+    table: Vec<u16>,
+    lo: f64,
+    /// Cells per unit of `x`.
+    scale: f64,
+}
+
+impl Bounds {
+    pub fn new(bounds: Vec<f64>, lo: f64, hi: f64) -> Self {
+        let cells = 4 * (bounds.len() + 1);
+        let scale = cells as f64 / (hi - lo);
+        let table = (0..cells)
+            .map(|t| if t == 0 { 0 } else { bounds.partition_point(|&b| b <= lo + t as f64 / scale) as u16 })
+            .collect();
+        Bounds { bounds, table, lo, scale }
+    }
+
+    /// `bounds.partition_point(|&b| b <= x)`, exactly.
+    #[inline]
+    pub fn count_at_most(&self, x: f64) -> usize {
+        // One cell early, so that rounding in the cell index can only start the count
+        // low, never high (a NaN starts at cell 0).
+        let t = (((x - self.lo) * self.scale) as usize).saturating_sub(1).min(self.table.len() - 1);
+        let mut i = usize::from(self.table[t]);
+        while i < self.bounds.len() && self.bounds[i] <= x {
+            i += 1;
+        }
+        i
+    }
+
+    /// Number of boundaries.
+    pub fn len(&self) -> usize {
+        self.bounds.len()
+    }
+}
+
 /// Equal azimuth bins, measured as `atan2(y, x) + π`: bin `j` of `m` covers
 /// `[2πj/m, 2π(j+1)/m)` from the −x axis.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct AzimuthBins {
-    /// Diamond angles of the interior boundaries, increasing.
-    bounds: Vec<f64>,
+    /// Diamond angles of the interior boundaries, increasing, in `(0, 4)`.
+    bounds: Bounds,
 }
 
 impl AzimuthBins {
@@ -80,13 +122,13 @@ impl AzimuthBins {
                 diamond_angle(cos(t), sin(t))
             })
             .collect();
-        AzimuthBins { bounds }
+        AzimuthBins { bounds: Bounds::new(bounds, 0.0, 4.0) }
     }
 
     /// The bin of the direction `(x, y)`.
+    #[inline]
     pub fn bin(&self, x: f64, y: f64) -> usize {
-        let p = diamond_angle(-x, -y);
-        self.bounds.partition_point(|&b| b <= p)
+        self.bounds.count_at_most(diamond_angle(-x, -y))
     }
 }
 
@@ -129,6 +171,22 @@ mod tests {
                 let phi = libm::atan2(y, x) + core::f64::consts::PI;
                 let expect = ((phi / (2.0 * core::f64::consts::PI) * m as f64) as usize).min(m - 1);
                 assert_eq!(bins.bin(x, y), expect, "m {m} t {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn bounds_count_as_partition_point() {
+        let mut rng = crate::sim::Random::new(9);
+        for m in [0usize, 1, 5, 17, 40] {
+            let mut b: Vec<f64> = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
+            b.sort_by(f64::total_cmp);
+            let bounds = Bounds::new(b.clone(), -1.0, 1.0);
+            let mut probes: Vec<f64> = (0..2000).map(|_| rng.range(-1.2, 1.2)).collect();
+            probes.extend(b.iter().copied()); // exact ties
+            probes.extend([-1.0, 1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+            for x in probes {
+                assert_eq!(bounds.count_at_most(x), b.partition_point(|&v| v <= x), "m {m} x {x}");
             }
         }
     }

@@ -93,13 +93,17 @@ pub fn occupancy(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS
     // sample. The boundaries are computed once.
     struct Bounds {
         phi: crate::math::AzimuthBins,
-        sin_theta: [f64; 17],
+        sin_theta: crate::math::Bounds,
     }
     static BOUNDS: OnceBox<Bounds> = OnceBox::new();
     let Bounds { phi: phi_bins, sin_theta } = BOUNDS.get_or_init(|| {
         alloc::boxed::Box::new(Bounds {
             phi: crate::math::AzimuthBins::new(36),
-            sin_theta: core::array::from_fn(|j| libm::sin(((j as f64 + 1.0) * 10.0 - 90.0).to_radians())),
+            sin_theta: crate::math::Bounds::new(
+                (0..17).map(|j| libm::sin(((j as f64 + 1.0) * 10.0 - 90.0).to_radians())).collect(),
+                -1.0,
+                1.0,
+            ),
         })
     });
     let mut occupied = [false; BINS];
@@ -110,7 +114,7 @@ pub fn occupancy(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS
             continue;
         }
         let i = phi_bins.bin(d.x, d.y);
-        let j = sin_theta.partition_point(|&s| s <= d.z / r);
+        let j = sin_theta.count_at_most(d.z / r);
         occupied[j * 36 + i] = true;
     }
     occupied
