@@ -35,6 +35,33 @@ pub(crate) fn sym_eigen(m: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
     (values, vectors)
 }
 
+/// Eigenvalues (ascending) of a symmetric matrix, in closed form (the trigonometric
+/// solution of the characteristic cubic, Smith 1961): a tenth of the cost of the
+/// iterative solver where the eigenvectors are not needed. Accurate to about 1e-15 of
+/// the largest eigenvalue, and to about 1e-8 (the square root of the rounding) for two
+/// nearly equal ones: ample for the thickness and axis-ratio checks, which compare
+/// eigenvalues against thresholds of a few per cent.
+pub(crate) fn sym_eigenvalues(m: &Matrix3<f64>) -> Vector3<f64> {
+    let a = 0.5 * (m + m.transpose());
+    let off = a[(0, 1)] * a[(0, 1)] + a[(0, 2)] * a[(0, 2)] + a[(1, 2)] * a[(1, 2)];
+    let q = a.trace() / 3.0;
+    let (d0, d1, d2) = (a[(0, 0)] - q, a[(1, 1)] - q, a[(2, 2)] - q);
+    let p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * off;
+    if !(p2 > 0.0) || !(off > 1e-32 * p2) {
+        // Diagonal (or a multiple of the identity): the diagonal is the answer.
+        let mut v = [a[(0, 0)], a[(1, 1)], a[(2, 2)]];
+        v.sort_by(f64::total_cmp);
+        return Vector3::from(v);
+    }
+    let p = sqrt(p2 / 6.0);
+    let b = (a - Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = libm::acos(r) / 3.0;
+    let largest = q + 2.0 * p * cos(phi);
+    let smallest = q + 2.0 * p * cos(phi + 2.0 * core::f64::consts::PI / 3.0);
+    Vector3::new(smallest, 3.0 * q - largest - smallest, largest)
+}
+
 /// `m^p` for a symmetric positive definite `m` (p = 1/2 or −1/2 in practice).
 /// Returns `None` when `m` is not positive definite.
 pub(crate) fn sym_pow(m: &Matrix3<f64>, p: f64) -> Option<Matrix3<f64>> {
@@ -173,6 +200,29 @@ mod tests {
                 assert_eq!(bins.bin(x, y), expect, "m {m} t {t}");
             }
         }
+    }
+
+    #[test]
+    fn closed_form_eigenvalues_match_the_iterative_solver() {
+        let mut rng = crate::sim::Random::new(3);
+        for case in 0..500 {
+            let r = rng.rotation().into_inner();
+            let mut d = Vector3::new(rng.range(0.01, 2.0), rng.range(0.01, 2.0), rng.range(0.01, 2.0));
+            match case % 5 {
+                0 => d.y = d.x,                // a repeated eigenvalue
+                1 => d = Vector3::repeat(d.x), // a multiple of the identity
+                2 => d.x = 1e-9,               // nearly singular
+                _ => {}
+            }
+            let m = r * Matrix3::from_diagonal(&d) * r.transpose();
+            let fast = sym_eigenvalues(&m);
+            let slow = sym_eigen(&m).0;
+            // Nearly equal eigenvalues are only determined to the square root of the rounding.
+            let tolerance = if case % 5 <= 1 { 1e-7 } else { 1e-12 };
+            assert!((fast - slow).amax() < tolerance * slow.amax(), "case {case}: {fast:?} vs {slow:?}");
+        }
+        let diagonal = Matrix3::from_diagonal(&Vector3::new(3.0, -1.0, 2.0));
+        assert_eq!(sym_eigenvalues(&diagonal), Vector3::new(-1.0, 2.0, 3.0));
     }
 
     #[test]

@@ -18,7 +18,7 @@ pub(crate) mod moments;
 pub(crate) mod refine;
 mod sphere;
 
-use crate::math::{cbrt, ln, sym_eigen};
+use crate::math::{cbrt, ln, sym_eigenvalues};
 use crate::{Calibration, Error};
 use alloc::vec::Vec;
 use core::fmt;
@@ -202,7 +202,7 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
     }
     let data = Frame::normalised(samples)?;
     let s = scatter(data.points());
-    let thickness = crate::math::sqrt(sym_eigen(&covariance(&s)).0[0].max(0.0));
+    let thickness = crate::math::sqrt(sym_eigenvalues(&covariance(&s))[0].max(0.0));
     if thickness < PLANAR_THICKNESS {
         return Err(Error::Planar { thickness });
     }
@@ -369,9 +369,9 @@ fn runaway(start: &Ellipsoid, end: &Ellipsoid) -> Option<RunawayReason> {
     if change > MAX_RADIUS_CHANGE {
         return Some(RunawayReason::RadiusChanged(change));
     }
-    let eig = sym_eigen(&end.shape).0;
+    let eig = sym_eigenvalues(&end.shape);
     let ratio = eig[2] / eig[0];
-    let start_eig = sym_eigen(&start.shape).0;
+    let start_eig = sym_eigenvalues(&start.shape);
     if ratio > MAX_AXIS_RATIO && ratio > start_eig[2] / start_eig[0] * 1.2 {
         return Some(RunawayReason::AxisRatio(ratio));
     }

@@ -47,7 +47,8 @@ impl<'a> Frame<'a> {
         let rms = if squares.is_finite() && squares > 1e-200 {
             sqrt(squares * inv_n)
         } else {
-            sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() * inv_n) * max_dev
+            sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() * inv_n)
+                * max_dev
         };
         Ok(Frame { samples, centre, scale: rms })
     }

@@ -27,16 +27,18 @@ pub fn hull_volume(points: &[Vector3<f64>]) -> f64 {
     if points.len() < 4 {
         return 0.0;
     }
-    let n = points.len() as f64;
-    let centre = points.iter().fold(Vector3::zeros(), |a, p| a + p / n);
-    let cov = points.iter().fold(Matrix3::zeros(), |a, p| a + (p - centre) * (p - centre).transpose() / n);
+    let inv_n = 1.0 / points.len() as f64;
+    let centre = points.iter().fold(Vector3::zeros(), |a, p| a + p * inv_n);
+    let cov =
+        points.iter().fold(Matrix3::zeros(), |a, p| a + (p - centre) * (p - centre).transpose()) * inv_n;
     let eig = sym_eigen(&cov).0;
     if !(eig[0] > FLAT * FLAT * eig[2]) {
         return 0.0;
     }
     // Work about the centroid, in units of the spread: the hull's tolerance is relative.
     let scale = crate::math::sqrt(eig[2]);
-    let local: Vec<Vector3<f64>> = points.iter().map(|p| (p - centre) / scale).collect();
+    let inv_scale = 1.0 / scale;
+    let local: Vec<Vector3<f64>> = points.iter().map(|p| (p - centre) * inv_scale).collect();
     super::quickhull::volume(&local).unwrap_or(0.0) * scale * scale * scale
 }
 
