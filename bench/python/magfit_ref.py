@@ -305,13 +305,18 @@ def main():
             "information_prediction": lambda: predicted_error(h, cal),
             "fit_refine_and_judge": lambda: pipeline(h),
         }
+        # As timeit recommends and kernel_times does: the best of five batches' means,
+        # the figure least disturbed by the rest of the machine.
         result = {}
         for name, f in kernels.items():
             f()
-            t0 = time.perf_counter()
-            for _ in range(reps):
-                f()
-            result[name] = (time.perf_counter() - t0) / reps
+            best = float("inf")
+            for _ in range(5):
+                t0 = time.perf_counter()
+                for _ in range(reps):
+                    f()
+                best = min(best, (time.perf_counter() - t0) / reps)
+            result[name] = best
         print(json.dumps(result))
     else:
         sys.exit(f"unknown command {command}")

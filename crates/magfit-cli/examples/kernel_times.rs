@@ -1,6 +1,8 @@
 //! In-process kernel times for `bench/compare`: the same kernels as
-//! `bench/python/magfit_ref.py time`, timed the same way (mean of REPS calls after one
-//! warm-up call). Not a criterion benchmark: its job is one comparable number per kernel.
+//! `bench/python/magfit_ref.py time`, timed the same way (after one warm-up call, the
+//! best of five batches' mean over REPS calls, as timeit recommends: on a shared
+//! machine it is the figure least disturbed by other load). Not a criterion benchmark:
+//! its job is one comparable number per kernel.
 //!
 //! `cargo run --release -p magfit-cli --example kernel_times -- FILE REPS`
 
@@ -11,11 +13,15 @@ use std::time::Instant;
 
 fn time(reps: usize, mut f: impl FnMut()) -> f64 {
     f();
-    let t0 = Instant::now();
-    for _ in 0..reps {
-        f();
-    }
-    t0.elapsed().as_secs_f64() / reps as f64
+    (0..5)
+        .map(|_| {
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            t0.elapsed().as_secs_f64() / reps as f64
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn main() {
