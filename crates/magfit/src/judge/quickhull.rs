@@ -194,7 +194,11 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
             if k > 0 && at == 0 {
                 return None; // the horizon closed early: more than one loop
             }
-            let next = [across, first + (k + 1) % m, first + (k + m - 1) % m];
+            // Neighbours in the cone, without `%`: an integer division per face showed in
+            // the profile.
+            let after = if k + 1 == m { first } else { first + k + 1 };
+            let before = if k == 0 { first + m - 1 } else { first + k - 1 };
+            let next = [across, after, before];
             hull.faces.push(Face::new(p, [a, b, apex], next));
             // The old neighbour now borders the new face across (b, a).
             let g = &mut hull.faces[across as usize];
