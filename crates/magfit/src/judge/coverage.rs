@@ -16,8 +16,28 @@ pub const COVERAGE_CELLS: usize = 100;
 /// The coverage grid, built once: building it costs as much as judging a window's
 /// coverage with it.
 pub fn coverage_grid() -> &'static EqualAreaGrid {
-    static GRID: OnceBox<EqualAreaGrid> = OnceBox::new();
-    GRID.get_or_init(|| alloc::boxed::Box::new(EqualAreaGrid::new(COVERAGE_CELLS)))
+    &cells().grid
+}
+
+/// The grid with each cell's centre and its neighbours of higher index: cells whose
+/// centres are within 1.6 cell spacings (a spacing is `√(4π/n)` radians).
+struct Cells {
+    grid: EqualAreaGrid,
+    centres: Vec<Vector3<f64>>,
+    neighbours: Vec<Vec<usize>>,
+}
+
+fn cells() -> &'static Cells {
+    static CELLS: OnceBox<Cells> = OnceBox::new();
+    CELLS.get_or_init(|| {
+        let grid = EqualAreaGrid::new(COVERAGE_CELLS);
+        let n = grid.len();
+        let centres: Vec<Vector3<f64>> = (0..n).map(|c| grid.centre(c)).collect();
+        let reach = libm::cos(1.6 * crate::math::sqrt(4.0 * PI / n as f64));
+        let neighbours =
+            (0..n).map(|a| (a + 1..n).filter(|&b| centres[a].dot(&centres[b]) >= reach).collect()).collect();
+        alloc::boxed::Box::new(Cells { grid, centres, neighbours })
+    })
 }
 
 /// A region of the sphere with no sample.
@@ -43,7 +63,7 @@ pub struct MissingDirection {
 /// assert!(missing[0].direction.z < -0.9 && missing[0].advice.contains("-z"));
 /// ```
 pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
-    let grid = coverage_grid();
+    let Cells { grid, centres, neighbours } = cells();
     let n = grid.len();
     let mut occupied = alloc::vec![false; n];
     for u in directions {
@@ -54,12 +74,8 @@ pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
     }
     let fraction = occupied.iter().filter(|&&o| o).count() as f64 / n as f64;
 
-    // Group empty cells into regions: neighbours are cells whose centres are within 1.6
-    // cell spacings (a spacing is √(4π/n) radians). Only empty cells need their centres.
-    let empty: Vec<usize> = (0..n).filter(|&c| !occupied[c]).collect();
-    let centres: Vec<Vector3<f64>> = empty.iter().map(|&c| grid.centre(c)).collect();
-    let reach = libm::cos(1.6 * crate::math::sqrt(4.0 * PI / n as f64));
-    let mut region: Vec<usize> = (0..empty.len()).collect();
+    // Group empty cells into regions of neighbouring empty cells.
+    let mut region: Vec<usize> = (0..n).collect();
     fn root(region: &mut [usize], mut i: usize) -> usize {
         while region[i] != i {
             region[i] = region[region[i]];
@@ -67,19 +83,17 @@ pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
         }
         i
     }
-    for a in 0..empty.len() {
-        for b in a + 1..empty.len() {
-            if centres[a].dot(&centres[b]) >= reach {
-                let (ra, rb) = (root(&mut region, a), root(&mut region, b));
-                region[ra] = rb;
-            }
+    for a in (0..n).filter(|&a| !occupied[a]) {
+        for &b in neighbours[a].iter().filter(|&&b| !occupied[b]) {
+            let (ra, rb) = (root(&mut region, a), root(&mut region, b));
+            region[ra] = rb;
         }
     }
-    let mut sizes: Vec<(usize, Vector3<f64>)> = alloc::vec![(0, Vector3::zeros()); empty.len()];
-    for (c, centre) in centres.iter().enumerate() {
+    let mut sizes: Vec<(usize, Vector3<f64>)> = alloc::vec![(0, Vector3::zeros()); n];
+    for c in (0..n).filter(|&c| !occupied[c]) {
         let r = root(&mut region, c);
         sizes[r].0 += 1;
-        sizes[r].1 += centre;
+        sizes[r].1 += centres[c];
     }
     let mut regions: Vec<(usize, Vector3<f64>)> = sizes.into_iter().filter(|(k, _)| *k >= 2).collect();
     regions.sort_by_key(|r| core::cmp::Reverse(r.0));
