@@ -65,6 +65,20 @@ pub(crate) fn sym_eigenvalues(m: &Matrix3<f64>) -> Vector3<f64> {
 /// `m^p` for a symmetric positive definite `m` (p = 1/2 or −1/2 in practice).
 /// Returns `None` when `m` is not positive definite.
 pub(crate) fn sym_pow(m: &Matrix3<f64>, p: f64) -> Option<Matrix3<f64>> {
+    if m[(0, 1)] == 0.0
+        && m[(0, 2)] == 0.0
+        && m[(1, 2)] == 0.0
+        && m[(1, 0)] == 0.0
+        && m[(2, 0)] == 0.0
+        && m[(2, 1)] == 0.0
+    {
+        // Diagonal (the sphere and axis fits): the power of each entry.
+        let d = m.diagonal();
+        if !(d.min() > 0.0) || !d.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        return Some(Matrix3::from_diagonal(&d.map(|v| libm::pow(v, p))));
+    }
     let (values, vectors) = sym_eigen(m);
     if !(values[0] > 0.0) || !values.iter().all(|v| v.is_finite()) {
         return None;

@@ -233,7 +233,11 @@ pub(crate) fn refine(
         }
     };
     // The matrix must stay symmetric positive definite; a sign flip of A is the same
-    // ellipsoid, so take the positive root.
+    // ellipsoid, so take the positive root (A itself when it is positive definite, as it
+    // nearly always is: a Cholesky factorisation tells, at a fraction of the root's cost).
+    if ellipsoid.shape.cholesky().is_some() {
+        return Refined { ellipsoid, converged, last_pass };
+    }
     match crate::math::sym_pow(&(ellipsoid.shape * ellipsoid.shape), 0.5) {
         Some(shape) => {
             Refined { ellipsoid: Ellipsoid { centre: ellipsoid.centre, shape }, converged, last_pass }
