@@ -121,9 +121,14 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
         hull.faces.push(Face::new(p, v, [NONE; 3]));
     }
     link_all(&mut hull.faces);
-    // Conflict lists: each remaining point goes to the first face it is outside of.
-    for i in (0..n).filter(|i| !start.contains(i)) {
-        hull.assign(p, 0..4, i);
+    // Conflict lists: each remaining point goes to the first face it is outside of. (The
+    // four corners are skipped by comparison, not `start.contains`: the compiler turned
+    // that into a vector search per point with a stalling reduction, 15 % of the hull.)
+    let [s0, s1, s2, s3] = start;
+    for i in 0..n {
+        if i != s0 && i != s1 && i != s2 && i != s3 {
+            hull.assign(p, 0..4, i);
+        }
     }
 
     let mut visible: Vec<u32> = Vec::with_capacity(64);
@@ -255,19 +260,25 @@ fn initial_tetrahedron(p: &[Vector3<f64>]) -> Option<[usize; 4]> {
         return None;
     }
     let u = axis.normalize();
-    let far_line = (0..p.len()).max_by(|&a, &b| {
-        let da = (p[a] - p[lo]).cross(&u).norm_squared();
-        let db = (p[b] - p[lo]).cross(&u).norm_squared();
-        da.total_cmp(&db)
-    })?;
+    // Each key once per point (a comparison closure would compute it twice).
+    let farthest = |key: &dyn Fn(&Vector3<f64>) -> f64| {
+        let mut best = (0, f64::NEG_INFINITY);
+        for (i, q) in p.iter().enumerate() {
+            let k = key(q);
+            if k > best.1 {
+                best = (i, k);
+            }
+        }
+        best
+    };
+    let (far_line, _) = farthest(&|q| (q - p[lo]).cross(&u).norm_squared());
     let n = (p[far_line] - p[lo]).cross(&u);
     if n.norm() < EPS {
         return None;
     }
     let n = n.normalize();
-    let far_plane = (0..p.len())
-        .max_by(|&a, &b| (p[a] - p[lo]).dot(&n).abs().total_cmp(&(p[b] - p[lo]).dot(&n).abs()))?;
-    if (p[far_plane] - p[lo]).dot(&n).abs() < EPS {
+    let (far_plane, d) = farthest(&|q| (q - p[lo]).dot(&n).abs());
+    if d < EPS {
         return None;
     }
     Some([lo, hi, far_line, far_plane])
