@@ -234,11 +234,9 @@ pub(crate) fn volume(p: &[Vector3<f64>]) -> Option<f64> {
     let six: f64 = hull
         .faces
         .iter()
-        .filter(|f| f.alive)
-        .map(|f| {
-            let (a, b, c) = (p[f.v[0] as usize], p[f.v[1] as usize], p[f.v[2] as usize]);
-            a.dot(&b.cross(&c))
-        })
+        // The tetrahedron from the origin to face (a, b, c) has six times the volume
+        // a · (b × c), which is a · ((b − a) × (c − a)): the face's offset.
+        .map(|f| if f.alive { f.offset } else { 0.0 })
         .sum();
     Some(six.abs() / 6.0)
 }
