@@ -57,9 +57,7 @@ pub(crate) fn fit(s: &SMatrix<f64, 10, 10>) -> Result<LiGriffiths, Error> {
     let first = complete(&v1)?;
 
     // Is the data's own (unconstrained) quadric an ellipsoid that k = 4 excludes?
-    let unconstrained = SymmetricEigen::new(reduced);
-    let imin = unconstrained.eigenvalues.imin();
-    let vu: Vector6<f64> = unconstrained.eigenvectors.column(imin).into_owned();
+    let vu = least_eigenvector(&reduced, &v1);
     let (i, j) = invariants(&vu);
     if j > 0.0 && 4.0 * j - i * i < 0.0 && complete(&vu).is_ok() {
         let k = 1.25 * i * i / j;
@@ -70,6 +68,31 @@ pub(crate) fn fit(s: &SMatrix<f64, 10, 10>) -> Result<LiGriffiths, Error> {
         }
     }
     Ok(LiGriffiths { ellipsoid: first, k: 4.0 })
+}
+
+/// The eigenvector of the least eigenvalue of `S̃`: the unconstrained minimiser of
+/// `v₁ᵀS̃v₁ / |v₁|²`. By inverse iteration from `start` (the constrained solution, which
+/// for most data is close to it), through the Cholesky factor; converged in a few steps
+/// when the least eigenvalue stands apart, as it does for data near any quadric. Where it
+/// does not converge (or `S̃` is singular), the full eigen-decomposition decides.
+fn least_eigenvector(reduced: &M6, start: &Vector6<f64>) -> Vector6<f64> {
+    if let Some(cholesky) = reduced.cholesky() {
+        let mut v = start.normalize();
+        for _ in 0..40 {
+            let w = cholesky.solve(&v);
+            let w = w / w.norm();
+            if !w.iter().all(|x| x.is_finite()) {
+                break;
+            }
+            let change = (w - v).norm().min((w + v).norm());
+            v = w;
+            if change < 1e-13 {
+                return v;
+            }
+        }
+    }
+    let eigen = SymmetricEigen::new(*reduced);
+    eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned()
 }
 
 /// `I = a + b + c` and `J = ab + bc + ca − f² − g² − h²` of a quadratic part.
@@ -174,6 +197,22 @@ mod tests {
                 assert!(same_direction(&fast, &general) < 1e-10, "seed {seed} k {k}");
                 assert!((fast.dot(&(c * fast)) - 1.0).abs() < 1e-9);
             }
+        }
+    }
+
+    #[test]
+    fn inverse_iteration_finds_the_least_eigenvector() {
+        for seed in 0..60 {
+            let coverage = [Coverage::Full, Coverage::Cap(70.0), Coverage::Walk][seed as usize % 3];
+            let mut sim = Simulation::new(coverage, 100 + 40 * seed as usize, seed);
+            sim.parts = random_distortion(&mut Random::new(seed + 900), 1000.0);
+            sim.noise = 5.0;
+            let reduced = reduced_scatter(&sim.run().samples);
+            let start = constrained(&reduced, 4.0).unwrap();
+            let fast = least_eigenvector(&reduced, &start);
+            let eigen = SymmetricEigen::new(reduced);
+            let exact: Vector6<f64> = eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned();
+            assert!(same_direction(&fast, &exact) < 1e-14, "seed {seed}");
         }
     }
 

@@ -6,7 +6,7 @@
 //! than four distinct points, or all points on one plane or line) has volume 0 by
 //! definition and never reaches the hull algorithm.
 
-use crate::math::sym_eigen;
+use crate::math::sym_eigenvalues;
 use alloc::vec::Vec;
 use nalgebra::{Matrix3, Vector3};
 
@@ -31,7 +31,9 @@ pub fn hull_volume(points: &[Vector3<f64>]) -> f64 {
     let centre = points.iter().fold(Vector3::zeros(), |a, p| a + p * inv_n);
     let cov =
         points.iter().fold(Matrix3::zeros(), |a, p| a + (p - centre) * (p - centre).transpose()) * inv_n;
-    let eig = sym_eigen(&cov).0;
+    // Closed-form eigenvalues: a flat set their rounding misses is caught by the hull
+    // itself (no tetrahedron of volume).
+    let eig = sym_eigenvalues(&cov);
     if !(eig[0] > FLAT * FLAT * eig[2]) {
         return 0.0;
     }
@@ -49,7 +51,7 @@ fn parry_volume(points: &[Vector3<f64>]) -> f64 {
     let n = points.len() as f64;
     let centre = points.iter().fold(Vector3::zeros(), |a, p| a + p / n);
     let cov = points.iter().fold(Matrix3::zeros(), |a, p| a + (p - centre) * (p - centre).transpose() / n);
-    let eig = sym_eigen(&cov).0;
+    let eig = crate::math::sym_eigen(&cov).0;
     if points.len() < 4 || !(eig[0] > FLAT * FLAT * eig[2]) {
         return 0.0;
     }
