@@ -4,10 +4,10 @@
 //! Run with `cargo bench -p magfit-cli`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use magfit::judge::{judge_window, window_ranges, JudgeOptions};
+use magfit::judge::{judge_windows, JudgeOptions};
 use magfit::sim::{random_distortion, Coverage, Random, Simulation};
 use magfit::{fit, FitOptions};
-use rayon::prelude::*;
+use magfit_cli::commands::judge_windows_parallel;
 use std::fmt::Write;
 use std::hint::black_box;
 use std::time::Duration;
@@ -38,14 +38,15 @@ fn windows(c: &mut Criterion) {
     let samples = s.run().samples;
     let reference = fit(&samples, &FitOptions::default()).unwrap().calibration;
     let options = JudgeOptions::default();
-    c.bench_function("judge_windows_parallel/200_of_3000", |b| {
-        b.iter(|| {
-            window_ranges(samples.len(), 200)
-                .par_iter()
-                .map(|&(s, e)| judge_window(black_box(&samples), s, e, Some(&reference), &options))
-                .collect::<Vec<_>>()
-        })
+    // Both on the same windows, so that the pair shows what the second core gives.
+    let mut group = c.benchmark_group("judge_windows/200_of_3000");
+    group.bench_function("one_core", |b| {
+        b.iter(|| judge_windows(black_box(&samples), 200, Some(&reference), &options))
     });
+    group.bench_function("all_cores", |b| {
+        b.iter(|| judge_windows_parallel(black_box(&samples), 200, Some(&reference), &options))
+    });
+    group.finish();
 }
 
 criterion_group! {
