@@ -158,7 +158,7 @@ pub struct FitResult {
     /// the moments this fit accumulated anyway, so it costs one pass, not a second fit.
     pub sphere_field: Option<f64>,
     /// The information matrix of the refinement's last pass, mapped to the calibration,
-    /// when this fit has one (the nine-parameter model, refined on every sample): the
+    /// when this fit has one (the nine-parameter model, refined): the
     /// judgement's error prediction then costs no pass of its own.
     pub(crate) information: Option<crate::judge::fisher::Information>,
 }
@@ -170,13 +170,6 @@ const PLANAR_THICKNESS: f64 = 0.03;
 const MAX_OFFSET_MOVE: f64 = 0.5;
 const MAX_RADIUS_CHANGE: f64 = 1.5;
 const MAX_AXIS_RATIO: f64 = 3.0;
-/// Above this many samples the refinement works on an angularly spread subset of about
-/// this size (see `spread_subset`); the closed form, the field and the residual still
-/// use every sample.
-pub const REFINE_SAMPLES: usize = 50_000;
-/// Cells of the equal-area grid that spreads the refinement's subset.
-const SUBSET_CELLS: usize = 2000; // fits a u16 cell index
-
 /// Fit a calibration to raw samples.
 ///
 /// Errors name the problem with the data: too few samples, NaN or infinity, all
@@ -308,12 +301,13 @@ fn fit_model(
     if !refine_it {
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
-    let subset = (data.len() > REFINE_SAMPLES).then(|| spread_subset(data, &start));
-    let points = match &subset {
-        Some(s) => Frame::new(s, data.centre, data.scale),
-        None => *data,
-    };
-    let refined = refine::refine(model, &points, &start, |e| runaway(&start, e).is_some());
+    // Every sample, however many: an angularly spread subset of 50 000 (equal-area cells,
+    // an even share each) was measured on six simulated recordings of a million samples
+    // at 1 % noise to give a mean ε of 2.4e-4 against 1.4e-4 on all of them, and `magfit
+    // fit` took longer with it (0.32–0.37 s against 0.28–0.31 s): choosing the subset
+    // costs a cell lookup per sample, and only a pass over every sample gives the
+    // judgement its information matrix.
+    let refined = refine::refine(model, data, &start, |e| runaway(&start, e).is_some());
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
@@ -322,39 +316,7 @@ fn fit_model(
         warnings.push(Warning::RefinementNotConverged);
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
-    let last_pass = refined.last_pass.filter(|_| subset.is_none());
-    Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings, last_pass })
-}
-
-/// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated
-/// directions (by the closed-form fit) fall into equal-area cells, and each cell keeps an
-/// even selection through the recording of at most its share. A million samples refine
-/// twenty times faster this way, and a sensor left lying still for a minute no longer
-/// weighs more than a turn through every orientation.
-fn spread_subset(data: &Frame<'_>, start: &Ellipsoid) -> Vec<Vector3<f64>> {
-    let grid = crate::grid::EqualAreaGrid::new(SUBSET_CELLS);
-    let share = REFINE_SAMPLES.div_ceil(SUBSET_CELLS);
-    let cell = |x: Vector3<f64>| {
-        let u = start.shape * (x - start.centre);
-        grid.cell(&(u / u.norm().max(f64::MIN_POSITIVE)))
-    };
-    // One cell lookup per sample: it is the costly part.
-    let cells: Vec<u16> = data.points().map(|x| cell(x) as u16).collect();
-    let mut count = alloc::vec![0usize; SUBSET_CELLS];
-    for &c in &cells {
-        count[usize::from(c)] += 1;
-    }
-    let stride: Vec<usize> = count.iter().map(|&c| c.div_ceil(share).max(1)).collect();
-    let mut seen = alloc::vec![0usize; SUBSET_CELLS];
-    let mut subset = Vec::with_capacity(REFINE_SAMPLES + SUBSET_CELLS);
-    for (x, &c) in data.points().zip(&cells) {
-        let c = usize::from(c);
-        if seen[c] % stride[c] == 0 {
-            subset.push(data.raw_point(&x));
-        }
-        seen[c] += 1;
-    }
-    subset
+    Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings, last_pass: refined.last_pass })
 }
 
 /// Whether a refinement ran off from its start (see [`RunawayReason`]).
