@@ -301,12 +301,11 @@ fn fit_model(
     if !refine_it {
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
-    // Every sample, however many: an angularly spread subset of 50 000 (equal-area cells,
+    // Every sample, however many. An angularly spread subset of 50 000 (equal-area cells,
     // an even share each) was measured on six simulated recordings of a million samples
-    // at 1 % noise to give a mean ε of 2.4e-4 against 1.4e-4 on all of them, and `magfit
-    // fit` took longer with it (0.32–0.37 s against 0.28–0.31 s): choosing the subset
-    // costs a cell lookup per sample, and only a pass over every sample gives the
-    // judgement its information matrix.
+    // at 1 % noise: mean ε 2.4e-4, against 1.4e-4 on every sample. The refinement on
+    // every sample takes 20–35 ms longer (of a 100 ms fit), which the judgement wins back:
+    // its information matrix is the last pass's only when that pass saw every sample.
     let refined = refine::refine(model, data, &start, |e| runaway(&start, e).is_some());
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
