@@ -158,7 +158,7 @@ pub struct FitResult {
     /// the moments this fit accumulated anyway, so it costs one pass, not a second fit.
     pub sphere_field: Option<f64>,
     /// The information matrix of the refinement's last pass, mapped to the calibration,
-    /// when this fit has one (the nine-parameter model, refined): the
+    /// when this fit has one (the nine-parameter model, refined on every sample): the
     /// judgement's error prediction then costs no pass of its own.
     pub(crate) information: Option<crate::judge::fisher::Information>,
 }
@@ -170,6 +170,13 @@ const PLANAR_THICKNESS: f64 = 0.03;
 const MAX_OFFSET_MOVE: f64 = 0.5;
 const MAX_RADIUS_CHANGE: f64 = 1.5;
 const MAX_AXIS_RATIO: f64 = 3.0;
+/// Above this many samples the refinement first works on an angularly spread subset of
+/// about this size (see `spread_subset`), then polishes on every sample; the closed
+/// form, the field and the residual use every sample.
+pub const REFINE_SAMPLES: usize = 50_000;
+/// Cells of the equal-area grid that spreads the refinement's subset.
+const SUBSET_CELLS: usize = 2000; // fits a u16 cell index
+
 /// Fit a calibration to raw samples.
 ///
 /// Errors name the problem with the data: too few samples, NaN or infinity, all
@@ -301,12 +308,36 @@ fn fit_model(
     if !refine_it {
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
-    // Every sample, however many. An angularly spread subset of 50 000 (equal-area cells,
-    // an even share each) was measured on six simulated recordings of a million samples
-    // at 1 % noise: mean ε 2.4e-4, against 1.4e-4 on every sample. The refinement on
-    // every sample takes 20–35 ms longer (of a 100 ms fit), which the judgement wins back:
-    // its information matrix is the last pass's only when that pass saw every sample.
-    let refined = refine::refine(model, data, &start, |e| runaway(&start, e).is_some());
+    let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
+    let refined = if data.len() > REFINE_SAMPLES {
+        // The subset finds the way (a partial coverage can need tens of iterations, each
+        // a pass over the data); every sample then settles the optimum, usually in one
+        // pass, whose normal equations also give the judgement its information matrix.
+        // The subset alone would leave ε at its 50 000 samples' statistical error (README,
+        // "Performance"). When one pass does not settle it, the subset misled: the full
+        // refinement goes on from there, on every sample, so that the result is the full
+        // data's (or the runaway it leads to), never a point between the two.
+        let subset = spread_subset(data, &start);
+        let coarse = refine::refine(
+            model,
+            &Frame::new(&subset, data.centre, data.scale),
+            &start,
+            refine::Budget::FROM_CLOSED_FORM,
+            give_up,
+        );
+        if !coarse.converged || give_up(&coarse.ellipsoid) {
+            refine::Refined { last_pass: None, ..coarse }
+        } else {
+            let fine = refine::refine(model, data, &coarse.ellipsoid, refine::Budget::POLISH, give_up);
+            if fine.converged || give_up(&fine.ellipsoid) {
+                fine
+            } else {
+                refine::refine(model, data, &fine.ellipsoid, refine::Budget::FROM_CLOSED_FORM, give_up)
+            }
+        }
+    } else {
+        refine::refine(model, data, &start, refine::Budget::FROM_CLOSED_FORM, give_up)
+    };
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
@@ -316,6 +347,37 @@ fn fit_model(
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
     Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings, last_pass: refined.last_pass })
+}
+
+/// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated
+/// directions (by the closed-form fit) fall into equal-area cells, and each cell keeps an
+/// even selection through the recording of at most its share: a sensor left lying still
+/// for a minute weighs no more than a turn through every orientation while the
+/// refinement finds its way.
+fn spread_subset(data: &Frame<'_>, start: &Ellipsoid) -> Vec<Vector3<f64>> {
+    let grid = crate::grid::EqualAreaGrid::new(SUBSET_CELLS);
+    let share = REFINE_SAMPLES.div_ceil(SUBSET_CELLS);
+    let cell = |x: Vector3<f64>| {
+        let u = start.shape * (x - start.centre);
+        grid.cell(&(u / u.norm().max(f64::MIN_POSITIVE)))
+    };
+    // One cell lookup per sample: it is the costly part.
+    let cells: Vec<u16> = data.points().map(|x| cell(x) as u16).collect();
+    let mut count = alloc::vec![0usize; SUBSET_CELLS];
+    for &c in &cells {
+        count[usize::from(c)] += 1;
+    }
+    let stride: Vec<usize> = count.iter().map(|&c| c.div_ceil(share).max(1)).collect();
+    let mut seen = alloc::vec![0usize; SUBSET_CELLS];
+    let mut subset = Vec::with_capacity(REFINE_SAMPLES + SUBSET_CELLS);
+    for (x, &c) in data.points().zip(&cells) {
+        let c = usize::from(c);
+        if seen[c] % stride[c] == 0 {
+            subset.push(data.raw_point(&x));
+        }
+        seen[c] += 1;
+    }
+    subset
 }
 
 /// Whether a refinement ran off from its start (see [`RunawayReason`]).
@@ -337,4 +399,75 @@ fn runaway(start: &Ellipsoid, end: &Ellipsoid) -> Option<RunawayReason> {
         return Some(RunawayReason::AxisRatio(ratio));
     }
     None
+}
+
+#[cfg(all(test, feature = "sim"))]
+mod tests {
+    use super::*;
+    use crate::sim::{random_distortion, Coverage, Random, Simulation};
+
+    /// A simulated recording at 1 % noise.
+    fn recording(coverage: Coverage, n: usize, seed: u64) -> Vec<Vector3<f64>> {
+        let mut s = Simulation::new(coverage, n, seed);
+        // As `magfit simulate --random-distortion --seed SEED` draws it.
+        s.parts = random_distortion(&mut Random::new(seed ^ 0x6d61_6766_6974), s.field);
+        s.noise = 0.01 * s.field;
+        s.run().samples
+    }
+
+    /// What refining on every sample straight from the closed form gives.
+    fn every_sample(data: &Frame<'_>, s: &nalgebra::SMatrix<f64, 10, 10>) -> (Ellipsoid, refine::Refined) {
+        let start = ellipsoid::fit(s).unwrap().ellipsoid;
+        let direct = refine::refine(Model::Ellipsoid, data, &start, refine::Budget::FROM_CLOSED_FORM, |e| {
+            runaway(&start, e).is_some()
+        });
+        (start, direct)
+    }
+
+    #[test]
+    fn a_large_recording_ends_at_the_optimum_of_every_sample() {
+        let samples = recording(Coverage::Walk, 3 * REFINE_SAMPLES, 13);
+        let data = Frame::normalised(&samples).unwrap();
+        let s = scatter(data.points());
+        let (start, direct) = every_sample(&data, &s);
+        assert!(direct.converged);
+        let fitted = fit_model(Model::Ellipsoid, &data, &s, true).unwrap();
+        assert!(fitted.refined && fitted.last_pass.is_some());
+        // Normalised units: 1 is about the field.
+        let gap = |e: &Ellipsoid| {
+            (e.centre - direct.ellipsoid.centre).amax().max((e.shape - direct.ellipsoid.shape).amax())
+        };
+        assert!(gap(&fitted.ellipsoid) < 1e-6, "{:e}", gap(&fitted.ellipsoid));
+        // The subset's own optimum is farther off, by about its statistical error: the
+        // pass over every sample is what closes the gap.
+        let subset = spread_subset(&data, &start);
+        let coarse = refine::refine(
+            Model::Ellipsoid,
+            &Frame::new(&subset, data.centre, data.scale),
+            &start,
+            refine::Budget::FROM_CLOSED_FORM,
+            |_| false,
+        );
+        assert!(gap(&coarse.ellipsoid) > 1e-5, "{:e}", gap(&coarse.ellipsoid));
+    }
+
+    #[test]
+    fn a_misleading_subset_gives_way_to_every_sample() {
+        // Two circles of a million samples: the subset's refinement settles on an
+        // ellipsoid the full data do not support (its offset is 11 % of the field from
+        // the truth); on every sample it runs off, and the fit must say so rather than
+        // keep the subset's answer.
+        let samples = recording(Coverage::Circles(2), 1_000_000, 13);
+        let data = Frame::normalised(&samples).unwrap();
+        let s = scatter(data.points());
+        let (start, direct) = every_sample(&data, &s);
+        assert!(runaway(&start, &direct.ellipsoid).is_some());
+        let fitted = fit_model(Model::Ellipsoid, &data, &s, true).unwrap();
+        assert!(!fitted.refined);
+        assert!(
+            fitted.warnings.iter().any(|w| matches!(w, Warning::RefinementRejected { .. })),
+            "{:?}",
+            fitted.warnings
+        );
+    }
 }

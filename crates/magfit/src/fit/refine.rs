@@ -210,25 +210,49 @@ fn dot(a: &[f64; BLOCK], b: &[f64; BLOCK]) -> f64 {
     s[0] + s[1]
 }
 
-/// Refine `start` for `model`. Stops early, unconverged, as soon as `give_up` holds for
-/// an accepted iterate (a runaway needs no more work).
+/// How long a refinement may run, and the relative step below which it has converged
+/// (a step that small is taken without the pass that would evaluate it).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Budget {
+    pub iterations: usize,
+    pub step_tolerance: f64,
+}
+
+impl Budget {
+    /// From the closed form. Gauss–Newton converges linearly here, at a rate of about
+    /// the noise level (the residuals are not zero): steps of 1e-4, 1e-7 and 1e-10 of the
+    /// field are typical. A step below 1e-7 cannot run away (second-order in the cost);
+    /// what remains after it is about the noise level times it, far below the statistical
+    /// error of any fit (σ/√N ≥ 1e-6 for a million samples at σ = 0.1 %).
+    pub const FROM_CLOSED_FORM: Budget = Budget { iterations: 100, step_tolerance: 1e-7 };
+    /// From a subset's optimum to every sample's: the step is about the subset's
+    /// statistical error (≈1e-4 of the field), and what remains after it is that times
+    /// the noise level, below the full data's own statistical error. One iteration: a
+    /// larger step means the subset misled, and the caller decides what follows.
+    pub const POLISH: Budget = Budget { iterations: 1, step_tolerance: 1e-3 };
+}
+
+/// Refine `start` for `model` within `budget` (each iteration a pass over `points`).
+/// Stops early, unconverged, as soon as `give_up` holds for an accepted iterate (a
+/// runaway needs no more work).
 pub(crate) fn refine(
     model: Model,
     points: &Frame<'_>,
     start: &Ellipsoid,
+    budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Refined {
     let (ellipsoid, converged, last_pass) = match model {
         Model::Sphere => {
-            let e = levenberg_marquardt::<Sphere, 4>(points, start, give_up);
+            let e = levenberg_marquardt::<Sphere, 4>(points, start, budget, give_up);
             (e.ellipsoid, e.converged, None)
         }
         Model::Axis => {
-            let e = levenberg_marquardt::<Axis, 6>(points, start, give_up);
+            let e = levenberg_marquardt::<Axis, 6>(points, start, budget, give_up);
             (e.ellipsoid, e.converged, None)
         }
         Model::Ellipsoid | Model::Auto => {
-            let e = levenberg_marquardt::<General, 9>(points, start, give_up);
+            let e = levenberg_marquardt::<General, 9>(points, start, budget, give_up);
             (e.ellipsoid, e.converged, Some(e.last_pass))
         }
     };
@@ -246,14 +270,6 @@ pub(crate) fn refine(
     }
 }
 
-/// Relative step below which the iteration has converged. Gauss–Newton converges
-/// linearly here, at a rate of about the noise level (the residuals are not zero): from
-/// the closed form, steps of 1e-4, 1e-7 and 1e-10 of the field are typical. A step this
-/// small is taken without the pass that would evaluate it (second-order in the cost, it
-/// cannot run away); what remains is about the noise level times it, far below the
-/// statistical error of any fit (σ/√N ≥ 1e-6 for a million samples at σ = 0.1 %).
-const STEP_TOLERANCE: f64 = 1e-7;
-
 /// Levenberg–Marquardt with Marquardt's diagonal scaling and Nielsen's damping update
 /// (H. B. Nielsen, "Damping parameter in Marquardt's method", 1999): after a step the
 /// damping follows the ratio of the gain to the gain the model predicted, and repeated
@@ -263,15 +279,15 @@ const STEP_TOLERANCE: f64 = 1e-7;
 fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
     points: &Frame<'_>,
     start: &Ellipsoid,
+    budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Ended<N> {
-    const MAX_ITERATIONS: usize = 100;
     let mut p = P::pack(start);
     let mut current = P::unpack(&p);
     let mut at = accumulate::<P, N>(points, &current);
     let mut lambda = 1e-3;
     let mut nu = 2.0;
-    for _ in 0..MAX_ITERATIONS {
+    for _ in 0..budget.iterations {
         let mut damped = at.jtj;
         for i in 0..N {
             damped[(i, i)] += lambda * at.jtj[(i, i)].max(1e-12);
@@ -280,7 +296,7 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
             lambda *= 10.0;
             continue;
         };
-        if step.norm() <= STEP_TOLERANCE * (1.0 + p.norm()) {
+        if step.norm() <= budget.step_tolerance * (1.0 + p.norm()) {
             return Ended { ellipsoid: P::unpack(&(p + step)), converged: true, last_pass: at };
         }
         let candidate_p = p + step;
