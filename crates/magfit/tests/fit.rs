@@ -178,8 +178,9 @@ fn huge_values_fit_without_overflow() {
 
 #[test]
 fn a_long_still_stretch_does_not_spoil_a_large_recording() {
-    // 200 000 samples, a third of them with the sensor lying still: the refinement runs on
-    // all of them, and the error stays within the property-test bound of the moving part.
+    // 200 000 samples, a third of them with the sensor lying still: the refinement (the
+    // spread subset, then every sample) stays within the property-test bound of the
+    // moving part.
     let mut s = Simulation::new(Coverage::Full, 200_000, 21);
     s.parts = random_distortion(&mut Random::new(5), s.field);
     s.noise = 0.01 * s.field;
