@@ -454,9 +454,10 @@ mod tests {
     #[test]
     fn a_misleading_subset_gives_way_to_every_sample() {
         // Two circles of a million samples: the subset's refinement settles on an
-        // ellipsoid the full data do not support (its offset is 11 % of the field from
-        // the truth); on every sample it runs off, and the fit must say so rather than
-        // keep the subset's answer.
+        // ellipsoid the full data do not support (from this recording as `magfit
+        // simulate` writes it, the subset alone put the offset 11 % of the field from the
+        // truth, ε = 9.9 %); on every sample it runs off, and the fit must say so rather
+        // than keep the subset's answer.
         let samples = recording(Coverage::Circles(2), 1_000_000, 13);
         let data = Frame::normalised(&samples).unwrap();
         let s = scatter(data.points());
