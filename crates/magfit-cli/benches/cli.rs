@@ -44,7 +44,7 @@ fn windows(c: &mut Criterion) {
         b.iter(|| judge_windows(black_box(&samples), 200, Some(&reference), &options))
     });
     group.bench_function("all_cores", |b| {
-        b.iter(|| judge_windows_parallel(black_box(&samples), 200, Some(&reference), &options))
+        b.iter(|| judge_windows_parallel(black_box(&samples), None, 200, Some(&reference), &options))
     });
     group.finish();
 }

@@ -141,6 +141,9 @@ pub struct JudgeFlags {
     /// the field radius.
     #[arg(long)]
     pub paper_constants: bool,
+    /// Fit every sample: do not leave out glitches, spikes and disturbed stretches.
+    #[arg(long)]
+    pub keep_outliers: bool,
 }
 
 #[derive(Args, Debug)]

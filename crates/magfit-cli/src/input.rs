@@ -50,6 +50,8 @@ pub struct Samples {
     pub points: Vec<Vector3<f64>>,
     /// The names of the columns used (from the header, or `column N`).
     pub columns: [String; 3],
+    /// Why those columns: named, given, or guessed (and how to choose others).
+    pub column_note: String,
 }
 
 /// Read the samples of `path` (`-` is standard input).
@@ -200,16 +202,6 @@ fn value(field: &str, c: usize) -> Result<f64, String> {
     Ok(value)
 }
 
-/// The column triplets recognised by name, in order of preference.
-const NAMED: [[&str; 3]; 6] = [
-    ["x", "y", "z"],
-    ["mx", "my", "mz"],
-    ["magx", "magy", "magz"],
-    ["mag_x", "mag_y", "mag_z"],
-    ["bx", "by", "bz"],
-    ["hx", "hy", "hz"],
-];
-
 fn unquote(s: &str) -> &str {
     match s.as_bytes() {
         [b'"' | b' ' | b'\t', ..] | [.., b'"' | b' ' | b'\t'] => s.trim().trim_matches('"').trim(),
@@ -230,37 +222,55 @@ pub fn parse<R: BufRead>(
     let mut header: Option<(usize, Vec<String>)> = None;
     let mut names: [String; 3] = Default::default();
     let mut points = Vec::new();
-    // The header and the first data row, line by line.
+    // The header and the first data rows, line by line: the column choice looks at
+    // several rows, to tell a time or sequence column (only increasing) from a reading.
+    let mut first_rows: Vec<(usize, String)> = Vec::new();
+    let mut note = String::new();
     let row = loop {
         bytes.clear();
         let read = reader
             .read_until(b'\n', &mut bytes)
             .map_err(|e| CliError::input(&source, Some(number + 1), format!("read failed: {e}")))?;
-        if read == 0 {
+        if read > 0 {
+            number += 1;
+            let line = clean(&bytes, number == 1);
+            if line.is_empty() {
+                continue;
+            }
+            let text =
+                std::str::from_utf8(line).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
+            let delim = *delimiter.get_or_insert_with(|| Delimiter::detect(text));
+            let fields: Vec<&str> = delim.fields(text).collect();
+            if first_rows.is_empty() && fields[0].parse::<f64>().is_err() {
+                header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
+                continue;
+            }
+            first_rows.push((number, text.to_string()));
+            if first_rows.len() < CHOICE_ROWS {
+                continue;
+            }
+        }
+        if first_rows.is_empty() {
             break None;
         }
-        number += 1;
-        let line = clean(&bytes, number == 1);
-        if line.is_empty() {
-            continue;
-        }
-        let text = std::str::from_utf8(line).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
-        let delim = *delimiter.get_or_insert_with(|| Delimiter::detect(text));
-        let fields: Vec<&str> = delim.fields(text).collect();
-        if fields[0].parse::<f64>().is_err() {
-            header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
-            continue;
-        }
-        let cols = choose_columns(columns, header.as_ref(), &fields).map_err(|m| match &header {
+        let delim = delimiter.unwrap_or(Delimiter::Whitespace);
+        let rows: Vec<Vec<&str>> = first_rows.iter().map(|(_, t)| delim.fields(t).collect()).collect();
+        let (cols, why) = choose_columns(columns, header.as_ref(), &rows).map_err(|m| match &header {
             Some((l, _)) if columns.is_some() => err(*l, m),
-            _ => err(number, m),
+            _ => err(first_rows[0].0, m),
         })?;
+        note = why;
         names = cols.map(|c| match &header {
-            Some((_, h)) if h.len() > c => h[c].clone(),
+            Some((_, h)) if h.len() > c && !h[c].is_empty() => h[c].clone(),
             _ => format!("column {}", c + 1),
         });
         let row = RowParser { delimiter: delim, columns: cols };
-        points.push(Vector3::from(row.parse(line).map_err(|m| err(number, m))?));
+        for (line, text) in &first_rows {
+            points.push(Vector3::from(row.parse(text.as_bytes()).map_err(|m| err(*line, m))?));
+        }
+        if read == 0 {
+            break None;
+        }
         break Some(row);
     };
     // The rest in blocks of whole lines, parsed in parallel and joined in order, so that
@@ -296,15 +306,68 @@ pub fn parse<R: BufRead>(
         let msg = if header.is_some() { "header only, no samples" } else { "empty file, no samples" };
         return Err(CliError::input(&source, None, msg.to_string()));
     }
-    Ok(Samples { source, points, columns: names })
+    Ok(Samples { source, points, columns: names, column_note: note })
 }
 
-/// 0-based indices of the x, y, z columns.
+/// Data rows the column choice looks at.
+const CHOICE_ROWS: usize = 32;
+
+/// Unit suffixes that may follow an axis in a column name (`mx_uT`, `Mag X [mG]`).
+const UNITS: [&str; 12] = ["ut", "µt", "μt", "nt", "mt", "t", "g", "gauss", "mg", "counts", "raw", "lsb"];
+
+/// What a column name says: the axis it holds and how much it sounds like a magnetometer
+/// (3: says mag, magnetic, compass or field; 2: a one-letter prefix m, b or h; 1: a bare
+/// axis letter). `None` for anything else (accelerometer, gyroscope, calibrated output).
+fn named_axis(name: &str) -> Option<(usize, u8, String)> {
+    let mut clean = String::new();
+    let mut depth = 0;
+    for c in name.to_lowercase().chars() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => depth -= 1,
+            _ if depth == 0 => clean.push(c),
+            _ => {}
+        }
+    }
+    let mut tokens: Vec<&str> = clean.split(|c: char| !c.is_alphanumeric()).filter(|t| !t.is_empty()).collect();
+    while tokens.len() > 1 && UNITS.contains(tokens.last().expect("non-empty")) {
+        tokens.pop();
+    }
+    let last = *tokens.last()?;
+    let axis_of = |c: char| "xyz".find(c);
+    let (axis, prefix) = if last.len() == 1 {
+        (axis_of(last.chars().next()?)?, tokens[..tokens.len() - 1].join("_"))
+    } else {
+        let c = last.chars().last()?;
+        let mut p = tokens[..tokens.len() - 1].join("_");
+        if !p.is_empty() {
+            p.push('_');
+        }
+        p.push_str(&last[..last.len() - c.len_utf8()]);
+        (axis_of(c)?, p)
+    };
+    let says = |w: &str| prefix.contains(w);
+    let rank = if ["acc", "gyr", "quat", "pos", "vel", "euler", "angle", "cal", "grav", "lin"].iter().any(|w| says(w)) {
+        return None;
+    } else if ["mag", "compass", "field"].iter().any(|w| says(w)) {
+        3
+    } else if ["m", "b", "h"].contains(&prefix.as_str()) {
+        2
+    } else if prefix.is_empty() {
+        1
+    } else {
+        return None;
+    };
+    Some((axis, rank, prefix))
+}
+
+/// 0-based indices of the x, y, z columns, and why they were chosen.
 fn choose_columns(
     spec: Option<&[Column; 3]>,
     header: Option<&(usize, Vec<String>)>,
-    first_row: &[&str],
-) -> Result<[usize; 3], String> {
+    rows: &[Vec<&str>],
+) -> Result<([usize; 3], String), String> {
+    let first_row = &rows[0];
     let find = |name: &str| -> Result<usize, String> {
         let (_, h) =
             header.ok_or_else(|| format!("column '{name}' given by name, but the file has no header"))?;
@@ -323,27 +386,57 @@ fn choose_columns(
                 Column::Name(n) => find(n)?,
             };
         }
-        return Ok(out);
+        return Ok((out, "as given by --columns".to_string()));
     }
     if let Some((_, h)) = header {
-        for triple in NAMED {
-            let pos: Vec<Option<usize>> =
-                triple.iter().map(|n| h.iter().position(|c| c.eq_ignore_ascii_case(n))).collect();
-            if let [Some(a), Some(b), Some(c)] = pos[..] {
-                return Ok([a, b, c]);
+        // Triplets of one prefix with all three axes; the most magnetic-sounding first,
+        // then the first in the header.
+        let named: Vec<Option<(usize, u8, String)>> = h.iter().map(|c| named_axis(c)).collect();
+        let mut best: Option<(u8, [usize; 3])> = None;
+        for (i, n) in named.iter().enumerate() {
+            let Some((0, rank, prefix)) = n else { continue };
+            let pick = |axis: usize| {
+                named.iter().position(|m| matches!(m, Some((a, _, p)) if *a == axis && p == prefix))
+            };
+            if let (Some(y), Some(z)) = (pick(1), pick(2)) {
+                if best.is_none_or(|(r, _)| *rank > r) {
+                    best = Some((*rank, [i, y, z]));
+                }
             }
         }
+        if let Some((_, cols)) = best {
+            return Ok((cols, "chosen by their names".to_string()));
+        }
     }
-    let numeric: Vec<usize> = first_row
-        .iter()
-        .enumerate()
-        .filter(|(_, f)| unquote(f).parse::<f64>().is_ok())
-        .map(|(i, _)| i)
-        .take(3)
+    let numeric: Vec<usize> = (0..first_row.len())
+        .filter(|&i| unquote(first_row[i]).parse::<f64>().is_ok())
         .collect();
-    match numeric[..] {
-        [a, b, c] => Ok([a, b, c]),
-        _ => Err(format!("need three numeric columns, found {}", numeric.len())),
+    // A column that only increases over the first rows is a time or a sequence number.
+    let increasing = |i: usize| {
+        let v: Vec<f64> = rows.iter().filter_map(|r| unquote(r.get(i)?).parse::<f64>().ok()).collect();
+        v.len() >= 3 && v.windows(2).all(|w| w[1] > w[0])
+    };
+    let (skipped, readings): (Vec<usize>, Vec<usize>) = numeric.iter().partition(|&&i| increasing(i));
+    let mut why = match &skipped[..] {
+        [] => String::from("the first three numeric columns"),
+        s => format!(
+            "the first three numeric columns that do not only increase (skipped {}: a time or sequence number)",
+            s.iter().map(|i| format!("column {}", i + 1)).collect::<Vec<_>>().join(", ")
+        ),
+    };
+    if readings.len() > 3 {
+        why.push_str(&format!(
+            "; a guess among {} numeric columns: set --columns A,B,C to choose others",
+            readings.len()
+        ));
+    }
+    match readings[..] {
+        [a, b, c, ..] => Ok(([a, b, c], why)),
+        _ => Err(format!(
+            "need three numeric columns that are readings, found {}{}",
+            readings.len(),
+            if skipped.is_empty() { String::new() } else { format!(" (and {} only increasing)", skipped.len()) }
+        )),
     }
 }
 

@@ -15,6 +15,8 @@ pub struct FitReport {
     pub source: String,
     /// Names of the x, y, z columns used.
     pub columns: [String; 3],
+    /// Why those columns (named, given by --columns, or guessed).
+    pub column_note: String,
     /// Number of samples fitted.
     pub samples: usize,
     /// Model fitted: sphere, axis or ellipsoid (the chosen one for auto).
@@ -45,15 +47,76 @@ pub struct FitReport {
     pub reasons: Vec<String>,
     /// The largest empty regions of the sphere.
     pub missing_directions: Vec<MissingJson>,
+    /// What was left out of the fit (`null` with --keep-outliers).
+    pub outliers: Option<OutliersJson>,
+}
+
+/// The `outliers` object: what a robust fit left out, per kind.
+#[derive(Serialize, Debug, Clone)]
+pub struct OutliersJson {
+    /// Samples left out.
+    pub count: usize,
+    /// Share of the samples left out.
+    pub fraction: f64,
+    /// One entry per kind found.
+    pub kinds: Vec<FaultJson>,
+}
+
+#[derive(Serialize, Debug, Clone)]
+pub struct FaultJson {
+    /// zeros, stuck, stuck_axis, saturated, spike, disturbance, calibration_change, drift.
+    pub kind: &'static str,
+    /// Samples concerned.
+    pub count: usize,
+    /// `[start, end)` sample ranges, 0-based.
+    pub ranges: Vec<[usize; 2]>,
+    /// Size as a fraction of the field (disturbance: median departure of |B|;
+    /// calibration_change, drift: how far the offset moved), else null.
+    pub size: Option<f64>,
+    /// Axis (x, y, z) for stuck_axis and a clipped axis, else null.
+    pub axis: Option<&'static str>,
+    /// The line the text output prints.
+    pub description: String,
+}
+
+impl OutliersJson {
+    pub fn new(o: &magfit::judge::Outliers) -> Self {
+        OutliersJson {
+            count: o.dropped,
+            fraction: o.fraction(),
+            kinds: o
+                .faults
+                .iter()
+                .map(|f| FaultJson {
+                    kind: f.kind.name(),
+                    count: f.count,
+                    ranges: f.ranges.iter().map(|&(a, b)| [a, b]).collect(),
+                    size: f.size,
+                    axis: f.axis.map(|a| ["x", "y", "z"][a]),
+                    description: f.to_string(),
+                })
+                .collect(),
+        }
+    }
+
+    fn text(&self, s: &mut String, total: usize) {
+        if self.kinds.is_empty() {
+            let _ = writeln!(s, "outliers  none of the {total} samples left out");
+        }
+        for k in &self.kinds {
+            let _ = writeln!(s, "outliers  {}", k.description);
+        }
+    }
 }
 
 impl FitReport {
-    pub fn new(source: &str, columns: &[String; 3], fit: &FitResult, judgement: &Judgement) -> Self {
+    pub fn new(source: &str, columns: &[String; 3], column_note: &str, fit: &FitResult, judgement: &Judgement) -> Self {
         let c = &fit.calibration;
         let j = JudgementJson::new(judgement);
         FitReport {
             source: source.to_string(),
             columns: columns.clone(),
+            column_note: column_note.to_string(),
             samples: fit.samples,
             model: fit.model.name(),
             refined: fit.refined,
@@ -69,6 +132,7 @@ impl FitReport {
             verdict: j.verdict,
             reasons: j.reasons,
             missing_directions: j.missing_directions,
+            outliers: j.outliers,
         }
     }
 
@@ -152,7 +216,14 @@ impl FitReport {
 
     pub fn text(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "{}: {} samples, columns {}", self.source, self.samples, self.columns.join(", "));
+        let total = self.samples + self.outliers.as_ref().map_or(0, |o| o.count);
+        let _ = writeln!(
+            s,
+            "{}: {total} samples, columns {} ({})",
+            self.source,
+            self.columns.join(", "),
+            self.column_note
+        );
         let how = if self.refined { "geometrically refined" } else { "closed form" };
         let _ = writeln!(s, "model     {} ({how})", self.model);
         let _ = writeln!(s, "offset    {}", row(&self.offset));
@@ -169,6 +240,9 @@ impl FitReport {
         let _ = writeln!(s, "apply as  calibrated = matrix · (raw − offset)");
         for w in &self.warnings {
             let _ = writeln!(s, "warning: {w}");
+        }
+        if let Some(o) = &self.outliers {
+            o.text(&mut s, self.samples + o.count);
         }
         judgement_text(
             &mut s,
@@ -225,6 +299,9 @@ pub struct JudgementJson {
     pub missing_directions: Vec<MissingJson>,
     pub verdict: Verdict,
     pub reasons: Vec<String>,
+    /// What a robust fit left out (overall judgement only; absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outliers: Option<OutliersJson>,
 }
 
 #[derive(Serialize, Debug)]
@@ -263,6 +340,7 @@ impl JudgementJson {
                 .collect(),
             verdict: j.verdict,
             reasons: j.reasons.clone(),
+            outliers: j.outliers.as_ref().map(OutliersJson::new),
         }
     }
 }
@@ -324,15 +402,19 @@ fn judgement_text(
 }
 
 impl JudgeReport {
-    pub fn text(&self, source: &str) -> String {
+    /// `columns` says which columns were read and why, for the first line.
+    pub fn text(&self, source: &str, columns: &str) -> String {
         let o = &self.overall;
         let mut s = String::new();
-        let _ = writeln!(s, "{source}: {} samples", o.samples);
+        let _ = writeln!(s, "{source}: {} samples, columns {columns}", o.samples);
         let _ = writeln!(
             s,
             "indices   X {} empty bins of 648 ({:.3})   Y span {:.6} ({:.3})   Z hull {:.6e} ({:.3})",
             o.x_empty_bins, o.x_norm, o.y_span, o.y_norm, o.z_hull_volume, o.z_norm
         );
+        if let Some(out) = &o.outliers {
+            out.text(&mut s, o.samples);
+        }
         judgement_text(
             &mut s,
             o.predicted_error,

@@ -136,7 +136,8 @@ fn fit_json(r: &Reference, extra: &[&str]) -> Value {
 #[test]
 fn closed_form_reproduces_the_reference_fits() {
     for r in &REFERENCES {
-        let v = fit_json(r, &["--model", "ellipsoid", "--no-refine"]);
+        // The references fitted every sample.
+        let v = fit_json(r, &["--model", "ellipsoid", "--no-refine", "--keep-outliers"]);
         assert_eq!(v["samples"].as_u64(), Some(r.samples), "{}", r.file);
         assert_eq!(v["refined"], Value::Bool(false));
         let field = v["field"].as_f64().unwrap();
@@ -487,8 +488,14 @@ fn parallel_windows_match_the_sequential_library() {
     let out = magfit(&["judge", &file, "--window", "200", "--format", "json"]);
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let samples = magfit_cli::input::read(&file, None).unwrap().points;
-    let fit = magfit::fit(&samples, &magfit::FitOptions::default()).unwrap();
-    let seq = magfit::judge::judge_windows(&samples, 200, Some(&fit.calibration), &Default::default());
+    let robust = magfit::fit::robust::fit_robust(&samples, &Default::default(), &Default::default()).unwrap();
+    let seq: Vec<_> = magfit::judge::window_ranges(samples.len(), 200)
+        .into_iter()
+        .map(|(a, b)| {
+            let reference = Some(&robust.fit.calibration);
+            magfit::judge::judge_window_of_inliers(&samples, &robust.inliers, a, b, reference, &Default::default())
+        })
+        .collect();
     let windows = v["windows"].as_array().unwrap();
     assert_eq!(windows.len(), seq.len());
     assert_eq!(windows.len(), 15);

@@ -40,6 +40,7 @@ extern crate alloc;
 extern crate std;
 
 mod error;
+pub mod faults;
 pub mod fit;
 pub mod grid;
 pub mod judge;

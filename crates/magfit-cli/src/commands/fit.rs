@@ -2,7 +2,8 @@ use crate::args::{FitArgs, FitFormat, ModelArg};
 use crate::error::CliError;
 use crate::input;
 use crate::output::FitReport;
-use magfit::judge::judge_fit;
+use magfit::fit::robust::{fit_robust, RobustOptions};
+use magfit::judge::{judge_fit, judge_robust};
 use magfit::{FitOptions, Model};
 
 pub fn run(args: &FitArgs) -> Result<String, CliError> {
@@ -19,10 +20,17 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         refine: !args.no_refine,
         field: args.field,
     };
-    let fit = magfit::fit(&samples.points, &options)
-        .map_err(|e| CliError::input(&samples.source, None, e.to_string()))?;
-    let judgement = judge_fit(&samples.points, Ok(fit.clone()), &judge_options);
-    let report = FitReport::new(&samples.source, &samples.columns, &fit, &judgement);
+    let fail = |e: magfit::Error| CliError::input(&samples.source, None, e.to_string());
+    let (fit, judgement) = if args.judge.keep_outliers {
+        let fit = magfit::fit(&samples.points, &options).map_err(fail)?;
+        let judgement = judge_fit(&samples.points, Ok(fit.clone()), &judge_options);
+        (fit, judgement)
+    } else {
+        let robust = fit_robust(&samples.points, &options, &RobustOptions::default()).map_err(fail)?;
+        let fit = robust.fit.clone();
+        (fit, judge_robust(&samples.points, Ok(robust), &judge_options))
+    };
+    let report = FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
     if let Some(path) = &args.output {
         super::write_file(path, &report.json())?;
     }

@@ -2,7 +2,8 @@ use crate::args::{Format, JudgeArgs};
 use crate::error::CliError;
 use crate::input;
 use crate::output::{JudgeReport, JudgementJson};
-use magfit::judge::{judge_fit, Verdict};
+use magfit::fit::robust::{fit_robust, RobustOptions};
+use magfit::judge::{judge_fit, judge_robust, Verdict};
 use magfit::FitOptions;
 
 /// Returns the output and whether the overall verdict is accept.
@@ -13,11 +14,19 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
         return Err(CliError::input("--window", None, "must be at least 1".into()));
     }
     let samples = input::read(&args.input.file, columns.as_ref())?;
-    let fitted = magfit::fit(&samples.points, &FitOptions { field: args.field, ..FitOptions::default() });
-    let reference = fitted.as_ref().ok().map(|f| f.calibration);
-    let overall = judge_fit(&samples.points, fitted, &options);
+    let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
+    let (overall, inliers) = if args.judge.keep_outliers {
+        (judge_fit(&samples.points, magfit::fit(&samples.points, &fit_options), &options), None)
+    } else {
+        let robust = fit_robust(&samples.points, &fit_options, &RobustOptions::default());
+        let inliers = robust.as_ref().ok().map(|r| r.inliers.clone());
+        (judge_robust(&samples.points, robust, &options), inliers)
+    };
+    let reference = overall.fit.as_ref().ok().map(|f| f.calibration);
     let windows = match args.window {
-        Some(n) => super::judge_windows_parallel(&samples.points, n, reference.as_ref(), &options),
+        Some(n) => {
+            super::judge_windows_parallel(&samples.points, inliers.as_deref(), n, reference.as_ref(), &options)
+        }
         None => Vec::new(),
     };
     let report = JudgeReport {
@@ -25,7 +34,10 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
         windows: windows.iter().map(JudgementJson::new).collect(),
     };
     let text = match args.format {
-        Format::Text => report.text(&samples.source),
+        Format::Text => report.text(
+            &samples.source,
+            &format!("{} ({})", samples.columns.join(", "), samples.column_note),
+        ),
         Format::Json => serde_json::to_string_pretty(&report).expect("plain data serialises") + "\n",
     };
     Ok((text, overall.verdict == Verdict::Accept))

@@ -16,9 +16,11 @@ use magfit::judge::JudgeOptions;
 use std::path::Path;
 
 /// Judge the windows of `size` samples on every core, in order; the results equal the
-/// library's single-threaded `judge_windows`.
+/// library's single-threaded `judge_windows`. With `inliers`, each window is judged on the
+/// samples a robust fit kept.
 pub fn judge_windows_parallel(
     points: &[magfit::nalgebra::Vector3<f64>],
+    inliers: Option<&[bool]>,
     size: usize,
     reference: Option<&magfit::Calibration>,
     options: &JudgeOptions,
@@ -26,7 +28,10 @@ pub fn judge_windows_parallel(
     use rayon::prelude::*;
     magfit::judge::window_ranges(points.len(), size)
         .par_iter()
-        .map(|&(start, end)| magfit::judge::judge_window(points, start, end, reference, options))
+        .map(|&(start, end)| match inliers {
+            Some(keep) => magfit::judge::judge_window_of_inliers(points, keep, start, end, reference, options),
+            None => magfit::judge::judge_window(points, start, end, reference, options),
+        })
         .collect()
 }
 

@@ -31,7 +31,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let cal = fitted.calibration;
     let overall = judge_fit(points, Ok(fitted.clone()), &options);
     let windows = match args.window {
-        Some(n) => super::judge_windows_parallel(points, n, Some(&cal), &options),
+        Some(n) => super::judge_windows_parallel(points, None, n, Some(&cal), &options),
         None => Vec::new(),
     };
 

@@ -16,6 +16,7 @@ mod axis;
 mod ellipsoid;
 pub(crate) mod moments;
 pub(crate) mod refine;
+pub mod robust;
 mod sphere;
 
 use crate::math::{cbrt, ln, sym_eigenvalues};
@@ -285,6 +286,15 @@ struct Fitted {
     warnings: Vec<Warning>,
     /// The refinement's last pass of the nine-parameter model over every sample.
     last_pass: Option<refine::NormalEquations<9>>,
+}
+
+/// The closed form of `model` from the scatter matrix (no refinement, no guard).
+pub(crate) fn closed_form(model: Model, s: &nalgebra::SMatrix<f64, 10, 10>) -> Result<Ellipsoid, Error> {
+    match model {
+        Model::Sphere => sphere::fit(s),
+        Model::Axis => axis::fit(s),
+        Model::Ellipsoid | Model::Auto => Ok(ellipsoid::fit(s)?.ellipsoid),
+    }
 }
 
 fn fit_model(

@@ -129,7 +129,30 @@ pub(crate) struct NormalEquations<const N: usize> {
 
 /// The normal equations of the nine-parameter model (offset and symmetric matrix) at `e`.
 pub(crate) fn ellipsoid_normal_equations(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<9> {
-    accumulate::<General, 9>(points, e)
+    accumulate::<General, 9, _>(points, e, Unweighted)
+}
+
+/// Per-sample weights of the cost `Σ wᵢ rᵢ²`: every sample counts once, or as a slice
+/// says (the robust M-estimator's). The unweighted case folds to the plain pass.
+pub(crate) trait Weights: Copy {
+    fn at(&self, i: usize) -> f64;
+}
+
+#[derive(Clone, Copy)]
+pub(crate) struct Unweighted;
+
+impl Weights for Unweighted {
+    #[inline(always)]
+    fn at(&self, _: usize) -> f64 {
+        1.0
+    }
+}
+
+impl Weights for &[f64] {
+    #[inline(always)]
+    fn at(&self, i: usize) -> f64 {
+        self[i]
+    }
 }
 
 /// Points per block of [`accumulate`].
@@ -142,7 +165,11 @@ const BLOCK: usize = 8;
 /// accumulators live, more than the registers hold, and spends its time storing and
 /// reloading them (the information-based prediction of 200 samples, one such pass and a
 /// 9×9 inverse, took 6.4 µs that way and takes 5.2 µs blocked, best of five runs).
-fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<N> {
+fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    weights: W,
+) -> NormalEquations<N> {
     let mut jtj = [[0.0f64; N]; N];
     let mut jtr = [0.0f64; N];
     let mut cost = 0.0;
@@ -160,24 +187,27 @@ fn accumulate<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
             }
         }
     };
-    for x in points.points() {
+    for (k, x) in points.points().enumerate() {
         let d = x - e.centre;
         let y = e.shape * d;
         let norm = y.norm();
-        if norm > 0.0 {
-            let r = norm - 1.0;
+        let w = weights.at(k);
+        if norm > 0.0 && w > 0.0 {
+            // Row and residual scaled by √w: JᵀWJ and JᵀWr as plain sums.
+            let root = if w == 1.0 { 1.0 } else { crate::math::sqrt(w) };
+            let r = (norm - 1.0) * root;
             let yhat = y / norm;
-            let db = -(e.shape * yhat);
+            let db = -(e.shape * yhat) * root;
             row[0] = db.x;
             row[1] = db.y;
             row[2] = db.z;
-            P::matrix_part(&yhat, &d, &mut row);
+            P::matrix_part(&(yhat * root), &d, &mut row);
             for i in 0..N {
                 columns[i][fill] = row[i];
             }
             residuals[fill] = r;
             cost += r * r;
-            sum += r;
+            sum += r * root;
             fill += 1;
             if fill == BLOCK {
                 flush(&columns, &residuals, &mut jtj);
@@ -242,17 +272,29 @@ pub(crate) fn refine(
     budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Refined {
+    refine_weighted(model, points, start, budget, give_up, Unweighted)
+}
+
+/// [`refine`] of the weighted cost `Σ wᵢ rᵢ²` (the robust M-estimator's steps).
+pub(crate) fn refine_weighted<W: Weights>(
+    model: Model,
+    points: &Frame<'_>,
+    start: &Ellipsoid,
+    budget: Budget,
+    give_up: impl Fn(&Ellipsoid) -> bool,
+    weights: W,
+) -> Refined {
     let (ellipsoid, converged, last_pass) = match model {
         Model::Sphere => {
-            let e = levenberg_marquardt::<Sphere, 4>(points, start, budget, give_up);
+            let e = levenberg_marquardt::<Sphere, 4, W>(points, start, budget, give_up, weights);
             (e.ellipsoid, e.converged, None)
         }
         Model::Axis => {
-            let e = levenberg_marquardt::<Axis, 6>(points, start, budget, give_up);
+            let e = levenberg_marquardt::<Axis, 6, W>(points, start, budget, give_up, weights);
             (e.ellipsoid, e.converged, None)
         }
         Model::Ellipsoid | Model::Auto => {
-            let e = levenberg_marquardt::<General, 9>(points, start, budget, give_up);
+            let e = levenberg_marquardt::<General, 9, W>(points, start, budget, give_up, weights);
             (e.ellipsoid, e.converged, Some(e.last_pass))
         }
     };
@@ -276,15 +318,16 @@ pub(crate) fn refine(
 /// failures raise it ever faster. Replacing the fixed ÷3 / ×4 rule cut the passes of
 /// `magfit evaluate --windows 2000 --seed 2` from 16 843 to 12 164, and of 15 windows of
 /// a simulated walk from 231 to 160, with the same judgement quality.
-fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
+fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights>(
     points: &Frame<'_>,
     start: &Ellipsoid,
     budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
+    weights: W,
 ) -> Ended<N> {
     let mut p = P::pack(start);
     let mut current = P::unpack(&p);
-    let mut at = accumulate::<P, N>(points, &current);
+    let mut at = accumulate::<P, N, W>(points, &current, weights);
     let mut lambda = 1e-3;
     let mut nu = 2.0;
     for _ in 0..budget.iterations {
@@ -301,7 +344,7 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize>(
         }
         let candidate_p = p + step;
         let candidate = P::unpack(&candidate_p);
-        let next = accumulate::<P, N>(points, &candidate);
+        let next = accumulate::<P, N, W>(points, &candidate, weights);
         if next.cost.is_finite() && next.cost <= at.cost {
             // Gains below 1e-12 of the cost are rounding, not progress.
             let small_gain = at.cost - next.cost <= 1e-12 * at.cost.max(f64::MIN_POSITIVE);

@@ -73,6 +73,60 @@ pub struct Judgement {
     pub reasons: Vec<String>,
     /// The fit of these samples.
     pub fit: Result<FitResult, Error>,
+    /// What a robust fit left out (`None`: every sample was fitted).
+    pub outliers: Option<Outliers>,
+}
+
+/// What a robust fit left out of the judged samples, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outliers {
+    /// Samples given.
+    pub samples: usize,
+    /// Samples left out of the fit.
+    pub dropped: usize,
+    /// What was found.
+    pub faults: Vec<crate::faults::Fault>,
+}
+
+impl Outliers {
+    /// The share of samples left out.
+    pub fn fraction(&self) -> f64 {
+        self.dropped as f64 / self.samples.max(1) as f64
+    }
+}
+
+/// Judge `samples` with a robust fit of them (see [`crate::fit::robust`]): the judgement
+/// is made on the inliers, and what was left out is among its reasons.
+///
+/// ```
+/// use magfit::fit::robust::{fit_robust, RobustOptions};
+/// use magfit::judge::{judge_robust, JudgeOptions, Verdict};
+/// use magfit::FitOptions;
+/// use nalgebra::Vector3;
+///
+/// let mut samples: Vec<_> = magfit::sphere_grid(600).iter().map(|u| u * 50.0).collect();
+/// samples[100] = Vector3::zeros();
+/// let robust = fit_robust(&samples, &FitOptions::default(), &RobustOptions::default());
+/// let j = judge_robust(&samples, robust, &JudgeOptions::default());
+/// assert_eq!(j.verdict, Verdict::Accept);
+/// assert_eq!(j.outliers.unwrap().dropped, 1);
+/// ```
+pub fn judge_robust(
+    samples: &[Vector3<f64>],
+    fitted: Result<crate::fit::robust::RobustFit, Error>,
+    options: &JudgeOptions,
+) -> Judgement {
+    match fitted {
+        Ok(robust) => {
+            let outliers =
+                Outliers { samples: samples.len(), dropped: robust.dropped(), faults: robust.faults.clone() };
+            let inliers = robust.inlier_samples(samples);
+            let mut j = assess(&inliers, 0, samples.len(), Ok(robust.fit), None, options, Some(&outliers));
+            j.outliers = Some(outliers);
+            j
+        }
+        Err(e) => assess(samples, 0, samples.len(), Err(e), None, options, None),
+    }
 }
 
 /// Judge `samples` as a whole: fit them, then judge the fit and the spread of the data.
@@ -142,7 +196,23 @@ pub fn judge_window(
 ) -> Judgement {
     let window = &samples[start..end];
     let fitted = fit(window, &FitOptions { field: options.field, ..FitOptions::default() });
-    assess(window, start, end, fitted, reference, options)
+    assess(window, start, end, fitted, reference, options, None)
+}
+
+/// [`judge_window`] of the samples of `[start, end)` that `inliers` keeps (a robust fit's
+/// inliers): the window's bounds stay those of the whole recording.
+pub fn judge_window_of_inliers(
+    samples: &[Vector3<f64>],
+    inliers: &[bool],
+    start: usize,
+    end: usize,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+) -> Judgement {
+    let window: Vec<Vector3<f64>> =
+        (start..end).filter(|&i| inliers.get(i).copied().unwrap_or(true)).map(|i| samples[i]).collect();
+    let fitted = fit(&window, &FitOptions { field: options.field, ..FitOptions::default() });
+    assess(&window, start, end, fitted, reference, options, None)
 }
 
 /// Judge `samples` with a fit already made of them (as `magfit fit` does, with whatever
@@ -161,7 +231,7 @@ pub fn judge_fit(
     fitted: Result<FitResult, Error>,
     options: &JudgeOptions,
 ) -> Judgement {
-    assess(samples, 0, samples.len(), fitted, None, options)
+    assess(samples, 0, samples.len(), fitted, None, options, None)
 }
 
 fn assess(
@@ -171,6 +241,7 @@ fn assess(
     fitted: Result<FitResult, Error>,
     reference: Option<&Calibration>,
     options: &JudgeOptions,
+    outliers: Option<&Outliers>,
 ) -> Judgement {
     let own = fitted.as_ref().ok().map(|f| f.calibration);
     // The best calibration known for angles and directions: the whole file's, else this one's.
@@ -226,6 +297,7 @@ fn assess(
         coverage,
         missing: &missing_directions,
         max_error: options.max_error,
+        outliers,
     });
     Judgement {
         start,
@@ -239,5 +311,6 @@ fn assess(
         verdict,
         reasons,
         fit: fitted,
+        outliers: None,
     }
 }

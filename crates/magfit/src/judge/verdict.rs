@@ -31,7 +31,12 @@ pub(crate) struct Evidence<'a> {
     pub coverage: f64,
     pub missing: &'a [MissingDirection],
     pub max_error: f64,
+    pub outliers: Option<&'a super::Outliers>,
 }
+
+/// A robust fit that leaves out more than this share of the samples is not trusted to
+/// have found the one calibration the recording holds.
+pub const MAX_DROPPED: f64 = 0.25;
 
 fn percent(x: f64) -> String {
     if x >= 10.0 {
@@ -92,8 +97,78 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
             }
         }
     }
+    if let Some(out) = e.outliers {
+        reject |= outlier_reasons(out, e.max_error, &mut reasons);
+    }
     let fuzzy = if e.fuzzy_error > e.max_error { "above" } else { "within" };
     reasons.push(format!("the paper's fuzzy judge predicts {} ({fuzzy} the limit)", percent(e.fuzzy_error)));
     reasons.push(format!("{:.0} % of the sphere's directions are covered", e.coverage * 100.0));
     (if reject { Verdict::Reject } else { Verdict::Accept }, reasons)
+}
+
+/// Reasons from what the robust fit left out; whether they reject.
+fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<String>) -> bool {
+    use crate::faults::FaultKind;
+    let mut reject = false;
+    let span = |f: &crate::faults::Fault| {
+        let (a, b) = (f.ranges.first().map_or(0, |r| r.0), f.ranges.last().map_or(0, |r| r.1));
+        format!("samples {a}–{}", b.saturating_sub(1))
+    };
+    for f in &out.faults {
+        match f.kind {
+            FaultKind::CalibrationChange => {
+                reject = true;
+                reasons.push(format!(
+                    "the calibration changed during the recording ({}): the offset moved by {:.0} % of the \
+                     field, so no one calibration serves the whole file; record again with nothing magnetic \
+                     moving with the sensor, or calibrate each part on its own",
+                    span(f),
+                    f.size.unwrap_or(0.0) * 100.0
+                ));
+            }
+            FaultKind::Drift => {
+                let size = f.size.unwrap_or(0.0);
+                let over = size > max_error;
+                reject |= over;
+                reasons.push(format!(
+                    "the offset drifted by {} between the start and the end of the recording{}; let the \
+                     sensor warm up before calibrating, and calibrate at the temperature it works at",
+                    percent(size),
+                    if over { ", more than the limit" } else { "" }
+                ));
+            }
+            FaultKind::Disturbance => reasons.push(format!(
+                "{} disturbed samples were left out ({}): keep the sensor away from magnets, steel and \
+                 electronics while recording",
+                f.count,
+                f.ranges.iter().take(3).map(|&(a, b)| format!("{a}–{}", b - 1)).collect::<Vec<_>>().join(", ")
+            )),
+            FaultKind::Zeros | FaultKind::Stuck | FaultKind::StuckAxis | FaultKind::Saturated => {
+                reasons.push(format!(
+                    "{} samples were glitches ({}) and were left out: check the sensor's wiring and its range setting",
+                    f.count,
+                    f.kind.name()
+                ))
+            }
+            FaultKind::Spike => {}
+        }
+    }
+    let fraction = out.fraction();
+    if fraction > MAX_DROPPED {
+        reject = true;
+        reasons.push(format!(
+            "{:.0} % of the samples do not fit the calibration (more than {:.0} %): the recording holds \
+             more than one field; record again away from magnetic disturbances",
+            fraction * 100.0,
+            MAX_DROPPED * 100.0
+        ));
+    } else if out.dropped > 0 {
+        reasons.push(format!(
+            "{} of {} samples ({:.1} %) were left out of the fit",
+            out.dropped,
+            out.samples,
+            fraction * 100.0
+        ));
+    }
+    reject
 }

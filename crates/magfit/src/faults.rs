@@ -1,0 +1,423 @@
+//! Detectors for what real recordings contain besides a rotating sensor's field: failed
+//! reads, a stuck sensor or axis, clipping, isolated spikes, disturbed stretches, a change
+//! of calibration part-way through, and drift.
+//!
+//! Each detector is a function over the samples (in time order) that returns what it
+//! found as a [`Fault`]: its kind, how many samples it concerns and their ranges. Sample
+//! numbers are 0-based indices into the samples given, ranges half-open `[start, end)`.
+//!
+//! The glitch detectors ([`glitches`]) need no calibration: they look at the raw numbers.
+//! The others read the radial residual `rᵢ = |calibratedᵢ| / field − 1` of a robust fit
+//! (see [`crate::fit::robust`]), in units of its robust scale `s` (1.4826 × the median
+//! absolute deviation): a sample departs when `|rᵢ − median r| > cutoff · s`.
+
+use alloc::vec::Vec;
+use core::fmt;
+
+/// What kind of fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum FaultKind {
+    /// Readings exactly `0, 0, 0`: a failed read (I²C, SPI) reported as data.
+    Zeros,
+    /// The same reading repeated many times in a row: the sensor stopped updating.
+    Stuck,
+    /// One axis constant for many samples while the others change.
+    StuckAxis,
+    /// Readings at an axis's range limit (clipped), or the part's overflow code
+    /// (−4096 on HMC5883L-type parts).
+    Saturated,
+    /// Isolated samples far off the fitted ellipsoid.
+    Spike,
+    /// A run of consecutive samples whose calibrated magnitude departs together: a magnet,
+    /// a laptop or steel nearby for a while.
+    Disturbance,
+    /// A long run that fits an ellipsoid of its own, with another offset: the hard iron
+    /// itself changed during the recording (a magnet or a ferrous part moved with the sensor).
+    CalibrationChange,
+    /// The offsets of the recording's first and last parts differ beyond their
+    /// uncertainty (temperature, a sensor still warming up).
+    Drift,
+}
+
+impl FaultKind {
+    /// The name used in JSON and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Zeros => "zeros",
+            FaultKind::Stuck => "stuck",
+            FaultKind::StuckAxis => "stuck_axis",
+            FaultKind::Saturated => "saturated",
+            FaultKind::Spike => "spike",
+            FaultKind::Disturbance => "disturbance",
+            FaultKind::CalibrationChange => "calibration_change",
+            FaultKind::Drift => "drift",
+        }
+    }
+}
+
+/// One finding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    /// What was found.
+    pub kind: FaultKind,
+    /// Samples it concerns (for [`FaultKind::Drift`], none: it drops nothing).
+    pub count: usize,
+    /// Where, as `[start, end)` sample ranges in time order.
+    pub ranges: Vec<(usize, usize)>,
+    /// How large, as a fraction of the field: for a disturbance the median departure of
+    /// its samples' magnitude, for a calibration change and for drift the offset moved.
+    pub size: Option<f64>,
+    /// The axis (0 = x, 1 = y, 2 = z) for a stuck axis or saturation of one axis.
+    pub axis: Option<usize>,
+}
+
+/// At most this many ranges are listed in a description; the rest are counted.
+const LISTED: usize = 4;
+
+impl fmt::Display for Fault {
+    /// One line for a person: what, how many, where (samples 0-based, ranges half-open
+    /// written `a–b` for samples a to b − 1).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let axis = self.axis.map(|a| ["x", "y", "z"][a]);
+        let samples = if self.count == 1 { "sample is" } else { "samples are" };
+        match self.kind {
+            FaultKind::Zeros => write!(f, "{} {samples} exactly 0,0,0 (a failed read)", self.count)?,
+            FaultKind::Stuck => write!(f, "{} {samples} repeats of the reading before them (the sensor stopped updating)", self.count)?,
+            FaultKind::StuckAxis => write!(f, "{} {samples} with the {} axis stuck at one value", self.count, axis.unwrap_or("?"))?,
+            FaultKind::Saturated => match axis {
+                Some(a) => write!(f, "{} {samples} clipped at the {a} axis's range limit", self.count)?,
+                None => write!(f, "{} {samples} the sensor's overflow code", self.count)?,
+            },
+            FaultKind::Spike => write!(f, "{} {samples} isolated spikes off the ellipsoid", self.count)?,
+            FaultKind::Disturbance => write!(
+                f,
+                "{} {samples} in {} disturbed stretch{} (|B| off by {:+.1} % of the field: a magnet, steel or electronics nearby)",
+                self.count,
+                self.ranges.len(),
+                if self.ranges.len() == 1 { "" } else { "es" },
+                self.size.unwrap_or(0.0) * 100.0
+            )?,
+            FaultKind::CalibrationChange => write!(
+                f,
+                "{} {samples} fit another calibration, its offset moved by {:.0} % of the field (a magnet or ferrous part moved with the sensor)",
+                self.count,
+                self.size.unwrap_or(0.0) * 100.0
+            )?,
+            FaultKind::Drift => {
+                return write!(
+                    f,
+                    "the offset drifted by {:.2} % of the field between samples {} and {} (temperature: let the sensor warm up)",
+                    self.size.unwrap_or(0.0) * 100.0,
+                    range(self.ranges.first().copied().unwrap_or((0, 0))),
+                    range(self.ranges.last().copied().unwrap_or((0, 0)))
+                )
+            }
+        }
+        f.write_str(" (samples ")?;
+        for (k, r) in self.ranges.iter().take(LISTED).enumerate() {
+            if k > 0 {
+                f.write_str(", ")?;
+            }
+            f.write_str(&range(*r))?;
+        }
+        if self.ranges.len() > LISTED {
+            write!(f, ", … {} more", self.ranges.len() - LISTED)?;
+        }
+        f.write_str("): left out")
+    }
+}
+
+fn range((a, b): (usize, usize)) -> alloc::string::String {
+    if b == a + 1 {
+        alloc::format!("{a}")
+    } else {
+        alloc::format!("{a}–{}", b.saturating_sub(1))
+    }
+}
+
+impl fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Consecutive identical readings that count as a stuck sensor. Loggers that poll faster
+/// than the sensor updates repeat a reading a few times (the BROAD recordings at most 6
+/// times, at 285 Hz); a sensor that stopped repeats it for as long as it is stuck.
+pub const STUCK_RUN: usize = 25;
+/// Consecutive samples with one axis constant (the others changing) that count as a
+/// stuck axis.
+pub const STUCK_AXIS_RUN: usize = 50;
+/// Samples at an axis's extreme value that count as clipping, when at least as many
+/// again of them sit exactly there as within the 2 % of the range just inside it.
+pub const SATURATION_COUNT: usize = 5;
+/// The overflow code of HMC5883L-type parts.
+pub const OVERFLOW_CODE: f64 = -4096.0;
+
+/// The glitches of raw samples, which need no fit: zeros, stuck runs (every sample of a
+/// run but its first), a stuck axis, saturation and overflow codes. Returns the findings
+/// and, per sample, whether it is to be left out of the fit.
+///
+/// ```
+/// use magfit::faults::{glitches, FaultKind};
+/// use nalgebra::Vector3;
+///
+/// let mut samples: Vec<_> = magfit::sphere_grid(300).iter().map(|u| u * 50.0 + Vector3::new(5.0, 1.0, 0.0)).collect();
+/// samples[17] = Vector3::zeros();
+/// let (found, excluded) = glitches(&samples);
+/// assert_eq!(found[0].kind, FaultKind::Zeros);
+/// assert_eq!(found[0].ranges, [(17, 18)]);
+/// assert!(excluded[17] && !excluded[16]);
+/// ```
+pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
+    let n = samples.len();
+    let mut excluded = alloc::vec![false; n];
+    let mut found = Vec::new();
+
+    let zeros: Vec<usize> = (0..n).filter(|&i| samples[i] == nalgebra::Vector3::zeros()).collect();
+    push_indices(&mut found, &mut excluded, FaultKind::Zeros, None, &zeros);
+
+    // Runs of identical readings: the first of a run is a reading, the rest are not news.
+    let mut stuck = Vec::new();
+    let mut start = 0;
+    for i in 1..=n {
+        if i == n || samples[i] != samples[start] {
+            if i - start >= STUCK_RUN && samples[start] != nalgebra::Vector3::zeros() {
+                stuck.push((start + 1, i));
+            }
+            start = i;
+        }
+    }
+    push_ranges(&mut found, &mut excluded, FaultKind::Stuck, None, stuck);
+
+    for axis in 0..3 {
+        let mut runs = Vec::new();
+        let mut start = 0;
+        for i in 1..=n {
+            if i == n || samples[i][axis] != samples[start][axis] {
+                // Constant on this axis while the reading as a whole changed: not a hold.
+                let moving = (start + 1..i).any(|k| samples[k] != samples[start]);
+                if i - start >= STUCK_AXIS_RUN && moving {
+                    runs.push((start, i));
+                }
+                start = i;
+            }
+        }
+        push_ranges(&mut found, &mut excluded, FaultKind::StuckAxis, Some(axis), runs);
+    }
+
+    // Overflow codes: two or more axes at −4096 at once (one alone may be a reading).
+    let overflow: Vec<usize> = (0..n)
+        .filter(|&i| !excluded[i] && samples[i].iter().filter(|&&v| v == OVERFLOW_CODE).count() >= 2)
+        .collect();
+    push_indices(&mut found, &mut excluded, FaultKind::Saturated, None, &overflow);
+
+    for axis in 0..3 {
+        let clipped = clipped(samples, &excluded, axis);
+        push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
+    }
+    (found, excluded)
+}
+
+/// Samples exactly at the largest or smallest value of `axis` when those pile up there:
+/// a clipped axis holds many readings at its limit and few just inside it, a rotating
+/// sensor's tail thins out towards its extreme.
+fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool], axis: usize) -> Vec<usize> {
+    let live = || samples.iter().zip(excluded).filter(|(_, &e)| !e).map(|(s, _)| s[axis]);
+    let (lo, hi) = live().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let band = 0.02 * (hi - lo);
+    if !(band > 0.0) {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for limit in [lo, hi] {
+        let at = live().filter(|&v| v == limit).count();
+        let inside = live().filter(|&v| v != limit && (v - limit).abs() <= band).count();
+        if at >= SATURATION_COUNT && at >= inside {
+            out.extend((0..samples.len()).filter(|&i| !excluded[i] && samples[i][axis] == limit));
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+/// Sorted indices as ranges of consecutive ones.
+pub(crate) fn ranges_of(indices: &[usize]) -> Vec<(usize, usize)> {
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    for &i in indices {
+        match out.last_mut() {
+            Some((_, end)) if *end == i => *end = i + 1,
+            _ => out.push((i, i + 1)),
+        }
+    }
+    out
+}
+
+fn push_indices(
+    found: &mut Vec<Fault>,
+    excluded: &mut [bool],
+    kind: FaultKind,
+    axis: Option<usize>,
+    indices: &[usize],
+) {
+    push_ranges(found, excluded, kind, axis, ranges_of(indices));
+}
+
+fn push_ranges(
+    found: &mut Vec<Fault>,
+    excluded: &mut [bool],
+    kind: FaultKind,
+    axis: Option<usize>,
+    ranges: Vec<(usize, usize)>,
+) {
+    let count = ranges.iter().map(|(a, b)| b - a).sum();
+    if count == 0 {
+        return;
+    }
+    for &(a, b) in &ranges {
+        excluded[a..b].fill(true);
+    }
+    found.push(Fault { kind, count, ranges, size: None, axis });
+}
+
+/// Outliers of at most this many samples, with no other within [`GAP`], are spikes;
+/// more, close together, are a disturbed stretch.
+pub const SPIKE_RUN: usize = 4;
+/// Outliers closer than this (in samples) belong to the same stretch.
+pub const GAP: usize = 10;
+/// Departures beyond this many robust scales extend a disturbed stretch at its ends
+/// (a magnet approaches gradually).
+pub const EDGE_CUTOFF: f64 = 2.5;
+
+/// Group the departing samples (`departing[i]`, time order; `residual` is
+/// `(rᵢ − median r) / s`) into isolated spikes and disturbed stretches. A stretch is a
+/// run of departures no more than [`GAP`] apart; it takes the samples between them too
+/// (a sample crossing the sphere inside a disturbance fits by chance) and its ends are
+/// extended while the departure stays beyond [`EDGE_CUTOFF`] on the same side.
+pub(crate) fn stretches(departing: &[bool], residual: &[f64]) -> (Vec<usize>, Vec<(usize, usize)>) {
+    let idx: Vec<usize> = (0..departing.len()).filter(|&i| departing[i]).collect();
+    let mut spikes = Vec::new();
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    let mut k = 0;
+    while k < idx.len() {
+        let mut j = k;
+        while j + 1 < idx.len() && idx[j + 1] - idx[j] <= GAP {
+            j += 1;
+        }
+        if j - k + 1 <= SPIKE_RUN {
+            spikes.extend_from_slice(&idx[k..=j]);
+        } else {
+            let (mut a, mut b) = (idx[k], idx[j] + 1);
+            let sign_a = residual[a].signum();
+            while a > 0 && residual[a - 1] * sign_a > EDGE_CUTOFF {
+                a -= 1;
+            }
+            let sign_b = residual[b - 1].signum();
+            while b < residual.len() && residual[b] * sign_b > EDGE_CUTOFF {
+                b += 1;
+            }
+            match runs.last_mut() {
+                Some((_, end)) if *end + GAP >= a => *end = b,
+                _ => runs.push((a, b)),
+            }
+        }
+        k = j + 1;
+    }
+    // A disturbance that crosses the sphere now and then breaks into pieces: pieces
+    // closer than the longer of the two are one stretch.
+    let mut merged: Vec<(usize, usize)> = Vec::with_capacity(runs.len());
+    for (a, b) in runs {
+        match merged.last_mut() {
+            Some((pa, pb)) if a - *pb <= (*pb - *pa).max(b - a) => *pb = b,
+            _ => merged.push((a, b)),
+        }
+    }
+    (spikes, merged)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn turning(n: usize) -> Vec<Vector3<f64>> {
+        crate::sphere_grid(n).iter().map(|u| u * 500.0 + Vector3::new(40.0, -10.0, 5.0)).collect()
+    }
+
+    #[test]
+    fn a_stuck_sensor_keeps_the_first_reading_of_its_run() {
+        let mut s = turning(400);
+        for i in 101..140 {
+            s[i] = s[100];
+        }
+        let (found, excluded) = glitches(&s);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!((found[0].kind, &found[0].ranges[..]), (FaultKind::Stuck, &[(101, 140)][..]));
+        assert!(!excluded[100] && excluded[101] && excluded[139] && !excluded[140]);
+    }
+
+    #[test]
+    fn short_holds_are_not_a_stuck_sensor() {
+        // A logger polling at four times the sensor's rate.
+        let s: Vec<_> = turning(400).into_iter().flat_map(|h| [h; 4]).collect();
+        assert!(glitches(&s).0.is_empty());
+    }
+
+    #[test]
+    fn a_stuck_axis_and_a_clipped_axis() {
+        let mut s = turning(2000);
+        for h in &mut s[300..400] {
+            h.y = 17.0;
+        }
+        let (found, _) = glitches(&s);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!((found[0].kind, found[0].axis, &found[0].ranges[..]), (FaultKind::StuckAxis, Some(1), &[(300, 400)][..]));
+
+        let mut s = turning(2000);
+        let limit = 400.0;
+        let clipped: Vec<usize> = (0..s.len()).filter(|&i| s[i].x > limit).collect();
+        for &i in &clipped {
+            s[i].x = limit;
+        }
+        let (found, excluded) = glitches(&s);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!((found[0].kind, found[0].axis, found[0].count), (FaultKind::Saturated, Some(0), clipped.len()));
+        assert!(clipped.iter().all(|&i| excluded[i]));
+        // The unclipped sensor's extremes are a thinning tail, not a limit.
+        assert!(glitches(&turning(2000)).0.is_empty());
+    }
+
+    #[test]
+    fn overflow_codes() {
+        let mut s = turning(300);
+        s[5] = Vector3::repeat(OVERFLOW_CODE);
+        s[6] = Vector3::new(OVERFLOW_CODE, 3.0, OVERFLOW_CODE);
+        let (found, excluded) = glitches(&s);
+        assert_eq!((found[0].kind, &found[0].ranges[..]), (FaultKind::Saturated, &[(5, 7)][..]));
+        assert!(excluded[5] && excluded[6]);
+    }
+
+    #[test]
+    fn departures_group_into_spikes_and_stretches() {
+        let n = 200;
+        let mut residual = alloc::vec![0.3; n];
+        let mut departing = alloc::vec![false; n];
+        for i in [10, 150] {
+            departing[i] = true;
+            residual[i] = 30.0;
+        }
+        // A stretch of 40 with holes (samples crossing the sphere), its edges at 3 s.
+        for i in 60..100 {
+            residual[i] = if i % 7 == 0 { 0.1 } else { 9.0 };
+            departing[i] = residual[i] > 5.0;
+        }
+        residual[58] = 3.0;
+        residual[59] = 3.0;
+        residual[57] = -3.0;
+        let (spikes, runs) = stretches(&departing, &residual);
+        assert_eq!(spikes, [10, 150]);
+        assert_eq!(runs, [(58, 100)]);
+    }
+}

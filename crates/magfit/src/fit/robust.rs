@@ -1,0 +1,428 @@
+//! Robust fitting: find the samples that do not belong to the ellipsoid, and fit the rest.
+//!
+//! Three stages, each standard:
+//!
+//! 1. **Glitches** that need no fit are left out first ([`crate::faults::glitches`]).
+//! 2. **A robust estimate**: a least-median-of-squares sphere (Rousseeuw 1984) from
+//!    minimal four-sample subsets, a trimmed closed form of the chosen model on the
+//!    samples near it, then the geometric refinement as an M-estimator: iteratively
+//!    reweighted Levenberg–Marquardt on Tukey's biweight of the radial residual
+//!    `rᵢ = |A(hᵢ − b)| − 1`, `w = (1 − (u/4.685)²)²` for `|u| < 4.685`, with
+//!    `u = (rᵢ − median r)/s` and the robust scale `s = 1.4826 · MAD(r)`.
+//! 3. **Rejection and re-estimation**: a sample departs when `|u| > cutoff` (default
+//!    [`CUTOFF`]); departures are grouped in time into spikes and disturbed stretches
+//!    ([`crate::faults`]), and the calibration is the plain (maximum-likelihood) fit of
+//!    what remains, repeated until the inliers no longer change.
+//!
+//! Stage 3 is why nothing is lost on clean data: when no sample departs, the result is
+//! exactly [`crate::fit()`] of every sample. The breakdown point is that of the start:
+//! the median of the LMedS criterion tolerates up to half the samples being gross
+//! outliers, provided one of the [`SUBSETS`] random subsets is clean (with 20 %
+//! outliers, 0.8⁴ of them are; the chance that none of 200 is, is below 10⁻⁴⁵). Gross
+//! means far from the ellipsoid in magnitude: a sample whose magnitude fits by chance
+//! cannot be told from a good one by the magnitude alone, which is what the grouping of
+//! stretches in time is for. Tested with 20 % outliers (tests/fit.rs).
+
+use super::moments::{scatter, Ellipsoid, Frame};
+use super::refine::{self, Budget};
+use super::{fit, FitOptions, FitResult, Model};
+use crate::faults::{self, Fault, FaultKind};
+use crate::math::{cbrt, sqrt};
+use crate::Error;
+use alloc::vec::Vec;
+use nalgebra::Vector3;
+
+/// Default departure, in robust scales, beyond which a sample is rejected. A Gaussian
+/// sample departs this far once in 1.7 million; real recordings have heavier tails
+/// (the bundled sets lose at most a fraction of a per cent of their samples at 5).
+pub const CUTOFF: f64 = 5.0;
+/// Tukey's biweight constant: 95 % efficiency at the normal distribution.
+const BIWEIGHT: f64 = 4.685;
+/// Random four-sample subsets tried for the least-median start.
+pub const SUBSETS: usize = 200;
+/// Samples the least-median start and the M-estimation work on at most (evenly spread
+/// through the recording); the rejection and the final fit use every sample.
+const ESTIMATE_SAMPLES: usize = 20_000;
+const LMEDS_SAMPLES: usize = 1000;
+/// The robust scale never goes below this fraction of the field, so that exact
+/// (noise-free) data do not reject samples for their rounding.
+const SCALE_FLOOR: f64 = 1e-5;
+/// A disturbed stretch at least this long (and 1 % of the samples) that fits a sphere of
+/// its own far better than the calibration is a change of calibration.
+const CHANGE_SAMPLES: usize = 100;
+
+/// How to fit robustly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobustOptions {
+    /// Departure in robust scales beyond which a sample is rejected (default [`CUTOFF`]).
+    pub cutoff: f64,
+}
+
+impl Default for RobustOptions {
+    fn default() -> Self {
+        RobustOptions { cutoff: CUTOFF }
+    }
+}
+
+/// A robust fit: the calibration of the inliers and what was left out, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustFit {
+    /// The plain fit of the inliers (its `samples` counts them).
+    pub fit: FitResult,
+    /// Per sample, whether the fit used it.
+    pub inliers: Vec<bool>,
+    /// Per sample, Tukey's biweight at the final calibration (0 for samples left out).
+    pub weights: Vec<f64>,
+    /// The robust scale `s` of the radial residual, as a fraction of the field.
+    pub scale: f64,
+    /// What was found, in the order of [`FaultKind`].
+    pub faults: Vec<Fault>,
+}
+
+impl RobustFit {
+    /// Samples left out of the fit.
+    pub fn dropped(&self) -> usize {
+        self.inliers.iter().filter(|&&k| !k).count()
+    }
+
+    /// The samples the fit used, in order.
+    pub fn inlier_samples(&self, samples: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+        samples.iter().zip(&self.inliers).filter(|(_, &k)| k).map(|(s, _)| *s).collect()
+    }
+}
+
+/// Fit `samples` (in time order), leaving out glitches, spikes and disturbed stretches.
+///
+/// ```
+/// use magfit::fit::robust::{fit_robust, RobustOptions};
+/// use magfit::faults::FaultKind;
+/// use magfit::FitOptions;
+/// use nalgebra::Vector3;
+///
+/// let offset = Vector3::new(12.0, -3.0, 4.0);
+/// let mut samples: Vec<_> = magfit::sphere_grid(600).iter().map(|u| u * 50.0 + offset).collect();
+/// for i in (0..600).step_by(40) {
+///     samples[i] = Vector3::new(900.0, -700.0, 400.0) * (1.0 + i as f64 / 600.0); // spikes
+/// }
+/// let robust = fit_robust(&samples, &FitOptions::default(), &RobustOptions::default())?;
+/// assert!((robust.fit.calibration.offset - offset).norm() < 1e-6);
+/// assert_eq!(robust.faults[0].kind, FaultKind::Spike);
+/// assert_eq!(robust.dropped(), 15);
+/// # Ok::<(), magfit::Error>(())
+/// ```
+pub fn fit_robust(
+    samples: &[Vector3<f64>],
+    options: &FitOptions,
+    robust: &RobustOptions,
+) -> Result<RobustFit, Error> {
+    let n = samples.len();
+    if let Some(index) = samples.iter().position(|s| !s.iter().all(|v| v.is_finite())) {
+        return Err(Error::NonFinite { index });
+    }
+    let (mut found, excluded) = faults::glitches(samples);
+    let kept: Vec<usize> = (0..n).filter(|&i| !excluded[i]).collect();
+    let kept_samples: Vec<Vector3<f64>> = kept.iter().map(|&i| samples[i]).collect();
+    if kept_samples.len() < options.model.min_samples() {
+        // What is wrong with the data as given (all one point, say) says more than the count.
+        fit(samples, options)?;
+        return Err(Error::TooFewSamples { needed: options.model.min_samples(), got: kept_samples.len() });
+    }
+
+    // The plain fit of what the glitch detectors kept; when nothing departs from it, it
+    // is the answer.
+    let plain = fit(&kept_samples, options);
+    let mut current = match &plain {
+        Ok(f) if classify(samples, &kept, f, robust.cutoff).rejected == 0 => None,
+        _ => Some(robust_estimate(&kept_samples, options.model)?),
+    };
+    let mut inliers: Vec<bool> = excluded.iter().map(|e| !e).collect();
+    let mut last: Option<(FitResult, Classified)> = None;
+    if current.is_none() {
+        let f = plain?;
+        let c = classify(samples, &kept, &f, robust.cutoff);
+        last = Some((f, c));
+    }
+    // Reject, refit, until the inliers stay the same (a few rounds at most).
+    for _ in 0..4 {
+        let Some(guess) = current.take() else { break };
+        let c = classify(samples, &kept, &guess, robust.cutoff);
+        let mut next: Vec<bool> = excluded.iter().map(|e| !e).collect();
+        for &i in &c.left_out {
+            next[i] = false;
+        }
+        let chosen: Vec<Vector3<f64>> =
+            samples.iter().zip(&next).filter(|(_, &k)| k).map(|(s, _)| *s).collect();
+        let refit = fit(&chosen, options)?;
+        let settled = next == inliers;
+        inliers = next;
+        if settled {
+            last = Some((refit, c));
+            break;
+        }
+        current = Some(refit.clone());
+        last = Some((refit, c));
+    }
+    let (result, _) = last.expect("at least one round ran");
+    // The classification at the final calibration, which the report shows.
+    let c = classify(samples, &kept, &result, robust.cutoff);
+    let mut weights = alloc::vec![0.0; n];
+    for (&i, &u) in kept.iter().zip(&c.scaled) {
+        if inliers[i] {
+            let t = u / BIWEIGHT;
+            weights[i] = if t.abs() < 1.0 { (1.0 - t * t) * (1.0 - t * t) } else { 0.0 };
+        }
+    }
+    // Findings from the grouping that chose the inliers.
+    let final_c = classify_for_report(samples, &kept, &result, robust.cutoff, &inliers);
+    found.extend(final_c);
+    found.sort_by_key(|f| f.kind);
+    Ok(RobustFit { fit: result, inliers, weights, scale: c.scale, faults: found })
+}
+
+/// Where samples stand against a fit.
+struct Classified {
+    /// `(rᵢ − median r) / s` for each kept sample.
+    scaled: Vec<f64>,
+    scale: f64,
+    /// Samples (indices into all samples) to leave out: spikes and stretches.
+    left_out: Vec<usize>,
+    spikes: Vec<usize>,
+    stretches: Vec<(usize, usize)>,
+    rejected: usize,
+}
+
+fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
+    fit.calibration.apply(h).norm() / fit.calibration.field - 1.0
+}
+
+fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f64) -> Classified {
+    let r: Vec<f64> = kept.iter().map(|&i| radial(fit, &samples[i])).collect();
+    let med = median(&mut r.clone());
+    let mut dev: Vec<f64> = r.iter().map(|x| (x - med).abs()).collect();
+    let scale = (1.4826 * median(&mut dev)).max(SCALE_FLOOR);
+    let scaled: Vec<f64> = r.iter().map(|x| (x - med) / scale).collect();
+    // In time order over every sample; glitches neither depart nor break a stretch's
+    // residual run (they take the neighbour's value).
+    let mut departing = alloc::vec![false; samples.len()];
+    let mut series = alloc::vec![0.0; samples.len()];
+    for (&i, &u) in kept.iter().zip(&scaled) {
+        departing[i] = u.abs() > cutoff;
+        series[i] = u;
+    }
+    let rejected = departing.iter().filter(|&&d| d).count();
+    let (spikes, stretches) = faults::stretches(&departing, &series);
+    let mut left_out = spikes.clone();
+    for &(a, b) in &stretches {
+        left_out.extend(a..b);
+    }
+    left_out.sort_unstable();
+    left_out.dedup();
+    Classified { scaled, scale, left_out, spikes, stretches, rejected }
+}
+
+/// The spikes, disturbances and calibration changes at the final calibration, restricted
+/// to the samples the fit left out.
+fn classify_for_report(
+    samples: &[Vector3<f64>],
+    kept: &[usize],
+    fit: &FitResult,
+    cutoff: f64,
+    inliers: &[bool],
+) -> Vec<Fault> {
+    let c = classify(samples, kept, fit, cutoff);
+    let is_glitch = {
+        let mut g = alloc::vec![true; samples.len()];
+        for &i in kept {
+            g[i] = false;
+        }
+        g
+    };
+    let mut out = Vec::new();
+    let spikes: Vec<usize> = c.spikes.iter().copied().filter(|&i| !inliers[i]).collect();
+    // A spike holding the overflow code is the part saying so.
+    let (overflow, plain): (Vec<usize>, Vec<usize>) =
+        spikes.into_iter().partition(|&i| samples[i].iter().any(|&v| v == faults::OVERFLOW_CODE));
+    for (kind, list) in [(FaultKind::Saturated, overflow), (FaultKind::Spike, plain)] {
+        if !list.is_empty() {
+            out.push(Fault { kind, count: list.len(), ranges: faults::ranges_of(&list), size: None, axis: None });
+        }
+    }
+    let n = samples.len();
+    let mut disturbances = Vec::new();
+    for &(a, b) in &c.stretches {
+        let members: Vec<Vector3<f64>> = (a..b).filter(|&i| !is_glitch[i]).map(|i| samples[i]).collect();
+        let mut dep: Vec<f64> = members.iter().map(|h| radial(fit, h)).collect();
+        let size = median(&mut dep);
+        match calibration_change(&members, fit, n) {
+            Some(moved) => out.push(Fault {
+                kind: FaultKind::CalibrationChange,
+                count: b - a,
+                ranges: alloc::vec![(a, b)],
+                size: Some(moved),
+                axis: None,
+            }),
+            None => disturbances.push(((a, b), size)),
+        }
+    }
+    if !disturbances.is_empty() {
+        let count = disturbances.iter().map(|((a, b), _)| b - a).sum();
+        // The largest stretch's size speaks for the kind; each range is reported.
+        let size = disturbances.iter().map(|(_, s)| *s).fold(0.0f64, |m, s| if s.abs() > m.abs() { s } else { m });
+        out.push(Fault {
+            kind: FaultKind::Disturbance,
+            count,
+            ranges: disturbances.iter().map(|(r, _)| *r).collect(),
+            size: Some(size),
+            axis: None,
+        });
+    }
+    out
+}
+
+/// Whether a long stretch is a sphere of its own about another offset: the hard iron
+/// changed. Returns how far the offset moved, as a fraction of the field.
+fn calibration_change(members: &[Vector3<f64>], fit: &FitResult, total: usize) -> Option<f64> {
+    if members.len() < CHANGE_SAMPLES.max(total / 100) {
+        return None;
+    }
+    let own = super::fit(members, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
+    let field = fit.calibration.field;
+    // In the calibrated frame, so that soft iron does not count as a change.
+    let calibrated: Vec<Vector3<f64>> = members.iter().map(|h| fit.calibration.apply(h)).collect();
+    let sphere = super::fit(&calibrated, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
+    let radius_ratio = sphere.calibration.field / field;
+    let moved = sphere.calibration.offset.norm() / field;
+    let main_rms = sqrt(members.iter().map(|h| radial(fit, h).powi(2)).sum::<f64>() / members.len() as f64);
+    let plausible = (0.75..1.33).contains(&radius_ratio);
+    (plausible && own.residual_rms < 0.5 * main_rms && moved > 0.05).then_some(moved)
+}
+
+/// The robust estimate of stage 2, as a fit of `kept` (its calibration is what counts).
+fn robust_estimate(kept: &[Vector3<f64>], model: Model) -> Result<FitResult, Error> {
+    let stride = kept.len().div_ceil(ESTIMATE_SAMPLES).max(1);
+    let work: Vec<Vector3<f64>> = kept.iter().step_by(stride).copied().collect();
+    // A frame robust to outliers: about the median, in units of the median distance.
+    let centre = Vector3::from_fn(|k, _| median(&mut work.iter().map(|h| h[k]).collect::<Vec<_>>()));
+    let scale = median(&mut work.iter().map(|h| (h - centre).norm()).collect::<Vec<_>>());
+    if !(scale > 0.0) {
+        return Err(Error::Identical);
+    }
+    let frame = Frame::new(&work, centre, scale);
+    let points: Vec<Vector3<f64>> = frame.points().collect();
+    let (sphere, spread) = least_median_sphere(&points).ok_or(Error::NotEllipsoid)?;
+
+    // The closed form of the model on the samples near the sphere.
+    let near: Vec<Vector3<f64>> = points
+        .iter()
+        .copied()
+        .filter(|x| ((sphere.shape * (x - sphere.centre)).norm() - 1.0).abs() < 3.0 * spread)
+        .collect();
+    let start = if near.len() >= model.min_samples() {
+        super::closed_form(model, &scatter(near.iter().copied())).unwrap_or(sphere)
+    } else {
+        sphere
+    };
+
+    // The M-estimator: iteratively reweighted refinement on the biweight.
+    let mut e = start;
+    let mut weights = alloc::vec![1.0; points.len()];
+    for _ in 0..12 {
+        let r: Vec<f64> = frame.points().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).collect();
+        let med = median(&mut r.clone());
+        let s = (1.4826 * median(&mut r.iter().map(|x| (x - med).abs()).collect::<Vec<_>>())).max(SCALE_FLOOR);
+        for (w, x) in weights.iter_mut().zip(&r) {
+            let t = (x - med) / (BIWEIGHT * s);
+            *w = if t.abs() < 1.0 { (1.0 - t * t) * (1.0 - t * t) } else { 0.0 };
+        }
+        let step = refine::refine_weighted(
+            model,
+            &frame,
+            &e,
+            Budget { iterations: 8, step_tolerance: 1e-7 },
+            |_| false,
+            weights.as_slice(),
+        );
+        let moved = (step.ellipsoid.centre - e.centre).amax().max((step.ellipsoid.shape - e.shape).amax());
+        e = step.ellipsoid;
+        if moved < 1e-7 {
+            break;
+        }
+    }
+    // As a fit result of the raw frame: offset, matrix of determinant 1, field.
+    let offset = frame.raw_point(&e.centre);
+    let det = e.shape.determinant();
+    if !(det > 0.0) {
+        return Err(Error::NotEllipsoid);
+    }
+    let matrix = e.shape / cbrt(det);
+    let field = scale / cbrt(det);
+    let calibration = crate::Calibration::new(offset, matrix, field).map_err(|_| Error::NotEllipsoid)?;
+    Ok(FitResult {
+        calibration,
+        model,
+        refined: true,
+        residual_rms: 0.0,
+        samples: kept.len(),
+        warnings: Vec::new(),
+        sphere_field: None,
+        information: None,
+    })
+}
+
+/// The sphere through four samples that minimises the median of `(|x − c| − R)²` over
+/// the points, and that median's robust scale (as a fraction of R).
+fn least_median_sphere(points: &[Vector3<f64>]) -> Option<(Ellipsoid, f64)> {
+    let stride = points.len().div_ceil(LMEDS_SAMPLES).max(1);
+    let sample: Vec<Vector3<f64>> = points.iter().step_by(stride).copied().collect();
+    let m = sample.len();
+    if m < 4 {
+        return None;
+    }
+    let mut rng = SplitMix(0x6d61_6766_6974_2121);
+    let mut best: Option<(f64, Ellipsoid)> = None;
+    let mut r = alloc::vec![0.0; m];
+    for _ in 0..SUBSETS {
+        let mut pick = [0usize; 4];
+        for k in 0..4 {
+            pick[k] = loop {
+                let i = (rng.next() % m as u64) as usize;
+                if !pick[..k].contains(&i) {
+                    break i;
+                }
+            };
+        }
+        let Ok(sphere) = super::sphere::fit(&scatter(pick.iter().map(|&i| sample[i]))) else { continue };
+        for (ri, x) in r.iter_mut().zip(&sample) {
+            let d = (sphere.shape * (x - sphere.centre)).norm() - 1.0;
+            *ri = d * d;
+        }
+        let med = median(&mut r);
+        if med.is_finite() && best.as_ref().is_none_or(|(b, _)| med < *b) {
+            best = Some((med, sphere));
+        }
+    }
+    // Rousseeuw's scale: 1.4826 (1 + 5/(m − 4)) √median.
+    best.map(|(med, e)| (e, (1.4826 * (1.0 + 5.0 / (m as f64 - 4.0)) * sqrt(med)).max(SCALE_FLOOR)))
+}
+
+/// The median (the upper one of an even count); reorders `v`.
+pub(crate) fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = v.len() / 2;
+    *v.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): the subsets must be the same on every run.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+}
