@@ -329,7 +329,8 @@ fn named_axis(name: &str) -> Option<(usize, u8, String)> {
             _ => {}
         }
     }
-    let mut tokens: Vec<&str> = clean.split(|c: char| !c.is_alphanumeric()).filter(|t| !t.is_empty()).collect();
+    let mut tokens: Vec<&str> =
+        clean.split(|c: char| !c.is_alphanumeric()).filter(|t| !t.is_empty()).collect();
     while tokens.len() > 1 && UNITS.contains(tokens.last().expect("non-empty")) {
         tokens.pop();
     }
@@ -347,7 +348,10 @@ fn named_axis(name: &str) -> Option<(usize, u8, String)> {
         (axis_of(c)?, p)
     };
     let says = |w: &str| prefix.contains(w);
-    let rank = if ["acc", "gyr", "quat", "pos", "vel", "euler", "angle", "cal", "grav", "lin"].iter().any(|w| says(w)) {
+    let rank = if ["acc", "gyr", "quat", "pos", "vel", "euler", "angle", "cal", "grav", "lin"]
+        .iter()
+        .any(|w| says(w))
+    {
         return None;
     } else if ["mag", "compass", "field"].iter().any(|w| says(w)) {
         3
@@ -408,9 +412,8 @@ fn choose_columns(
             return Ok((cols, "chosen by their names".to_string()));
         }
     }
-    let numeric: Vec<usize> = (0..first_row.len())
-        .filter(|&i| unquote(first_row[i]).parse::<f64>().is_ok())
-        .collect();
+    let numeric: Vec<usize> =
+        (0..first_row.len()).filter(|&i| unquote(first_row[i]).parse::<f64>().is_ok()).collect();
     // A column that only increases over the first rows is a time or a sequence number.
     let increasing = |i: usize| {
         let v: Vec<f64> = rows.iter().filter_map(|r| unquote(r.get(i)?).parse::<f64>().ok()).collect();
@@ -435,7 +438,11 @@ fn choose_columns(
         _ => Err(format!(
             "need three numeric columns that are readings, found {}{}",
             readings.len(),
-            if skipped.is_empty() { String::new() } else { format!(" (and {} only increasing)", skipped.len()) }
+            if skipped.is_empty() {
+                String::new()
+            } else {
+                format!(" (and {} only increasing)", skipped.len())
+            }
         )),
     }
 }

@@ -110,7 +110,13 @@ impl OutliersJson {
 }
 
 impl FitReport {
-    pub fn new(source: &str, columns: &[String; 3], column_note: &str, fit: &FitResult, judgement: &Judgement) -> Self {
+    pub fn new(
+        source: &str,
+        columns: &[String; 3],
+        column_note: &str,
+        fit: &FitResult,
+        judgement: &Judgement,
+    ) -> Self {
         let c = &fit.calibration;
         let j = JudgementJson::new(judgement);
         FitReport {

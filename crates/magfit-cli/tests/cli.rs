@@ -493,7 +493,14 @@ fn parallel_windows_match_the_sequential_library() {
         .into_iter()
         .map(|(a, b)| {
             let reference = Some(&robust.fit.calibration);
-            magfit::judge::judge_window_of_inliers(&samples, &robust.inliers, a, b, reference, &Default::default())
+            magfit::judge::judge_window_of_inliers(
+                &samples,
+                &robust.inliers,
+                a,
+                b,
+                reference,
+                &Default::default(),
+            )
         })
         .collect();
     let windows = v["windows"].as_array().unwrap();

@@ -286,7 +286,10 @@ fn push_ranges(
 /// more, close together, are a disturbed stretch.
 pub const SPIKE_RUN: usize = 4;
 /// Outliers closer than this (in samples) belong to the same stretch.
-pub const GAP: usize = 10;
+pub const GAP: usize = 3;
+/// The least share of a stretch's samples that depart: random spikes close together are
+/// still spikes, a disturbance moves most of the samples it lasts for.
+pub const STRETCH_DENSITY: f64 = 0.6;
 /// Departures beyond this many robust scales extend a disturbed stretch at its ends
 /// (a magnet approaches gradually).
 pub const EDGE_CUTOFF: f64 = 2.5;
@@ -306,7 +309,8 @@ pub(crate) fn stretches(departing: &[bool], residual: &[f64]) -> (Vec<usize>, Ve
         while j + 1 < idx.len() && idx[j + 1] - idx[j] <= GAP {
             j += 1;
         }
-        if j - k + 1 <= SPIKE_RUN {
+        let dense = (j - k + 1) as f64 >= STRETCH_DENSITY * (idx[j] + 1 - idx[k]) as f64;
+        if j - k < SPIKE_RUN || !dense {
             spikes.extend_from_slice(&idx[k..=j]);
         } else {
             let (mut a, mut b) = (idx[k], idx[j] + 1);
@@ -319,8 +323,8 @@ pub(crate) fn stretches(departing: &[bool], residual: &[f64]) -> (Vec<usize>, Ve
                 b += 1;
             }
             match runs.last_mut() {
-                Some((_, end)) if *end + GAP >= a => *end = b,
-                _ => runs.push((a, b)),
+                Some((_, end)) if *end + GAP >= a => *end = (*end).max(b),
+                _ => runs.push((a.max(runs.last().map_or(0, |r| r.1)), b)),
             }
         }
         k = j + 1;
@@ -335,6 +339,89 @@ pub(crate) fn stretches(departing: &[bool], residual: &[f64]) -> (Vec<usize>, Ve
         }
     }
     (spikes, merged)
+}
+
+/// Consecutive samples per cluster of the drift test's covariance, at least: residuals of
+/// real recordings are correlated along the path (lag-1 autocorrelation 0.6–0.94), so a
+/// cluster counts as one observation. Each third is cut into at most [`DRIFT_CLUSTERS`]
+/// clusters, so that a slow rotation sampled fast is not taken for many observations.
+const DRIFT_CLUSTER: usize = 20;
+const DRIFT_CLUSTERS: usize = 50;
+/// The least spread of a third's directions (smallest eigenvalue of the mean `u uᵀ`;
+/// a uniform sphere gives 1/3) for its offset to be compared: a third that saw a cap
+/// only confuses what the model cannot represent with an offset.
+const DRIFT_SPREAD: f64 = 0.05;
+/// Drift smaller than this fraction of the field is not reported, however certain: a
+/// real log's thirds cover different directions, and what the ellipsoid cannot represent
+/// then moves their offsets apart by up to about this much.
+pub const DRIFT_FLOOR: f64 = 0.03;
+/// Standard errors the offsets of the first and last thirds must differ by.
+pub const DRIFT_SIGMAS: f64 = 4.0;
+
+/// Drift of the offset across the recording: the offset of the first third of the
+/// inliers against that of the last third, each estimated with the calibration's matrix
+/// held fixed (three offset components and a scale, linear least squares on the radial
+/// residual `rᵢ ≈ uᵢ·δ + ρ` with `uᵢ` the calibrated direction), with a cluster-robust
+/// ("sandwich") covariance over clusters of [`DRIFT_CLUSTER`] consecutive samples.
+/// Reported when the difference exceeds [`DRIFT_SIGMAS`] standard errors and
+/// [`DRIFT_FLOOR`]; its size is in units of the field.
+pub fn drift(
+    samples: &[nalgebra::Vector3<f64>],
+    inliers: &[bool],
+    calibration: &crate::Calibration,
+) -> Option<Fault> {
+    use nalgebra::{Matrix4, Vector4};
+    let kept: Vec<usize> = (0..samples.len()).filter(|&i| inliers[i]).collect();
+    let third = kept.len() / 3;
+    if third < 4 * DRIFT_CLUSTER {
+        return None;
+    }
+    let part = |idx: &[usize]| -> Option<(nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>)> {
+        let mut utu = Matrix4::zeros();
+        let mut utr = Vector4::zeros();
+        let rows: Vec<(Vector4<f64>, f64)> = idx
+            .iter()
+            .map(|&i| {
+                let c = calibration.apply(&samples[i]) / calibration.field;
+                let m = c.norm();
+                let u = c / m.max(f64::MIN_POSITIVE);
+                (Vector4::new(u.x, u.y, u.z, 1.0), m - 1.0)
+            })
+            .collect();
+        for (u, r) in &rows {
+            utu += u * u.transpose();
+            utr += u * *r;
+        }
+        let spread =
+            crate::math::sym_eigenvalues(&utu.fixed_view::<3, 3>(0, 0).into_owned())[0] / rows.len() as f64;
+        if spread < DRIFT_SPREAD {
+            return None;
+        }
+        let inv = utu.try_inverse()?;
+        let beta = inv * utr;
+        let mut meat = Matrix4::zeros();
+        for cluster in rows.chunks(DRIFT_CLUSTER.max(rows.len().div_ceil(DRIFT_CLUSTERS))) {
+            let g: Vector4<f64> = cluster.iter().map(|(u, r)| u * (r - u.dot(&beta))).sum();
+            meat += g * g.transpose();
+        }
+        let cov = inv * meat * inv;
+        Some((beta.fixed_rows::<3>(0).into_owned(), cov.fixed_view::<3, 3>(0, 0).into_owned()))
+    };
+    let (first, last) = (&kept[..third], &kept[kept.len() - third..]);
+    let (b1, c1) = part(first)?;
+    let (b3, c3) = part(last)?;
+    let d = b3 - b1;
+    let size = d.norm();
+    // The standard error along the difference.
+    let along = d / size.max(f64::MIN_POSITIVE);
+    let se = crate::math::sqrt((along.transpose() * (c1 + c3) * along)[(0, 0)].max(0.0));
+    (size > DRIFT_FLOOR && size > DRIFT_SIGMAS * se).then(|| Fault {
+        kind: FaultKind::Drift,
+        count: 0,
+        ranges: alloc::vec![(first[0], first[third - 1] + 1), (last[0], last[third - 1] + 1)],
+        size: Some(size),
+        axis: None,
+    })
 }
 
 #[cfg(test)]
@@ -373,7 +460,10 @@ mod tests {
         }
         let (found, _) = glitches(&s);
         assert_eq!(found.len(), 1, "{found:?}");
-        assert_eq!((found[0].kind, found[0].axis, &found[0].ranges[..]), (FaultKind::StuckAxis, Some(1), &[(300, 400)][..]));
+        assert_eq!(
+            (found[0].kind, found[0].axis, &found[0].ranges[..]),
+            (FaultKind::StuckAxis, Some(1), &[(300, 400)][..])
+        );
 
         let mut s = turning(2000);
         let limit = 400.0;
@@ -383,7 +473,10 @@ mod tests {
         }
         let (found, excluded) = glitches(&s);
         assert_eq!(found.len(), 1, "{found:?}");
-        assert_eq!((found[0].kind, found[0].axis, found[0].count), (FaultKind::Saturated, Some(0), clipped.len()));
+        assert_eq!(
+            (found[0].kind, found[0].axis, found[0].count),
+            (FaultKind::Saturated, Some(0), clipped.len())
+        );
         assert!(clipped.iter().all(|&i| excluded[i]));
         // The unclipped sensor's extremes are a thinning tail, not a limit.
         assert!(glitches(&turning(2000)).0.is_empty());

@@ -364,3 +364,118 @@ mod tests {
         assert!("circles:0".parse::<Coverage>().is_err());
     }
 }
+
+/// A glitch the simulator can put into a recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Glitch {
+    /// Readings replaced by `0, 0, 0` (a failed read).
+    Zeros,
+    /// Runs of [`STUCK_RUN_SIMULATED`] samples repeating the reading before them.
+    Stuck,
+    /// Readings replaced by the overflow code `−4096` on every axis (HMC5883L-type).
+    Overflow,
+}
+
+/// Length of each run of a simulated [`Glitch::Stuck`].
+pub const STUCK_RUN_SIMULATED: usize = 40;
+
+/// Faults to put into a simulated recording, in the order applied.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Faults {
+    /// Share of samples replaced by gross spikes: the reading plus a random vector of
+    /// 0.5–5 × the field.
+    pub outliers: f64,
+    /// A glitch and the share of samples it takes.
+    pub glitch: Option<(Glitch, f64)>,
+    /// A disturbed stretch: in samples `[start, start + len)` the field's magnitude is
+    /// `1 + size` times the Earth's (a magnet or steel nearby in the world for a while;
+    /// a shift fixed in the sensor frame would be a change of calibration instead).
+    pub disturbance: Option<(usize, usize, f64)>,
+    /// Clip every axis at ± this level, output units (a sensor's range limit).
+    pub saturate: Option<f64>,
+    /// The offset moves linearly by this many × the field along x over the recording.
+    pub drift: f64,
+}
+
+impl Faults {
+    /// Put the faults into `samples` (readings under `distortion`); returns, per sample,
+    /// whether it is bad (drift marks none: it moves every sample a little).
+    ///
+    /// ```
+    /// use magfit::sim::{Coverage, Faults, Glitch, Random, Simulation};
+    ///
+    /// let mut out = Simulation::new(Coverage::Full, 1000, 1).run();
+    /// let faults = Faults { glitch: Some((Glitch::Zeros, 0.01)), ..Faults::default() };
+    /// let bad = faults.apply(&mut out.samples, &out.distortion, &mut Random::new(7));
+    /// assert_eq!(bad.iter().filter(|&&b| b).count(), 10);
+    /// assert!(out.samples.iter().zip(&bad).all(|(s, &b)| !b || s.norm() == 0.0));
+    /// ```
+    pub fn apply(
+        &self,
+        samples: &mut [Vector3<f64>],
+        distortion: &Distortion,
+        rng: &mut Random,
+    ) -> alloc::vec::Vec<bool> {
+        let n = samples.len();
+        let field = distortion.field;
+        let mut bad = alloc::vec![false; n];
+        if self.drift != 0.0 {
+            for (i, s) in samples.iter_mut().enumerate() {
+                s.x += self.drift * field * i as f64 / n.max(1) as f64;
+            }
+        }
+        if let Some((start, len, size)) = self.disturbance {
+            for i in start.min(n)..(start + len).min(n) {
+                samples[i] = distortion.offset + (samples[i] - distortion.offset) * (1.0 + size);
+                bad[i] = true;
+            }
+        }
+        if let Some(level) = self.saturate {
+            for (s, b) in samples.iter_mut().zip(bad.iter_mut()) {
+                if s.iter().any(|v| v.abs() > level) {
+                    *s = s.map(|v| v.clamp(-level, level));
+                    *b = true;
+                }
+            }
+        }
+        // At most as many as are still good, so that picking always ends.
+        let count = |share: f64, bad: &[bool]| {
+            ((share * n as f64).round() as usize).min(bad.iter().filter(|&&b| !b).count())
+        };
+        // Distinct random positions not yet bad.
+        let pick = |rng: &mut Random, bad: &[bool]| loop {
+            let i = ((rng.uniform() * n as f64) as usize).min(n - 1);
+            if !bad[i] {
+                break i;
+            }
+        };
+        if let Some((glitch, share)) = self.glitch {
+            match glitch {
+                Glitch::Zeros | Glitch::Overflow => {
+                    let value = if glitch == Glitch::Zeros { 0.0 } else { -4096.0 };
+                    for _ in 0..count(share, &bad) {
+                        let i = pick(rng, &bad);
+                        samples[i] = Vector3::repeat(value);
+                        bad[i] = true;
+                    }
+                }
+                Glitch::Stuck => {
+                    let runs = (count(share, &bad) / STUCK_RUN_SIMULATED).max(1);
+                    for _ in 0..runs {
+                        let i = pick(rng, &bad).clamp(1, n.saturating_sub(STUCK_RUN_SIMULATED + 1).max(1));
+                        for k in i..(i + STUCK_RUN_SIMULATED).min(n) {
+                            samples[k] = samples[i - 1];
+                            bad[k] = true;
+                        }
+                    }
+                }
+            }
+        }
+        for _ in 0..count(self.outliers, &bad) {
+            let i = pick(rng, &bad);
+            samples[i] += rng.direction() * field * rng.range(0.5, 5.0);
+            bad[i] = true;
+        }
+        bad
+    }
+}

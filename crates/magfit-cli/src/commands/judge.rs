@@ -24,9 +24,13 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
     };
     let reference = overall.fit.as_ref().ok().map(|f| f.calibration);
     let windows = match args.window {
-        Some(n) => {
-            super::judge_windows_parallel(&samples.points, inliers.as_deref(), n, reference.as_ref(), &options)
-        }
+        Some(n) => super::judge_windows_parallel(
+            &samples.points,
+            inliers.as_deref(),
+            n,
+            reference.as_ref(),
+            &options,
+        ),
         None => Vec::new(),
     };
     let report = JudgeReport {
@@ -34,10 +38,9 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
         windows: windows.iter().map(JudgementJson::new).collect(),
     };
     let text = match args.format {
-        Format::Text => report.text(
-            &samples.source,
-            &format!("{} ({})", samples.columns.join(", "), samples.column_note),
-        ),
+        Format::Text => {
+            report.text(&samples.source, &format!("{} ({})", samples.columns.join(", "), samples.column_note))
+        }
         Format::Json => serde_json::to_string_pretty(&report).expect("plain data serialises") + "\n",
     };
     Ok((text, overall.verdict == Verdict::Accept))

@@ -29,7 +29,9 @@ pub fn judge_windows_parallel(
     magfit::judge::window_ranges(points.len(), size)
         .par_iter()
         .map(|&(start, end)| match inliers {
-            Some(keep) => magfit::judge::judge_window_of_inliers(points, keep, start, end, reference, options),
+            Some(keep) => {
+                magfit::judge::judge_window_of_inliers(points, keep, start, end, reference, options)
+            }
             None => magfit::judge::judge_window(points, start, end, reference, options),
         })
         .collect()

@@ -175,6 +175,7 @@ pub fn fit_robust(
     // Findings from the grouping that chose the inliers.
     let final_c = classify_for_report(samples, &kept, &result, robust.cutoff, &inliers);
     found.extend(final_c);
+    found.extend(faults::drift(samples, &inliers, &result.calibration));
     found.sort_by_key(|f| f.kind);
     Ok(RobustFit { fit: result, inliers, weights, scale: c.scale, faults: found })
 }
@@ -244,7 +245,13 @@ fn classify_for_report(
         spikes.into_iter().partition(|&i| samples[i].iter().any(|&v| v == faults::OVERFLOW_CODE));
     for (kind, list) in [(FaultKind::Saturated, overflow), (FaultKind::Spike, plain)] {
         if !list.is_empty() {
-            out.push(Fault { kind, count: list.len(), ranges: faults::ranges_of(&list), size: None, axis: None });
+            out.push(Fault {
+                kind,
+                count: list.len(),
+                ranges: faults::ranges_of(&list),
+                size: None,
+                axis: None,
+            });
         }
     }
     let n = samples.len();
@@ -267,7 +274,8 @@ fn classify_for_report(
     if !disturbances.is_empty() {
         let count = disturbances.iter().map(|((a, b), _)| b - a).sum();
         // The largest stretch's size speaks for the kind; each range is reported.
-        let size = disturbances.iter().map(|(_, s)| *s).fold(0.0f64, |m, s| if s.abs() > m.abs() { s } else { m });
+        let size =
+            disturbances.iter().map(|(_, s)| *s).fold(0.0f64, |m, s| if s.abs() > m.abs() { s } else { m });
         out.push(Fault {
             kind: FaultKind::Disturbance,
             count,
@@ -289,7 +297,8 @@ fn calibration_change(members: &[Vector3<f64>], fit: &FitResult, total: usize) -
     let field = fit.calibration.field;
     // In the calibrated frame, so that soft iron does not count as a change.
     let calibrated: Vec<Vector3<f64>> = members.iter().map(|h| fit.calibration.apply(h)).collect();
-    let sphere = super::fit(&calibrated, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
+    let sphere =
+        super::fit(&calibrated, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
     let radius_ratio = sphere.calibration.field / field;
     let moved = sphere.calibration.offset.norm() / field;
     let main_rms = sqrt(members.iter().map(|h| radial(fit, h).powi(2)).sum::<f64>() / members.len() as f64);
@@ -329,7 +338,8 @@ fn robust_estimate(kept: &[Vector3<f64>], model: Model) -> Result<FitResult, Err
     for _ in 0..12 {
         let r: Vec<f64> = frame.points().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).collect();
         let med = median(&mut r.clone());
-        let s = (1.4826 * median(&mut r.iter().map(|x| (x - med).abs()).collect::<Vec<_>>())).max(SCALE_FLOOR);
+        let s =
+            (1.4826 * median(&mut r.iter().map(|x| (x - med).abs()).collect::<Vec<_>>())).max(SCALE_FLOOR);
         for (w, x) in weights.iter_mut().zip(&r) {
             let t = (x - med) / (BIWEIGHT * s);
             *w = if t.abs() < 1.0 { (1.0 - t * t) * (1.0 - t * t) } else { 0.0 };

@@ -1,0 +1,231 @@
+//! Dirty real data: faults put into a clean real recording, and the real faults of the
+//! BROAD magnet recordings, through the `magfit` binary.
+
+use magfit::nalgebra::Vector3;
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::Command;
+
+fn real(path: &str) -> String {
+    let p: PathBuf = [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real", path].iter().collect();
+    p.to_str().unwrap().to_string()
+}
+
+/// `magfit fit FILE --format json` and its exit code.
+fn fit_json(file: &str, extra: &[&str]) -> Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(["fit", file, "--format", "json"])
+        .args(extra)
+        .output()
+        .expect("magfit runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn text(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs");
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn calibration(v: &Value) -> magfit::Calibration {
+    let f = |x: &Value| x.as_f64().unwrap();
+    let offset = Vector3::from_iterator(v["offset"].as_array().unwrap().iter().map(f));
+    let rows: Vec<f64> =
+        v["matrix"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().iter().map(f)).collect();
+    magfit::Calibration::new(offset, magfit::nalgebra::Matrix3::from_row_slice(&rows), f(&v["field"]))
+        .unwrap()
+}
+
+/// ε of `c` against the sensor `reference` calibrates exactly.
+fn epsilon(c: &magfit::Calibration, reference: &magfit::Calibration) -> f64 {
+    magfit::vector_error(c, &magfit::Distortion::undone_by(reference))
+}
+
+fn write_csv(dir: &tempfile::TempDir, name: &str, samples: &[Vector3<f64>]) -> String {
+    let path = dir.path().join(name);
+    let mut s = String::from("x,y,z\n");
+    for h in samples {
+        s.push_str(&format!("{},{},{}\n", h.x, h.y, h.z));
+    }
+    std::fs::write(&path, s).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+/// The table of the outlier issue, rerun on hamagure_set1: each fault is either fitted
+/// round (ε against the clean fit ≤ 0.5 %) with the fault named, or rejected with the
+/// fault as a reason; never accepted with the fault unnamed.
+#[test]
+fn faults_put_into_a_clean_real_recording_are_named() {
+    let file = real("hamagure_set1/data-set_1.csv");
+    let clean_json = fit_json(&file, &[]);
+    let clean = calibration(&clean_json);
+    let samples = magfit_cli::input::read(&file, None).unwrap().points;
+    let field = clean.field;
+    let mut rng = magfit::sim::Random::new(9);
+    let mut zeros = samples.clone();
+    for i in (17..3000).step_by(100) {
+        zeros[i] = Vector3::zeros();
+    }
+    let mut shifted = samples.clone();
+    for h in &mut shifted[2000..2300] {
+        h.x += 0.3 * field;
+    }
+    let spikes = |share: usize, rng: &mut magfit::sim::Random| {
+        let mut s = samples.clone();
+        for _ in 0..share {
+            let i = (rng.uniform() * 3000.0) as usize;
+            s[i] += rng.direction() * field * rng.range(2.0, 20.0);
+        }
+        s
+    };
+    let few = spikes(15, &mut rng);
+    let many = spikes(60, &mut rng);
+    let dir = tempfile::tempdir().unwrap();
+    for (name, data, kinds) in [
+        ("zeros.csv", &zeros, &["zeros"][..]),
+        ("shifted.csv", &shifted, &["disturbance", "calibration_change"][..]),
+        ("spikes15.csv", &few, &["spike"][..]),
+        ("spikes60.csv", &many, &["spike", "disturbance"][..]),
+    ] {
+        let path = write_csv(&dir, name, data);
+        let v = fit_json(&path, &[]);
+        let found: Vec<&str> =
+            v["outliers"]["kinds"].as_array().unwrap().iter().map(|k| k["kind"].as_str().unwrap()).collect();
+        assert!(found.iter().any(|k| kinds.contains(k)), "{name}: found {found:?}");
+        let e = epsilon(&calibration(&v), &clean);
+        let accepted = v["verdict"] == "accept";
+        if accepted {
+            assert!(e <= 0.005, "{name}: accepted with ε {e:.4} against the clean fit");
+        } else {
+            let reasons = v["reasons"].to_string();
+            assert!(
+                reasons.contains("calibration changed") || reasons.contains("left out"),
+                "{name}: {reasons}"
+            );
+        }
+        // The text output says it, one line per kind.
+        let t = text(&["fit", &path]);
+        assert!(t.lines().any(|l| l.starts_with("outliers ") && l.contains("left out")), "{name}: {t}");
+    }
+}
+
+/// The sensor passes a magnet: the samples more than 10 % off the field are found, and
+/// the calibration is that of the undisturbed samples.
+#[test]
+fn broad_30_disturbed_samples_are_found_and_left_out() {
+    let file = real("broad_30_stationary_magnet_C/mag.csv");
+    let v = fit_json(&file, &[]);
+    assert_eq!(v["columns"], serde_json::json!(["mx_uT", "my_uT", "mz_uT"]));
+    assert_eq!(v["verdict"], "accept");
+    let samples = magfit_cli::input::read(&file, None).unwrap().points;
+    // As the data set's provenance counts them: |m − c| more than 10 % from 43.9 µT.
+    let centre = Vector3::new(0.1192, -0.0991, 0.2388);
+    let disturbed: Vec<usize> =
+        (0..samples.len()).filter(|&i| ((samples[i] - centre).norm() / 43.9 - 1.0).abs() > 0.1).collect();
+    assert!(disturbed.len() > 120);
+    let mut dropped = vec![false; samples.len()];
+    for k in v["outliers"]["kinds"].as_array().unwrap() {
+        for r in k["ranges"].as_array().unwrap() {
+            let (a, b) = (r[0].as_u64().unwrap() as usize, r[1].as_u64().unwrap() as usize);
+            dropped[a..b].fill(true);
+        }
+    }
+    let found = disturbed.iter().filter(|&&i| dropped[i]).count();
+    assert!(found as f64 >= 0.95 * disturbed.len() as f64, "{found} of {}", disturbed.len());
+    assert!(v["outliers"]["fraction"].as_f64().unwrap() < 0.01);
+    // The undisturbed samples: all but those and their 100 neighbours on either side.
+    let mut near = vec![false; samples.len()];
+    for &i in &disturbed {
+        near[i.saturating_sub(100)..(i + 101).min(samples.len())].fill(true);
+    }
+    let undisturbed: Vec<_> = (0..samples.len()).filter(|&i| !near[i]).map(|i| samples[i]).collect();
+    let truth = magfit::fit(&undisturbed, &Default::default()).unwrap().calibration;
+    let got = calibration(&v);
+    let moved = (got.offset - truth.offset).norm() / truth.field;
+    assert!(moved < 0.002, "offset {moved:.5} of the field from the undisturbed samples' fit");
+    assert!(epsilon(&got, &truth) < 0.002, "ε {:.5}", epsilon(&got, &truth));
+    // Fitting every sample is further off: the disturbance mattered.
+    let plain = calibration(&fit_json(&file, &["--keep-outliers"]));
+    assert!((plain.offset - truth.offset).norm() / truth.field > 2.0 * moved);
+}
+
+/// A magnet attached beside the sensor for the middle of the recording: one calibration
+/// cannot serve it, and the change is reported with its samples (t ≈ 38–95 s).
+#[test]
+fn broad_32_change_of_calibration_is_reported_and_rejected() {
+    let file = real("broad_32_attached_magnet_1cm/mag.csv");
+    let v = fit_json(&file, &[]);
+    assert_eq!(v["verdict"], "reject");
+    let change = v["outliers"]["kinds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["kind"] == "calibration_change")
+        .expect("a calibration change");
+    let r = &change["ranges"][0];
+    let rate = 285.714;
+    let (t0, t1) = (r[0].as_f64().unwrap() / rate, r[1].as_f64().unwrap() / rate);
+    assert!((36.0..41.0).contains(&t0) && (92.0..98.0).contains(&t1), "{t0:.1}–{t1:.1} s");
+    assert!(v["reasons"].to_string().contains("the calibration changed during the recording"));
+    // Judged as a whole file too.
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit")).args(["judge", &file]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+}
+
+/// No false alarms on the clean bundled sets: under 1 % left out and the calibration
+/// unchanged, or the faults that are there named with their samples.
+#[test]
+fn clean_real_sets_lose_nothing_or_name_what_they_hold() {
+    // (file, samples the set really holds that do not fit: its own note)
+    let sets: [(&str, &[(u64, u64)]); 7] = [
+        ("ck_explorer_accmag/acc_mag_log.csv", &[]),
+        ("qmc5883l_tomisuarez/noisy_raw_data.csv", &[]),
+        ("wagonwheel_example/data.csv", &[]),
+        ("bazhin_mag_out/mag_out.txt", &[]),
+        // The last 45 samples read |B| 10.8 % high: the board was set down near something.
+        ("hamagure_set1/data-set_1.csv", &[(2955, 3000)]),
+        // 138 samples at +3.6 % while the residual elsewhere is ±1.5 %.
+        ("hamagure_set2/data-set_2.csv", &[(3044, 3182)]),
+        // A vehicle: the first 97 samples 9.3 % high (the engine starting).
+        ("caribou_timspi/imu_gnss_data.csv", &[(0, 97)]),
+    ];
+    for (file, holds) in sets {
+        let path = real(file);
+        let robust = fit_json(&path, &[]);
+        let plain = fit_json(&path, &["--keep-outliers"]);
+        let out = &robust["outliers"];
+        let ranges: Vec<(u64, u64)> = out["kinds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|k| k["kind"] != "spike")
+            .flat_map(|k| {
+                k["ranges"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|r| (r[0].as_u64().unwrap(), r[1].as_u64().unwrap()))
+            })
+            .collect();
+        assert_eq!(ranges, holds, "{file}");
+        let spikes: u64 = out["kinds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|k| k["kind"] == "spike")
+            .map(|k| k["count"].as_u64().unwrap())
+            .sum();
+        let total = robust["samples"].as_u64().unwrap() + out["count"].as_u64().unwrap();
+        assert!(spikes * 200 < total, "{file}: {spikes} spikes of {total}");
+        if holds.is_empty() {
+            assert!(out["fraction"].as_f64().unwrap() < 0.01, "{file}");
+            let (a, b) = (calibration(&robust), calibration(&plain));
+            assert!(
+                (a.offset - b.offset).norm() / b.field < 0.002,
+                "{file}: {:?} vs {:?}",
+                a.offset,
+                b.offset
+            );
+        }
+    }
+}

@@ -1,0 +1,143 @@
+//! Robust fitting on simulated faults with a known truth: what is found, and how close
+//! the calibration stays to the clean one.
+
+use magfit::faults::FaultKind;
+use magfit::fit::robust::{fit_robust, RobustFit, RobustOptions};
+use magfit::sim::{random_distortion, Coverage, Faults, Glitch, Random, Simulated, Simulation};
+use magfit::{fit, vector_error, FitOptions};
+
+const FIELD: f64 = 50.0;
+
+/// 3000 samples of a randomly distorted sensor turned through every direction, 1 % noise.
+fn recording(seed: u64, coverage: Coverage) -> Simulated {
+    let mut s = Simulation::new(coverage, 3000, seed);
+    s.parts = random_distortion(&mut Random::new(seed ^ 0x5eed), FIELD);
+    s.noise = 0.01 * FIELD;
+    s.run()
+}
+
+fn robust(samples: &[magfit::nalgebra::Vector3<f64>]) -> RobustFit {
+    fit_robust(samples, &FitOptions::default(), &RobustOptions::default()).unwrap()
+}
+
+/// Precision and recall of the samples left out against those made bad.
+fn detection(found: &RobustFit, bad: &[bool]) -> (f64, f64) {
+    let dropped = found.inliers.iter().filter(|&&k| !k).count();
+    let hits = found.inliers.iter().zip(bad).filter(|(&k, &b)| !k && b).count();
+    let truly = bad.iter().filter(|&&b| b).count();
+    (hits as f64 / dropped.max(1) as f64, hits as f64 / truly.max(1) as f64)
+}
+
+#[test]
+fn on_clean_data_the_robust_fit_is_the_plain_fit() {
+    for seed in 0..6 {
+        let coverage = if seed % 2 == 0 { Coverage::Full } else { Coverage::Walk };
+        let out = recording(seed, coverage);
+        let plain = fit(&out.samples, &FitOptions::default()).unwrap().calibration;
+        let r = robust(&out.samples);
+        let c = r.fit.calibration;
+        let moved = (c.offset - plain.offset).norm() / plain.field;
+        let matrix = (c.matrix - plain.matrix).amax();
+        assert!(moved < 5e-4 && matrix < 5e-4, "seed {seed}: offset moved {moved:e}, matrix {matrix:e}");
+        assert!(r.dropped() <= 3, "seed {seed}: {} dropped of clean data: {:?}", r.dropped(), r.faults);
+    }
+}
+
+#[test]
+fn twenty_percent_gross_outliers_cost_at_most_half_again_the_clean_error() {
+    for seed in 0..4 {
+        let out = recording(seed, Coverage::Full);
+        let clean =
+            vector_error(&fit(&out.samples, &FitOptions::default()).unwrap().calibration, &out.distortion);
+        let mut samples = out.samples.clone();
+        let bad = Faults { outliers: 0.2, ..Faults::default() }.apply(
+            &mut samples,
+            &out.distortion,
+            &mut Random::new(seed),
+        );
+        let plain =
+            vector_error(&fit(&samples, &FitOptions::default()).unwrap().calibration, &out.distortion);
+        let r = robust(&samples);
+        let e = vector_error(&r.fit.calibration, &out.distortion);
+        let (precision, recall) = detection(&r, &bad);
+        assert!(
+            e <= 1.5 * clean.max(1e-3),
+            "seed {seed}: robust ε {e:.5} vs clean {clean:.5} (plain {plain:.3})"
+        );
+        assert!(
+            precision >= 0.9 && recall >= 0.9,
+            "seed {seed}: precision {precision:.3} recall {recall:.3}"
+        );
+        assert!(plain > 10.0 * e, "seed {seed}: the outliers should have mattered: plain ε {plain:.4}");
+    }
+}
+
+#[test]
+fn each_fault_kind_is_found_and_costs_little() {
+    let cases: [(&str, Faults, FaultKind); 6] = [
+        ("spikes", Faults { outliers: 0.05, ..Faults::default() }, FaultKind::Spike),
+        ("zeros", Faults { glitch: Some((Glitch::Zeros, 0.02)), ..Faults::default() }, FaultKind::Zeros),
+        ("stuck", Faults { glitch: Some((Glitch::Stuck, 0.05)), ..Faults::default() }, FaultKind::Stuck),
+        (
+            "overflow",
+            Faults { glitch: Some((Glitch::Overflow, 0.01)), ..Faults::default() },
+            FaultKind::Saturated,
+        ),
+        (
+            "disturbance",
+            Faults { disturbance: Some((1000, 300, 0.15)), ..Faults::default() },
+            FaultKind::Disturbance,
+        ),
+        ("saturation", Faults::default(), FaultKind::Saturated),
+    ];
+    for seed in 0..3 {
+        for (name, faults, kind) in cases {
+            let out = recording(seed, Coverage::Walk);
+            let clean = vector_error(
+                &fit(&out.samples, &FitOptions::default()).unwrap().calibration,
+                &out.distortion,
+            );
+            let mut samples = out.samples.clone();
+            let faults = if name == "saturation" {
+                // Clip the largest axis at the level 4 % of its readings exceed.
+                let mut v: Vec<f64> =
+                    samples.iter().flat_map(|s| s.iter().map(|x| x.abs()).collect::<Vec<_>>()).collect();
+                v.sort_by(f64::total_cmp);
+                Faults { saturate: Some(v[v.len() * 99 / 100]), ..faults }
+            } else {
+                faults
+            };
+            let bad = faults.apply(&mut samples, &out.distortion, &mut Random::new(seed + 40));
+            let r = robust(&samples);
+            let e = vector_error(&r.fit.calibration, &out.distortion);
+            let (precision, recall) = detection(&r, &bad);
+            assert!(r.faults.iter().any(|f| f.kind == kind), "{name} seed {seed}: {:?}", r.faults);
+            assert!(
+                precision >= 0.9 && recall >= 0.9,
+                "{name} seed {seed}: precision {precision:.3} recall {recall:.3}"
+            );
+            assert!(e <= 1.5 * clean.max(1e-3), "{name} seed {seed}: ε {e:.5} vs clean {clean:.5}");
+        }
+    }
+}
+
+#[test]
+fn drift_is_reported_and_a_steady_offset_is_not() {
+    for seed in 0..3 {
+        let out = recording(seed, Coverage::Walk);
+        let r = robust(&out.samples);
+        assert!(!r.faults.iter().any(|f| f.kind == FaultKind::Drift), "seed {seed}: {:?}", r.faults);
+        let mut samples = out.samples.clone();
+        Faults { drift: 0.1, ..Faults::default() }.apply(
+            &mut samples,
+            &out.distortion,
+            &mut Random::new(seed),
+        );
+        let r = robust(&samples);
+        let drift = r.faults.iter().find(|f| f.kind == FaultKind::Drift);
+        let size = drift.and_then(|f| f.size).unwrap_or(0.0);
+        // Thirds centred at 1/6 and 5/6 of the recording: 2/3 of the drift apart, in units
+        // of the field as calibrated (the matrix scales it by up to 1.6).
+        assert!(size > 0.03 && size < 0.15, "seed {seed}: {:?}", r.faults);
+    }
+}
