@@ -61,6 +61,14 @@ pub enum Command {
         "Exit codes: 0 the report was written (whatever the verdict); 2 bad input or bad arguments."
     ))]
     Report(ReportArgs),
+    /// Leave out glitches, spikes and disturbed stretches: write the inliers (or every row, flagged).
+    #[command(after_help = concat!(
+        "Examples:\n  magfit clean tests/data/real/broad_30_stationary_magnet_C/mag.csv -o cleaned.csv\n",
+        "  magfit clean tests/data/real/hamagure_set1/data-set_1.csv --flag\n\n",
+        "Rows are written as read (every column). What was found goes to standard error.\n\n",
+        "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
+    ))]
+    Clean(CleanArgs),
     /// Simulate raw samples of the paper's error model (eq. 1).
     #[command(after_help = concat!(
         "Example:\n  magfit simulate --coverage cap:60 --random-distortion --seed 3 --truth truth.json > cap.csv\n\n",
@@ -178,6 +186,9 @@ pub struct EvaluateArgs {
     /// with its true distortion: the ceiling any judge can reach (0 to skip).
     #[arg(long, value_name = "R", default_value_t = 0)]
     pub oracle: usize,
+    /// Simulated recordings per fault kind for the robustness table (0 to skip).
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub robustness: usize,
     /// Output format on standard output.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
@@ -276,6 +287,47 @@ pub struct SimulateArgs {
     /// Write the samples here instead of standard output.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// Share of samples replaced by gross spikes (the reading plus 0.5–5 × the field).
+    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    pub outliers: f64,
+    /// A glitch: zeros, stuck or overflow (−4096 on every axis), taking --glitch-share.
+    #[arg(long, value_enum)]
+    pub glitch: Option<GlitchArg>,
+    /// Share of samples the glitch takes.
+    #[arg(long, value_name = "F", default_value_t = 0.01)]
+    pub glitch_share: f64,
+    /// A disturbed stretch: from sample START, LEN samples whose field magnitude is
+    /// (1 + SIZE) times the Earth's.
+    #[arg(long, value_name = "START:LEN:SIZE")]
+    pub disturbance: Option<String>,
+    /// Clip every axis at ± this level, output units.
+    #[arg(long, value_name = "LEVEL")]
+    pub saturate: Option<f64>,
+    /// Offset drift along x over the recording, as a multiple of the field.
+    #[arg(long, value_name = "RATE", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub drift: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum GlitchArg {
+    Zeros,
+    Stuck,
+    Overflow,
+}
+
+#[derive(Args, Debug)]
+pub struct CleanArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Write here instead of standard output.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Write every row with a column `outlier` (empty, or the kind found) instead of the inliers only.
+    #[arg(long)]
+    pub flag: bool,
+    /// Known field strength in input units.
+    #[arg(long, value_name = "F")]
+    pub field: Option<f64>,
 }
 
 fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {

@@ -19,6 +19,7 @@ fn main() -> ExitCode {
         args::Command::Report(a) => commands::report::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Evaluate(a) => commands::evaluate::run(a).map(|t| (t, EXIT_OK)),
         args::Command::TuneFuzzy(a) => commands::tune::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Clean(a) => commands::clean::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Simulate(a) => commands::simulate::run(a).map(|t| (t, EXIT_OK)),
     };
     match result {

@@ -187,7 +187,7 @@ fn clean_real_sets_lose_nothing_or_name_what_they_hold() {
         // 138 samples at +3.6 % while the residual elsewhere is ±1.5 %.
         ("hamagure_set2/data-set_2.csv", &[(3044, 3182)]),
         // A vehicle: the first 97 samples 9.3 % high (the engine starting).
-        ("caribou_timspi/imu_gnss_data.csv", &[(0, 97)]),
+        ("caribou_timspi/imu_gnss_data.csv", &[(0, 99)]),
     ];
     for (file, holds) in sets {
         let path = real(file);

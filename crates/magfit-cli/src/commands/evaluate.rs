@@ -32,6 +32,9 @@ struct EvaluationJson {
     judges: Vec<JudgeJson>,
     /// How well the information-based prediction is calibrated.
     calibration: Vec<CalibrationJson>,
+    /// Per fault kind: ε of the plain fit, Magneto's rule and the robust fit, and what
+    /// the robust fit found (empty with --robustness 0).
+    robustness: Vec<magfit::judge::robustness::RobustnessRow>,
 }
 
 pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
@@ -59,6 +62,15 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     bar.finish_and_clear();
     let e = evaluate(&scored, args.max_error);
     let table = calibration_table(&windows, &scored);
+    let kinds = magfit::judge::robustness::fault_kinds();
+    let robustness: Vec<_> = if args.robustness == 0 {
+        Vec::new()
+    } else {
+        kinds
+            .par_iter()
+            .map(|(name, faults)| magfit::judge::robustness::row(name, faults, args.robustness, args.seed))
+            .collect()
+    };
     let json = EvaluationJson {
         windows: e.windows,
         seed: args.seed,
@@ -80,6 +92,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
                 median_actual_over_predicted: r.median_ratio,
             })
             .collect(),
+        robustness,
     };
     Ok(match args.format {
         Format::Json => serde_json::to_string_pretty(&json).expect("plain data serialises") + "\n",
@@ -110,6 +123,32 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
                     })
                     .collect();
                 let _ = writeln!(s, "{class:<8} {}", cells.join(""));
+            }
+            if !json.robustness.is_empty() {
+                let _ = writeln!(
+                    s,
+                    "\nrobustness: mean ε over {} simulated walks of 3000 samples per fault (Magneto's rule at {} σ)",
+                    args.robustness,
+                    magfit::judge::robustness::MAGNETO_SIGMAS
+                );
+                let _ = writeln!(
+                    s,
+                    "{:<27} {:>8} {:>8} {:>8} {:>8} {:>10} {:>7}",
+                    "fault", "clean", "plain", "magneto", "robust", "precision", "recall"
+                );
+                for r in &json.robustness {
+                    let _ = writeln!(
+                        s,
+                        "{:<27} {:>8} {:>8} {:>8} {:>8} {:>10.3} {:>7.3}",
+                        r.fault,
+                        crate::output::pct(r.clean),
+                        crate::output::pct(r.plain),
+                        crate::output::pct(r.magneto),
+                        crate::output::pct(r.robust),
+                        r.precision,
+                        r.recall
+                    );
+                }
             }
             s
         }

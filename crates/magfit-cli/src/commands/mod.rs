@@ -1,6 +1,7 @@
 //! One module per subcommand: parse nothing, compute nothing; call the core and print.
 
 pub mod apply;
+pub mod clean;
 pub mod evaluate;
 pub mod experiment;
 pub mod fit;

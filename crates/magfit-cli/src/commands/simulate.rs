@@ -1,7 +1,9 @@
-use crate::args::SimulateArgs;
+use crate::args::{GlitchArg, SimulateArgs};
 use crate::error::CliError;
 use magfit::nalgebra::{Matrix3, Vector3};
-use magfit::sim::{non_orthogonality, random_distortion, Coverage, DistortionParts, Random, Simulation};
+use magfit::sim::{
+    non_orthogonality, random_distortion, Coverage, DistortionParts, Faults, Glitch, Random, Simulation,
+};
 use magfit::{Calibration, Distortion};
 use serde::Serialize;
 
@@ -21,6 +23,10 @@ struct Truth {
     distortion: Distortion,
     /// The calibration that undoes it exactly.
     calibration: Calibration,
+    /// `[start, end)` ranges of the samples the faults made bad (0-based).
+    bad: Vec<[usize; 2]>,
+    /// Offset drift over the recording, multiple of the field along x.
+    drift: f64,
 }
 
 fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
@@ -70,7 +76,19 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         coverage,
         seed: args.seed,
     };
-    let out = sim.run();
+    let faults = faults(args)?;
+    let mut out = sim.run();
+    // The faults draw from their own stream: the clean samples stay those of the seed.
+    let bad_samples =
+        faults.apply(&mut out.samples, &out.distortion, &mut Random::new(args.seed ^ 0x6661_756c));
+    let mut bad: Vec<[usize; 2]> = Vec::new();
+    for (i, &b) in bad_samples.iter().enumerate() {
+        match bad.last_mut() {
+            Some([_, end]) if b && *end == i => *end = i + 1,
+            _ if b => bad.push([i, i + 1]),
+            _ => {}
+        }
+    }
     if let Some(path) = &args.truth {
         let truth = Truth {
             field: args.field,
@@ -84,6 +102,8 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
             non_orthogonality: rows(&parts.non_orthogonality),
             distortion: out.distortion,
             calibration: out.calibration,
+            bad,
+            drift: args.drift,
         };
         let json = serde_json::to_string_pretty(&truth).expect("plain data serialises") + "\n";
         super::write_file(path, &json)?;
@@ -99,4 +119,55 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// The fault flags, checked.
+fn faults(args: &SimulateArgs) -> Result<Faults, CliError> {
+    let bad = |flag: &str, m: &str| CliError::input(flag, None, m.to_string());
+    let share = |flag: &str, v: f64| {
+        if (0.0..=1.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(bad(flag, "must be a share between 0 and 1"))
+        }
+    };
+    let disturbance = match &args.disturbance {
+        None => None,
+        Some(spec) => {
+            let parts: Vec<&str> = spec.split(':').collect();
+            let (Some(start), Some(len), Some(size)) = (
+                parts.first().and_then(|p| p.parse::<usize>().ok()),
+                parts.get(1).and_then(|p| p.parse::<usize>().ok()),
+                parts.get(2).and_then(|p| p.parse::<f64>().ok()).filter(|s| s.is_finite() && *s > -1.0),
+            ) else {
+                return Err(bad("--disturbance", "expected START:LEN:SIZE, e.g. 2000:300:0.2"));
+            };
+            Some((start, len, size))
+        }
+    };
+    if let Some(level) = args.saturate {
+        if !(level.is_finite() && level > 0.0) {
+            return Err(bad("--saturate", "must be a positive level"));
+        }
+    }
+    if !args.drift.is_finite() {
+        return Err(bad("--drift", "must be a finite number"));
+    }
+    Ok(Faults {
+        outliers: share("--outliers", args.outliers)?,
+        glitch: match args.glitch {
+            None => None,
+            Some(g) => Some((
+                match g {
+                    GlitchArg::Zeros => Glitch::Zeros,
+                    GlitchArg::Stuck => Glitch::Stuck,
+                    GlitchArg::Overflow => Glitch::Overflow,
+                },
+                share("--glitch-share", args.glitch_share)?,
+            )),
+        },
+        disturbance,
+        saturate: args.saturate,
+        drift: args.drift,
+    })
 }

@@ -47,9 +47,16 @@ const LMEDS_SAMPLES: usize = 1000;
 /// The robust scale never goes below this fraction of the field, so that exact
 /// (noise-free) data do not reject samples for their rounding.
 const SCALE_FLOOR: f64 = 1e-5;
-/// A disturbed stretch at least this long (and 1 % of the samples) that fits a sphere of
-/// its own far better than the calibration is a change of calibration.
+/// A disturbed stretch at least this long, and at least [`CHANGE_SHARE`] of the
+/// samples, that fits a sphere of the field's radius about another offset far better
+/// than the calibration is a change of calibration. A shorter one that saw part of the
+/// sphere cannot be told from a disturbance in the world: either fits it.
 const CHANGE_SAMPLES: usize = 100;
+const CHANGE_SHARE: f64 = 0.15;
+/// Samples of the running mean that finds small lasting disturbances.
+const SMOOTH: usize = 16;
+/// The departure a sample found by the running mean counts as for the stretch's edges.
+const EDGE_FLOOR: f64 = 0.0;
 
 /// How to fit robustly.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -210,6 +217,39 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
         departing[i] = u.abs() > cutoff;
         series[i] = u;
     }
+    // A small disturbance that lasts: the running mean of the (clamped) departures, in its
+    // own robust scale. Independent noise shrinks by √SMOOTH there and the disturbance does
+    // not; the slowly varying residual of a real recording shrinks little, and its own
+    // scale keeps it from counting.
+    let clamped: Vec<f64> = scaled.iter().map(|u| u.clamp(-cutoff, cutoff)).collect();
+    if clamped.len() > 4 * SMOOTH {
+        let mut mean = Vec::with_capacity(clamped.len());
+        let mut sum: f64 = clamped[..SMOOTH].iter().sum();
+        for k in 0..=clamped.len() - SMOOTH {
+            if k > 0 {
+                sum += clamped[k + SMOOTH - 1] - clamped[k - 1];
+            }
+            mean.push(sum / SMOOTH as f64);
+        }
+        let med = median(&mut mean.clone());
+        // Never below what independent noise leaves of one scale after the mean (1/√SMOOTH),
+        // so that exact data's spikes do not make their neighbours depart.
+        let spread = (1.4826 * median(&mut mean.iter().map(|m| (m - med).abs()).collect::<Vec<_>>()))
+            .max(1.0 / crate::math::sqrt(SMOOTH as f64));
+        let mut run = 0;
+        for (k, m) in mean.iter().enumerate() {
+            run = if (m - med).abs() > cutoff * spread { run + 1 } else { 0 };
+            if run >= SMOOTH {
+                // The run's windows all depart: their common samples are the disturbance.
+                for &i in &kept[k + 1 - run + SMOOTH / 2..=k + SMOOTH / 2] {
+                    departing[i] = true;
+                    if series[i].abs() < EDGE_FLOOR {
+                        series[i] = m.signum() * EDGE_FLOOR;
+                    }
+                }
+            }
+        }
+    }
     let rejected = departing.iter().filter(|&&d| d).count();
     let (spikes, stretches) = faults::stretches(&departing, &series);
     let mut left_out = spikes.clone();
@@ -263,7 +303,7 @@ fn classify_for_report(
         match calibration_change(&members, fit, n) {
             Some(moved) => out.push(Fault {
                 kind: FaultKind::CalibrationChange,
-                count: b - a,
+                count: (a..b).filter(|&i| !inliers[i]).count(),
                 ranges: alloc::vec![(a, b)],
                 size: Some(moved),
                 axis: None,
@@ -272,7 +312,7 @@ fn classify_for_report(
         }
     }
     if !disturbances.is_empty() {
-        let count = disturbances.iter().map(|((a, b), _)| b - a).sum();
+        let count = disturbances.iter().map(|((a, b), _)| (*a..*b).filter(|&i| !inliers[i]).count()).sum();
         // The largest stretch's size speaks for the kind; each range is reported.
         let size =
             disturbances.iter().map(|(_, s)| *s).fold(0.0f64, |m, s| if s.abs() > m.abs() { s } else { m });
@@ -290,7 +330,7 @@ fn classify_for_report(
 /// Whether a long stretch is a sphere of its own about another offset: the hard iron
 /// changed. Returns how far the offset moved, as a fraction of the field.
 fn calibration_change(members: &[Vector3<f64>], fit: &FitResult, total: usize) -> Option<f64> {
-    if members.len() < CHANGE_SAMPLES.max(total / 100) {
+    if members.len() < CHANGE_SAMPLES || (members.len() as f64) < CHANGE_SHARE * total as f64 {
         return None;
     }
     let own = super::fit(members, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
@@ -302,7 +342,17 @@ fn calibration_change(members: &[Vector3<f64>], fit: &FitResult, total: usize) -
     let radius_ratio = sphere.calibration.field / field;
     let moved = sphere.calibration.offset.norm() / field;
     let main_rms = sqrt(members.iter().map(|h| radial(fit, h).powi(2)).sum::<f64>() / members.len() as f64);
-    let plausible = (0.75..1.33).contains(&radius_ratio);
+    // A hard-iron change leaves the Earth's field as strong as it was; a disturbance in
+    // the world changes it. And a short stretch that saw a cap can put any offset on it.
+    let plausible = (0.9..1.11).contains(&radius_ratio);
+    let mut spread = nalgebra::Matrix3::zeros();
+    for c in &calibrated {
+        let u = (c - sphere.calibration.offset).normalize();
+        spread += u * u.transpose() / calibrated.len() as f64;
+    }
+    if crate::math::sym_eigenvalues(&spread)[0] < 0.1 {
+        return None;
+    }
     (plausible && own.residual_rms < 0.5 * main_rms && moved > 0.05).then_some(moved)
 }
 
@@ -320,17 +370,30 @@ fn robust_estimate(kept: &[Vector3<f64>], model: Model) -> Result<FitResult, Err
     let points: Vec<Vector3<f64>> = frame.points().collect();
     let (sphere, spread) = least_median_sphere(&points).ok_or(Error::NotEllipsoid)?;
 
-    // The closed form of the model on the samples near the sphere.
-    let near: Vec<Vector3<f64>> = points
-        .iter()
-        .copied()
-        .filter(|x| ((sphere.shape * (x - sphere.centre)).norm() - 1.0).abs() < 3.0 * spread)
-        .collect();
-    let start = if near.len() >= model.min_samples() {
-        super::closed_form(model, &scatter(near.iter().copied())).unwrap_or(sphere)
-    } else {
-        sphere
-    };
+    // Concentration steps (as in Rousseeuw's FAST-LTS): the closed form of the model on
+    // the samples near the current surface, the band set by the robust scale, repeated;
+    // each step can only tighten what is kept, and a strongly distorted sensor's ellipsoid
+    // is reached from the sphere in a few of them.
+    let mut start = sphere;
+    let mut band = 3.0 * spread;
+    for _ in 0..6 {
+        let r: Vec<f64> = points.iter().map(|x| (start.shape * (x - start.centre)).norm() - 1.0).collect();
+        let med = median(&mut r.clone());
+        let near: Vec<Vector3<f64>> =
+            points.iter().zip(&r).filter(|(_, ri)| (*ri - med).abs() < band).map(|(x, _)| *x).collect();
+        if near.len() < model.min_samples() {
+            break;
+        }
+        let Ok(next) = super::closed_form(model, &scatter(near.iter().copied())) else { break };
+        let r: Vec<f64> = points.iter().map(|x| (next.shape * (x - next.centre)).norm() - 1.0).collect();
+        let med = median(&mut r.clone());
+        let s = 1.4826 * median(&mut r.iter().map(|x| (x - med).abs()).collect::<Vec<_>>());
+        start = next;
+        if !(s < band / 3.0 * 0.99) {
+            break;
+        }
+        band = 3.0 * s.max(SCALE_FLOOR);
+    }
 
     // The M-estimator: iteratively reweighted refinement on the biweight.
     let mut e = start;
@@ -435,4 +498,21 @@ impl SplitMix {
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
     }
+}
+
+/// Magneto's outlier rule, for comparison: fit every sample, leave out those whose
+/// calibrated magnitude departs from the field by more than `d` standard deviations of
+/// that departure, and fit the rest once more. Returns the refit and the samples it used.
+pub fn sigma_rejection(
+    samples: &[Vector3<f64>],
+    options: &FitOptions,
+    d: f64,
+) -> Result<(FitResult, Vec<bool>), Error> {
+    let first = fit(samples, options)?;
+    let r: Vec<f64> = samples.iter().map(|h| radial(&first, h)).collect();
+    let mean = r.iter().sum::<f64>() / r.len() as f64;
+    let sd = sqrt(r.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / r.len() as f64);
+    let keep: Vec<bool> = r.iter().map(|x| (x - mean).abs() <= d * sd).collect();
+    let kept: Vec<Vector3<f64>> = samples.iter().zip(&keep).filter(|(_, &k)| k).map(|(s, _)| *s).collect();
+    Ok((fit(&kept, options)?, keep))
 }

@@ -19,6 +19,8 @@ pub mod fuzzy;
 pub mod hull;
 pub mod indices;
 mod quickhull;
+#[cfg(feature = "sim")]
+pub mod robustness;
 pub mod rules;
 pub mod verdict;
 
