@@ -176,35 +176,47 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     let mut excluded = alloc::vec![false; n];
     let mut found = Vec::new();
 
-    let zeros: Vec<usize> = (0..n).filter(|&i| samples[i] == nalgebra::Vector3::zeros()).collect();
-    push_indices(&mut found, &mut excluded, FaultKind::Zeros, None, &zeros);
-
-    // Runs of identical readings: the first of a run is a reading, the rest are not news.
+    // One pass: zero rows, runs of identical readings, and per axis runs of one value
+    // (with whether the reading as a whole changed during the run: a hold changes none).
+    let mut zeros = Vec::new();
     let mut stuck = Vec::new();
+    let mut axis_runs: [Vec<(usize, usize)>; 3] = Default::default();
     let mut start = 0;
-    for i in 1..=n {
-        if i == n || samples[i] != samples[start] {
+    let mut axis_start = [0usize; 3];
+    let mut axis_moving = [false; 3];
+    for i in 0..=n {
+        let s = samples.get(i);
+        if let Some(h) = s {
+            if h.x == 0.0 && h.y == 0.0 && h.z == 0.0 {
+                zeros.push(i);
+            }
+        }
+        if i == 0 {
+            continue;
+        }
+        let prev = &samples[i - 1];
+        let same = s.is_some_and(|h| h == prev);
+        if !same {
             if i - start >= STUCK_RUN && samples[start] != nalgebra::Vector3::zeros() {
                 stuck.push((start + 1, i));
             }
             start = i;
         }
-    }
-    push_ranges(&mut found, &mut excluded, FaultKind::Stuck, None, stuck);
-
-    for axis in 0..3 {
-        let mut runs = Vec::new();
-        let mut start = 0;
-        for i in 1..=n {
-            if i == n || samples[i][axis] != samples[start][axis] {
-                // Constant on this axis while the reading as a whole changed: not a hold.
-                let moving = (start + 1..i).any(|k| samples[k] != samples[start]);
-                if i - start >= STUCK_AXIS_RUN && moving {
-                    runs.push((start, i));
+        for k in 0..3 {
+            if s.is_some_and(|h| h[k] == prev[k]) {
+                axis_moving[k] |= !same;
+            } else {
+                if i - axis_start[k] >= STUCK_AXIS_RUN && axis_moving[k] {
+                    axis_runs[k].push((axis_start[k], i));
                 }
-                start = i;
+                axis_start[k] = i;
+                axis_moving[k] = false;
             }
         }
+    }
+    push_indices(&mut found, &mut excluded, FaultKind::Zeros, None, &zeros);
+    push_ranges(&mut found, &mut excluded, FaultKind::Stuck, None, stuck);
+    for (axis, runs) in axis_runs.into_iter().enumerate() {
         push_ranges(&mut found, &mut excluded, FaultKind::StuckAxis, Some(axis), runs);
     }
 
@@ -214,33 +226,68 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
         .collect();
     push_indices(&mut found, &mut excluded, FaultKind::Saturated, None, &overflow);
 
-    for axis in 0..3 {
-        let clipped = clipped(samples, &excluded, axis);
+    for (axis, clipped) in clipped(samples, &excluded).into_iter().enumerate() {
         push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
     }
     (found, excluded)
 }
 
-/// Samples exactly at the largest or smallest value of `axis` when those pile up there:
-/// a clipped axis holds many readings at its limit and few just inside it, a rotating
-/// sensor's tail thins out towards its extreme.
-fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool], axis: usize) -> Vec<usize> {
-    let live = || samples.iter().zip(excluded).filter(|(_, &e)| !e).map(|(s, _)| s[axis]);
-    let (lo, hi) = live().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    let band = 0.02 * (hi - lo);
-    if !(band > 0.0) {
-        return Vec::new();
-    }
-    let mut out = Vec::new();
-    for limit in [lo, hi] {
-        let at = live().filter(|&v| v == limit).count();
-        let inside = live().filter(|&v| v != limit && (v - limit).abs() <= band).count();
-        if at >= SATURATION_COUNT && at >= inside {
-            out.extend((0..samples.len()).filter(|&i| !excluded[i] && samples[i][axis] == limit));
+/// Per axis, the samples exactly at its largest or smallest value when those pile up
+/// there: a clipped axis holds many readings at its limit and few just inside it, a
+/// rotating sensor's tail thins out towards its extreme. Two passes for all axes.
+fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [Vec<usize>; 3] {
+    let live = || samples.iter().zip(excluded).filter(|(_, &e)| !e).map(|(s, _)| s);
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    // How often each extreme so far is attained: the band around it is only counted (a
+    // second pass) where a limit holds enough samples to be one.
+    let mut at = [[0usize; 2]; 3];
+    for s in live() {
+        for k in 0..3 {
+            let v = s[k];
+            if v < lo[k] {
+                lo[k] = v;
+                at[k][0] = 0;
+            }
+            if v > hi[k] {
+                hi[k] = v;
+                at[k][1] = 0;
+            }
+            at[k][0] += usize::from(v == lo[k]);
+            at[k][1] += usize::from(v == hi[k]);
         }
     }
-    out.sort_unstable();
-    out
+    if at.iter().flatten().all(|&a| a < SATURATION_COUNT) {
+        return Default::default();
+    }
+    // [axis][low, high]: samples at the limit and within the band inside it.
+    let band: [f64; 3] = core::array::from_fn(|k| 0.02 * (hi[k] - lo[k]));
+    let mut at = [[0usize; 2]; 3];
+    let mut inside = [[0usize; 2]; 3];
+    for s in live() {
+        for k in 0..3 {
+            for (j, limit) in [lo[k], hi[k]].into_iter().enumerate() {
+                if s[k] == limit {
+                    at[k][j] += 1;
+                } else if (s[k] - limit).abs() <= band[k] {
+                    inside[k][j] += 1;
+                }
+            }
+        }
+    }
+    core::array::from_fn(|k| {
+        if !(band[k] > 0.0) {
+            return Vec::new();
+        }
+        let limits: Vec<f64> = (0..2)
+            .filter(|&j| at[k][j] >= SATURATION_COUNT && at[k][j] >= inside[k][j])
+            .map(|j| [lo[k], hi[k]][j])
+            .collect();
+        if limits.is_empty() {
+            return Vec::new();
+        }
+        (0..samples.len()).filter(|&i| !excluded[i] && limits.contains(&samples[i][k])).collect()
+    })
 }
 
 /// Sorted indices as ranges of consecutive ones.

@@ -197,6 +197,18 @@ const SUBSET_CELLS: usize = 2000; // fits a u16 cell index
 /// # Ok::<(), magfit::Error>(())
 /// ```
 pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, Error> {
+    fit_from(samples, options, None)
+}
+
+/// [`fit`], with the refinement started from `warm` (a calibration of nearly the same
+/// samples, as the robust fit has after leaving a few out) rather than from the closed
+/// form: on a million samples that saves the subset's refinement. The closed form is
+/// still made, for the runaway guard, and the result is the same optimum.
+pub(crate) fn fit_from(
+    samples: &[Vector3<f64>],
+    options: &FitOptions,
+    warm: Option<&Calibration>,
+) -> Result<FitResult, Error> {
     let needed = options.model.min_samples();
     if samples.len() < needed {
         return Err(Error::TooFewSamples { needed, got: samples.len() });
@@ -213,7 +225,7 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
             let n = data.len() as f64;
             let mut best: Option<(f64, Fitted)> = None;
             for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
-                let Ok(candidate) = fit_model(model, &data, &s, options.refine) else {
+                let Ok(candidate) = fit_model(model, &data, &s, options.refine, None) else {
                     continue;
                 };
                 let rss = refine::cost(&data, &candidate.ellipsoid).max(f64::MIN_POSITIVE);
@@ -225,7 +237,14 @@ pub fn fit(samples: &[Vector3<f64>], options: &FitOptions) -> Result<FitResult, 
             }
             best.map(|(_, f)| f).ok_or(Error::NotEllipsoid)?
         }
-        model => fit_model(model, &data, &s, options.refine)?,
+        model => {
+            // The warm start in this fit's frame: |M·(h − b)|/F = 1 with h = m + s·x.
+            let warm = warm.filter(|_| options.field.is_none()).map(|c| Ellipsoid {
+                centre: (c.offset - data.centre) / data.scale,
+                shape: c.matrix * (data.scale / c.field),
+            });
+            fit_model(model, &data, &s, options.refine, warm)?
+        }
     };
 
     let offset = data.raw_point(&fitted.ellipsoid.centre);
@@ -302,6 +321,7 @@ fn fit_model(
     data: &Frame<'_>,
     s: &nalgebra::SMatrix<f64, 10, 10>,
     refine_it: bool,
+    warm: Option<Ellipsoid>,
 ) -> Result<Fitted, Error> {
     let mut warnings = Vec::new();
     let start = match model {
@@ -319,7 +339,9 @@ fn fit_model(
         return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
     }
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
-    let refined = if data.len() > REFINE_SAMPLES {
+    let refined = if let Some(w) = warm.filter(|w| runaway(&start, w).is_none()) {
+        refine::refine(model, data, &w, refine::Budget::FROM_CLOSED_FORM, give_up)
+    } else if data.len() > REFINE_SAMPLES {
         // The subset finds the way (a partial coverage can need tens of iterations, each
         // a pass over the data); every sample then settles the optimum, usually in one
         // pass, whose normal equations also give the judgement its information matrix.
@@ -441,7 +463,7 @@ mod tests {
         let s = scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(direct.converged);
-        let fitted = fit_model(Model::Ellipsoid, &data, &s, true).unwrap();
+        let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();
         assert!(fitted.refined && fitted.last_pass.is_some());
         // Normalised units: 1 is about the field.
         let gap = |e: &Ellipsoid| {
@@ -473,7 +495,7 @@ mod tests {
         let s = scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(runaway(&start, &direct.ellipsoid).is_some());
-        let fitted = fit_model(Model::Ellipsoid, &data, &s, true).unwrap();
+        let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();
         assert!(!fitted.refined);
         assert!(
             fitted.warnings.iter().any(|w| matches!(w, Warning::RefinementRejected { .. })),

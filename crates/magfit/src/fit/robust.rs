@@ -53,6 +53,8 @@ const SCALE_FLOOR: f64 = 1e-5;
 /// sphere cannot be told from a disturbance in the world: either fits it.
 const CHANGE_SAMPLES: usize = 100;
 const CHANGE_SHARE: f64 = 0.15;
+/// Samples that may still change sides when the rejection has settled.
+const SETTLED: usize = 2;
 /// Samples of the running mean that finds small lasting disturbances.
 const SMOOTH: usize = 16;
 /// The departure a sample found by the running mean counts as for the stretch's edges.
@@ -128,50 +130,52 @@ pub fn fit_robust(
     }
     let (mut found, excluded) = faults::glitches(samples);
     let kept: Vec<usize> = (0..n).filter(|&i| !excluded[i]).collect();
-    let kept_samples: Vec<Vector3<f64>> = kept.iter().map(|&i| samples[i]).collect();
+    // No copy when the glitch detectors left everything in (the common case).
+    let kept_samples: alloc::borrow::Cow<'_, [Vector3<f64>]> = if kept.len() == n {
+        alloc::borrow::Cow::Borrowed(samples)
+    } else {
+        alloc::borrow::Cow::Owned(kept.iter().map(|&i| samples[i]).collect())
+    };
     if kept_samples.len() < options.model.min_samples() {
         // What is wrong with the data as given (all one point, say) says more than the count.
         fit(samples, options)?;
         return Err(Error::TooFewSamples { needed: options.model.min_samples(), got: kept_samples.len() });
     }
 
-    // The plain fit of what the glitch detectors kept; when nothing departs from it, it
-    // is the answer.
-    let plain = fit(&kept_samples, options);
-    let mut current = match &plain {
-        Ok(f) if classify(samples, &kept, f, robust.cutoff).rejected == 0 => None,
-        _ => Some(robust_estimate(&kept_samples, options.model)?),
-    };
+    // The robust estimate decides what is left out; the calibration is then the plain
+    // fit of the rest, refined from the estimate (the same optimum as a fit from the
+    // closed form, which the runaway guard still consults, at the cost of one fit).
+    // Should the estimate fail (too few samples near one surface), the plain fit starts.
     let mut inliers: Vec<bool> = excluded.iter().map(|e| !e).collect();
-    let mut last: Option<(FitResult, Classified)> = None;
-    if current.is_none() {
-        let f = plain?;
-        let c = classify(samples, &kept, &f, robust.cutoff);
-        last = Some((f, c));
-    }
+    let mut guess = match robust_estimate(&kept_samples, options.model) {
+        Ok(e) => e,
+        Err(_) => fit(&kept_samples, options)?,
+    };
+    let mut fits_inliers = false;
+    let mut c = classify(samples, &kept, &guess, robust.cutoff);
+    drop(kept_samples);
     // Reject, refit, until the inliers stay the same (a few rounds at most).
     for _ in 0..4 {
-        let Some(guess) = current.take() else { break };
-        let c = classify(samples, &kept, &guess, robust.cutoff);
         let mut next: Vec<bool> = excluded.iter().map(|e| !e).collect();
         for &i in &c.left_out {
             next[i] = false;
         }
-        let chosen: Vec<Vector3<f64>> =
-            samples.iter().zip(&next).filter(|(_, &k)| k).map(|(s, _)| *s).collect();
-        let refit = fit(&chosen, options)?;
-        let settled = next == inliers;
-        inliers = next;
-        if settled {
-            last = Some((refit, c));
+        // Settled when at most a handful of borderline samples (at the cutoff, where they
+        // weigh least) would change sides: another round would move the fit by less than
+        // its rounding.
+        let changed = next.iter().zip(&inliers).filter(|(a, b)| a != b).count();
+        if fits_inliers && changed <= SETTLED.max(n / 100_000) {
             break;
         }
-        current = Some(refit.clone());
-        last = Some((refit, c));
+        let chosen: Vec<Vector3<f64>> =
+            samples.iter().zip(&next).filter(|(_, &k)| k).map(|(s, _)| *s).collect();
+        // From the last estimate: the optimum of the inliers is near it.
+        guess = super::fit_from(&chosen, options, Some(&guess.calibration))?;
+        fits_inliers = true;
+        inliers = next;
+        c = classify(samples, &kept, &guess, robust.cutoff);
     }
-    let (result, _) = last.expect("at least one round ran");
-    // The classification at the final calibration, which the report shows.
-    let c = classify(samples, &kept, &result, robust.cutoff);
+    let result = guess;
     let mut weights = alloc::vec![0.0; n];
     for (&i, &u) in kept.iter().zip(&c.scaled) {
         if inliers[i] {
@@ -180,7 +184,7 @@ pub fn fit_robust(
         }
     }
     // Findings from the grouping that chose the inliers.
-    let final_c = classify_for_report(samples, &kept, &result, robust.cutoff, &inliers);
+    let final_c = classify_for_report(samples, &kept, &result, &c, &inliers);
     found.extend(final_c);
     found.extend(faults::drift(samples, &inliers, &result.calibration));
     found.sort_by_key(|f| f.kind);
@@ -196,7 +200,6 @@ struct Classified {
     left_out: Vec<usize>,
     spikes: Vec<usize>,
     stretches: Vec<(usize, usize)>,
-    rejected: usize,
 }
 
 fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
@@ -204,11 +207,15 @@ fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
 }
 
 fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f64) -> Classified {
-    let r: Vec<f64> = kept.iter().map(|&i| radial(fit, &samples[i])).collect();
-    let med = median(&mut r.clone());
-    let mut dev: Vec<f64> = r.iter().map(|x| (x - med).abs()).collect();
-    let scale = (1.4826 * median(&mut dev)).max(SCALE_FLOOR);
-    let scaled: Vec<f64> = r.iter().map(|x| (x - med) / scale).collect();
+    let mut scaled: Vec<f64> = kept.iter().map(|&i| radial(fit, &samples[i])).collect();
+    let mut scratch = scaled.clone();
+    let med = scale_median(&mut scratch);
+    scratch.clear();
+    scratch.extend(scaled.iter().map(|x| (x - med).abs()));
+    let scale = (1.4826 * scale_median(&mut scratch)).max(SCALE_FLOOR);
+    for x in scaled.iter_mut() {
+        *x = (*x - med) / scale;
+    }
     // In time order over every sample; glitches neither depart nor break a stretch's
     // residual run (they take the neighbour's value).
     let mut departing = alloc::vec![false; samples.len()];
@@ -221,27 +228,32 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
     // own robust scale. Independent noise shrinks by √SMOOTH there and the disturbance does
     // not; the slowly varying residual of a real recording shrinks little, and its own
     // scale keeps it from counting.
-    let clamped: Vec<f64> = scaled.iter().map(|u| u.clamp(-cutoff, cutoff)).collect();
-    if clamped.len() > 4 * SMOOTH {
-        let mut mean = Vec::with_capacity(clamped.len());
-        let mut sum: f64 = clamped[..SMOOTH].iter().sum();
-        for k in 0..=clamped.len() - SMOOTH {
+    let clamped = |k: usize| scaled[k].clamp(-cutoff, cutoff);
+    if scaled.len() > 4 * SMOOTH {
+        let mut mean = Vec::with_capacity(scaled.len());
+        let mut sum: f64 = (0..SMOOTH).map(clamped).sum();
+        for k in 0..=scaled.len() - SMOOTH {
             if k > 0 {
-                sum += clamped[k + SMOOTH - 1] - clamped[k - 1];
+                sum += clamped(k + SMOOTH - 1) - clamped(k - 1);
             }
             mean.push(sum / SMOOTH as f64);
         }
-        let med = median(&mut mean.clone());
+        scratch.clear();
+        scratch.extend_from_slice(&mean);
+        let med = scale_median(&mut scratch);
+        scratch.clear();
+        scratch.extend(mean.iter().map(|m| (m - med).abs()));
         // Never below what independent noise leaves of one scale after the mean (1/√SMOOTH),
         // so that exact data's spikes do not make their neighbours depart.
-        let spread = (1.4826 * median(&mut mean.iter().map(|m| (m - med).abs()).collect::<Vec<_>>()))
-            .max(1.0 / crate::math::sqrt(SMOOTH as f64));
+        let spread = (1.4826 * scale_median(&mut scratch)).max(1.0 / crate::math::sqrt(SMOOTH as f64));
         let mut run = 0;
         for (k, m) in mean.iter().enumerate() {
             run = if (m - med).abs() > cutoff * spread { run + 1 } else { 0 };
             if run >= SMOOTH {
-                // The run's windows all depart: their common samples are the disturbance.
-                for &i in &kept[k + 1 - run + SMOOTH / 2..=k + SMOOTH / 2] {
+                // The run's windows all depart: their common samples are the disturbance
+                // (all of them when the run starts, then one more per window).
+                let first = if run == SMOOTH { k + 1 - run + SMOOTH / 2 } else { k + SMOOTH / 2 };
+                for &i in &kept[first..=k + SMOOTH / 2] {
                     departing[i] = true;
                     if series[i].abs() < EDGE_FLOOR {
                         series[i] = m.signum() * EDGE_FLOOR;
@@ -250,7 +262,6 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
             }
         }
     }
-    let rejected = departing.iter().filter(|&&d| d).count();
     let (spikes, stretches) = faults::stretches(&departing, &series);
     let mut left_out = spikes.clone();
     for &(a, b) in &stretches {
@@ -258,7 +269,7 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
     }
     left_out.sort_unstable();
     left_out.dedup();
-    Classified { scaled, scale, left_out, spikes, stretches, rejected }
+    Classified { scaled, scale, left_out, spikes, stretches }
 }
 
 /// The spikes, disturbances and calibration changes at the final calibration, restricted
@@ -267,10 +278,9 @@ fn classify_for_report(
     samples: &[Vector3<f64>],
     kept: &[usize],
     fit: &FitResult,
-    cutoff: f64,
+    c: &Classified,
     inliers: &[bool],
 ) -> Vec<Fault> {
-    let c = classify(samples, kept, fit, cutoff);
     let is_glitch = {
         let mut g = alloc::vec![true; samples.len()];
         for &i in kept {
@@ -485,6 +495,21 @@ pub(crate) fn median(v: &mut [f64]) -> f64 {
     }
     let k = v.len() / 2;
     *v.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// Above this many values, [`scale_median`] takes an even selection of about this many.
+const MEDIAN_SAMPLES: usize = 100_000;
+
+/// The median of a long series for a robust centre or scale: of an even selection of at
+/// most about [`MEDIAN_SAMPLES`] values, whose median is within about 0.3 % (in scale
+/// units) of the whole series' — far below what moves a cutoff of five scales.
+fn scale_median(v: &mut Vec<f64>) -> f64 {
+    let stride = v.len().div_ceil(MEDIAN_SAMPLES);
+    if stride > 1 {
+        let picked: Vec<f64> = v.iter().step_by(stride).copied().collect();
+        *v = picked;
+    }
+    median(v)
 }
 
 /// SplitMix64 (Steele, Lea & Flood 2014): the subsets must be the same on every run.
