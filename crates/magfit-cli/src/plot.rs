@@ -94,9 +94,14 @@ fn thin<T: Copy>(v: &[T]) -> impl Iterator<Item = T> + '_ {
 pub struct Panel {
     pub title: String,
     pub points: Vec<(f64, f64)>,
+    /// Samples the robust fit left out, drawn in [`REJECTED`] over the rest.
+    pub rejected: Vec<(f64, f64)>,
     pub outline: Vec<(f64, f64)>,
     pub colour: RGBColor,
 }
+
+/// The colour of samples left out of the fit, in every plot.
+pub const REJECTED: RGBColor = RGBColor(235, 140, 0);
 
 /// Raw and calibrated points in the three projections, each with its fitted outline:
 /// a grid of `columns` panels per row, equal scales on both axes.
@@ -108,7 +113,7 @@ pub fn projections(panels: &[Panel], columns: usize) -> String {
             SVGBackend::with_string(&mut svg, (330 * columns as u32, 330 * rows as u32)).into_drawing_area();
         let _ = root.fill(&WHITE);
         for (area, panel) in root.split_evenly((rows, columns)).iter().zip(panels) {
-            let all = panel.points.iter().chain(&panel.outline);
+            let all = panel.points.iter().chain(&panel.outline).chain(&panel.rejected);
             let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
             for &(x, y) in all {
                 lo = (lo.0.min(x), lo.1.min(y));
@@ -133,6 +138,7 @@ pub fn projections(panels: &[Panel], columns: usize) -> String {
             let colour = panel.colour;
             let _ =
                 chart.draw_series(thin(&panel.points).map(|p| Circle::new(p, 1, colour.mix(0.5).filled())));
+            let _ = chart.draw_series(thin(&panel.rejected).map(|p| Circle::new(p, 2, REJECTED.filled())));
             let mut outline = panel.outline.clone();
             if let Some(&first) = outline.first() {
                 outline.push(first);
@@ -265,6 +271,58 @@ pub fn rule_firing(labels: &[String], firing: &[f64]) -> String {
         let _ = chart.draw_series(firing.iter().enumerate().map(|(k, &w)| {
             Rectangle::new([(k as f64 + 0.1, 0.0), (k as f64 + 0.9, w)], RGBColor(120, 60, 170).filled())
         }));
+        let _ = root.present();
+    }
+    svg
+}
+
+/// |calibrated| / field along the recording: the samples the fit used, those it left
+/// out in [`REJECTED`], and the disturbed stretches shaded.
+pub fn magnitude_series(magnitude: &[f64], kept: &[bool], stretches: &[(usize, usize)]) -> String {
+    let n = magnitude.len();
+    let finite = || magnitude.iter().copied().filter(|m| m.is_finite());
+    let (lo, hi) = finite().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), m| (a.min(m), b.max(m)));
+    if !(lo.is_finite() && hi > lo) || n == 0 {
+        return svg_fallback("|B| along the recording");
+    }
+    let pad = 0.05 * (hi - lo);
+    let (lo, hi) = (lo - pad, hi + pad);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (820, 300)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption("|calibrated| / field along the recording", ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0f64..n as f64, lo..hi)
+        else {
+            return svg_fallback("|B| along the recording");
+        };
+        let _ = chart.configure_mesh().x_desc("sample").y_desc("|calibrated| / field").draw();
+        let _ =
+            chart.draw_series(stretches.iter().map(|&(a, b)| {
+                Rectangle::new([(a as f64, lo), (b as f64, hi)], REJECTED.mix(0.18).filled())
+            }));
+        let used: Vec<(f64, f64)> = (0..n).filter(|&i| kept[i]).map(|i| (i as f64, magnitude[i])).collect();
+        let left: Vec<(f64, f64)> = (0..n)
+            .filter(|&i| !kept[i] && magnitude[i].is_finite())
+            .map(|i| (i as f64, magnitude[i].clamp(lo, hi)))
+            .collect();
+        let blue = RGBColor(30, 90, 200);
+        let _ = chart
+            .draw_series(thin(&used).map(|p| Circle::new(p, 1, blue.mix(0.6).filled())))
+            .map(|s| s.label("fitted").legend(move |(x, y)| Circle::new((x + 7, y), 3, blue.filled())));
+        let _ = chart
+            .draw_series(thin(&left).map(|p| Circle::new(p, 2, REJECTED.filled())))
+            .map(|s| s.label("left out").legend(|(x, y)| Circle::new((x + 7, y), 3, REJECTED.filled())));
+        let _ = chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw();
         let _ = root.present();
     }
     svg

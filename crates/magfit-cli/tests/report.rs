@@ -46,10 +46,10 @@ fn the_report_has_every_part_and_needs_no_network() {
     assert!(verdict[0].value().classes().any(|c| c == "reject"));
     assert!(select(&doc, "#reasons li").len() >= 3);
     assert!(select(&doc, "#missing li").iter().any(|li| li.text().collect::<String>().contains("+z")));
-    for id in ["calibration", "projections", "coverage", "histogram", "windows", "fuzzy"] {
+    for id in ["calibration", "projections", "outliers", "coverage", "histogram", "windows", "fuzzy"] {
         assert_eq!(select(&doc, &format!("h2#{id}")).len(), 1, "section {id}");
     }
-    for id in ["fig-projections", "fig-coverage", "fig-histogram", "fig-windows", "fig-rules"] {
+    for id in ["fig-projections", "fig-series", "fig-coverage", "fig-histogram", "fig-windows", "fig-rules"] {
         let figs = select(&doc, &format!("figure#{id} svg"));
         assert_eq!(figs.len(), 1, "figure {id}");
     }
@@ -183,7 +183,7 @@ fn the_report_renders_in_headless_chromium() {
     assert!(dom.status.success(), "{}", String::from_utf8_lossy(&dom.stderr));
     let dom = String::from_utf8_lossy(&dom.stdout);
     let parsed = Html::parse_document(&dom);
-    assert_eq!(select(&parsed, "figure svg").len(), 5, "figures in the rendered DOM");
+    assert_eq!(select(&parsed, "figure svg").len(), 6, "figures in the rendered DOM");
     assert!(select(&parsed, "#verdict")[0].text().collect::<String>().starts_with("ACCEPT"));
     let run = Command::new(chromium)
         .args(base)
@@ -203,4 +203,28 @@ fn the_report_renders_in_headless_chromium() {
     // Keep the screenshot where a person can look at it.
     let keep: PathBuf = [env!("CARGO_TARGET_TMPDIR"), "report.png"].iter().collect();
     std::fs::copy(&shot, &keep).unwrap();
+}
+
+#[test]
+fn the_report_shows_what_was_left_out_and_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, doc) = report(dir.path(), &real("broad_32_attached_magnet_1cm/mag.csv"), &[]);
+    assert!(select(&doc, "#verdict")[0].text().collect::<String>().starts_with("REJECT"));
+    assert_eq!(select(&doc, "h2#outliers").len(), 1);
+    let rows: Vec<String> =
+        select(&doc, "table.outliers tr").iter().map(|r| r.text().collect::<String>()).collect();
+    // The magnet was on from about t = 38 s to 95 s (at 285.714 Hz).
+    assert!(rows.iter().any(|r| r.contains("calibration_change") && r.contains("–27243")), "{rows:?}");
+    // |B| along the recording, the stretch shaded, the left-out samples in their colour.
+    let series = select(&doc, "figure#fig-series svg");
+    assert_eq!(series.len(), 1);
+    let svg = series[0].html();
+    let orange = svg.matches("#EB8C00").count();
+    assert!(orange > 100, "{orange} left-out marks");
+    let projections = select(&doc, "figure#fig-projections svg")[0].html();
+    assert!(projections.matches("#EB8C00").count() > 100);
+    // With every sample fitted there is nothing in that colour.
+    let (_, kept) = report(dir.path(), &real("broad_32_attached_magnet_1cm/mag.csv"), &["--keep-outliers"]);
+    let projections = select(&kept, "figure#fig-projections svg")[0].html();
+    assert_eq!(projections.matches("#EB8C00").count(), 0);
 }

@@ -82,15 +82,23 @@ impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let axis = self.axis.map(|a| ["x", "y", "z"][a]);
         let samples = if self.count == 1 { "sample is" } else { "samples are" };
+        let plural = if self.count == 1 { "sample" } else { "samples" };
         match self.kind {
             FaultKind::Zeros => write!(f, "{} {samples} exactly 0,0,0 (a failed read)", self.count)?,
             FaultKind::Stuck => write!(f, "{} {samples} repeats of the reading before them (the sensor stopped updating)", self.count)?,
-            FaultKind::StuckAxis => write!(f, "{} {samples} with the {} axis stuck at one value", self.count, axis.unwrap_or("?"))?,
+            FaultKind::StuckAxis => {
+                write!(f, "{} {} with the {} axis stuck at one value", self.count, plural, axis.unwrap_or("?"))?
+            }
             FaultKind::Saturated => match axis {
                 Some(a) => write!(f, "{} {samples} clipped at the {a} axis's range limit", self.count)?,
-                None => write!(f, "{} {samples} the sensor's overflow code", self.count)?,
+                None => write!(f, "{} {plural} hold the sensor's overflow code", self.count)?,
             },
-            FaultKind::Spike => write!(f, "{} {samples} isolated spikes off the ellipsoid", self.count)?,
+            FaultKind::Spike => write!(
+                f,
+                "{} isolated spike{} off the ellipsoid",
+                self.count,
+                if self.count == 1 { "" } else { "s" }
+            )?,
             FaultKind::Disturbance => write!(
                 f,
                 "{} {samples} in {} disturbed stretch{} (|B| off by {:+.1} % of the field: a magnet, steel or electronics nearby)",
@@ -101,8 +109,9 @@ impl fmt::Display for Fault {
             )?,
             FaultKind::CalibrationChange => write!(
                 f,
-                "{} {samples} fit another calibration, its offset moved by {:.0} % of the field (a magnet or ferrous part moved with the sensor)",
+                "{} sample{} fit another calibration, its offset moved by {:.0} % of the field (a magnet or ferrous part moved with the sensor)",
                 self.count,
+                if self.count == 1 { "" } else { "s" },
                 self.size.unwrap_or(0.0) * 100.0
             )?,
             FaultKind::Drift => {

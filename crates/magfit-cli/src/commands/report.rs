@@ -4,10 +4,12 @@ use crate::input;
 use crate::output::{pct, verdict_word, JudgementJson};
 use crate::plot::{self, Mark, Panel, Series};
 use crate::report::{escape, Html};
+use magfit::faults::FaultKind;
+use magfit::fit::robust::{fit_robust, RobustOptions};
 use magfit::judge::coverage::axis_label;
 use magfit::judge::indices::{occupancy, spherical};
 use magfit::judge::rules::{self, LEVELS, PAPER_RULES};
-use magfit::judge::{judge_fit, Verdict};
+use magfit::judge::{judge_fit, judge_robust, Verdict};
 use magfit::{vector_error, Calibration, Distortion, FitOptions};
 use plotters::style::RGBColor;
 use std::fmt::Write;
@@ -26,12 +28,20 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     }
     let samples = input::read(&args.input.file, columns.as_ref())?;
     let points = &samples.points;
-    let fitted = magfit::fit(points, &FitOptions { field: args.field, ..FitOptions::default() })
-        .map_err(|e| CliError::input(&samples.source, None, e.to_string()))?;
+    let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
+    let fail = |e: magfit::Error| CliError::input(&samples.source, None, e.to_string());
+    let (fitted, overall, kept) = if args.judge.keep_outliers {
+        let fitted = magfit::fit(points, &fit_options).map_err(fail)?;
+        let overall = judge_fit(points, Ok(fitted.clone()), &options);
+        (fitted, overall, vec![true; points.len()])
+    } else {
+        let robust = fit_robust(points, &fit_options, &RobustOptions::default()).map_err(fail)?;
+        let kept = robust.inliers.clone();
+        (robust.fit.clone(), judge_robust(points, Ok(robust), &options), kept)
+    };
     let cal = fitted.calibration;
-    let overall = judge_fit(points, Ok(fitted.clone()), &options);
     let windows = match args.window {
-        Some(n) => super::judge_windows_parallel(points, None, n, Some(&cal), &options),
+        Some(n) => super::judge_windows_parallel(points, Some(&kept), n, Some(&cal), &options),
         None => Vec::new(),
     };
 
@@ -126,7 +136,8 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     for (i, k, name) in planes {
         panels.push(Panel {
             title: format!("raw, {name}"),
-            points: points.iter().map(|h| (h[i], h[k])).collect(),
+            points: points.iter().zip(&kept).filter(|(_, &k)| k).map(|(h, _)| (h[i], h[k])).collect(),
+            rejected: points.iter().zip(&kept).filter(|(_, &k)| !k).map(|(h, _)| (h[i], h[k])).collect(),
             outline: cal.outline(i, k, 200),
             colour: RGBColor(200, 40, 40),
         });
@@ -134,14 +145,50 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     for (i, k, name) in planes {
         panels.push(Panel {
             title: format!("calibrated, {name}"),
-            points: calibrated.iter().map(|c| (c[i], c[k])).collect(),
+            points: calibrated.iter().zip(&kept).filter(|(_, &k)| k).map(|(c, _)| (c[i], c[k])).collect(),
+            rejected: calibrated.iter().zip(&kept).filter(|(_, &k)| !k).map(|(c, _)| (c[i], c[k])).collect(),
             outline: sphere.outline(i, k, 200),
             colour: RGBColor(30, 90, 200),
         });
     }
     let svg = plot::projections(&panels, 3);
-    html.figure("fig-projections", &svg, "Top: raw samples with the outline of the fitted ellipsoid. Bottom: calibrated samples with the circle of radius `field`.");
+    html.figure("fig-projections", &svg, "Top: raw samples with the outline of the fitted ellipsoid. Bottom: calibrated samples with the circle of radius `field`. Orange: samples left out of the fit.");
     svgs.push(("projections", svg));
+
+    // What was left out, and |B| along the recording with the disturbed stretches shaded.
+    html.section("outliers", "Samples left out");
+    match &overall.outliers {
+        Some(o) => {
+            let rows: Vec<Vec<String>> = o
+                .faults
+                .iter()
+                .map(|f| vec![f.kind.name().to_string(), f.count.to_string(), f.to_string()])
+                .collect();
+            html.text(&format!(
+                "{} of {} samples ({:.1} %) left out of the fit.",
+                o.dropped,
+                o.samples,
+                o.fraction() * 100.0
+            ));
+            if !rows.is_empty() {
+                html.table("outliers", &["kind", "samples", "what and where"], &rows);
+            }
+        }
+        None => {
+            html.text("Every sample was fitted (--keep-outliers).");
+        }
+    }
+    let stretches: Vec<(usize, usize)> = overall
+        .outliers
+        .iter()
+        .flat_map(|o| &o.faults)
+        .filter(|f| matches!(f.kind, FaultKind::Disturbance | FaultKind::CalibrationChange))
+        .flat_map(|f| f.ranges.iter().copied())
+        .collect();
+    let relative: Vec<f64> = points.iter().map(|h| cal.apply(h).norm() / cal.field).collect();
+    let svg = plot::magnitude_series(&relative, &kept, &stretches);
+    html.figure("fig-series", &svg, "A calibrated sensor reads the same |B| in every orientation. Shaded: disturbed stretches and changes of calibration; orange: samples left out.");
+    svgs.push(("series", svg));
 
     // Coverage: the paper's Fig. 1 and the equal-area share.
     html.section("coverage", "Coverage of the sphere");

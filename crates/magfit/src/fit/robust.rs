@@ -198,7 +198,6 @@ struct Classified {
     scale: f64,
     /// Samples (indices into all samples) to leave out: spikes and stretches.
     left_out: Vec<usize>,
-    spikes: Vec<usize>,
     stretches: Vec<(usize, usize)>,
 }
 
@@ -263,13 +262,13 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
         }
     }
     let (spikes, stretches) = faults::stretches(&departing, &series);
-    let mut left_out = spikes.clone();
+    let mut left_out = spikes;
     for &(a, b) in &stretches {
         left_out.extend(a..b);
     }
     left_out.sort_unstable();
     left_out.dedup();
-    Classified { scaled, scale, left_out, spikes, stretches }
+    Classified { scaled, scale, left_out, stretches }
 }
 
 /// The spikes, disturbances and calibration changes at the final calibration, restricted
@@ -289,7 +288,14 @@ fn classify_for_report(
         g
     };
     let mut out = Vec::new();
-    let spikes: Vec<usize> = c.spikes.iter().copied().filter(|&i| !inliers[i]).collect();
+    // Left out by the classification that chose the inliers but, at the final calibration,
+    // within a stretch of none and departing alone: spikes too (borderline ones).
+    let mut in_stretch = alloc::vec![false; samples.len()];
+    for &(a, b) in &c.stretches {
+        in_stretch[a..b].fill(true);
+    }
+    let spikes: Vec<usize> =
+        (0..samples.len()).filter(|&i| !inliers[i] && !is_glitch[i] && !in_stretch[i]).collect();
     // A spike holding the overflow code is the part saying so.
     let (overflow, plain): (Vec<usize>, Vec<usize>) =
         spikes.into_iter().partition(|&i| samples[i].iter().any(|&v| v == faults::OVERFLOW_CODE));
