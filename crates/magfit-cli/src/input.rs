@@ -241,7 +241,9 @@ pub fn parse<R: BufRead>(
                 std::str::from_utf8(line).map_err(|_| err(number, "not valid UTF-8 text".to_string()))?;
             let delim = *delimiter.get_or_insert_with(|| Delimiter::detect(text));
             let fields: Vec<&str> = delim.fields(text).collect();
-            if first_rows.is_empty() && fields[0].parse::<f64>().is_err() {
+            // A line of whitespace the trim does not know (a vertical tab, say) is blank.
+            let Some(first) = fields.first() else { continue };
+            if first_rows.is_empty() && first.parse::<f64>().is_err() {
                 header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
                 continue;
             }

@@ -25,9 +25,17 @@ pub(crate) fn cos(x: f64) -> f64 {
     libm::cos(x)
 }
 
-/// Eigenvalues (ascending) and eigenvectors (columns) of a symmetric matrix.
+/// Iterations any iterative decomposition may take. nalgebra's plain constructors iterate
+/// without a bound, and on extreme or non-finite entries never finish (the fuzzer found
+/// one); these bounded ones give up instead, far beyond what a finite matrix needs.
+pub(crate) const MAX_ITERATIONS: usize = 10_000;
+
+/// Eigenvalues (ascending) and eigenvectors (columns) of a symmetric matrix; NaN when
+/// the iteration does not converge, so that every positivity check fails.
 pub(crate) fn sym_eigen(m: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
-    let e = SymmetricEigen::new(0.5 * (m + m.transpose()));
+    let Some(e) = SymmetricEigen::try_new(0.5 * (m + m.transpose()), f64::EPSILON, MAX_ITERATIONS) else {
+        return (Vector3::repeat(f64::NAN), Matrix3::repeat(f64::NAN));
+    };
     let mut order = [0usize, 1, 2];
     order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
     let values = Vector3::from_fn(|i, _| e.eigenvalues[order[i]]);

@@ -71,7 +71,9 @@ pub fn vector_error(estimate: &Calibration, truth: &Distortion) -> f64 {
     let calibrated: Vec<Vector3<f64>> = grid.iter().map(|u| estimate.apply(&truth.reading(u))).collect();
     // Orthogonal Procrustes with scale: the best rotation maximises Σ cᵀ Q u.
     let k = grid.iter().zip(&calibrated).fold(Matrix3::zeros(), |acc, (u, c)| acc + c * u.transpose());
-    let svd = k.svd(true, true);
+    let Some(svd) = k.try_svd(true, true, f64::EPSILON, crate::math::MAX_ITERATIONS) else {
+        return f64::INFINITY;
+    };
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else { return f64::INFINITY };
     // Q = U Vᵀ, made a rotation (not a reflection) by flipping the weakest axis if needed.
     let mut flip = Matrix3::identity();

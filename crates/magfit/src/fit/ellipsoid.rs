@@ -91,8 +91,10 @@ fn least_eigenvector(reduced: &M6, start: &Vector6<f64>) -> Vector6<f64> {
             }
         }
     }
-    let eigen = SymmetricEigen::new(*reduced);
-    eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned()
+    match SymmetricEigen::try_new(*reduced, f64::EPSILON, crate::math::MAX_ITERATIONS) {
+        Some(eigen) => eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned(),
+        None => Vector6::repeat(f64::NAN),
+    }
 }
 
 /// `I = a + b + c` and `J = ab + bc + ca − f² − g² − h²` of a quadratic part.
@@ -125,7 +127,8 @@ fn symmetric_route(reduced: &M6, c: &M6) -> Option<Vector6<f64>> {
     let l = reduced.cholesky()?.l();
     let l_inv = l.solve_lower_triangular(&M6::identity())?;
     let k = l_inv * c * l_inv.transpose();
-    let eigen = SymmetricEigen::new(0.5 * (k + k.transpose()));
+    let eigen =
+        SymmetricEigen::try_new(0.5 * (k + k.transpose()), f64::EPSILON, crate::math::MAX_ITERATIONS)?;
     let i = eigen.eigenvalues.imax();
     if !(eigen.eigenvalues[i] > 0.0) {
         return None;
@@ -141,14 +144,18 @@ fn general_route(reduced: &M6, c: &M6) -> Result<Vector6<f64>, Error> {
     let c = *c;
     let m = c.try_inverse().ok_or(Error::NotEllipsoid)? * reduced;
     let scale = m.amax().max(f64::MIN_POSITIVE);
-    let eigenvalues = m.schur().complex_eigenvalues();
+    let eigenvalues = m
+        .try_schur(f64::EPSILON, crate::math::MAX_ITERATIONS)
+        .ok_or(Error::NotEllipsoid)?
+        .complex_eigenvalues();
     let mut best: Option<(f64, Vector6<f64>)> = None;
     for lambda in eigenvalues.iter() {
         if lambda.im.abs() > 1e-9 * scale {
             continue;
         }
         let shifted = m - M6::identity() * lambda.re;
-        let svd = SVD::new(shifted, false, true);
+        let svd = SVD::try_new(shifted, false, true, f64::EPSILON, crate::math::MAX_ITERATIONS)
+            .ok_or(Error::NotEllipsoid)?;
         let v_t = svd.v_t.ok_or(Error::NotEllipsoid)?;
         let v: Vector6<f64> = v_t.row(svd.singular_values.imin()).transpose();
         let norm = v.dot(&(c * v));
