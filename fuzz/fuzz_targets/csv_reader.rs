@@ -7,5 +7,9 @@ fuzz_target!(|data: &[u8]| {
         assert!(!s.points.is_empty());
         assert!(s.points.iter().all(|p| p.iter().all(|v| v.is_finite() && v.abs() <= 1e15)));
     }
-    let _ = magfit_cli::input::parse(data, "fuzz.csv".into(), Some(&magfit_cli::input::parse_columns("2,3,4").unwrap()));
+    let _ = magfit_cli::input::parse(
+        data,
+        "fuzz.csv".into(),
+        Some(&magfit_cli::input::parse_columns("2,3,4").unwrap()),
+    );
 });

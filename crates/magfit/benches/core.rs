@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the core: every fit, closed form and refined, at N = 200, 3000
-//! and 100 000; each judgement piece at N = 200; a whole windowed judgement.
+//! and 100 000; the robust fit beside the plain one at 200, 3000 and 1 000 000; each
+//! judgement piece at N = 200; a whole windowed judgement.
 //!
 //! Run with `cargo bench -p magfit` (or `cargo bench` for everything).
 
@@ -45,6 +46,37 @@ fn fits(c: &mut Criterion) {
     group.finish();
 }
 
+/// The robust fit beside the plain one on the same walk, clean and with 5 % spikes.
+fn robust(c: &mut Criterion) {
+    use magfit::fit::robust::{fit_robust, RobustOptions};
+    use magfit::sim::Faults;
+    let mut group = c.benchmark_group("robust");
+    for n in [200usize, 3000, 1_000_000] {
+        let clean = samples(n, Coverage::Walk);
+        let mut dirty = clean.clone();
+        let mut sim = Simulation::new(Coverage::Walk, n, 42);
+        sim.parts = random_distortion(&mut Random::new(7), sim.field);
+        Faults { outliers: 0.05, ..Faults::default() }.apply(
+            &mut dirty,
+            &sim.parts.distortion(sim.field),
+            &mut Random::new(3),
+        );
+        group.throughput(Throughput::Elements(n as u64));
+        if n >= 1_000_000 {
+            group.sample_size(10);
+        }
+        for (name, data) in [("clean", &clean), ("spikes_5pc", &dirty)] {
+            group.bench_with_input(BenchmarkId::new(format!("plain/{name}"), n), data, |b, d| {
+                b.iter(|| fit(black_box(d), &FitOptions::default()))
+            });
+            group.bench_with_input(BenchmarkId::new(format!("robust/{name}"), n), data, |b, d| {
+                b.iter(|| fit_robust(black_box(d), &FitOptions::default(), &RobustOptions::default()))
+            });
+        }
+    }
+    group.finish();
+}
+
 fn judgement(c: &mut Criterion) {
     let data = samples(200, Coverage::Walk);
     let result = fit(&data, &FitOptions::default()).unwrap();
@@ -78,6 +110,6 @@ fn judgement(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    targets = fits, judgement
+    targets = fits, robust, judgement
 }
 criterion_main!(benches);

@@ -193,27 +193,22 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     let mut start = 0;
     let mut axis_start = [0usize; 3];
     let mut axis_moving = [false; 3];
-    for i in 0..=n {
-        let s = samples.get(i);
-        if let Some(h) = s {
-            if h.x == 0.0 && h.y == 0.0 && h.z == 0.0 {
-                zeros.push(i);
+    let close = |i: usize,
+                 start: &mut usize,
+                 axis_start: &mut [usize; 3],
+                 axis_moving: &mut [bool; 3],
+                 stuck: &mut Vec<(usize, usize)>,
+                 axis_runs: &mut [Vec<(usize, usize)>; 3],
+                 same: [bool; 4]| {
+        if !same[3] {
+            if i - *start >= STUCK_RUN && samples[*start] != nalgebra::Vector3::zeros() {
+                stuck.push((*start + 1, i));
             }
-        }
-        if i == 0 {
-            continue;
-        }
-        let prev = &samples[i - 1];
-        let same = s.is_some_and(|h| h == prev);
-        if !same {
-            if i - start >= STUCK_RUN && samples[start] != nalgebra::Vector3::zeros() {
-                stuck.push((start + 1, i));
-            }
-            start = i;
+            *start = i;
         }
         for k in 0..3 {
-            if s.is_some_and(|h| h[k] == prev[k]) {
-                axis_moving[k] |= !same;
+            if same[k] {
+                axis_moving[k] |= !same[3];
             } else {
                 if i - axis_start[k] >= STUCK_AXIS_RUN && axis_moving[k] {
                     axis_runs[k].push((axis_start[k], i));
@@ -222,6 +217,55 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
                 axis_moving[k] = false;
             }
         }
+    };
+    // In the same pass: overflow codes, and each axis's extremes and how often they are
+    // attained (whether clipping needs a closer look).
+    let mut overflow = Vec::new();
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut at = [[0usize; 2]; 3];
+    let mut look = |i: usize, h: &nalgebra::Vector3<f64>, zeros: &mut Vec<usize>| {
+        if h.x == 0.0 && h.y == 0.0 && h.z == 0.0 {
+            zeros.push(i);
+        }
+        if h.iter().filter(|&&v| v == OVERFLOW_CODE).count() >= 2 {
+            overflow.push(i);
+        }
+        for k in 0..3 {
+            let v = h[k];
+            if v < lo[k] {
+                lo[k] = v;
+                at[k][0] = 0;
+            }
+            if v > hi[k] {
+                hi[k] = v;
+                at[k][1] = 0;
+            }
+            at[k][0] += usize::from(v == lo[k]);
+            at[k][1] += usize::from(v == hi[k]);
+        }
+    };
+    if let Some(h) = samples.first() {
+        look(0, h, &mut zeros);
+    }
+    for (i, w) in samples.windows(2).enumerate() {
+        let (prev, h) = (&w[0], &w[1]);
+        look(i + 1, h, &mut zeros);
+        let same = [h.x == prev.x, h.y == prev.y, h.z == prev.z, h == prev];
+        // Most readings differ on every axis from the one before: nothing to track.
+        if same.iter().any(|&s| s)
+            || i + 1 - start >= STUCK_RUN.min(STUCK_AXIS_RUN)
+            || axis_start.iter().any(|&a| i + 1 - a >= STUCK_AXIS_RUN)
+        {
+            close(i + 1, &mut start, &mut axis_start, &mut axis_moving, &mut stuck, &mut axis_runs, same);
+        } else {
+            start = i + 1;
+            axis_start = [i + 1; 3];
+            axis_moving = [false; 3];
+        }
+    }
+    if n > 0 {
+        close(n, &mut start, &mut axis_start, &mut axis_moving, &mut stuck, &mut axis_runs, [false; 4]);
     }
     push_indices(&mut found, &mut excluded, FaultKind::Zeros, None, &zeros);
     push_ranges(&mut found, &mut excluded, FaultKind::Stuck, None, stuck);
@@ -230,13 +274,15 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     }
 
     // Overflow codes: two or more axes at −4096 at once (one alone may be a reading).
-    let overflow: Vec<usize> = (0..n)
-        .filter(|&i| !excluded[i] && samples[i].iter().filter(|&&v| v == OVERFLOW_CODE).count() >= 2)
-        .collect();
+    let overflow: Vec<usize> = overflow.into_iter().filter(|&i| !excluded[i]).collect();
     push_indices(&mut found, &mut excluded, FaultKind::Saturated, None, &overflow);
 
-    for (axis, clipped) in clipped(samples, &excluded).into_iter().enumerate() {
-        push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
+    // Clipping needs a closer look only where a limit holds enough samples to be one, or
+    // where samples were left out (the extremes of the rest may then lie elsewhere).
+    if !found.is_empty() || at.iter().flatten().any(|&a| a >= SATURATION_COUNT) {
+        for (axis, clipped) in clipped(samples, &excluded).into_iter().enumerate() {
+            push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
+        }
     }
     (found, excluded)
 }
@@ -403,6 +449,7 @@ pub(crate) fn stretches(departing: &[bool], residual: &[f64]) -> (Vec<usize>, Ve
 /// clusters, so that a slow rotation sampled fast is not taken for many observations.
 const DRIFT_CLUSTER: usize = 20;
 const DRIFT_CLUSTERS: usize = 50;
+const DRIFT_SAMPLES: usize = 50_000;
 /// The least spread of a third's directions (smallest eigenvalue of the mean `u uᵀ`;
 /// a uniform sphere gives 1/3) for its offset to be compared: a third that saw a cap
 /// only confuses what the model cannot represent with an offset.
@@ -432,40 +479,49 @@ pub fn drift(
     if third < 4 * DRIFT_CLUSTER {
         return None;
     }
+    // One pass per third: each cluster's `Σ u uᵀ` and `Σ u r`, from which the estimate
+    // and, since a cluster's score is `Σ u (r − u·β) = Σ u r − (Σ u uᵀ) β`, the sandwich.
     let part = |idx: &[usize]| -> Option<(nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>)> {
-        let mut utu = Matrix4::zeros();
-        let mut utr = Vector4::zeros();
-        let rows: Vec<(Vector4<f64>, f64)> = idx
-            .iter()
-            .map(|&i| {
+        let size = DRIFT_CLUSTER.max(idx.len().div_ceil(DRIFT_CLUSTERS));
+        let mut clusters: Vec<(Matrix4<f64>, Vector4<f64>)> = Vec::with_capacity(idx.len().div_ceil(size));
+        for chunk in idx.chunks(size) {
+            let mut a = Matrix4::zeros();
+            let mut b = Vector4::zeros();
+            for &i in chunk {
                 let c = calibration.apply(&samples[i]) / calibration.field;
                 let m = c.norm();
                 let u = c / m.max(f64::MIN_POSITIVE);
-                (Vector4::new(u.x, u.y, u.z, 1.0), m - 1.0)
-            })
-            .collect();
-        for (u, r) in &rows {
-            utu += u * u.transpose();
-            utr += u * *r;
+                let row = Vector4::new(u.x, u.y, u.z, 1.0);
+                a += row * row.transpose();
+                b += row * (m - 1.0);
+            }
+            clusters.push((a, b));
         }
+        let utu: Matrix4<f64> = clusters.iter().map(|(a, _)| a).sum();
+        let utr: Vector4<f64> = clusters.iter().map(|(_, b)| b).sum();
         let spread =
-            crate::math::sym_eigenvalues(&utu.fixed_view::<3, 3>(0, 0).into_owned())[0] / rows.len() as f64;
+            crate::math::sym_eigenvalues(&utu.fixed_view::<3, 3>(0, 0).into_owned())[0] / idx.len() as f64;
         if spread < DRIFT_SPREAD {
             return None;
         }
         let inv = utu.try_inverse()?;
         let beta = inv * utr;
         let mut meat = Matrix4::zeros();
-        for cluster in rows.chunks(DRIFT_CLUSTER.max(rows.len().div_ceil(DRIFT_CLUSTERS))) {
-            let g: Vector4<f64> = cluster.iter().map(|(u, r)| u * (r - u.dot(&beta))).sum();
+        for (a, b) in &clusters {
+            let g = b - a * beta;
             meat += g * g.transpose();
         }
         let cov = inv * meat * inv;
         Some((beta.fixed_rows::<3>(0).into_owned(), cov.fixed_view::<3, 3>(0, 0).into_owned()))
     };
     let (first, last) = (&kept[..third], &kept[kept.len() - third..]);
-    let (b1, c1) = part(first)?;
-    let (b3, c3) = part(last)?;
+    // At most DRIFT_SAMPLES of each third, evenly through it: the estimate's standard
+    // error is then still far below the floor, at a fraction of the cost.
+    let spread_out = |idx: &[usize]| -> Vec<usize> {
+        idx.iter().step_by(idx.len().div_ceil(DRIFT_SAMPLES).max(1)).copied().collect()
+    };
+    let (b1, c1) = part(&spread_out(first))?;
+    let (b3, c3) = part(&spread_out(last))?;
     let d = b3 - b1;
     let size = d.norm();
     // The standard error along the difference.

@@ -340,7 +340,13 @@ fn fit_model(
     }
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
     let refined = if let Some(w) = warm.filter(|w| runaway(&start, w).is_none()) {
-        refine::refine(model, data, &w, refine::Budget::FROM_CLOSED_FORM, give_up)
+        // A warm start is as near as a subset's optimum: one pass usually settles it.
+        let fine = refine::refine(model, data, &w, refine::Budget::POLISH, give_up);
+        if fine.converged || give_up(&fine.ellipsoid) {
+            fine
+        } else {
+            refine::refine(model, data, &fine.ellipsoid, refine::Budget::FROM_CLOSED_FORM, give_up)
+        }
     } else if data.len() > REFINE_SAMPLES {
         // The subset finds the way (a partial coverage can need tens of iterations, each
         // a pass over the data); every sample then settles the optimum, usually in one

@@ -167,8 +167,14 @@ pub fn fit_robust(
         if fits_inliers && changed <= SETTLED.max(n / 100_000) {
             break;
         }
-        let chosen: Vec<Vector3<f64>> =
-            samples.iter().zip(&next).filter(|(_, &k)| k).map(|(s, _)| *s).collect();
+        // Every sample when none is left out: no copy.
+        let chosen: alloc::borrow::Cow<'_, [Vector3<f64>]> = if next.iter().all(|&k| k) {
+            alloc::borrow::Cow::Borrowed(samples)
+        } else {
+            alloc::borrow::Cow::Owned(
+                samples.iter().zip(&next).filter(|(_, &k)| k).map(|(s, _)| *s).collect(),
+            )
+        };
         // From the last estimate: the optimum of the inliers is near it.
         guess = super::fit_from(&chosen, options, Some(&guess.calibration))?;
         fits_inliers = true;
@@ -207,11 +213,8 @@ fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
 
 fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f64) -> Classified {
     let mut scaled: Vec<f64> = kept.iter().map(|&i| radial(fit, &samples[i])).collect();
-    let mut scratch = scaled.clone();
-    let med = scale_median(&mut scratch);
-    scratch.clear();
-    scratch.extend(scaled.iter().map(|x| (x - med).abs()));
-    let scale = (1.4826 * scale_median(&mut scratch)).max(SCALE_FLOOR);
+    let (med, scale) = centre_and_scale(&scaled);
+    let scale = scale.max(SCALE_FLOOR);
     for x in scaled.iter_mut() {
         *x = (*x - med) / scale;
     }
@@ -237,14 +240,10 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
             }
             mean.push(sum / SMOOTH as f64);
         }
-        scratch.clear();
-        scratch.extend_from_slice(&mean);
-        let med = scale_median(&mut scratch);
-        scratch.clear();
-        scratch.extend(mean.iter().map(|m| (m - med).abs()));
+        let (med, spread) = centre_and_scale(&mean);
         // Never below what independent noise leaves of one scale after the mean (1/√SMOOTH),
         // so that exact data's spikes do not make their neighbours depart.
-        let spread = (1.4826 * scale_median(&mut scratch)).max(1.0 / crate::math::sqrt(SMOOTH as f64));
+        let spread = spread.max(1.0 / crate::math::sqrt(SMOOTH as f64));
         let mut run = 0;
         for (k, m) in mean.iter().enumerate() {
             run = if (m - med).abs() > cutoff * spread { run + 1 } else { 0 };
@@ -503,19 +502,20 @@ pub(crate) fn median(v: &mut [f64]) -> f64 {
     *v.select_nth_unstable_by(k, f64::total_cmp).1
 }
 
-/// Above this many values, [`scale_median`] takes an even selection of about this many.
+/// Above this many values, [`centre_and_scale`] takes an even selection of about this many.
 const MEDIAN_SAMPLES: usize = 100_000;
 
-/// The median of a long series for a robust centre or scale: of an even selection of at
-/// most about [`MEDIAN_SAMPLES`] values, whose median is within about 0.3 % (in scale
-/// units) of the whole series' — far below what moves a cutoff of five scales.
-fn scale_median(v: &mut Vec<f64>) -> f64 {
-    let stride = v.len().div_ceil(MEDIAN_SAMPLES);
-    if stride > 1 {
-        let picked: Vec<f64> = v.iter().step_by(stride).copied().collect();
-        *v = picked;
+/// The median and the robust scale `1.4826 · MAD` of a series: of an even selection of at
+/// most about [`MEDIAN_SAMPLES`] values for a long one, whose median is within about
+/// 0.3 % of a scale of the whole series' — far below what moves a cutoff of five scales.
+fn centre_and_scale(v: &[f64]) -> (f64, f64) {
+    let stride = v.len().div_ceil(MEDIAN_SAMPLES).max(1);
+    let mut picked: Vec<f64> = v.iter().step_by(stride).copied().collect();
+    let med = median(&mut picked);
+    for x in picked.iter_mut() {
+        *x = (*x - med).abs();
     }
-    median(v)
+    (med, 1.4826 * median(&mut picked))
 }
 
 /// SplitMix64 (Steele, Lea & Flood 2014): the subsets must be the same on every run.

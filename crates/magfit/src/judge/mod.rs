@@ -122,7 +122,11 @@ pub fn judge_robust(
         Ok(robust) => {
             let outliers =
                 Outliers { samples: samples.len(), dropped: robust.dropped(), faults: robust.faults.clone() };
-            let inliers = robust.inlier_samples(samples);
+            let inliers: alloc::borrow::Cow<'_, [Vector3<f64>]> = if outliers.dropped == 0 {
+                alloc::borrow::Cow::Borrowed(samples)
+            } else {
+                alloc::borrow::Cow::Owned(robust.inlier_samples(samples))
+            };
             let mut j = assess(&inliers, 0, samples.len(), Ok(robust.fit), None, options, Some(&outliers));
             j.outliers = Some(outliers);
             j
