@@ -340,8 +340,15 @@ fn fit_model(
     }
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
     let refined = if let Some(w) = warm.filter(|w| runaway(&start, w).is_none()) {
-        // A warm start is as near as a subset's optimum: one pass usually settles it.
-        let fine = refine::refine(model, data, &w, refine::Budget::POLISH, give_up);
+        // A warm start is as near as a subset's optimum: on a large recording one pass
+        // usually settles it (as after the subset); a small one refines to the end, so
+        // that its information matrix comes from a pass at the optimum.
+        let budget = if data.len() > REFINE_SAMPLES {
+            refine::Budget::POLISH
+        } else {
+            refine::Budget::FROM_CLOSED_FORM
+        };
+        let fine = refine::refine(model, data, &w, budget, give_up);
         if fine.converged || give_up(&fine.ellipsoid) {
             fine
         } else {
