@@ -229,3 +229,94 @@ fn clean_real_sets_lose_nothing_or_name_what_they_hold() {
         }
     }
 }
+
+/// `magfit clean` writes the rows the fit used, as read; `--flag` every row with the kind.
+#[test]
+fn clean_writes_the_inliers_as_read_and_flags_the_rest() {
+    let file = real("broad_30_stationary_magnet_C/mag.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let cleaned = dir.path().join("cleaned.csv");
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(["clean", &file, "-o", cleaned.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("disturbed stretch") && stderr.contains("samples left out"), "{stderr}");
+    let original = std::fs::read_to_string(&file).unwrap();
+    let text = std::fs::read_to_string(&cleaned).unwrap();
+    let v = fit_json(&file, &[]);
+    let dropped = v["outliers"]["count"].as_u64().unwrap() as usize;
+    // Header and rows as read, time column included; the rest left out.
+    assert_eq!(text.lines().next(), original.lines().next());
+    assert_eq!(text.lines().count(), original.lines().count() - dropped);
+    assert!(text.lines().all(|l| original.contains(l)));
+    // What is left fits to the robust fit's calibration, with nothing more to leave out.
+    let again = fit_json(cleaned.to_str().unwrap(), &["--keep-outliers"]);
+    let (a, b) = (calibration(&again), calibration(&v));
+    // The same optimum, to the refinement's step tolerance (1e-7 of the field).
+    let gap = ((a.offset - b.offset).norm() / b.field).max((a.matrix - b.matrix).amax());
+    assert!(gap < 1e-6, "{gap:e}");
+
+    let flagged = text_of(&["clean", &file, "--flag"]);
+    let mut lines = flagged.lines();
+    assert_eq!(lines.next(), Some("t_s,mx_uT,my_uT,mz_uT,outlier"));
+    let kinds: Vec<&str> = lines.map(|l| l.rsplit(',').next().unwrap()).collect();
+    assert_eq!(kinds.len(), original.lines().count() - 1);
+    assert_eq!(kinds.iter().filter(|k| !k.is_empty()).count(), dropped);
+    assert!(kinds.contains(&"disturbance"));
+}
+
+fn text_of(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// The simulator's faults, marked in its truth file, are what `magfit fit` leaves out.
+#[test]
+fn simulated_faults_are_marked_in_the_truth_and_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, truth) = (dir.path().join("w.csv"), dir.path().join("truth.json"));
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(["simulate", "--coverage", "walk", "--random-distortion", "--seed", "4", "-n", "3000"])
+        .args(["--outliers", "0.03", "--glitch", "zeros", "--glitch-share", "0.01"])
+        .args([
+            "--disturbance",
+            "1500:250:0.2",
+            "-o",
+            data.to_str().unwrap(),
+            "--truth",
+            truth.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let mut bad = vec![false; 3000];
+    for r in t["bad"].as_array().unwrap() {
+        bad[r[0].as_u64().unwrap() as usize..r[1].as_u64().unwrap() as usize].fill(true);
+    }
+    assert_eq!(bad.iter().filter(|&&b| b).count(), 90 + 30 + 250);
+    let v = fit_json(data.to_str().unwrap(), &[]);
+    let mut dropped = vec![false; 3000];
+    for k in v["outliers"]["kinds"].as_array().unwrap() {
+        for r in k["ranges"].as_array().unwrap() {
+            dropped[r[0].as_u64().unwrap() as usize..r[1].as_u64().unwrap() as usize].fill(true);
+        }
+    }
+    let hits = bad.iter().zip(&dropped).filter(|(&b, &d)| b && d).count() as f64;
+    let (precision, recall) = (hits / dropped.iter().filter(|&&d| d).count() as f64, hits / 370.0);
+    assert!(precision >= 0.9 && recall >= 0.9, "precision {precision:.3} recall {recall:.3}");
+    let truth_cal: magfit::Calibration = serde_json::from_value(t["calibration"].clone()).unwrap();
+    assert!(epsilon(&calibration(&v), &truth_cal) < 0.005);
+    // A malformed fault is one line and exit 2.
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(["simulate", "--disturbance", "10:20"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("--disturbance: expected START:LEN:SIZE"), "{err}");
+}
