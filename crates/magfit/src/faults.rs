@@ -465,7 +465,7 @@ pub const DRIFT_SIGMAS: f64 = 4.0;
 /// inliers against that of the last third, each estimated with the calibration's matrix
 /// held fixed (three offset components and a scale, linear least squares on the radial
 /// residual `rᵢ ≈ uᵢ·δ + ρ` with `uᵢ` the calibrated direction), with a cluster-robust
-/// ("sandwich") covariance over clusters of [`DRIFT_CLUSTER`] consecutive samples.
+/// ("sandwich") covariance over clusters of consecutive samples (at least 20, at most 50 a third).
 /// Reported when the difference exceeds [`DRIFT_SIGMAS`] standard errors and
 /// [`DRIFT_FLOOR`]; its size is in units of the field.
 pub fn drift(
