@@ -21,7 +21,7 @@ pub enum Command {
         "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
     ))]
     Fit(FitArgs),
-    /// Apply a calibration to raw samples: writes x,y,z,magnitude as CSV.
+    /// Apply a calibration to raw samples: the other columns as read, then x,y,z,magnitude.
     #[command(after_help = concat!(
         "Example:\n  magfit apply --calibration cal.json tests/data/real/hamagure_set1/data-set_1.csv > calibrated.csv\n\n",
         "Exit codes: 0 success; 2 bad input, a fit that cannot be made, or bad arguments."
@@ -129,10 +129,13 @@ pub struct FitArgs {
     /// Known field strength in input units: scale the matrix so |calibrated| equals it.
     #[arg(long, value_name = "F")]
     pub field: Option<f64>,
-    /// Output format on standard output: text, json, or c / rust source for a firmware.
-    #[arg(long, value_enum, default_value_t = FitFormat::Text)]
-    pub format: FitFormat,
-    /// Also write the result as JSON to this file (readable by `magfit apply`).
+    /// Output format: text, json, or c / rust source for a firmware. Without it: text on
+    /// standard output, and for -o the format its extension says (.json, .h/.c, .rs; JSON
+    /// otherwise).
+    #[arg(long, value_enum)]
+    pub format: Option<FitFormat>,
+    /// Write the result here in the chosen format (JSON is what `magfit apply` reads); the
+    /// text summary still goes to standard output.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     #[command(flatten)]
@@ -253,8 +256,8 @@ pub struct SimulateArgs {
     /// Field strength, output units.
     #[arg(long, default_value_t = 50.0)]
     pub field: f64,
-    /// Field inclination in degrees (positive down).
-    #[arg(long, default_value_t = 60.0)]
+    /// Field inclination in degrees (positive down), −90 to 90.
+    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
     pub inclination: f64,
     /// Hard-iron offset x,y,z in output units.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_triple, allow_hyphen_values = true)]

@@ -22,6 +22,12 @@ impl CliError {
     pub fn input(source: &str, line: Option<usize>, message: String) -> Self {
         CliError { source: source.to_string(), line, message }
     }
+
+    /// The same error with what to do about it appended.
+    pub fn with_hint(mut self, hint: &str) -> Self {
+        self.message = format!("{}; {hint}", self.message);
+        self
+    }
 }
 
 impl fmt::Display for CliError {

@@ -52,6 +52,63 @@ pub struct Samples {
     pub columns: [String; 3],
     /// Why those columns: named, given, or guessed (and how to choose others).
     pub column_note: String,
+    /// The layout the rows were read with, to write them back (`apply`, `clean`).
+    pub layout: Layout,
+}
+
+/// How the data rows of a file are laid out.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Layout {
+    /// The separator: `Some(c)` for `,` `;` or tab, `None` for runs of white space.
+    pub delimiter: Option<char>,
+    /// 0-based indices of the x, y, z columns.
+    pub columns: [usize; 3],
+    /// Fields of the first data row.
+    pub fields: usize,
+    /// The header's names, when there is a header.
+    pub header: Option<Vec<String>>,
+}
+
+impl Layout {
+    /// The fields of a data row, as the reader split them.
+    pub fn split<'a>(&self, line: &'a str) -> Vec<&'a str> {
+        let d = match self.delimiter {
+            Some(c) => Delimiter::Char(c),
+            None => Delimiter::Whitespace,
+        };
+        d.fields(line).collect()
+    }
+}
+
+/// The whole text of `path` (`-` is standard input), for commands that write rows back.
+pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
+    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
+    let mut bytes = Vec::new();
+    let read = if path == "-" {
+        std::io::stdin().lock().read_to_end(&mut bytes)
+    } else {
+        File::open(path).and_then(|mut f| f.read_to_end(&mut bytes))
+    };
+    read.map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
+    Ok((source, bytes))
+}
+
+/// The data rows of a text the reader accepted, in order, without comments and
+/// surrounding blanks: one per sample it read.
+pub fn data_rows(text: &[u8]) -> impl Iterator<Item = &str> + '_ {
+    let mut header = true;
+    text.split(|&b| b == b'\n').enumerate().filter_map(move |(k, raw)| {
+        let line = std::str::from_utf8(clean(raw, k == 0)).ok()?;
+        if line.is_empty() {
+            return None;
+        }
+        let first = Delimiter::detect(line).fields(line).next()?;
+        if header && unquote(first).parse::<f64>().is_err() {
+            return None;
+        }
+        header = false;
+        Some(line)
+    })
 }
 
 /// Read the samples of `path` (`-` is standard input).
@@ -226,6 +283,7 @@ pub fn parse<R: BufRead>(
     // several rows, to tell a time or sequence column (only increasing) from a reading.
     let mut first_rows: Vec<(usize, String)> = Vec::new();
     let mut note = String::new();
+    let mut layout = Layout::default();
     let row = loop {
         bytes.clear();
         let read = reader
@@ -266,6 +324,15 @@ pub fn parse<R: BufRead>(
             Some((_, h)) if h.len() > c && !h[c].is_empty() => h[c].clone(),
             _ => format!("column {}", c + 1),
         });
+        layout = Layout {
+            delimiter: match delim {
+                Delimiter::Char(c) => Some(c),
+                Delimiter::Whitespace => None,
+            },
+            columns: cols,
+            fields: rows[0].len(),
+            header: header.as_ref().map(|(_, h)| h.clone()),
+        };
         let row = RowParser { delimiter: delim, columns: cols };
         for (line, text) in &first_rows {
             points.push(Vector3::from(row.parse(text.as_bytes()).map_err(|m| err(*line, m))?));
@@ -308,7 +375,7 @@ pub fn parse<R: BufRead>(
         let msg = if header.is_some() { "header only, no samples" } else { "empty file, no samples" };
         return Err(CliError::input(&source, None, msg.to_string()));
     }
-    Ok(Samples { source, points, columns: names, column_note: note })
+    Ok(Samples { source, points, columns: names, column_note: note, layout })
 }
 
 /// Data rows the column choice looks at.

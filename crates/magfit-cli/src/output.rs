@@ -239,9 +239,9 @@ impl FitReport {
         let _ = writeln!(s, "field     {}", num(self.field));
         let _ = writeln!(
             s,
-            "residual  {:.3} % of the field ({:.6} input units RMS)",
+            "residual  {:.3} % of the field ({} input units RMS)",
             self.residual_rms * 100.0,
-            self.residual_rms_units
+            sig(self.residual_rms_units)
         );
         let _ = writeln!(s, "apply as  calibrated = matrix · (raw − offset)");
         for w in &self.warnings {
@@ -278,8 +278,23 @@ fn comment_safe(s: &str) -> String {
     s.replace("*/", "* /").replace(['\n', '\r'], " ")
 }
 
+/// A number for people, with seven significant digits whatever its units: fixed notation
+/// from 0.001 to 10⁷, scientific outside (a field of 4.2e-5 T keeps its digits).
+pub fn sig(x: f64) -> String {
+    const DIGITS: i32 = 7;
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    if (-3..7).contains(&magnitude) {
+        format!("{x:.*}", (DIGITS - 1 - magnitude).max(0) as usize)
+    } else {
+        format!("{x:.*e}", (DIGITS - 1) as usize)
+    }
+}
+
 fn num(x: f64) -> String {
-    format!("{x:>12.6}")
+    format!("{:>13}", sig(x))
 }
 
 fn row(r: &[f64; 3]) -> String {
@@ -415,8 +430,13 @@ impl JudgeReport {
         let _ = writeln!(s, "{source}: {} samples, columns {columns}", o.samples);
         let _ = writeln!(
             s,
-            "indices   X {} empty bins of 648 ({:.3})   Y span {:.6} ({:.3})   Z hull {:.6e} ({:.3})",
-            o.x_empty_bins, o.x_norm, o.y_span, o.y_norm, o.z_hull_volume, o.z_norm
+            "indices   X {} empty bins of 648 ({:.3})   Y span {} ({:.3})   Z hull {} ({:.3})",
+            o.x_empty_bins,
+            o.x_norm,
+            sig(o.y_span),
+            o.y_norm,
+            sig(o.z_hull_volume),
+            o.z_norm
         );
         if let Some(out) = &o.outliers {
             out.text(&mut s, o.samples);

@@ -440,7 +440,7 @@ impl Faults {
         }
         // At most as many as are still good, so that picking always ends.
         let count = |share: f64, bad: &[bool]| {
-            ((share * n as f64).round() as usize).min(bad.iter().filter(|&&b| !b).count())
+            (libm::round(share * n as f64) as usize).min(bad.iter().filter(|&&b| !b).count())
         };
         // Distinct random positions not yet bad.
         let pick = |rng: &mut Random, bad: &[bool]| loop {

@@ -1,7 +1,10 @@
 use crate::args::ApplyArgs;
 use crate::error::CliError;
-use crate::input;
+use crate::input::{self, Column};
 use magfit::Calibration;
+
+/// A calibrated field this far from the calibration's (as a factor) means other units.
+const UNITS_FACTOR: f64 = 2.0;
 
 pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
     let name = args.calibration.display().to_string();
@@ -9,15 +12,78 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         .map_err(|e| CliError::input(&name, None, format!("cannot read calibration: {e}")))?;
     let cal: Calibration = serde_json::from_str(&text)
         .map_err(|e| CliError::input(&name, Some(e.line()), format!("not a calibration: {e}")))?;
-    let columns = super::columns(&args.input)?;
-    let samples = input::read(&args.input.file, columns.as_ref())?;
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+    // The columns the calibration was fitted on, unless told otherwise.
+    let recorded = recorded_columns(&doc);
+    let given = super::columns(&args.input)?;
+    let columns = given.clone().or_else(|| recorded.clone().map(|(c, _)| c));
+    let (source, bytes) = input::read_text(&args.input.file)?;
+    let samples = input::parse(&bytes[..], source.clone(), columns.as_ref()).map_err(|e| {
+        match (&given, &recorded) {
+            (None, Some((_, names))) => e.with_hint(&format!(
+                "{name} was fitted on columns {names}: set --columns to apply it to others"
+            )),
+            _ => e,
+        }
+    })?;
+    if doc["verdict"] == "reject" {
+        let why = doc["reasons"][0].as_str().unwrap_or("see its reasons");
+        eprintln!(
+            "magfit: warning: {name}: its data were judged REJECT ({why}); calibrated values may be off"
+        );
+    }
+    let mut magnitudes: Vec<f64> = samples
+        .points
+        .iter()
+        .step_by(samples.points.len().div_ceil(10_000))
+        .map(|p| cal.apply(p).norm())
+        .collect();
+    magnitudes.sort_by(f64::total_cmp);
+    let typical = magnitudes[magnitudes.len() / 2];
+    if !(typical / cal.field < UNITS_FACTOR && cal.field / typical < UNITS_FACTOR) {
+        eprintln!(
+            "magfit: warning: {source}: calibrated magnitudes are about {} against the calibration's field {}: \
+             are the input's units those it was fitted in?",
+            crate::output::sig(typical),
+            crate::output::sig(cal.field)
+        );
+    }
+    let layout = &samples.layout;
+    // The other columns (time, say) are kept, before the calibrated ones.
+    let others: Vec<usize> = (0..layout.fields).filter(|i| !layout.columns.contains(i)).collect();
     super::stream(args.output.as_deref(), |out| {
-        writeln!(out, "x,y,z,magnitude")?;
-        for p in &samples.points {
+        let mut head: Vec<String> = others
+            .iter()
+            .map(|&i| match &layout.header {
+                Some(h) if h.len() > i && !h[i].is_empty() => h[i].clone(),
+                _ => format!("column {}", i + 1),
+            })
+            .collect();
+        head.extend(["x", "y", "z", "magnitude"].map(String::from));
+        writeln!(out, "{}", head.join(","))?;
+        let rows = input::data_rows(&bytes);
+        for (p, row) in samples.points.iter().zip(rows) {
             let c = cal.apply(p);
+            if !others.is_empty() {
+                let fields = layout.split(row);
+                for &i in &others {
+                    write!(out, "{},", fields.get(i).copied().unwrap_or(""))?;
+                }
+            }
             writeln!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm())?;
         }
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// `columns` of a `magfit fit` JSON, as a column choice and as text.
+fn recorded_columns(doc: &serde_json::Value) -> Option<([Column; 3], String)> {
+    let names: Vec<&str> = doc["columns"].as_array()?.iter().filter_map(|c| c.as_str()).collect();
+    let [a, b, c] = names[..] else { return None };
+    let column = |n: &str| match n.strip_prefix("column ").and_then(|i| i.parse::<usize>().ok()) {
+        Some(i) if i > 0 => Column::Index(i),
+        _ => Column::Name(n.to_string()),
+    };
+    Some(([column(a), column(b), column(c)], names.join(", ")))
 }

@@ -61,7 +61,29 @@ pub fn judge_options(flags: &JudgeFlags, field: Option<f64>) -> Result<JudgeOpti
             format!("must be a positive number, got {}", flags.max_error),
         ));
     }
+    if flags.max_error >= 1.0 {
+        return Err(CliError::input(
+            "--max-error",
+            None,
+            format!(
+                "is a fraction (0.01 = 1 %), got {} = {} %: did you mean {}?",
+                flags.max_error,
+                flags.max_error * 100.0,
+                flags.max_error / 100.0
+            ),
+        ));
+    }
     Ok(JudgeOptions { field, max_error: flags.max_error, paper_constants: flags.paper_constants })
+}
+
+/// A fit that cannot be made, naming the columns it was made from (the commonest cause of
+/// a plane or of no ellipsoid is a wrong column).
+pub fn fit_error(samples: &input::Samples, e: magfit::Error) -> CliError {
+    CliError::input(
+        &samples.source,
+        None,
+        format!("{e} (columns {}: {})", samples.columns.join(", "), samples.column_note),
+    )
 }
 
 /// Stream lines to `path`, or to standard output when there is none, through a buffer:

@@ -29,7 +29,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let samples = input::read(&args.input.file, columns.as_ref())?;
     let points = &samples.points;
     let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
-    let fail = |e: magfit::Error| CliError::input(&samples.source, None, e.to_string());
+    let fail = |e: magfit::Error| super::fit_error(&samples, e);
     let (fitted, overall, kept) = if args.judge.keep_outliers {
         let fitted = magfit::fit(points, &fit_options).map_err(fail)?;
         let overall = judge_fit(points, Ok(fitted.clone()), &options);
@@ -86,27 +86,27 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         &[
             vec![
                 "offset".into(),
-                format!("{:.6}", cal.offset.x),
-                format!("{:.6}", cal.offset.y),
-                format!("{:.6}", cal.offset.z),
+                crate::output::sig(cal.offset.x),
+                crate::output::sig(cal.offset.y),
+                crate::output::sig(cal.offset.z),
             ],
             vec![
                 "matrix row 1".into(),
-                format!("{:.6}", m[(0, 0)]),
-                format!("{:.6}", m[(0, 1)]),
-                format!("{:.6}", m[(0, 2)]),
+                crate::output::sig(m[(0, 0)]),
+                crate::output::sig(m[(0, 1)]),
+                crate::output::sig(m[(0, 2)]),
             ],
             vec![
                 "matrix row 2".into(),
-                format!("{:.6}", m[(1, 0)]),
-                format!("{:.6}", m[(1, 1)]),
-                format!("{:.6}", m[(1, 2)]),
+                crate::output::sig(m[(1, 0)]),
+                crate::output::sig(m[(1, 1)]),
+                crate::output::sig(m[(1, 2)]),
             ],
             vec![
                 "matrix row 3".into(),
-                format!("{:.6}", m[(2, 0)]),
-                format!("{:.6}", m[(2, 1)]),
-                format!("{:.6}", m[(2, 2)]),
+                crate::output::sig(m[(2, 0)]),
+                crate::output::sig(m[(2, 1)]),
+                crate::output::sig(m[(2, 2)]),
             ],
         ],
     );
@@ -116,7 +116,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         "residual",
         &["", "value"],
         &[
-            vec!["field (mean |calibrated|)".into(), format!("{:.6}", cal.field)],
+            vec!["field (mean |calibrated|)".into(), crate::output::sig(cal.field)],
             vec!["spread of |B| before (std / mean of |raw|)".into(), pct(spread(&raw_mag))],
             vec!["residual after (RMS of |calibrated| / field − 1)".into(), pct(fitted.residual_rms)],
             vec!["predicted full-sphere error".into(), j.predicted_error.map_or("undetermined".into(), pct)],

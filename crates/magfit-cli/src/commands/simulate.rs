@@ -39,6 +39,12 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
     if !(args.field.is_finite() && args.field > 0.0) {
         return Err(bad("--field", "must be a positive number".into()));
     }
+    if !(args.inclination.is_finite() && (-90.0..=90.0).contains(&args.inclination)) {
+        return Err(bad(
+            "--inclination",
+            format!("must be between -90 and 90 degrees, got {}", args.inclination),
+        ));
+    }
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         return Err(bad("--noise", "must be zero or positive".into()));
     }

@@ -356,7 +356,16 @@ fn calibration_change(members: &[Vector3<f64>], fit: &FitResult, total: usize) -
         super::fit(&calibrated, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
     let radius_ratio = sphere.calibration.field / field;
     let moved = sphere.calibration.offset.norm() / field;
-    let main_rms = sqrt(members.iter().map(|h| radial(fit, h).powi(2)).sum::<f64>() / members.len() as f64);
+    let main_rms = sqrt(
+        members
+            .iter()
+            .map(|h| {
+                let r = radial(fit, h);
+                r * r
+            })
+            .sum::<f64>()
+            / members.len() as f64,
+    );
     // A hard-iron change leaves the Earth's field as strong as it was; a disturbance in
     // the world changes it. And a short stretch that saw a cap can put any offset on it.
     let plausible = (0.9..1.11).contains(&radius_ratio);

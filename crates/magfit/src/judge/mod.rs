@@ -284,9 +284,25 @@ fn assess(
     let (fuzzy_error, rule_firing) =
         rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
     let information = fitted.as_ref().ok().and_then(|f| f.information);
-    let predicted_error = match information {
+    let statistical = match information {
         Some(information) => information.predicted_error(),
         None => own.and_then(|c| fisher::predicted_error(samples, &c)),
+    };
+    // What a model with fewer parameters cannot represent: its calibration against the
+    // nine-parameter fit of the same samples. The prediction adds it (in quadrature: the
+    // two are independent), so that an offset-only calibration of a soft-iron sensor is
+    // not accepted for its small statistical error.
+    let lack_of_fit =
+        fitted.as_ref().ok().filter(|f| matches!(f.model, Model::Sphere | Model::Axis)).and_then(|f| {
+            let full =
+                fit(samples, &FitOptions { model: Model::Ellipsoid, refine: true, field: options.field })
+                    .ok()?;
+            let e = crate::vector_error(&f.calibration, &crate::Distortion::undone_by(&full.calibration));
+            e.is_finite().then_some((f.model, e))
+        });
+    let predicted_error = match (statistical, lack_of_fit) {
+        (Some(p), Some((_, l))) => Some(crate::math::sqrt(p * p + l * l)),
+        (p, _) => p,
     };
     let directions: Vec<Vector3<f64>> = match calibration {
         Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
@@ -304,6 +320,7 @@ fn assess(
         missing: &missing_directions,
         max_error: options.max_error,
         outliers,
+        lack_of_fit,
     });
     Judgement {
         start,

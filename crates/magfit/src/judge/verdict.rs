@@ -32,6 +32,9 @@ pub(crate) struct Evidence<'a> {
     pub missing: &'a [MissingDirection],
     pub max_error: f64,
     pub outliers: Option<&'a super::Outliers>,
+    /// The model fitted, when it has fewer parameters than the ellipsoid, and the ε its
+    /// calibration has against the ellipsoid's.
+    pub lack_of_fit: Option<(crate::fit::Model, f64)>,
 }
 
 /// A robust fit that leaves out more than this share of the samples is not trusted to
@@ -49,12 +52,27 @@ fn percent(x: f64) -> String {
 pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     let mut reasons = Vec::new();
     let mut reject = false;
-    let where_to = || match e.missing.first() {
-        Some(m) => {
+    // What to do about a large predicted error: turn the sensor where samples are missing;
+    // where none are, the cause is not coverage, and the advice says what it is.
+    let residual = e.fit.as_ref().map_or(0.0, |f| f.residual_rms);
+    let where_to = || {
+        match (e.missing.first(), e.lack_of_fit) {
+        (_, Some((model, lof))) if lof > 0.5 * e.max_error => format!(
+            "; the {} model cannot represent this sensor's soft iron (it alone leaves {}): fit --model ellipsoid",
+            model.name(),
+            percent(lof)
+        ),
+        (Some(m), _) => {
             let axis = super::coverage::axis_label(&m.direction);
             format!("; rotate the sensor so that its {axis} axis points along the Earth's field")
         }
-        None => String::from("; rotate the sensor through more orientations"),
+        (None, _) if e.coverage >= 0.9 => format!(
+            "; the data cover the sphere, so it is their noise (residual {} of the field) that limits the \
+             fit: record more samples, more slowly, away from magnets and electronics",
+            percent(residual)
+        ),
+        (None, _) => String::from("; rotate the sensor through more orientations"),
+    }
     };
     match e.fit {
         Err(err) => {
@@ -69,6 +87,16 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
                         "the data do not pin the ellipsoid down: the geometric fit finds a very different \
                          one almost as good ({reason}){}",
                         where_to()
+                    ));
+                }
+            }
+            if let Some((model, lof)) = e.lack_of_fit {
+                if lof > 0.5 * e.max_error {
+                    reasons.push(format!(
+                        "the {} model cannot represent what the nine-parameter ellipsoid finds: calibrating with \
+                         it leaves a full-sphere error of {} (included in the prediction)",
+                        model.name(),
+                        percent(lof)
                     ));
                 }
             }

@@ -1,0 +1,269 @@
+//! A new user's first hour: files shaped like what phone apps, ROS and loggers write, the
+//! saved calibration applied back, verdicts for the smaller models, outputs that do what
+//! they say, and numbers that keep their digits.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn magfit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs")
+}
+
+fn real(path: &str) -> String {
+    let p: PathBuf = [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real", path].iter().collect();
+    p.to_str().unwrap().to_string()
+}
+
+fn stdout(out: &Output) -> String {
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+/// A sphere of readings with an offset, under `header`, each row made by `row(t, x, y, z)`.
+fn write(dir: &Path, name: &str, header: &str, row: impl Fn(usize, f64, f64, f64) -> String) -> String {
+    let mut s = String::new();
+    if !header.is_empty() {
+        s.push_str(header);
+        s.push('\n');
+    }
+    for (i, u) in magfit::sphere_grid(400).iter().enumerate() {
+        let h = u * 48.0 + magfit::nalgebra::Vector3::new(12.0, -7.0, 3.0);
+        s.push_str(&row(i, h.x, h.y, h.z));
+        s.push('\n');
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, s).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn fit_json(file: &str, extra: &[&str]) -> Value {
+    serde_json::from_str(&stdout(&magfit(&[&["fit", file, "--format", "json"], extra].concat()))).unwrap()
+}
+
+#[test]
+fn columns_are_chosen_by_name_and_never_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = |i: usize| 1_711_531_763.0 + 0.066 * i as f64;
+    let cases: Vec<(String, [&str; 3])> = vec![
+        (
+            write(dir.path(), "phyphox.csv", "\"Time (s)\",\"Magnetic Field x (µT)\",\"Magnetic Field y (µT)\",\"Magnetic Field z (µT)\"", |i, x, y, z| {
+                format!("{},{x},{y},{z}", 0.01 * i as f64)
+            }),
+            ["Magnetic Field x (µT)", "Magnetic Field y (µT)", "Magnetic Field z (µT)"],
+        ),
+        (
+            write(dir.path(), "logger.csv", "Timestamp,Mag X,Mag Y,Mag Z", |i, x, y, z| format!("{},{x},{y},{z}", t(i))),
+            ["Mag X", "Mag Y", "Mag Z"],
+        ),
+        (
+            write(dir.path(), "compass.csv", "t,compass_x,compass_y,compass_z", |i, x, y, z| format!("{i},{x},{y},{z}")),
+            ["compass_x", "compass_y", "compass_z"],
+        ),
+        (
+            write(
+                dir.path(),
+                "rostopic.csv",
+                "%time,field.header.seq,field.header.stamp,field.header.frame_id,field.magnetic_field.x,field.magnetic_field.y,field.magnetic_field.z,field.magnetic_field_covariance0",
+                |i, x, y, z| format!("{},{i},{},imu,{x},{y},{z},0.0", 1_000_000 + i, 2_000_000 + i),
+            ),
+            ["field.magnetic_field.x", "field.magnetic_field.y", "field.magnetic_field.z"],
+        ),
+        (write(dir.path(), "headerless.csv", "", |i, x, y, z| format!("{},{x},{y},{z}", t(i))), ["column 2", "column 3", "column 4"]),
+    ];
+    for (file, want) in cases {
+        let v = fit_json(&file, &[]);
+        assert_eq!(v["columns"], serde_json::json!(want), "{file}");
+        assert_eq!(v["verdict"], "accept", "{file}: {}", v["reasons"]);
+        let offset: Vec<f64> = v["offset"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert!((offset[0] - 12.0).abs() < 1e-6 && (offset[1] + 7.0).abs() < 1e-6, "{file}: {offset:?}");
+        // The text says which columns and why.
+        let text = stdout(&magfit(&["fit", &file]));
+        let first = text.lines().next().unwrap();
+        assert!(first.contains(want[0]), "{first}");
+        assert!(first.contains("chosen by their names") || first.contains("skipped column 1"), "{first}");
+    }
+    // The bundled log with a unix time first: columns 2-4, and accepted.
+    let v = fit_json(&real("wagonwheel_example/data.csv"), &[]);
+    assert_eq!(v["columns"], serde_json::json!(["column 2", "column 3", "column 4"]));
+    assert!(v["column_note"].as_str().unwrap().contains("a time or sequence number"));
+    // More than three numeric readings: a guess, and it says how to choose.
+    // (an accelerometer's three axes first, moving as the sensor turns)
+    let file = write(dir.path(), "six.csv", "", |i, x, y, z| {
+        let a = i as f64 * 0.1;
+        format!("{},{},{},{x},{y},{z}", 9.8 * a.sin(), 9.8 * a.cos(), 0.3 * (2.0 * a).sin())
+    });
+    let out = magfit(&["fit", &file]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    // Here the guess took the accelerometer: the error names the columns and the way out.
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("columns column 1, column 2, column 3") && err.contains("set --columns"), "{err}");
+    let v = fit_json(&file, &["--columns", "4,5,6"]);
+    assert_eq!(v["verdict"], "accept");
+}
+
+#[test]
+fn apply_uses_the_calibrations_columns_keeps_the_rest_and_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = real("wagonwheel_example/data.csv");
+    let cal = dir.path().join("cal.json");
+    stdout(&magfit(&["fit", &file, "--columns", "2,3,4", "-o", cal.to_str().unwrap()]));
+    let out = magfit(&["apply", "--calibration", cal.to_str().unwrap(), &file]);
+    let text = stdout(&out);
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("column 1,x,y,z,magnitude"));
+    let first: Vec<f64> = lines.next().unwrap().split(',').map(|f| f.parse().unwrap()).collect();
+    assert_eq!(first[0], 1711531763.618238);
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    assert!((first[4] / v["field"].as_f64().unwrap() - 1.0).abs() < 0.1, "{first:?}");
+    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    // A calibration fitted on named columns, applied to a file without them: a named error.
+    let broad = dir.path().join("broad.json");
+    stdout(&magfit(&["fit", &real("broad_30_stationary_magnet_C/mag.csv"), "-o", broad.to_str().unwrap()]));
+    let out =
+        magfit(&["apply", "--calibration", broad.to_str().unwrap(), &real("hamagure_set1/data-set_1.csv")]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no column named 'mx_uT'") && err.contains("set --columns"), "{err}");
+    // The same sensor in nT: calibrated, with a warning about units.
+    let nt = dir.path().join("nT.csv");
+    let raw = std::fs::read_to_string(real("broad_30_stationary_magnet_C/mag.csv")).unwrap();
+    let mut s = String::from("t_s,mx_uT,my_uT,mz_uT\n");
+    for l in raw.lines().skip(1).take(2000) {
+        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        s.push_str(&format!("{},{},{},{}\n", f[0], f[1] * 1000.0, f[2] * 1000.0, f[3] * 1000.0));
+    }
+    std::fs::write(&nt, s).unwrap();
+    let out = magfit(&["apply", "--calibration", broad.to_str().unwrap(), nt.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && err.contains("are the input's units"), "{err}");
+    // A rejected calibration is applied with a warning.
+    let half = dir.path().join("half.json");
+    stdout(&magfit(&["fit", &real("hamagure_set2/data-set_2.csv"), "-o", half.to_str().unwrap()]));
+    let out =
+        magfit(&["apply", "--calibration", half.to_str().unwrap(), &real("hamagure_set2/data-set_2.csv")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && err.contains("judged REJECT"), "{err}");
+}
+
+#[test]
+fn smaller_models_are_judged_with_what_they_cannot_represent() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("soft.csv");
+    let truth = dir.path().join("truth.json");
+    stdout(&magfit(&[
+        "simulate",
+        "--soft-iron",
+        "1.3,0.7,1,0,0,0",
+        "--seed",
+        "5",
+        "-n",
+        "2000",
+        "-o",
+        data.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ]));
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let truth: magfit::Distortion = serde_json::from_value(t["distortion"].clone()).unwrap();
+    for (model, verdict) in [("sphere", "reject"), ("axis", "accept"), ("ellipsoid", "accept")] {
+        let v = fit_json(data.to_str().unwrap(), &["--model", model]);
+        let cal: magfit::Calibration = serde_json::from_value(v.clone()).unwrap();
+        let actual = magfit::vector_error(&cal, &truth);
+        let predicted = v["predicted_error"].as_f64().unwrap();
+        assert_eq!(v["verdict"], verdict, "{model}: {}", v["reasons"]);
+        // The prediction is of the size of the error the model's calibration has.
+        assert!(
+            predicted > 0.5 * actual && predicted < 3.0 * actual.max(0.002),
+            "{model}: {predicted} vs {actual}"
+        );
+        if model == "sphere" {
+            assert!(actual > 0.2 && v["reasons"].to_string().contains("cannot represent"));
+        }
+    }
+    // A soft iron with a cross term is beyond the axis model too.
+    let skew = dir.path().join("skew.csv");
+    stdout(&magfit(&[
+        "simulate",
+        "--soft-iron",
+        "1.3,0.7,1,0.1,0,0",
+        "--seed",
+        "5",
+        "-n",
+        "2000",
+        "-o",
+        skew.to_str().unwrap(),
+    ]));
+    let v = fit_json(skew.to_str().unwrap(), &["--model", "axis"]);
+    assert_eq!(v["verdict"], "reject");
+    assert!(v["reasons"].to_string().contains("fit --model ellipsoid"), "{}", v["reasons"]);
+}
+
+#[test]
+fn a_reject_at_full_coverage_names_the_noise_not_the_coverage() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("noisy.csv");
+    stdout(&magfit(&["simulate", "--noise", "6", "-n", "400", "--seed", "2", "-o", data.to_str().unwrap()]));
+    let v = fit_json(data.to_str().unwrap(), &["--keep-outliers"]);
+    assert_eq!(v["verdict"], "reject", "{}", v["reasons"]);
+    assert!(v["coverage"].as_f64().unwrap() >= 0.9);
+    let reasons = v["reasons"].to_string();
+    assert!(!reasons.contains("rotate"), "{reasons}");
+    assert!(reasons.contains("noise"), "{reasons}");
+}
+
+#[test]
+fn o_writes_the_chosen_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = real("hamagure_set1/data-set_1.csv");
+    let header = dir.path().join("mag_cal.h");
+    let out = stdout(&magfit(&["fit", &file, "--format", "c", "-o", header.to_str().unwrap()]));
+    assert!(std::fs::read_to_string(&header).unwrap().contains("static const float MAG_OFFSET[3]"));
+    assert!(out.contains("verdict"), "the summary still goes to standard output");
+    // Without --format, the extension says: .h is C, .json (or anything else) JSON.
+    let by_name = dir.path().join("other.h");
+    stdout(&magfit(&["fit", &file, "-o", by_name.to_str().unwrap()]));
+    assert!(std::fs::read_to_string(&by_name).unwrap().starts_with("/* Magnetometer calibration"));
+    let json = dir.path().join("cal.json");
+    stdout(&magfit(&["fit", &file, "-o", json.to_str().unwrap()]));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(v["offset"].is_array());
+}
+
+#[test]
+fn numbers_keep_their_digits_in_any_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let tesla = dir.path().join("tesla.csv");
+    stdout(&magfit(&[
+        "simulate",
+        "--field",
+        "0.00005",
+        "--noise",
+        "0.0000005",
+        "-n",
+        "500",
+        "-o",
+        tesla.to_str().unwrap(),
+    ]));
+    let text = stdout(&magfit(&["fit", tesla.to_str().unwrap()]));
+    let field = text.lines().find(|l| l.starts_with("field")).unwrap();
+    let value: f64 = field.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!((value / 5e-5 - 1.0).abs() < 1e-3, "{field}");
+    assert!(field.contains("e-5"), "{field}");
+    let residual = text.lines().find(|l| l.starts_with("residual")).unwrap();
+    assert!(!residual.contains("0.000000"), "{residual}");
+}
+
+#[test]
+fn flags_are_checked_and_negative_values_accepted() {
+    let out = magfit(&["fit", &real("hamagure_set1/data-set_1.csv"), "--max-error", "5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("--max-error") && err.contains("did you mean 0.05"), "{err}");
+    assert!(magfit(&["simulate", "--inclination", "-60", "-n", "20"]).status.success());
+    let out = magfit(&["simulate", "--inclination", "200", "-n", "20"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("between -90 and 90"));
+}
