@@ -88,6 +88,9 @@ pub struct InputArgs {
     /// Default: columns named x/y/z, mx/my/mz, magx/magy/magz, …, else the first three numeric.
     #[arg(long, value_name = "A,B,C")]
     pub columns: Option<String>,
+    /// Skip data lines that cannot be read (counted and reported) instead of stopping.
+    #[arg(long)]
+    pub skip_bad_lines: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

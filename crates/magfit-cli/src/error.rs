@@ -23,6 +23,16 @@ impl CliError {
         CliError { source: source.to_string(), line, message }
     }
 
+    /// The line it concerns, if any.
+    pub fn line(&self) -> Option<usize> {
+        self.line
+    }
+
+    /// What is wrong, without the source and line.
+    pub fn message(&self) -> &str {
+        &self.message
+    }
+
     /// The same error with what to do about it appended.
     pub fn with_hint(mut self, hint: &str) -> Self {
         self.message = format!("{}; {hint}", self.message);

@@ -54,6 +54,21 @@ pub struct Samples {
     pub column_note: String,
     /// The layout the rows were read with, to write them back (`apply`, `clean`).
     pub layout: Layout,
+    /// Lines left out with `--skip-bad-lines`: line number (1-based) and why.
+    pub skipped: Vec<(usize, String)>,
+}
+
+impl Samples {
+    /// One line for people about the lines skipped, if any.
+    pub fn skipped_note(&self) -> Option<String> {
+        let (line, why) = self.skipped.first()?;
+        let n = self.skipped.len();
+        Some(format!(
+            "{}: skipped {n} bad line{} (--skip-bad-lines), the first line {line}: {why}",
+            self.source,
+            if n == 1 { "" } else { "s" }
+        ))
+    }
 }
 
 /// How the data rows of a file are laid out.
@@ -94,16 +109,21 @@ pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
 }
 
 /// The data rows of a text the reader accepted, in order, without comments and
-/// surrounding blanks: one per sample it read.
-pub fn data_rows(text: &[u8]) -> impl Iterator<Item = &str> + '_ {
+/// surrounding blanks: one per sample it read (the `skipped` lines left out).
+pub fn data_rows<'a>(text: &'a [u8], skipped: &'a [(usize, String)]) -> impl Iterator<Item = &'a str> + 'a {
     let mut header = true;
+    let mut skip = skipped.iter().map(|(l, _)| *l).peekable();
     text.split(|&b| b == b'\n').enumerate().filter_map(move |(k, raw)| {
+        if skip.peek() == Some(&(k + 1)) {
+            skip.next();
+            return None;
+        }
         let line = std::str::from_utf8(clean(raw, k == 0)).ok()?;
         if line.is_empty() {
             return None;
         }
         let first = Delimiter::detect(line).fields(line).next()?;
-        if header && unquote(first).parse::<f64>().is_err() {
+        if header && as_number(first).is_none() {
             return None;
         }
         header = false;
@@ -113,6 +133,15 @@ pub fn data_rows(text: &[u8]) -> impl Iterator<Item = &str> + '_ {
 
 /// Read the samples of `path` (`-` is standard input).
 pub fn read(path: &str, columns: Option<&[Column; 3]>) -> Result<Samples, CliError> {
+    read_with(path, columns, false)
+}
+
+/// [`read`], optionally skipping the data lines that cannot be read (see [`parse_with`]).
+pub fn read_with(
+    path: &str,
+    columns: Option<&[Column; 3]>,
+    skip_bad_lines: bool,
+) -> Result<Samples, CliError> {
     let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
     let reader: Box<dyn Read> = if path == "-" {
         Box::new(std::io::stdin().lock())
@@ -127,7 +156,7 @@ pub fn read(path: &str, columns: Option<&[Column; 3]>) -> Result<Samples, CliErr
             Box::new(file)
         }
     };
-    parse(BufReader::with_capacity(1 << 16, reader), source, columns)
+    parse_with(BufReader::with_capacity(1 << 16, reader), source, columns, skip_bad_lines)
 }
 
 fn io_reason(e: &std::io::Error) -> String {
@@ -145,11 +174,11 @@ enum Delimiter {
 }
 
 impl Delimiter {
+    /// Semicolons first (the CSV of locales that write decimal commas: `-40,3;0,9;…`),
+    /// then commas; tabs and spaces alike are white space, so that a tab-separated header
+    /// over space-separated rows (or a mix within a row) reads as one layout.
     fn detect(line: &str) -> Self {
-        [',', ';', '\t']
-            .into_iter()
-            .find(|&c| line.contains(c))
-            .map_or(Delimiter::Whitespace, Delimiter::Char)
+        [';', ','].into_iter().find(|&c| line.contains(c)).map_or(Delimiter::Whitespace, Delimiter::Char)
     }
 
     fn fields(self, line: &str) -> Fields<'_> {
@@ -197,10 +226,13 @@ struct Block {
     points: Vec<[f64; 3]>,
     lines: usize,
     error: Option<(usize, String)>,
+    /// Lines skipped (1-based within the block) when bad lines are skipped.
+    skipped: Vec<(usize, String)>,
 }
 
-fn parse_block(text: &[u8], row: &RowParser) -> Block {
+fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
     let mut points = Vec::with_capacity(text.len() / 24);
+    let mut skipped = Vec::new();
     let mut lines = 0;
     for raw in text.split_inclusive(|&b| b == b'\n') {
         lines += 1;
@@ -210,10 +242,11 @@ fn parse_block(text: &[u8], row: &RowParser) -> Block {
         }
         match row.parse(line) {
             Ok(v) => points.push(v),
-            Err(message) => return Block { points, lines, error: Some((lines, message)) },
+            Err(message) if skip => skipped.push((lines, message)),
+            Err(message) => return Block { points, lines, error: Some((lines, message)), skipped },
         }
     }
-    Block { points, lines, error: None }
+    Block { points, lines, error: None, skipped }
 }
 
 /// Decodes the chosen columns of a data row.
@@ -246,10 +279,28 @@ impl RowParser {
     }
 }
 
+/// A field as a number, a decimal comma allowed: whether it is one, for the layout.
+fn as_number(field: &str) -> Option<f64> {
+    let field = unquote(field);
+    field.parse().ok().or_else(|| {
+        (field.contains(',') && !field.contains('.'))
+            .then(|| field.replacen(',', ".", 1).parse().ok())
+            .flatten()
+    })
+}
+
 /// One reading from a field (0-based column `c`), checked.
 fn value(field: &str, c: usize) -> Result<f64, String> {
     let field = unquote(field);
-    let value: f64 = field.parse().map_err(|_| format!("column {}: '{field}' is not a number", c + 1))?;
+    let value: f64 = match field.parse() {
+        Ok(v) => v,
+        // A decimal comma (`-40,3`), as semicolon-separated files from such locales write.
+        Err(_) if field.contains(',') && !field.contains('.') => field
+            .replacen(',', ".", 1)
+            .parse()
+            .map_err(|_| format!("column {}: '{field}' is not a number", c + 1))?,
+        Err(_) => return Err(format!("column {}: '{field}' is not a number", c + 1)),
+    };
     if !value.is_finite() {
         return Err(format!("column {}: value '{field}' is not finite", c + 1));
     }
@@ -268,10 +319,22 @@ fn unquote(s: &str) -> &str {
 
 /// Parse samples from a reader; `source` names it in messages.
 pub fn parse<R: BufRead>(
-    mut reader: R,
+    reader: R,
     source: String,
     columns: Option<&[Column; 3]>,
 ) -> Result<Samples, CliError> {
+    parse_with(reader, source, columns, false)
+}
+
+/// [`parse`], with `skip_bad_lines`: a data line that cannot be read is counted in
+/// [`Samples::skipped`] instead of ending the read.
+pub fn parse_with<R: BufRead>(
+    mut reader: R,
+    source: String,
+    columns: Option<&[Column; 3]>,
+    skip_bad_lines: bool,
+) -> Result<Samples, CliError> {
+    let mut skipped: Vec<(usize, String)> = Vec::new();
     let err = |line: usize, msg: String| CliError::input(&source, Some(line), msg);
     let mut bytes = Vec::new();
     let mut number = 0usize;
@@ -301,7 +364,7 @@ pub fn parse<R: BufRead>(
             let fields: Vec<&str> = delim.fields(text).collect();
             // A line of whitespace the trim does not know (a vertical tab, say) is blank.
             let Some(first) = fields.first() else { continue };
-            if first_rows.is_empty() && first.parse::<f64>().is_err() {
+            if first_rows.is_empty() && as_number(first).is_none() {
                 header = Some((number, fields.iter().map(|f| unquote(f).to_string()).collect()));
                 continue;
             }
@@ -335,7 +398,11 @@ pub fn parse<R: BufRead>(
         };
         let row = RowParser { delimiter: delim, columns: cols };
         for (line, text) in &first_rows {
-            points.push(Vector3::from(row.parse(text.as_bytes()).map_err(|m| err(*line, m))?));
+            match row.parse(text.as_bytes()) {
+                Ok(v) => points.push(Vector3::from(v)),
+                Err(m) if skip_bad_lines => skipped.push((*line, m)),
+                Err(m) => return Err(err(*line, m)),
+            }
         }
         if read == 0 {
             break None;
@@ -361,11 +428,12 @@ pub fn parse<R: BufRead>(
                 }
                 batch.push(block);
             }
-            let parsed: Vec<Block> = batch.par_iter().map(|b| parse_block(b, &row)).collect();
+            let parsed: Vec<Block> = batch.par_iter().map(|b| parse_block(b, &row, skip_bad_lines)).collect();
             for block in parsed {
                 if let Some((line, message)) = block.error {
                     return Err(err(number + line, message));
                 }
+                skipped.extend(block.skipped.into_iter().map(|(l, m)| (number + l, m)));
                 points.extend(block.points.into_iter().map(Vector3::from));
                 number += block.lines;
             }
@@ -375,7 +443,7 @@ pub fn parse<R: BufRead>(
         let msg = if header.is_some() { "header only, no samples" } else { "empty file, no samples" };
         return Err(CliError::input(&source, None, msg.to_string()));
     }
-    Ok(Samples { source, points, columns: names, column_note: note, layout })
+    Ok(Samples { source, points, columns: names, column_note: note, layout, skipped })
 }
 
 /// Data rows the column choice looks at.
@@ -481,11 +549,10 @@ fn choose_columns(
             return Ok((cols, "chosen by their names".to_string()));
         }
     }
-    let numeric: Vec<usize> =
-        (0..first_row.len()).filter(|&i| unquote(first_row[i]).parse::<f64>().is_ok()).collect();
+    let numeric: Vec<usize> = (0..first_row.len()).filter(|&i| as_number(first_row[i]).is_some()).collect();
     // A column that only increases over the first rows is a time or a sequence number.
     let increasing = |i: usize| {
-        let v: Vec<f64> = rows.iter().filter_map(|r| unquote(r.get(i)?).parse::<f64>().ok()).collect();
+        let v: Vec<f64> = rows.iter().filter_map(|r| as_number(r.get(i)?)).collect();
         v.len() >= 3 && v.windows(2).all(|w| w[1] > w[0])
     };
     let (skipped, readings): (Vec<usize>, Vec<usize>) = numeric.iter().partition(|&&i| increasing(i));

@@ -267,3 +267,46 @@ fn flags_are_checked_and_negative_values_accepted() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("between -90 and 90"));
 }
+
+#[test]
+fn parser_reads_mixed_separators_decimal_commas_and_skips_bad_lines_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    // A tab-separated header over space-separated rows.
+    let mixed = write(dir.path(), "mixed.txt", "x\ty\tz", |_, x, y, z| format!("{x} {y}\t{z}"));
+    assert_eq!(fit_json(&mixed, &[])["samples"], 400);
+    // Semicolons with decimal commas, as some locales write CSV.
+    let comma = write(dir.path(), "comma.csv", "mx;my;mz", |_, x, y, z| {
+        format!("{x:.6};{y:.6};{z:.6}").replace('.', ",")
+    });
+    let v = fit_json(&comma, &[]);
+    assert_eq!(v["columns"], serde_json::json!(["mx", "my", "mz"]));
+    assert!((v["offset"][0].as_f64().unwrap() - 12.0).abs() < 1e-4);
+    // One text line in the middle: an error naming it, with the way past it.
+    let text = std::fs::read_to_string(&mixed).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.insert(200, "error: sensor timeout");
+    let bad = dir.path().join("bad.txt");
+    std::fs::write(&bad, lines.join("\n")).unwrap();
+    let out = magfit(&["fit", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.txt:201:") && err.contains("--skip-bad-lines"), "{err}");
+    let out = magfit(&["fit", bad.to_str().unwrap(), "--skip-bad-lines", "--format", "json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("skipped 1 bad line") && err.contains("line 201"), "{err}");
+    let v: Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(v["samples"], 400);
+    // apply skips the same line and keeps the rest aligned.
+    let cal = dir.path().join("cal.json");
+    stdout(&magfit(&["fit", &mixed, "-o", cal.to_str().unwrap()]));
+    let applied = stdout(&magfit(&[
+        "apply",
+        "--calibration",
+        cal.to_str().unwrap(),
+        bad.to_str().unwrap(),
+        "--skip-bad-lines",
+    ]));
+    assert_eq!(applied.lines().count(), 1 + 400);
+    let clean = stdout(&magfit(&["apply", "--calibration", cal.to_str().unwrap(), &mixed]));
+    assert_eq!(applied, clean);
+}

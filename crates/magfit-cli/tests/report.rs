@@ -228,3 +228,18 @@ fn the_report_shows_what_was_left_out_and_where() {
     let projections = select(&kept, "figure#fig-projections svg")[0].html();
     assert_eq!(projections.matches("#EB8C00").count(), 0);
 }
+
+#[test]
+fn data_no_calibration_fits_still_get_a_report_that_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let plane = dir.path().join("plane.csv");
+    let sim = magfit(&["simulate", "--coverage", "plane", "-n", "300", "-o", plane.to_str().unwrap()]);
+    assert!(sim.status.success());
+    let (_, doc) = report(dir.path(), plane.to_str().unwrap(), &[]);
+    assert!(select(&doc, "#verdict")[0].text().collect::<String>().starts_with("REJECT"));
+    let reasons: String = select(&doc, "#reasons li").iter().map(|l| l.text().collect::<String>()).collect();
+    assert!(reasons.contains("single plane"), "{reasons}");
+    let text: String = doc.root_element().text().collect();
+    assert!(text.contains("No calibration is shown because none can be fitted"), "{text}");
+    assert_eq!(select(&doc, "figure#fig-projections svg").len(), 1);
+}

@@ -18,14 +18,13 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
     let given = super::columns(&args.input)?;
     let columns = given.clone().or_else(|| recorded.clone().map(|(c, _)| c));
     let (source, bytes) = input::read_text(&args.input.file)?;
-    let samples = input::parse(&bytes[..], source.clone(), columns.as_ref()).map_err(|e| {
-        match (&given, &recorded) {
+    let samples = input::parse_with(&bytes[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)
+        .map_err(|e| match (&given, &recorded) {
             (None, Some((_, names))) => e.with_hint(&format!(
                 "{name} was fitted on columns {names}: set --columns to apply it to others"
             )),
             _ => e,
-        }
-    })?;
+        })?;
     if doc["verdict"] == "reject" {
         let why = doc["reasons"][0].as_str().unwrap_or("see its reasons");
         eprintln!(
@@ -61,7 +60,7 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             .collect();
         head.extend(["x", "y", "z", "magnitude"].map(String::from));
         writeln!(out, "{}", head.join(","))?;
-        let rows = input::data_rows(&bytes);
+        let rows = input::data_rows(&bytes, &samples.skipped);
         for (p, row) in samples.points.iter().zip(rows) {
             let c = cal.apply(p);
             if !others.is_empty() {

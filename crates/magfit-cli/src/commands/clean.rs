@@ -19,7 +19,7 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
         std::fs::File::open(path).and_then(|mut f| f.read_to_end(&mut text))
     };
     read.map_err(|e| CliError::input(&source, None, format!("cannot read: {e}")))?;
-    let samples = input::parse(&text[..], source.clone(), columns.as_ref())?;
+    let samples = input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
     let robust = fit_robust(
         &samples.points,
         &FitOptions { field: args.field, ..FitOptions::default() },

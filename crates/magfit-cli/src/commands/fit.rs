@@ -1,15 +1,13 @@
 use crate::args::{FitArgs, FitFormat, ModelArg};
 use crate::error::CliError;
-use crate::input;
 use crate::output::FitReport;
 use magfit::fit::robust::{fit_robust, RobustOptions};
 use magfit::judge::{judge_fit, judge_robust};
 use magfit::{FitOptions, Model};
 
 pub fn run(args: &FitArgs) -> Result<String, CliError> {
-    let columns = super::columns(&args.input)?;
     let judge_options = super::judge_options(&args.judge, args.field)?;
-    let samples = input::read(&args.input.file, columns.as_ref())?;
+    let samples = super::read_input(&args.input)?;
     let options = FitOptions {
         model: match args.model {
             ModelArg::Sphere => Model::Sphere,

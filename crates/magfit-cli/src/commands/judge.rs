@@ -1,6 +1,5 @@
 use crate::args::{Format, JudgeArgs};
 use crate::error::CliError;
-use crate::input;
 use crate::output::{JudgeReport, JudgementJson};
 use magfit::fit::robust::{fit_robust, RobustOptions};
 use magfit::judge::{judge_fit, judge_robust, Verdict};
@@ -8,12 +7,11 @@ use magfit::FitOptions;
 
 /// Returns the output and whether the overall verdict is accept.
 pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
-    let columns = super::columns(&args.input)?;
     let options = super::judge_options(&args.judge, args.field)?;
     if args.window == Some(0) {
         return Err(CliError::input("--window", None, "must be at least 1".into()));
     }
-    let samples = input::read(&args.input.file, columns.as_ref())?;
+    let samples = super::read_input(&args.input)?;
     let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
     let (overall, inliers) = if args.judge.keep_outliers {
         (judge_fit(&samples.points, magfit::fit(&samples.points, &fit_options), &options), None)

@@ -1,6 +1,5 @@
 use crate::args::ReportArgs;
 use crate::error::CliError;
-use crate::input;
 use crate::output::{pct, verdict_word, JudgementJson};
 use crate::plot::{self, Mark, Panel, Series};
 use crate::report::{escape, Html};
@@ -21,23 +20,29 @@ fn spread(v: &[f64]) -> f64 {
 }
 
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
-    let columns = super::columns(&args.input)?;
     let options = super::judge_options(&args.judge, args.field)?;
     if args.window == Some(0) {
         return Err(CliError::input("--window", None, "must be at least 1".into()));
     }
-    let samples = input::read(&args.input.file, columns.as_ref())?;
+    let samples = super::read_input(&args.input)?;
     let points = &samples.points;
     let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
-    let fail = |e: magfit::Error| super::fit_error(&samples, e);
-    let (fitted, overall, kept) = if args.judge.keep_outliers {
-        let fitted = magfit::fit(points, &fit_options).map_err(fail)?;
-        let overall = judge_fit(points, Ok(fitted.clone()), &options);
-        (fitted, overall, vec![true; points.len()])
+    let fitted = if args.judge.keep_outliers {
+        magfit::fit(points, &fit_options).map(|f| (f, None))
     } else {
-        let robust = fit_robust(points, &fit_options, &RobustOptions::default()).map_err(fail)?;
-        let kept = robust.inliers.clone();
-        (robust.fit.clone(), judge_robust(points, Ok(robust), &options), kept)
+        fit_robust(points, &fit_options, &RobustOptions::default()).map(|r| (r.fit.clone(), Some(r)))
+    };
+    // Data that cannot be fitted are the data a user most needs to look at.
+    let (fitted, robust) = match fitted {
+        Ok(f) => f,
+        Err(e) => return unfittable(args, &samples, e, &options),
+    };
+    let (overall, kept) = match robust {
+        None => (judge_fit(points, Ok(fitted.clone()), &options), vec![true; points.len()]),
+        Some(r) => {
+            let kept = r.inliers.clone();
+            (judge_robust(points, Ok(r), &options), kept)
+        }
     };
     let cal = fitted.calibration;
     let windows = match args.window {
@@ -337,4 +342,61 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         }
     }
     Ok(format!("{}: {} — wrote {}\n", samples.source, verdict_word(overall.verdict), args.output.display()))
+}
+
+/// The report of data no calibration can be fitted to: the verdict and why, and the raw
+/// samples as they are, so that the user sees what went wrong.
+fn unfittable(
+    args: &ReportArgs,
+    samples: &crate::input::Samples,
+    error: magfit::Error,
+    options: &magfit::judge::JudgeOptions,
+) -> Result<String, CliError> {
+    let points = &samples.points;
+    let overall = judge_fit(points, Err(error.clone()), options);
+    let j = JudgementJson::new(&overall);
+    let mut html = Html::new(&format!("magfit report: {}", samples.source));
+    let mut v = format!(
+        "<div id=\"verdict\" class=\"verdict reject\">{} — {} samples of {}</div>\n<ul id=\"reasons\">",
+        verdict_word(overall.verdict),
+        points.len(),
+        escape(&samples.source)
+    );
+    for r in &j.reasons {
+        let _ = write!(v, "<li>{}</li>", escape(r));
+    }
+    v.push_str("</ul>");
+    html.raw(&v);
+    html.section("calibration", "No calibration");
+    html.text(&format!(
+        "No calibration is shown because none can be fitted to these samples: {error}. They were read from the columns {} ({}).",
+        samples.columns.join(", "),
+        samples.column_note
+    ));
+    html.section("projections", "Raw samples");
+    let panels: Vec<Panel> = [(0, 1, "xy"), (1, 2, "yz"), (0, 2, "xz")]
+        .into_iter()
+        .map(|(i, k, name)| Panel {
+            title: format!("raw, {name}"),
+            points: points.iter().map(|h| (h[i], h[k])).collect(),
+            rejected: Vec::new(),
+            outline: Vec::new(),
+            colour: RGBColor(200, 40, 40),
+        })
+        .collect();
+    let svg = plot::projections(&panels, 3);
+    html.figure("fig-projections", &svg, "The raw samples in the three projections: a turn about one axis shows as a line or a circle in one of them.");
+    let text = html.finish();
+    super::write_file(&args.output, &text)?;
+    if let Some(dir) = &args.svg {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::input(&dir.display().to_string(), None, format!("cannot create: {e}")))?;
+        super::write_file(&dir.join("projections.svg"), &svg)?;
+    }
+    Ok(format!(
+        "{}: {} — wrote {} (no calibration: {error})\n",
+        samples.source,
+        verdict_word(overall.verdict),
+        args.output.display()
+    ))
 }
