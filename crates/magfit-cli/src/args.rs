@@ -35,8 +35,8 @@ pub enum Command {
     Judge(JudgeArgs),
     /// Rerun the paper's experiment (section 4) on simulated data with a known truth.
     #[command(after_help = concat!(
-        "Example:\n  magfit experiment --seed 1 --out experiment/\n\n",
-        "Writes experiment.json, experiment.csv and fig5.svg to --out.\n\n",
+        "Example:\n  magfit experiment --seed 1 -o experiment/\n\n",
+        "Writes experiment.json, experiment.csv and fig5.svg to -o (also spelled --out).\n\n",
         "Exit codes: 0 success; 2 bad arguments or an unwritable directory."
     ))]
     Experiment(ExperimentArgs),
@@ -141,6 +141,10 @@ pub struct FitArgs {
     /// text summary still goes to standard output.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// A simulated truth (`magfit simulate --truth`): also print the fit's full-sphere error
+    /// ε against it, and in degrees of heading.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
     #[command(flatten)]
     pub judge: JudgeFlags,
 }
@@ -206,7 +210,7 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Directory for experiment.json, experiment.csv and fig5.svg (created if missing).
-    #[arg(long, value_name = "DIR", default_value = ".")]
+    #[arg(short, long = "output", visible_alias = "out", value_name = "DIR", default_value = ".")]
     pub out: PathBuf,
     #[command(flatten)]
     pub judge: JudgeFlags,

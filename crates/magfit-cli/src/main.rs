@@ -2,13 +2,29 @@
 //! results become output, errors become one line and an exit code.
 
 use clap::Parser;
+
 use magfit_cli::error::{EXIT_ERROR, EXIT_OK, EXIT_REJECT};
 use magfit_cli::{args, commands, terminal};
 use std::io::Write;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let cli = args::Cli::parse();
+    // Argument errors as every other error: one `magfit: error:` line, then the usage.
+    let cli = match args::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            let rendered = e.render().to_string();
+            let mut lines = rendered.lines();
+            let first = lines.next().unwrap_or("bad arguments").trim_start_matches("error: ");
+            let label = terminal::stderr_paint("magfit: error:", terminal::Colour::Red);
+            eprintln!("{label} {first}");
+            for line in lines.filter(|l| !l.trim().is_empty()) {
+                eprintln!("{line}");
+            }
+            return ExitCode::from(EXIT_ERROR);
+        }
+    };
     let result = match &cli.command {
         args::Command::Fit(a) => commands::fit::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Apply(a) => commands::apply::run(a).map(|t| (t, EXIT_OK)),

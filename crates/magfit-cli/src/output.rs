@@ -165,9 +165,9 @@ impl FitReport {
         );
         let _ = writeln!(
             s,
-            " * Residual: {:.3} % of the field RMS. Verdict on the data: {:?}.",
+            " * Residual: {:.3} % of the field RMS. Verdict on the data: {}.",
             self.residual_rms * 100.0,
-            self.verdict
+            verdict_word(self.verdict)
         );
         let _ = writeln!(s, " *");
         let _ = writeln!(s, " * Apply to each raw reading r[3]:");
@@ -201,9 +201,9 @@ impl FitReport {
         );
         let _ = writeln!(
             s,
-            "// Units: those of the input. Residual {:.3} % of the field RMS; verdict on the data: {:?}.",
+            "// Units: those of the input. Residual {:.3} % of the field RMS; verdict on the data: {}.",
             self.residual_rms * 100.0,
-            self.verdict
+            verdict_word(self.verdict)
         );
         let _ = writeln!(
             s,

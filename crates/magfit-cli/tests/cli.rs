@@ -446,7 +446,7 @@ fn experiment_writes_its_table_and_figure() {
         svg.starts_with("<svg") && svg.contains("information-based") && svg.trim_end().ends_with("</svg>")
     );
     // Deterministic for a seed.
-    let again = magfit(&["experiment", "--seed", "2", "--out", dir.path().to_str().unwrap()]);
+    let again = magfit(&["experiment", "--seed", "2", "-o", dir.path().to_str().unwrap()]);
     assert_eq!(out.stdout, again.stdout);
 }
 

@@ -310,3 +310,45 @@ fn parser_reads_mixed_separators_decimal_commas_and_skips_bad_lines_when_asked()
     let clean = stdout(&magfit(&["apply", "--calibration", cal.to_str().unwrap(), &mixed]));
     assert_eq!(applied, clean);
 }
+
+#[test]
+fn argument_errors_are_one_magfit_line_then_the_usage() {
+    let out = magfit(&["fit", "--bogus"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let mut lines = err.lines();
+    assert!(lines.next().unwrap().starts_with("magfit: error: unexpected argument '--bogus'"), "{err}");
+    assert!(err.contains("Usage: magfit fit"), "{err}");
+    // -o is "write the output here" everywhere; experiment keeps --out as an alias.
+    let dir = tempfile::tempdir().unwrap();
+    assert!(magfit(&["experiment", "--seed", "3", "-o", dir.path().to_str().unwrap()]).status.success());
+    assert!(dir.path().join("experiment.json").exists());
+}
+
+#[test]
+fn fit_against_a_simulated_truth_and_one_spelling_of_the_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, truth) = (dir.path().join("w.csv"), dir.path().join("truth.json"));
+    stdout(&magfit(&[
+        "simulate",
+        "--coverage",
+        "walk",
+        "--random-distortion",
+        "--seed",
+        "3",
+        "-n",
+        "3000",
+        "-o",
+        data.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ]));
+    let text = stdout(&magfit(&["fit", data.to_str().unwrap(), "--truth", truth.to_str().unwrap()]));
+    let line = text.lines().find(|l| l.starts_with("vs truth")).expect("a vs truth line");
+    let e: f64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+    assert!(e > 0.0 && e < 0.5, "{line}");
+    assert!(line.contains("° of heading"), "{line}");
+    // The verdict reads the same in the text and in the generated code.
+    let c = stdout(&magfit(&["fit", data.to_str().unwrap(), "--format", "c"]));
+    assert!(c.contains("Verdict on the data: ACCEPT") && text.contains("verdict   ACCEPT"), "{c}");
+}

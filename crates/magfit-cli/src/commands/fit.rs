@@ -35,13 +35,24 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         FitFormat::C => report.c_header(),
         FitFormat::Rust => report.rust_source(),
     };
+    let against = match &args.truth {
+        Some(path) => Some(truth_line(path, &fit.calibration)?),
+        None => None,
+    };
+    let with_truth = |text: String| match &against {
+        Some(line) => text + line,
+        None => text,
+    };
     match &args.output {
         Some(path) => {
             let format = args.format.unwrap_or_else(|| format_of(path));
             super::write_file(path, &render(format))?;
-            Ok(report.text())
+            Ok(with_truth(report.text()))
         }
-        None => Ok(render(args.format.unwrap_or(FitFormat::Text))),
+        None => match args.format.unwrap_or(FitFormat::Text) {
+            FitFormat::Text => Ok(with_truth(report.text())),
+            other => Ok(render(other)),
+        },
     }
 }
 
@@ -53,4 +64,23 @@ fn format_of(path: &std::path::Path) -> FitFormat {
         Some("txt") => FitFormat::Text,
         _ => FitFormat::Json,
     }
+}
+
+/// `vs truth` for a simulated truth file: ε and the heading error it means.
+fn truth_line(path: &std::path::Path, calibration: &magfit::Calibration) -> Result<String, CliError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::input(&name, None, format!("cannot read: {e}")))?;
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| CliError::input(&name, Some(e.line()), format!("not a truth file: {e}")))?;
+    let truth: magfit::Distortion = serde_json::from_value(doc["distortion"].clone())
+        .map_err(|e| CliError::input(&name, None, format!("not a truth file (its distortion): {e}")))?;
+    let e = magfit::vector_error(calibration, &truth);
+    // A vector error ε tilts the horizontal field by about ε / cos(inclination) radians.
+    let inclination = doc["inclination_deg"].as_f64().unwrap_or(0.0);
+    let heading = (e / inclination.to_radians().cos().abs().max(1e-3)).to_degrees();
+    Ok(format!(
+        "vs truth  ε {} against {name}: about {heading:.2}° of heading at its inclination of {inclination}°\n",
+        crate::output::pct(e)
+    ))
 }
