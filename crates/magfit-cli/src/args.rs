@@ -116,6 +116,45 @@ pub enum FitFormat {
     C,
     /// Rust constants.
     Rust,
+    /// An ArduPilot parameter file (COMPASS_OFS_*, COMPASS_DIA_*, COMPASS_ODI_*, in
+    /// milligauss; needs --units).
+    Ardupilot,
+    /// PX4 parameters in QGroundControl's file format (CAL_MAG0_*OFF, *SCALE, *ODIAG, in
+    /// gauss; needs --units).
+    Px4,
+}
+
+/// The units of the input, for outputs whose firmware expects its own.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Units {
+    /// Microtesla.
+    #[value(name = "uT")]
+    Microtesla,
+    /// Nanotesla.
+    #[value(name = "nT")]
+    Nanotesla,
+    /// Tesla.
+    #[value(name = "T")]
+    Tesla,
+    /// Gauss.
+    #[value(name = "gauss")]
+    Gauss,
+    /// Milligauss.
+    #[value(name = "mG")]
+    Milligauss,
+}
+
+impl Units {
+    /// Gauss per input unit.
+    pub fn gauss(self) -> f64 {
+        match self {
+            Units::Microtesla => 0.01,
+            Units::Nanotesla => 1e-5,
+            Units::Tesla => 1e4,
+            Units::Gauss => 1.0,
+            Units::Milligauss => 1e-3,
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -141,6 +180,10 @@ pub struct FitArgs {
     /// text summary still goes to standard output.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// The input's units: uT, nT, T, gauss or mG (needed for --format ardupilot and px4,
+    /// whose firmware expects milligauss and gauss).
+    #[arg(long, value_enum)]
+    pub units: Option<Units>,
     /// A simulated truth (`magfit simulate --truth`): also print the fit's full-sphere error
     /// ε against it, and in degrees of heading.
     #[arg(long, value_name = "FILE")]

@@ -188,6 +188,65 @@ impl FitReport {
         s
     }
 
+    /// An ArduPilot parameter file. ArduPilot corrects a reading `m` (milligauss) as
+    /// `m += COMPASS_OFS; m = M · m` with `M` symmetric, diagonal COMPASS_DIA and
+    /// off-diagonal COMPASS_ODI = (xy, xz, yz) (`AP_Compass_Backend::correct_field`):
+    /// so `OFS = −offset` in milligauss and `M` is magfit's matrix, which keeps the units.
+    pub fn ardupilot_params(&self, gauss_per_unit: f64) -> String {
+        let mg = gauss_per_unit * 1000.0;
+        let m = &self.matrix;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}). Units: milligauss.",
+            env!("CARGO_PKG_VERSION"),
+            comment_safe(&self.source),
+            self.samples,
+            verdict_word(self.verdict)
+        );
+        for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            let _ = writeln!(s, "COMPASS_OFS_{axis},{}", pfloat(-self.offset[k] * mg));
+        }
+        for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            let _ = writeln!(s, "COMPASS_DIA_{axis},{}", pfloat(m[k][k]));
+        }
+        for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
+            let _ = writeln!(s, "COMPASS_ODI_{axis},{}", pfloat(m[i][j]));
+        }
+        s
+    }
+
+    /// PX4 parameters in QGroundControl's parameter file format (vehicle, component, name,
+    /// value, type 9 = float). PX4 corrects a reading `m` (gauss) as `S · (m − OFF)` with
+    /// `S` symmetric, diagonal CAL_MAG0_{X,Y,Z}SCALE and off-diagonal CAL_MAG0_{X,Y,Z}ODIAG
+    /// = (xy, xz, yz) (`calibration::Magnetometer`): `OFF = offset` in gauss, `S` the matrix.
+    pub fn px4_params(&self, gauss_per_unit: f64) -> String {
+        let m = &self.matrix;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}). Units: gauss.",
+            env!("CARGO_PKG_VERSION"),
+            comment_safe(&self.source),
+            self.samples,
+            verdict_word(self.verdict)
+        );
+        let _ = writeln!(s, "# Vehicle-Id\tComponent-Id\tName\tValue\tType");
+        let mut param = |name: String, value: f64| {
+            let _ = writeln!(s, "1\t1\t{name}\t{}\t9", pfloat(value));
+        };
+        for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            param(format!("CAL_MAG0_{axis}OFF"), self.offset[k] * gauss_per_unit);
+        }
+        for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            param(format!("CAL_MAG0_{axis}SCALE"), m[k][k]);
+        }
+        for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
+            param(format!("CAL_MAG0_{axis}ODIAG"), m[i][j]);
+        }
+        s
+    }
+
     /// Rust constants for a firmware.
     pub fn rust_source(&self) -> String {
         let mut s = String::new();
@@ -266,6 +325,13 @@ impl FitReport {
 /// A C `float` literal with the precision a float holds.
 fn cfloat(x: f64) -> String {
     format!("{x:.9e}f")
+}
+
+/// A parameter value: as many digits as a float holds, no exponent the tools cannot read.
+fn pfloat(x: f64) -> String {
+    let s = format!("{x:.9}");
+    let s = s.trim_end_matches('0');
+    s.strip_suffix('.').unwrap_or(s).to_string()
 }
 
 /// A Rust `f32` literal.

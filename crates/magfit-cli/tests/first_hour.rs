@@ -352,3 +352,70 @@ fn fit_against_a_simulated_truth_and_one_spelling_of_the_verdict() {
     let c = stdout(&magfit(&["fit", data.to_str().unwrap(), "--format", "c"]));
     assert!(c.contains("Verdict on the data: ACCEPT") && text.contains("verdict   ACCEPT"), "{c}");
 }
+
+/// ArduPilot and PX4 parameters, applied the way each firmware applies them, calibrate as
+/// `magfit apply` does (in the firmware's units).
+#[test]
+fn ardupilot_and_px4_parameters_calibrate_as_magfit_does() {
+    use magfit::nalgebra::{Matrix3, Vector3};
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("uT.csv");
+    stdout(&magfit(&[
+        "simulate",
+        "--random-distortion",
+        "--seed",
+        "8",
+        "-n",
+        "1000",
+        "-o",
+        data.to_str().unwrap(),
+    ]));
+    let data = data.to_str().unwrap();
+    let cal: magfit::Calibration = serde_json::from_value(fit_json(data, &[])).unwrap();
+    let samples = magfit_cli::input::read(data, None).unwrap().points;
+    let params = |format: &str| -> std::collections::HashMap<String, f64> {
+        stdout(&magfit(&["fit", data, "--format", format, "--units", "uT"]))
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| {
+                let f: Vec<&str> =
+                    if format == "px4" { l.split('\t').collect() } else { l.split(',').collect() };
+                let (name, value) = if format == "px4" { (f[2], f[3]) } else { (f[0], f[1]) };
+                (name.to_string(), value.parse().unwrap())
+            })
+            .collect()
+    };
+    let symmetric =
+        |d: [f64; 3], o: [f64; 3]| Matrix3::new(d[0], o[0], o[1], o[0], d[1], o[2], o[1], o[2], d[2]);
+    // ArduPilot, milligauss (1 µT = 10 mG): m += OFS; m = M m.
+    let p = params("ardupilot");
+    let get =
+        |p: &std::collections::HashMap<String, f64>, k: &str| *p.get(k).unwrap_or_else(|| panic!("{k}"));
+    let ofs = Vector3::new(get(&p, "COMPASS_OFS_X"), get(&p, "COMPASS_OFS_Y"), get(&p, "COMPASS_OFS_Z"));
+    let m = symmetric(
+        [get(&p, "COMPASS_DIA_X"), get(&p, "COMPASS_DIA_Y"), get(&p, "COMPASS_DIA_Z")],
+        [get(&p, "COMPASS_ODI_X"), get(&p, "COMPASS_ODI_Y"), get(&p, "COMPASS_ODI_Z")],
+    );
+    // PX4, gauss (1 µT = 0.01 G): S (m − OFF).
+    let q = params("px4");
+    let off = Vector3::new(get(&q, "CAL_MAG0_XOFF"), get(&q, "CAL_MAG0_YOFF"), get(&q, "CAL_MAG0_ZOFF"));
+    let s = symmetric(
+        [get(&q, "CAL_MAG0_XSCALE"), get(&q, "CAL_MAG0_YSCALE"), get(&q, "CAL_MAG0_ZSCALE")],
+        [get(&q, "CAL_MAG0_XODIAG"), get(&q, "CAL_MAG0_YODIAG"), get(&q, "CAL_MAG0_ZODIAG")],
+    );
+    for h in samples.iter().step_by(37) {
+        let ours = cal.apply(h);
+        let ardupilot = m * (h * 10.0 + ofs);
+        let px4 = s * (h * 0.01 - off);
+        assert!(
+            (ardupilot - ours * 10.0).norm() < 1e-5 * (ours.norm() * 10.0),
+            "{ardupilot} vs {}",
+            ours * 10.0
+        );
+        assert!((px4 - ours * 0.01).norm() < 1e-6 * (ours.norm() * 0.01), "{px4} vs {}", ours * 0.01);
+    }
+    // Without units there are no such parameters.
+    let out = magfit(&["fit", data, "--format", "ardupilot"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--units"));
+}

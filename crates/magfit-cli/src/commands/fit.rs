@@ -29,11 +29,24 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         (fit, judge_robust(&samples.points, Ok(robust), &judge_options))
     };
     let report = FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
+    let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
+    let gauss = match (format, args.units) {
+        (FitFormat::Ardupilot | FitFormat::Px4, None) => return Err(CliError::input(
+            "--units",
+            None,
+            "ArduPilot's and PX4's parameters have units of their own (milligauss, gauss): say the input's, \
+                 e.g. --units uT"
+                .into(),
+        )),
+        (_, units) => units.map_or(1.0, |u| u.gauss()),
+    };
     let render = |format: FitFormat| match format {
         FitFormat::Text => report.text(),
         FitFormat::Json => report.json(),
         FitFormat::C => report.c_header(),
         FitFormat::Rust => report.rust_source(),
+        FitFormat::Ardupilot => report.ardupilot_params(gauss),
+        FitFormat::Px4 => report.px4_params(gauss),
     };
     let against = match &args.truth {
         Some(path) => Some(truth_line(path, &fit.calibration)?),
@@ -45,11 +58,10 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
     };
     match &args.output {
         Some(path) => {
-            let format = args.format.unwrap_or_else(|| format_of(path));
             super::write_file(path, &render(format))?;
             Ok(with_truth(report.text()))
         }
-        None => match args.format.unwrap_or(FitFormat::Text) {
+        None => match format {
             FitFormat::Text => Ok(with_truth(report.text())),
             other => Ok(render(other)),
         },
@@ -62,6 +74,8 @@ fn format_of(path: &std::path::Path) -> FitFormat {
         Some("h" | "c" | "hpp") => FitFormat::C,
         Some("rs") => FitFormat::Rust,
         Some("txt") => FitFormat::Text,
+        Some("param" | "parm") => FitFormat::Ardupilot,
+        Some("params") => FitFormat::Px4,
         _ => FitFormat::Json,
     }
 }
