@@ -471,10 +471,15 @@ fn judgement_text(
     reasons: &[String],
     missing: &[MissingJson],
 ) {
+    // ε tilts the horizontal field by about ε radians where the field is horizontal, and
+    // by ε / cos(inclination) elsewhere: the figure is the least heading error it means.
+    let heading = predicted
+        .filter(|p| *p < 1.0)
+        .map_or(String::new(), |p| format!(" (≥ {:.2}° of heading)", p.to_degrees()));
     let predicted = predicted.map_or("undetermined".to_string(), pct);
     let _ = writeln!(
         s,
-        "error     predicted {predicted}   fuzzy {}   coverage {:.0} %",
+        "error     predicted {predicted}{heading}   fuzzy {}   coverage {:.0} %",
         pct(fuzzy),
         coverage * 100.0
     );

@@ -197,7 +197,14 @@ pub fn coverage_map(occupied: &[bool], points: &[(f64, f64)], marks: &[Mark]) ->
 /// Histograms of |B| / mean |B| before and after calibration.
 pub fn magnitude_histogram(before: &[f64], after: &[f64]) -> String {
     const BINS: usize = 60;
-    let (lo, hi) = (0.5, 1.5);
+    // The range the data take (1st to 99th percentile of both, padded), not a fixed one:
+    // a calibrated sensor within ±3 % would otherwise fill two bins.
+    let mut all: Vec<f64> = before.iter().chain(after).copied().filter(|x| x.is_finite()).collect();
+    all.sort_by(f64::total_cmp);
+    let pick = |q: f64| all.get(((all.len().saturating_sub(1)) as f64 * q) as usize).copied().unwrap_or(1.0);
+    let (p1, p99) = (pick(0.01), pick(0.99));
+    let pad = 0.1 * (p99 - p1).max(1e-3);
+    let (lo, hi) = (p1 - pad, p99 + pad);
     let count = |v: &[f64]| {
         let mut c = vec![0usize; BINS];
         for &x in v {

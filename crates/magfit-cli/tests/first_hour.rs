@@ -419,3 +419,57 @@ fn ardupilot_and_px4_parameters_calibrate_as_magfit_does() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--units"));
 }
+
+/// Every flag the documentation names exists, and every flag a subcommand has is documented.
+#[test]
+fn help_and_the_documentation_agree_on_the_flags() {
+    let root: PathBuf = [env!("CARGO_MANIFEST_DIR"), "..", ".."].iter().collect();
+    let mut docs = std::fs::read_to_string(root.join("README.md")).unwrap();
+    for entry in std::fs::read_dir(root.join("docs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "md") {
+            docs.push_str(&std::fs::read_to_string(path).unwrap());
+        }
+    }
+    let flags = |text: &str| -> std::collections::BTreeSet<String> {
+        let mut out = std::collections::BTreeSet::new();
+        let bytes = text.as_bytes();
+        for (i, _) in text.match_indices("--") {
+            let before = if i == 0 { b' ' } else { bytes[i - 1] };
+            if before.is_ascii_alphanumeric() || before == b'-' {
+                continue;
+            }
+            let name: String =
+                text[i + 2..].chars().take_while(|c| c.is_ascii_lowercase() || *c == '-').collect();
+            if name.len() > 1 && !name.ends_with('-') {
+                out.insert(format!("--{name}"));
+            }
+        }
+        out
+    };
+    let mut known = std::collections::BTreeSet::new();
+    let subcommands =
+        ["fit", "apply", "judge", "clean", "report", "simulate", "evaluate", "experiment", "tune-fuzzy"];
+    for sub in subcommands {
+        let help = stdout(&magfit(&[sub, "--help"]));
+        let own = flags(&help);
+        for f in &own {
+            if f != "--help" && f != "--version" && f != "--out" {
+                assert!(
+                    docs.contains(f.as_str()),
+                    "`magfit {sub} {f}` is in --help but not in README or docs/"
+                );
+            }
+        }
+        known.extend(own);
+    }
+    // Cargo's and other tools' flags that the documentation quotes.
+    let outside =
+        ["--release", "--workspace", "--path", "--bench", "--example", "--edition", "--no-deps", "--locked"];
+    for f in flags(&docs) {
+        assert!(
+            known.contains(&f) || outside.contains(&f.as_str()),
+            "the documentation names {f}, which no subcommand has"
+        );
+    }
+}

@@ -48,13 +48,29 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         FitFormat::Ardupilot => report.ardupilot_params(gauss),
         FitFormat::Px4 => report.px4_params(gauss),
     };
+    // With units, whether the field is the Earth's (22–67 µT) or something else.
+    let plausibility = args.units.map(|u| {
+        let microtesla = fit.calibration.field * u.gauss() * 100.0;
+        if (22.0..=67.0).contains(&microtesla) {
+            format!("field     {} µT: within the Earth's 22–67 µT\n", crate::output::sig(microtesla))
+        } else {
+            format!(
+                "note      the field is {} µT in the units given, outside the Earth's 22–67 µT: check --units, \
+                 or a magnet or steel near the sensor\n",
+                crate::output::sig(microtesla)
+            )
+        }
+    });
     let against = match &args.truth {
         Some(path) => Some(truth_line(path, &fit.calibration)?),
         None => None,
     };
-    let with_truth = |text: String| match &against {
-        Some(line) => text + line,
-        None => text,
+    let with_truth = |text: String| {
+        let text = text + plausibility.as_deref().unwrap_or("");
+        match &against {
+            Some(line) => text + line,
+            None => text,
+        }
     };
     match &args.output {
         Some(path) => {
