@@ -122,6 +122,9 @@ pub enum FitFormat {
     /// PX4 parameters in QGroundControl's file format (CAL_MAG0_*OFF, *SCALE, *ODIAG, in
     /// gauss; needs --units).
     Px4,
+    /// ROS 2 parameters for the phidgets_spatial driver (cc_mag_field, cc_offset*,
+    /// cc_gain*, cc_t*, in gauss; needs --units).
+    Ros,
 }
 
 /// The units of the input, for outputs whose firmware expects its own.

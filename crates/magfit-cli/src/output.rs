@@ -247,6 +247,37 @@ impl FitReport {
         s
     }
 
+    /// ROS 2 parameters (YAML) for the `phidgets_spatial` driver, which hands them to the
+    /// Phidget's compass correction: `x' = F·(g0 (x − o0) + T0 (y − o1) + T1 (z − o2))`,
+    /// `y' = F·(T2 (x − o0) + g1 (y − o1) + T3 (z − o2))`, `z' = F·(T4 (x − o0) + T5 (y − o1)
+    /// + g2 (z − o2))` in gauss (libphidget22's `getCorrectedField`): `F` the field, `o` the
+    /// offset, the gains and `T` the matrix divided by `F`, row by row.
+    pub fn ros_params(&self, gauss_per_unit: f64) -> String {
+        let f = self.field * gauss_per_unit;
+        let m = |i: usize, j: usize| self.matrix[i][j] / f;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}), for phidgets_spatial. Units: gauss.",
+            env!("CARGO_PKG_VERSION"),
+            comment_safe(&self.source),
+            self.samples,
+            verdict_word(self.verdict)
+        );
+        let _ = writeln!(s, "/**:\n  ros__parameters:");
+        let _ = writeln!(s, "    cc_mag_field: {}", pfloat(f));
+        for k in 0..3 {
+            let _ = writeln!(s, "    cc_offset{k}: {}", pfloat(self.offset[k] * gauss_per_unit));
+        }
+        for k in 0..3 {
+            let _ = writeln!(s, "    cc_gain{k}: {}", pfloat(m(k, k)));
+        }
+        for (k, (i, j)) in [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)].into_iter().enumerate() {
+            let _ = writeln!(s, "    cc_t{k}: {}", pfloat(m(i, j)));
+        }
+        s
+    }
+
     /// Rust constants for a firmware.
     pub fn rust_source(&self) -> String {
         let mut s = String::new();

@@ -353,10 +353,10 @@ fn fit_against_a_simulated_truth_and_one_spelling_of_the_verdict() {
     assert!(c.contains("Verdict on the data: ACCEPT") && text.contains("verdict   ACCEPT"), "{c}");
 }
 
-/// ArduPilot and PX4 parameters, applied the way each firmware applies them, calibrate as
+/// ArduPilot, PX4 and ROS (phidgets_spatial) parameters, applied the way each applies them, calibrate as
 /// `magfit apply` does (in the firmware's units).
 #[test]
-fn ardupilot_and_px4_parameters_calibrate_as_magfit_does() {
+fn ardupilot_px4_and_ros_parameters_calibrate_as_magfit_does() {
     use magfit::nalgebra::{Matrix3, Vector3};
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("uT.csv");
@@ -413,6 +413,28 @@ fn ardupilot_and_px4_parameters_calibrate_as_magfit_does() {
             ours * 10.0
         );
         assert!((px4 - ours * 0.01).norm() < 1e-6 * (ours.norm() * 0.01), "{px4} vs {}", ours * 0.01);
+    }
+    // ROS 2 parameters for phidgets_spatial, applied as libphidget22's getCorrectedField.
+    let r: std::collections::HashMap<String, f64> =
+        stdout(&magfit(&["fit", data, "--format", "ros", "--units", "uT"]))
+            .lines()
+            .filter_map(|l| l.trim().split_once(": "))
+            .filter_map(|(k, v)| Some((k.to_string(), v.parse().ok()?)))
+            .collect();
+    let (f, g, t) = (
+        get(&r, "cc_mag_field"),
+        |k: usize| get(&r, &format!("cc_gain{k}")),
+        |k: usize| get(&r, &format!("cc_t{k}")),
+    );
+    for h in samples.iter().step_by(37) {
+        let d = h * 0.01 - Vector3::new(get(&r, "cc_offset0"), get(&r, "cc_offset1"), get(&r, "cc_offset2"));
+        let phidget = Vector3::new(
+            f * (g(0) * d.x + t(0) * d.y + t(1) * d.z),
+            f * (t(2) * d.x + g(1) * d.y + t(3) * d.z),
+            f * (t(4) * d.x + t(5) * d.y + g(2) * d.z),
+        );
+        let ours = cal.apply(h) * 0.01;
+        assert!((phidget - ours).norm() < 1e-6 * ours.norm(), "{phidget} vs {ours}");
     }
     // Without units there are no such parameters.
     let out = magfit(&["fit", data, "--format", "ardupilot"]);

@@ -47,6 +47,7 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         FitFormat::Rust => report.rust_source(),
         FitFormat::Ardupilot => report.ardupilot_params(gauss),
         FitFormat::Px4 => report.px4_params(gauss),
+        FitFormat::Ros => report.ros_params(gauss),
     };
     // With units, whether the field is the Earth's (22–67 µT) or something else.
     let plausibility = args.units.map(|u| {
@@ -92,6 +93,7 @@ fn format_of(path: &std::path::Path) -> FitFormat {
         Some("txt") => FitFormat::Text,
         Some("param" | "parm") => FitFormat::Ardupilot,
         Some("params") => FitFormat::Px4,
+        Some("yaml" | "yml") => FitFormat::Ros,
         _ => FitFormat::Json,
     }
 }
