@@ -285,9 +285,8 @@ pub fn rule_firing(labels: &[String], firing: &[f64]) -> String {
 
 /// |calibrated| / field along the recording: the samples the fit used, those it left
 /// out in [`REJECTED`], and the disturbed stretches shaded.
-pub fn magnitude_series(magnitude: &[f64], kept: &[bool], stretches: &[(usize, usize)]) -> String {
-    let n = magnitude.len();
-    let finite = || magnitude.iter().copied().filter(|m| m.is_finite());
+pub fn magnitude_series(along: &[(usize, f64, bool)], n: usize, stretches: &[(usize, usize)]) -> String {
+    let finite = || along.iter().map(|p| p.1).filter(|m| m.is_finite());
     let (lo, hi) = finite().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), m| (a.min(m), b.max(m)));
     if !(lo.is_finite() && hi > lo) || n == 0 {
         return svg_fallback("|B| along the recording");
@@ -312,10 +311,11 @@ pub fn magnitude_series(magnitude: &[f64], kept: &[bool], stretches: &[(usize, u
             chart.draw_series(stretches.iter().map(|&(a, b)| {
                 Rectangle::new([(a as f64, lo), (b as f64, hi)], REJECTED.mix(0.18).filled())
             }));
-        let used: Vec<(f64, f64)> = (0..n).filter(|&i| kept[i]).map(|i| (i as f64, magnitude[i])).collect();
-        let left: Vec<(f64, f64)> = (0..n)
-            .filter(|&i| !kept[i] && magnitude[i].is_finite())
-            .map(|i| (i as f64, magnitude[i].clamp(lo, hi)))
+        let used: Vec<(f64, f64)> = along.iter().filter(|p| p.2).map(|p| (p.0 as f64, p.1)).collect();
+        let left: Vec<(f64, f64)> = along
+            .iter()
+            .filter(|p| !p.2 && p.1.is_finite())
+            .map(|p| (p.0 as f64, p.1.clamp(lo, hi)))
             .collect();
         let blue = RGBColor(30, 90, 200);
         let _ = chart

@@ -13,10 +13,19 @@ use magfit::{vector_error, Calibration, Distortion, FitOptions};
 use plotters::style::RGBColor;
 use std::fmt::Write;
 
-fn spread(v: &[f64]) -> f64 {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt() / mean
+/// Samples the plots are drawn from at most (they draw a few thousand of them).
+const PLOT_SAMPLES: usize = 20_000;
+
+/// Standard deviation over mean, in one pass (Welford's update).
+fn streaming_spread(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut n, mut mean, mut m2) = (0.0f64, 0.0f64, 0.0f64);
+    for x in values {
+        n += 1.0;
+        let d = x - mean;
+        mean += d / n;
+        m2 += d * (x - mean);
+    }
+    (m2 / n.max(1.0)).sqrt() / mean
 }
 
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
@@ -115,14 +124,19 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
             ],
         ],
     );
-    let raw_mag: Vec<f64> = points.iter().map(|h| h.norm()).collect();
-    let cal_mag: Vec<f64> = points.iter().map(|h| cal.apply(h).norm()).collect();
+    // The plots draw a few thousand points: an even selection of the samples is all they
+    // need, and memory stays bounded on a file of millions (the statistics use every one).
+    let stride = points.len().div_ceil(PLOT_SAMPLES).max(1);
+    let shown: Vec<usize> = (0..points.len()).step_by(stride).collect();
+    let raw_spread = streaming_spread(points.iter().map(|h| h.norm()));
+    let raw_mag: Vec<f64> = shown.iter().map(|&i| points[i].norm()).collect();
+    let cal_mag: Vec<f64> = shown.iter().map(|&i| cal.apply(&points[i]).norm()).collect();
     html.table(
         "residual",
         &["", "value"],
         &[
             vec!["field (mean |calibrated|)".into(), crate::output::sig(cal.field)],
-            vec!["spread of |B| before (std / mean of |raw|)".into(), pct(spread(&raw_mag))],
+            vec!["spread of |B| before (std / mean of |raw|)".into(), pct(raw_spread)],
             vec!["residual after (RMS of |calibrated| / field − 1)".into(), pct(fitted.residual_rms)],
             vec!["predicted full-sphere error".into(), j.predicted_error.map_or("undetermined".into(), pct)],
             vec!["the paper's fuzzy prediction".into(), pct(j.fuzzy_error)],
@@ -136,13 +150,27 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     html.section("projections", "Raw and calibrated samples");
     let planes = [(0, 1, "xy"), (1, 2, "yz"), (0, 2, "xz")];
     let sphere = Calibration::identity(cal.field);
-    let calibrated: Vec<_> = points.iter().map(|h| cal.apply(h)).collect();
+    // The fitted samples of the selection, and every sample left out (they are few, and
+    // what the reader looks for).
+    let fitted_shown: Vec<usize> = shown.iter().copied().filter(|&i| kept[i]).collect();
+    let left_out: Vec<usize> = (0..points.len()).filter(|&i| !kept[i]).collect();
+    let raw_of = |idx: &[usize], i: usize, k: usize| -> Vec<(f64, f64)> {
+        idx.iter().map(|&n| (points[n][i], points[n][k])).collect()
+    };
+    let cal_of = |idx: &[usize], i: usize, k: usize| -> Vec<(f64, f64)> {
+        idx.iter()
+            .map(|&n| {
+                let c = cal.apply(&points[n]);
+                (c[i], c[k])
+            })
+            .collect()
+    };
     let mut panels = Vec::new();
     for (i, k, name) in planes {
         panels.push(Panel {
-            title: format!("raw, {name}"),
-            points: points.iter().zip(&kept).filter(|(_, &k)| k).map(|(h, _)| (h[i], h[k])).collect(),
-            rejected: points.iter().zip(&kept).filter(|(_, &k)| !k).map(|(h, _)| (h[i], h[k])).collect(),
+            title: format!("raw, {name} ({}, {})", samples.columns[i], samples.columns[k]),
+            points: raw_of(&fitted_shown, i, k),
+            rejected: raw_of(&left_out, i, k),
             outline: cal.outline(i, k, 200),
             colour: RGBColor(200, 40, 40),
         });
@@ -150,8 +178,8 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     for (i, k, name) in planes {
         panels.push(Panel {
             title: format!("calibrated, {name}"),
-            points: calibrated.iter().zip(&kept).filter(|(_, &k)| k).map(|(c, _)| (c[i], c[k])).collect(),
-            rejected: calibrated.iter().zip(&kept).filter(|(_, &k)| !k).map(|(c, _)| (c[i], c[k])).collect(),
+            points: cal_of(&fitted_shown, i, k),
+            rejected: cal_of(&left_out, i, k),
             outline: sphere.outline(i, k, 200),
             colour: RGBColor(30, 90, 200),
         });
@@ -190,15 +218,23 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         .filter(|f| matches!(f.kind, FaultKind::Disturbance | FaultKind::CalibrationChange))
         .flat_map(|f| f.ranges.iter().copied())
         .collect();
-    let relative: Vec<f64> = points.iter().map(|h| cal.apply(h).norm() / cal.field).collect();
-    let svg = plot::magnitude_series(&relative, &kept, &stretches);
+    let mut along: Vec<(usize, f64, bool)> =
+        shown.iter().map(|&i| (i, cal.apply(&points[i]).norm() / cal.field, kept[i])).collect();
+    along.extend(
+        left_out
+            .iter()
+            .filter(|&&i| i % stride != 0)
+            .map(|&i| (i, cal.apply(&points[i]).norm() / cal.field, false)),
+    );
+    along.sort_unstable_by_key(|p| p.0);
+    let svg = plot::magnitude_series(&along, points.len(), &stretches);
     html.figure("fig-series", &svg, "A calibrated sensor reads the same |B| in every orientation. Shaded: disturbed stretches and changes of calibration; orange: samples left out.");
     svgs.push(("series", svg));
 
     // Coverage: the paper's Fig. 1 and the equal-area share.
     html.section("coverage", "Coverage of the sphere");
     let occupied = occupancy(points, &cal.offset);
-    let angles: Vec<(f64, f64)> = points.iter().map(|h| spherical(&(h - cal.offset))).collect();
+    let angles: Vec<(f64, f64)> = shown.iter().map(|&i| spherical(&(points[i] - cal.offset))).collect();
     let marks: Vec<Mark> = overall
         .missing_directions
         .iter()
