@@ -82,6 +82,8 @@ pub struct Layout {
     pub fields: usize,
     /// The header's names, when there is a header.
     pub header: Option<Vec<String>>,
+    /// A column that holds the time (named so, or only increasing over the first rows).
+    pub time: Option<usize>,
 }
 
 impl Layout {
@@ -395,6 +397,7 @@ pub fn parse_with<R: BufRead>(
             columns: cols,
             fields: rows[0].len(),
             header: header.as_ref().map(|(_, h)| h.clone()),
+            time: time_column(header.as_ref().map(|(_, h)| h.as_slice()), &rows, &cols),
         };
         let row = RowParser { delimiter: delim, columns: cols };
         for (line, text) in &first_rows {
@@ -444,6 +447,32 @@ pub fn parse_with<R: BufRead>(
         return Err(CliError::input(&source, None, msg.to_string()));
     }
     Ok(Samples { source, points, columns: names, column_note: note, layout, skipped })
+}
+
+/// The column holding the time, if any: the first named so (`t`, `t_s`, or with `time`
+/// in its name) that rises over the first rows, else the first numeric column that only
+/// increases over them.
+fn time_column(header: Option<&[String]>, rows: &[Vec<&str>], chosen: &[usize; 3]) -> Option<usize> {
+    let free = |i: &usize| !chosen.contains(i);
+    // Over the first rows: never decreasing and not constant (a time may repeat a value).
+    let rising = |i: usize, strictly: bool| {
+        let v: Vec<f64> = rows.iter().filter_map(|r| as_number(r.get(i)?)).collect();
+        v.len() >= 3
+            && v.len() == rows.len()
+            && v.windows(2).all(|w| if strictly { w[1] > w[0] } else { w[1] >= w[0] })
+            && v[v.len() - 1] > v[0]
+    };
+    if let Some(h) = header {
+        let named = (0..h.len()).filter(free).find(|&i| {
+            let n = h[i].to_lowercase();
+            let n = n.trim_start_matches('%');
+            (n == "t" || n == "t_s" || n.contains("time")) && rising(i, false)
+        });
+        if named.is_some() {
+            return named;
+        }
+    }
+    (0..rows[0].len()).filter(free).find(|&i| rising(i, true))
 }
 
 /// Data rows the column choice looks at.

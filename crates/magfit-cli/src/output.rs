@@ -77,6 +77,10 @@ pub struct FaultJson {
     pub axis: Option<&'static str>,
     /// The line the text output prints.
     pub description: String,
+    /// The ranges in the file's time column, `[first, last]` of each range, when it has
+    /// one (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub times: Option<Vec<[f64; 2]>>,
 }
 
 impl OutliersJson {
@@ -94,9 +98,22 @@ impl OutliersJson {
                     size: f.size,
                     axis: f.axis.map(|a| ["x", "y", "z"][a]),
                     description: f.to_string(),
+                    times: None,
                 })
                 .collect(),
         }
+    }
+
+    /// The same with each kind's ranges also in the time column `column` (`times[k]` for
+    /// kind k), in its description too.
+    pub fn with_times(mut self, column: &str, times: Vec<Vec<[f64; 2]>>) -> Self {
+        for (kind, t) in self.kinds.iter_mut().zip(times) {
+            if let (Some(first), Some(last)) = (t.first(), t.last()) {
+                kind.description.push_str(&format!(" ({column} {}–{})", first[0], last[1]));
+                kind.times = Some(t);
+            }
+        }
+        self
     }
 
     fn text(&self, s: &mut String, total: usize) {

@@ -166,6 +166,10 @@ fn broad_32_change_of_calibration_is_reported_and_rejected() {
     let rate = 285.714;
     let (t0, t1) = (r[0].as_f64().unwrap() / rate, r[1].as_f64().unwrap() / rate);
     assert!((36.0..41.0).contains(&t0) && (92.0..98.0).contains(&t1), "{t0:.1}–{t1:.1} s");
+    // With its time, read from the file's t_s column.
+    let times = &change["times"][0];
+    assert!((times[0].as_f64().unwrap() - t0).abs() < 0.01 && (times[1].as_f64().unwrap() - t1).abs() < 0.01);
+    assert!(change["description"].as_str().unwrap().contains("(t_s 38."), "{}", change["description"]);
     assert!(v["reasons"].to_string().contains("the calibration changed during the recording"));
     // Judged as a whole file too.
     let out = Command::new(env!("CARGO_BIN_EXE_magfit")).args(["judge", &file]).output().unwrap();

@@ -28,7 +28,9 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         let fit = robust.fit.clone();
         (fit, judge_robust(&samples.points, Ok(robust), &judge_options))
     };
-    let report = FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
+    let mut report =
+        FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
+    report.outliers = super::with_times(&samples, &args.input.file, report.outliers.take());
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let gauss = match (format, args.units) {
         (FitFormat::Ardupilot | FitFormat::Px4, None) => return Err(CliError::input(

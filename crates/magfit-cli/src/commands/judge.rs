@@ -31,10 +31,10 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
         ),
         None => Vec::new(),
     };
-    let report = JudgeReport {
-        overall: JudgementJson::new(&overall),
-        windows: windows.iter().map(JudgementJson::new).collect(),
-    };
+    let mut overall_json = JudgementJson::new(&overall);
+    overall_json.outliers = super::with_times(&samples, &args.input.file, overall_json.outliers.take());
+    let report =
+        JudgeReport { overall: overall_json, windows: windows.iter().map(JudgementJson::new).collect() };
     let text = match args.format {
         Format::Text => {
             report.text(&samples.source, &format!("{} ({})", samples.columns.join(", "), samples.column_note))

@@ -53,6 +53,53 @@ pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
     Ok(samples)
 }
 
+/// What was left out, with its ranges in the file's time column as well, when it has one
+/// (the file is read again for them: only the rows at the ends of the ranges are kept).
+pub fn with_times(
+    samples: &input::Samples,
+    path: &str,
+    outliers: Option<crate::output::OutliersJson>,
+) -> Option<crate::output::OutliersJson> {
+    let out = outliers?;
+    let (Some(column), true) = (samples.layout.time, path != "-") else { return Some(out) };
+    if out.kinds.iter().all(|k| k.ranges.is_empty()) {
+        return Some(out);
+    }
+    let Ok((_, bytes)) = input::read_text(path) else { return Some(out) };
+    let mut wanted: Vec<usize> =
+        out.kinds.iter().flat_map(|k| k.ranges.iter().flat_map(|r| [r[0], r[1] - 1])).collect();
+    wanted.sort_unstable();
+    wanted.dedup();
+    let mut value = std::collections::HashMap::new();
+    let mut next = wanted.iter().peekable();
+    for (k, row) in input::data_rows(&bytes, &samples.skipped).enumerate() {
+        let Some(&&w) = next.peek() else { break };
+        if k == w {
+            let field =
+                samples.layout.split(row).get(column).and_then(|f| f.trim_matches('"').parse::<f64>().ok());
+            if let Some(t) = field {
+                value.insert(k, t);
+            }
+            next.next();
+        }
+    }
+    let times: Option<Vec<Vec<[f64; 2]>>> = out
+        .kinds
+        .iter()
+        .map(|k| k.ranges.iter().map(|r| Some([*value.get(&r[0])?, *value.get(&(r[1] - 1))?])).collect())
+        .collect();
+    let name = samples
+        .layout
+        .header
+        .as_ref()
+        .and_then(|h| h.get(column).cloned())
+        .unwrap_or_else(|| format!("column {}", column + 1));
+    Some(match times {
+        Some(t) => out.with_times(&name, t),
+        None => out,
+    })
+}
+
 /// The `--columns` flag, parsed.
 pub fn columns(args: &InputArgs) -> Result<Option<[Column; 3]>, CliError> {
     args.columns
