@@ -188,8 +188,8 @@ fn clean_real_sets_lose_nothing_or_name_what_they_hold() {
         ("bazhin_mag_out/mag_out.txt", &[]),
         // The last 45 samples read |B| 10.8 % high: the board was set down near something.
         ("hamagure_set1/data-set_1.csv", &[(2955, 3000)]),
-        // 138 samples at +3.6 % while the residual elsewhere is ±1.5 %.
-        ("hamagure_set2/data-set_2.csv", &[(3044, 3182)]),
+        // 147 samples at +4.3 % while the residual elsewhere is ±1.5 %.
+        ("hamagure_set2/data-set_2.csv", &[(3035, 3182)]),
         // A vehicle: the first 97 samples 9.3 % high (the engine starting).
         ("caribou_timspi/imu_gnss_data.csv", &[(0, 99)]),
     ];

@@ -12,7 +12,7 @@
 //! 3. **Rejection and re-estimation**: a sample departs when `|u| > cutoff` (default
 //!    [`CUTOFF`]); departures are grouped in time into spikes and disturbed stretches
 //!    ([`crate::faults`]), and the calibration is the plain (maximum-likelihood) fit of
-//!    what remains, repeated until the inliers no longer change.
+//!    what remains, repeated until the inliers no longer change (at most ten rounds).
 //!
 //! Stage 3 is why nothing is lost on clean data: when no sample departs, the result is
 //! exactly [`crate::fit()`] of every sample. The breakdown point is that of the start:
@@ -154,8 +154,8 @@ pub fn fit_robust(
     let mut fits_inliers = false;
     let mut c = classify(samples, &kept, &guess, robust.cutoff);
     drop(kept_samples);
-    // Reject, refit, until the inliers stay the same (a few rounds at most).
-    for _ in 0..4 {
+    // Reject, refit, until the inliers stay the same (ten rounds at most; most settle in two).
+    for _ in 0..10 {
         let mut next: Vec<bool> = excluded.iter().map(|e| !e).collect();
         for &i in &c.left_out {
             next[i] = false;
