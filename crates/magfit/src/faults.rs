@@ -221,9 +221,7 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     // In the same pass: overflow codes, and each axis's extremes and how often they are
     // attained (whether clipping needs a closer look).
     let mut overflow = Vec::new();
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    let mut at = [[0usize; 2]; 3];
+    let mut extremes = Extremes::new();
     let mut look = |i: usize, h: &nalgebra::Vector3<f64>, zeros: &mut Vec<usize>| {
         if h.x == 0.0 && h.y == 0.0 && h.z == 0.0 {
             zeros.push(i);
@@ -231,19 +229,7 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
         if h.iter().filter(|&&v| v == OVERFLOW_CODE).count() >= 2 {
             overflow.push(i);
         }
-        for k in 0..3 {
-            let v = h[k];
-            if v < lo[k] {
-                lo[k] = v;
-                at[k][0] = 0;
-            }
-            if v > hi[k] {
-                hi[k] = v;
-                at[k][1] = 0;
-            }
-            at[k][0] += usize::from(v == lo[k]);
-            at[k][1] += usize::from(v == hi[k]);
-        }
+        extremes.add(h);
     };
     if let Some(h) = samples.first() {
         look(0, h, &mut zeros);
@@ -279,7 +265,7 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
 
     // Clipping needs a closer look only where a limit holds enough samples to be one, or
     // where samples were left out (the extremes of the rest may then lie elsewhere).
-    if !found.is_empty() || at.iter().flatten().any(|&a| a >= SATURATION_COUNT) {
+    if !found.is_empty() || extremes.piled_up() {
         for (axis, clipped) in clipped(samples, &excluded).into_iter().enumerate() {
             push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
         }
@@ -287,34 +273,56 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     (found, excluded)
 }
 
+/// Each axis's smallest and largest value so far, and how often each is attained.
+struct Extremes {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    /// `[axis][low, high]`.
+    at: [[usize; 2]; 3],
+}
+
+impl Extremes {
+    fn new() -> Self {
+        Extremes { lo: [f64::INFINITY; 3], hi: [f64::NEG_INFINITY; 3], at: [[0; 2]; 3] }
+    }
+
+    fn add(&mut self, h: &nalgebra::Vector3<f64>) {
+        for k in 0..3 {
+            let v = h[k];
+            if v < self.lo[k] {
+                self.lo[k] = v;
+                self.at[k][0] = 0;
+            }
+            if v > self.hi[k] {
+                self.hi[k] = v;
+                self.at[k][1] = 0;
+            }
+            self.at[k][0] += usize::from(v == self.lo[k]);
+            self.at[k][1] += usize::from(v == self.hi[k]);
+        }
+    }
+
+    /// Whether some limit holds enough samples to be a clipping one.
+    fn piled_up(&self) -> bool {
+        self.at.iter().flatten().any(|&a| a >= SATURATION_COUNT)
+    }
+}
+
 /// Per axis, the samples exactly at its largest or smallest value when those pile up
 /// there: a clipped axis holds many readings at its limit and few just inside it, a
 /// rotating sensor's tail thins out towards its extreme. Two passes for all axes.
 fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [Vec<usize>; 3] {
     let live = || samples.iter().zip(excluded).filter(|(_, &e)| !e).map(|(s, _)| s);
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    // How often each extreme so far is attained: the band around it is only counted (a
-    // second pass) where a limit holds enough samples to be one.
-    let mut at = [[0usize; 2]; 3];
-    for s in live() {
-        for k in 0..3 {
-            let v = s[k];
-            if v < lo[k] {
-                lo[k] = v;
-                at[k][0] = 0;
-            }
-            if v > hi[k] {
-                hi[k] = v;
-                at[k][1] = 0;
-            }
-            at[k][0] += usize::from(v == lo[k]);
-            at[k][1] += usize::from(v == hi[k]);
-        }
+    // The band around a limit is only counted (a second pass) where it holds enough
+    // samples to be one.
+    let mut extremes = Extremes::new();
+    for h in live() {
+        extremes.add(h);
     }
-    if at.iter().flatten().all(|&a| a < SATURATION_COUNT) {
+    if !extremes.piled_up() {
         return Default::default();
     }
+    let Extremes { lo, hi, .. } = extremes;
     // [axis][low, high]: samples at the limit and within the band inside it.
     let band: [f64; 3] = core::array::from_fn(|k| 0.02 * (hi[k] - lo[k]));
     let mut at = [[0usize; 2]; 3];

@@ -64,17 +64,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let j = JudgementJson::new(&overall);
 
     // Verdict first: what a person came for.
-    let class = if overall.verdict == Verdict::Accept { "accept" } else { "reject" };
-    let mut v = format!(
-        "<div id=\"verdict\" class=\"verdict {class}\">{} — {} samples of {}</div>\n<ul id=\"reasons\">",
-        verdict_word(overall.verdict),
-        points.len(),
-        escape(&samples.source)
-    );
-    for r in &j.reasons {
-        let _ = write!(v, "<li>{}</li>", escape(r));
-    }
-    v.push_str("</ul>");
+    let mut v = verdict_block(overall.verdict, &j.reasons, points.len(), &samples.source);
     if !j.missing_directions.is_empty() {
         v.push_str("<p>Missing directions (sensor frame):</p><ul id=\"missing\">");
         for m in &j.missing_directions {
@@ -392,17 +382,7 @@ fn unfittable(
     let overall = judge_fit(points, Err(error.clone()), options);
     let j = JudgementJson::new(&overall);
     let mut html = Html::new(&format!("magfit report: {}", samples.source));
-    let mut v = format!(
-        "<div id=\"verdict\" class=\"verdict reject\">{} — {} samples of {}</div>\n<ul id=\"reasons\">",
-        verdict_word(overall.verdict),
-        points.len(),
-        escape(&samples.source)
-    );
-    for r in &j.reasons {
-        let _ = write!(v, "<li>{}</li>", escape(r));
-    }
-    v.push_str("</ul>");
-    html.raw(&v);
+    html.raw(&verdict_block(overall.verdict, &j.reasons, points.len(), &samples.source));
     html.section("calibration", "No calibration");
     html.text(&format!(
         "No calibration is shown because none can be fitted to these samples: {error}. They were read from the columns {} ({}).",
@@ -435,4 +415,19 @@ fn unfittable(
         verdict_word(overall.verdict),
         args.output.display()
     ))
+}
+
+/// The verdict and its reasons, first in every report: what a person came for.
+fn verdict_block(verdict: Verdict, reasons: &[String], samples: usize, source: &str) -> String {
+    let class = if verdict == Verdict::Accept { "accept" } else { "reject" };
+    let mut v = format!(
+        "<div id=\"verdict\" class=\"verdict {class}\">{} — {samples} samples of {}</div>\n<ul id=\"reasons\">",
+        verdict_word(verdict),
+        escape(source)
+    );
+    for r in reasons {
+        let _ = write!(v, "<li>{}</li>", escape(r));
+    }
+    v.push_str("</ul>");
+    v
 }
