@@ -205,6 +205,18 @@ impl FitReport {
         s
     }
 
+    /// The `#` comment line every parameter file starts with: who made it, from what, and
+    /// the verdict; `tail` follows the parentheses (the units).
+    fn provenance(&self, tail: &str) -> String {
+        format!(
+            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}){tail}\n",
+            env!("CARGO_PKG_VERSION"),
+            comment_safe(&self.source),
+            self.samples,
+            verdict_word(self.verdict)
+        )
+    }
+
     /// An ArduPilot parameter file. ArduPilot corrects a reading `m` (milligauss) as
     /// `m += COMPASS_OFS; m = M · m` with `M` symmetric, diagonal COMPASS_DIA and
     /// off-diagonal COMPASS_ODI = (xy, xz, yz) (`AP_Compass_Backend::correct_field`):
@@ -213,14 +225,7 @@ impl FitReport {
         let mg = gauss_per_unit * 1000.0;
         let m = &self.matrix;
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}). Units: milligauss.",
-            env!("CARGO_PKG_VERSION"),
-            comment_safe(&self.source),
-            self.samples,
-            verdict_word(self.verdict)
-        );
+        s.push_str(&self.provenance(". Units: milligauss."));
         for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
             let _ = writeln!(s, "COMPASS_OFS_{axis},{}", pfloat(-self.offset[k] * mg));
         }
@@ -240,14 +245,7 @@ impl FitReport {
     pub fn px4_params(&self, gauss_per_unit: f64) -> String {
         let m = &self.matrix;
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}). Units: gauss.",
-            env!("CARGO_PKG_VERSION"),
-            comment_safe(&self.source),
-            self.samples,
-            verdict_word(self.verdict)
-        );
+        s.push_str(&self.provenance(". Units: gauss."));
         let _ = writeln!(s, "# Vehicle-Id\tComponent-Id\tName\tValue\tType");
         let mut param = |name: String, value: f64| {
             let _ = writeln!(s, "1\t1\t{name}\t{}\t9", pfloat(value));
@@ -273,14 +271,7 @@ impl FitReport {
         let f = self.field * gauss_per_unit;
         let m = |i: usize, j: usize| self.matrix[i][j] / f;
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "# Magnetometer calibration by magfit {} from {} ({} samples, verdict {}), for phidgets_spatial. Units: gauss.",
-            env!("CARGO_PKG_VERSION"),
-            comment_safe(&self.source),
-            self.samples,
-            verdict_word(self.verdict)
-        );
+        s.push_str(&self.provenance(", for phidgets_spatial. Units: gauss."));
         let _ = writeln!(s, "/**:\n  ros__parameters:");
         let _ = writeln!(s, "    cc_mag_field: {}", pfloat(f));
         for k in 0..3 {
