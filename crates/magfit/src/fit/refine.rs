@@ -118,14 +118,34 @@ pub(crate) fn cost(points: &Frame<'_>, e: &Ellipsoid) -> f64 {
     points.points().map(|x| (e.shape * (x - e.centre)).norm() - 1.0).map(|r| r * r).sum()
 }
 
-/// What one pass over the data gives: `JᵀJ`, `Jᵀr`, the cost `Σ r²` and `Σ r`.
+/// What one pass over the data gives: `JᵀJ`, `Jᵀr`, the cost `Σ r²` and `Σ r`, and
+/// what the judgement's prediction needs of the residual's order in time: the scores of
+/// runs of [`CLUSTER`] consecutive samples (`s_g = Σ_g Jᵢᵀrᵢ`, `t_g = Σ_g Jᵢᵀ`) as the
+/// sums `Σ s sᵀ`, `Σ (s tᵀ + t sᵀ)`, `Σ t tᵀ`, so that the scores of any constant shift
+/// of the residual follow, and `Σ (rᵢ − rᵢ₋₁)²` over consecutive samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct NormalEquations<const N: usize> {
     pub jtj: SMatrix<f64, N, N>,
     pub jtr: SVector<f64, N>,
     pub cost: f64,
     pub sum: f64,
+    pub scores: Scores<N>,
+    pub differences: f64,
 }
+
+/// Sums of outer products of per-cluster scores (see [`NormalEquations`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Scores<const N: usize> {
+    pub ss: SMatrix<f64, N, N>,
+    pub st: SMatrix<f64, N, N>,
+    pub tt: SMatrix<f64, N, N>,
+}
+
+/// Consecutive samples per cluster of the scores: three blocks. The residuals of the
+/// bundled real recordings are correlated over tens of samples (lag-1 autocorrelation
+/// 0.6–0.94); clusters of 10–50 gave the same ranking of real windows within 0.01, 1 and
+/// 100 (no clustering, or one residual pattern per second) did worse (docs/evaluation.md).
+pub(crate) const CLUSTER: usize = 3 * BLOCK;
 
 /// The normal equations of the nine-parameter model (offset and symmetric matrix) at `e`.
 pub(crate) fn ellipsoid_normal_equations(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<9> {
@@ -174,18 +194,29 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
     let mut jtr = [0.0f64; N];
     let mut cost = 0.0;
     let mut sum = 0.0;
+    let mut differences = 0.0;
+    let mut previous: Option<f64> = None;
     // columns[i][k]: entry i of point k's row; a point with |y| = 0 keeps a zero row.
     let mut columns = [[0.0f64; BLOCK]; N];
     let mut residuals = [0.0f64; BLOCK];
     let mut row = [0.0f64; N];
     let mut fill = 0;
-    let mut flush = |columns: &[[f64; BLOCK]; N], residuals: &[f64; BLOCK], jtj: &mut [[f64; N]; N]| {
+    // The current cluster's scores, and the blocks it holds.
+    let mut cluster = Cluster::<N>::default();
+    let mut flush = |columns: &[[f64; BLOCK]; N],
+                     residuals: &[f64; BLOCK],
+                     jtj: &mut [[f64; N]; N],
+                     cluster: &mut Cluster<N>| {
         for i in 0..N {
-            jtr[i] += dot(&columns[i], residuals);
+            let score = dot(&columns[i], residuals);
+            jtr[i] += score;
+            cluster.s[i] += score;
+            cluster.t[i] += columns[i].iter().sum::<f64>();
             for j in i..N {
                 jtj[i][j] += dot(&columns[i], &columns[j]);
             }
         }
+        cluster.blocks += 1;
     };
     for (k, x) in points.points().enumerate() {
         let d = x - e.centre;
@@ -208,10 +239,17 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
             residuals[fill] = r;
             cost += r * r;
             sum += r * root;
+            if let Some(p) = previous {
+                differences += (r - p) * (r - p);
+            }
+            previous = Some(r);
             fill += 1;
             if fill == BLOCK {
-                flush(&columns, &residuals, &mut jtj);
+                flush(&columns, &residuals, &mut jtj, &mut cluster);
                 fill = 0;
+                if cluster.blocks * BLOCK == CLUSTER {
+                    cluster.close();
+                }
             }
         }
     }
@@ -220,13 +258,59 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
             column[fill..].fill(0.0);
         }
         residuals[fill..].fill(0.0);
-        flush(&columns, &residuals, &mut jtj);
+        flush(&columns, &residuals, &mut jtj, &mut cluster);
     }
+    cluster.close();
+    let symmetric = |m: &[[f64; N]; N]| SMatrix::from_fn(|i, j| if i <= j { m[i][j] } else { m[j][i] });
     NormalEquations {
-        jtj: SMatrix::from_fn(|i, j| if i <= j { jtj[i][j] } else { jtj[j][i] }),
+        jtj: symmetric(&jtj),
         jtr: SVector::from(jtr),
         cost,
         sum,
+        scores: Scores { ss: symmetric(&cluster.ss), st: symmetric(&cluster.st), tt: symmetric(&cluster.tt) },
+        differences,
+    }
+}
+
+/// The scores of the cluster being filled, and the sums over the clusters closed.
+struct Cluster<const N: usize> {
+    s: [f64; N],
+    t: [f64; N],
+    blocks: usize,
+    ss: [[f64; N]; N],
+    st: [[f64; N]; N],
+    tt: [[f64; N]; N],
+}
+
+impl<const N: usize> Default for Cluster<N> {
+    fn default() -> Self {
+        Cluster {
+            s: [0.0; N],
+            t: [0.0; N],
+            blocks: 0,
+            ss: [[0.0; N]; N],
+            st: [[0.0; N]; N],
+            tt: [[0.0; N]; N],
+        }
+    }
+}
+
+impl<const N: usize> Cluster<N> {
+    /// Add the filled cluster's outer products (upper triangles) and start the next.
+    fn close(&mut self) {
+        if self.blocks == 0 {
+            return;
+        }
+        for i in 0..N {
+            for j in i..N {
+                self.ss[i][j] += self.s[i] * self.s[j];
+                self.st[i][j] += self.s[i] * self.t[j] + self.t[i] * self.s[j];
+                self.tt[i][j] += self.t[i] * self.t[j];
+            }
+        }
+        self.s = [0.0; N];
+        self.t = [0.0; N];
+        self.blocks = 0;
     }
 }
 

@@ -67,6 +67,91 @@ pub fn simulated_windows(count: usize, seed: u64) -> Vec<Window> {
         .collect()
 }
 
+/// Windows carved from a real recording, against `truth`, the calibration of the whole
+/// recording (its robust fit): consecutive stretches of 100–1000 samples as the hand moved
+/// (half of them), and caps (30–150°) and bands (20–120°) of the directions `truth` gives
+/// the samples, subsampled to 100–1000 in their order in time. Each window keeps the
+/// samples' order, so that what is correlated in time stays so. `noise` is the whole
+/// recording's RMS residual; `directions` are the samples' directions under `truth`.
+/// Deterministic for a seed; fewer than `count` when the recording is too short to carve.
+pub fn real_windows(
+    samples: &[Vector3<f64>],
+    truth: &crate::Calibration,
+    count: usize,
+    seed: u64,
+) -> Vec<Window> {
+    const MIN: usize = 100;
+    const MAX: usize = 1000;
+    if samples.len() < MIN {
+        return Vec::new();
+    }
+    let mut rng = Random::new(seed);
+    let directions: Vec<Vector3<f64>> = samples.iter().map(|h| truth.apply(h).normalize()).collect();
+    let residual = crate::math::sqrt(
+        samples.iter().map(|h| (truth.apply(h).norm() / truth.field - 1.0).powi(2)).sum::<f64>()
+            / samples.len() as f64,
+    );
+    let distortion = Distortion::undone_by(truth);
+    let window = |picked: Vec<usize>, coverage: String| Window {
+        samples: picked.iter().map(|&i| samples[i]).collect(),
+        distortion,
+        coverage,
+        noise: residual,
+        directions: picked.iter().map(|&i| directions[i]).collect(),
+    };
+    let mut windows = Vec::with_capacity(count);
+    let mut attempts = 0;
+    while windows.len() < count && attempts < 20 * count {
+        attempts += 1;
+        let pick = rng.uniform();
+        let n = rng.range(MIN as f64, MAX as f64 + 1.0) as usize;
+        if pick < 0.5 {
+            let n = n.min(samples.len());
+            let start = (rng.uniform() * (samples.len() - n + 1) as f64) as usize;
+            windows.push(window((start..start + n).collect(), "stretch".into()));
+            continue;
+        }
+        let axis = rng.direction();
+        let (inside, coverage): (Vec<usize>, String) = if pick < 0.75 {
+            let half_angle = libm::round(rng.range(30.0, 150.0));
+            let zmin = crate::math::cos(half_angle.to_radians());
+            (
+                (0..samples.len()).filter(|&i| directions[i].dot(&axis) >= zmin).collect(),
+                alloc::format!("cap:{half_angle}"),
+            )
+        } else {
+            let width = libm::round(rng.range(20.0, 120.0));
+            let h = crate::math::sin((width / 2.0).to_radians());
+            (
+                (0..samples.len()).filter(|&i| directions[i].dot(&axis).abs() <= h).collect(),
+                alloc::format!("band:{width}"),
+            )
+        };
+        if inside.len() < MIN {
+            continue;
+        }
+        windows.push(window(subsample(&mut rng, &inside, n), coverage));
+    }
+    windows
+}
+
+/// `n` of `from` chosen at random, in their original order (all of them when fewer).
+fn subsample(rng: &mut Random, from: &[usize], n: usize) -> Vec<usize> {
+    if from.len() <= n {
+        return from.to_vec();
+    }
+    // Selection sampling (Knuth's algorithm S): one pass, order kept.
+    let mut picked = Vec::with_capacity(n);
+    for (seen, &i) in from.iter().enumerate() {
+        let left = from.len() - seen;
+        let needed = n - picked.len();
+        if rng.uniform() * (left as f64) < needed as f64 {
+            picked.push(i);
+        }
+    }
+    picked
+}
+
 fn name(c: Coverage) -> String {
     match c {
         Coverage::Full => "full".into(),

@@ -63,8 +63,11 @@ pub struct Judgement {
     pub fuzzy_error: f64,
     /// Each of the 27 rules' firing strength.
     pub rule_firing: Vec<f64>,
-    /// ε predicted from the fit's information matrix (`None`: undetermined).
+    /// ε predicted from the fit's information matrix (`None`: undetermined), with what a
+    /// model of fewer parameters cannot represent.
     pub predicted_error: Option<f64>,
+    /// The statistical prediction's parts (see [`fisher`]).
+    pub prediction: Option<fisher::Prediction>,
     /// Fraction of equal-area cells holding a calibrated direction.
     pub coverage: f64,
     /// The largest empty regions.
@@ -283,10 +286,19 @@ fn assess(
     let system = rules::paper_system();
     let (fuzzy_error, rule_firing) =
         rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
+    let directions: Vec<Vector3<f64>> = match calibration {
+        Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
+        None => {
+            let m = mean();
+            samples.iter().map(|h| h - m).collect()
+        }
+    };
+    let (coverage, missing_directions) = coverage::coverage(&directions);
+    let cells = libm::round(coverage * coverage::COVERAGE_CELLS as f64) as usize;
     let information = fitted.as_ref().ok().and_then(|f| f.information);
     let statistical = match information {
-        Some(information) => information.predicted_error(),
-        None => own.and_then(|c| fisher::predicted_error(samples, &c)),
+        Some(information) => information.predict(cells),
+        None => own.and_then(|c| fisher::predict(samples, &c)),
     };
     // What a model with fewer parameters cannot represent: its calibration against the
     // nine-parameter fit of the same samples. The prediction adds it (in quadrature: the
@@ -301,17 +313,9 @@ fn assess(
             e.is_finite().then_some((f.model, e))
         });
     let predicted_error = match (statistical, lack_of_fit) {
-        (Some(p), Some((_, l))) => Some(crate::math::sqrt(p * p + l * l)),
-        (p, _) => p,
+        (Some(p), Some((_, l))) => Some(crate::math::sqrt(p.error * p.error + l * l)),
+        (p, _) => p.map(|p| p.error),
     };
-    let directions: Vec<Vector3<f64>> = match calibration {
-        Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
-        None => {
-            let m = mean();
-            samples.iter().map(|h| h - m).collect()
-        }
-    };
-    let (coverage, missing_directions) = coverage::coverage(&directions);
     let (verdict, reasons) = verdict::verdict(&verdict::Evidence {
         fit: &fitted,
         predicted_error,
@@ -329,6 +333,7 @@ fn assess(
         fuzzy_error,
         rule_firing,
         predicted_error,
+        prediction: statistical,
         coverage,
         missing_directions,
         verdict,
