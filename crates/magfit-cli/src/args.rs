@@ -40,9 +40,9 @@ pub enum Command {
         "Exit codes: 0 success; 2 bad arguments or an unwritable directory."
     ))]
     Experiment(ExperimentArgs),
-    /// Measure how well each judge predicts the actual error, on simulated windows.
+    /// Measure how well each judge predicts the actual error, on simulated or real windows.
     #[command(after_help = concat!(
-        "Example:\n  magfit evaluate --windows 2000 --seed 2 --oracle 32\n\n",
+        "Examples:\n  magfit evaluate --windows 2000 --seed 2 --oracle 32\n  magfit evaluate --real tests/data/real\n\n",
         "Exit codes: 0 success; 2 bad arguments."
     ))]
     Evaluate(EvaluateArgs),
@@ -245,9 +245,29 @@ pub struct EvaluateArgs {
     /// Simulated recordings per fault kind for the robustness table (0 to skip).
     #[arg(long, value_name = "N", default_value_t = 10)]
     pub robustness: usize,
+    /// The simulated windows' residuals: white noise, realistic (correlated noise, a
+    /// non-ellipsoidal distortion, drift, quantisation) or mixed (every other window).
+    #[arg(long, value_enum, default_value_t = ResidualsArg::White)]
+    pub residuals: ResidualsArg,
+    /// Evaluate on real recordings instead: windows carved from each full-coverage,
+    /// accepted recording in DIR (one per subdirectory, or the files in DIR), the whole
+    /// recording's robust fit as the truth.
+    #[arg(long, value_name = "DIR")]
+    pub real: Option<PathBuf>,
+    /// Windows carved from each real recording (with --real).
+    #[arg(long, value_name = "N", default_value_t = 160)]
+    pub per_recording: usize,
     /// Output format on standard output.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
+}
+
+/// `evaluate --residuals`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ResidualsArg {
+    White,
+    Realistic,
+    Mixed,
 }
 
 #[derive(Args, Debug)]
@@ -362,6 +382,17 @@ pub struct SimulateArgs {
     /// Offset drift along x over the recording, as a multiple of the field.
     #[arg(long, value_name = "RATE", default_value_t = 0.0, allow_hyphen_values = true)]
     pub drift: f64,
+    /// Correlated noise: AR(1) with this correlation from one sample to the next (0–0.999;
+    /// σ stays --noise).
+    #[arg(long, value_name = "RHO", default_value_t = 0.0)]
+    pub correlation: f64,
+    /// A distortion the ellipsoid cannot represent (degree-2 terms), RMS as a fraction of
+    /// the field.
+    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    pub misfit: f64,
+    /// Round the readings to multiples of this step, output units (a sensor's count).
+    #[arg(long, value_name = "STEP", default_value_t = 0.0)]
+    pub quantum: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -116,6 +116,45 @@ pub struct Simulation {
     pub coverage: Coverage,
     /// Random seed.
     pub seed: u64,
+    /// Residuals as real recordings have them (none by default: white noise).
+    pub realism: Realism,
+}
+
+/// What makes a real recording's residual more than white noise, each off at zero.
+///
+/// * `correlation` — the noise is AR(1), `eₖ = ρ·eₖ₋₁ + √(1 − ρ²)·σ·N(0, 1)` per axis, with
+///   this `ρ` from one sample to the next (stationary σ stays the simulation's `noise`);
+/// * `misfit` — a distortion the ellipsoid cannot represent: the field direction `u` is
+///   bent by `misfit · Q·q(Qᵀu)/0.447` with `q(u) = (u_y u_z, u_z u_x, u_x u_y)` and a random
+///   rotation `Q`, an RMS of `misfit` over the sphere; its terms are of degree 2, orthogonal
+///   to the offset and the matrix, so the true distortion stays the best calibration;
+/// * `drift` — the offset moves linearly by this fraction of the field along a random
+///   direction over the recording, centred on the true offset;
+/// * `quantum` — readings rounded to multiples of this step, output units (a sensor's
+///   count).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Realism {
+    /// AR(1) correlation of the noise at the sample rate.
+    pub correlation: f64,
+    /// RMS non-ellipsoidal distortion, a fraction of the field.
+    pub misfit: f64,
+    /// Offset drift over the recording, a fraction of the field.
+    pub drift: f64,
+    /// Quantisation step, output units (0: none).
+    pub quantum: f64,
+}
+
+impl Realism {
+    /// The residuals of the bundled real recordings, drawn at random: correlation
+    /// 0.5–0.95, misfit 0–1 % of the field, drift 0–1 %, counts of 1/100–1/1000 of the field.
+    pub fn random(rng: &mut Random, field: f64) -> Self {
+        Realism {
+            correlation: rng.range(0.5, 0.95),
+            misfit: rng.range(0.0, 0.01),
+            drift: rng.range(0.0, 0.01),
+            quantum: field / rng.range(100.0, 1000.0),
+        }
+    }
 }
 
 /// What a simulation produced.
@@ -129,6 +168,8 @@ pub struct Simulated {
     pub distortion: Distortion,
     /// The exact calibration that undoes it.
     pub calibration: Calibration,
+    /// The readings without noise or quantisation (with the misfit and the drift).
+    pub clean: Vec<Vector3<f64>>,
 }
 
 /// A deterministic source of uniform and Gaussian numbers.
@@ -196,6 +237,7 @@ impl Simulation {
             samples,
             coverage,
             seed,
+            realism: Realism::default(),
         }
     }
 
@@ -217,14 +259,63 @@ impl Simulation {
     /// Readings of given field directions under this set-up's distortion and noise.
     pub fn observe(&self, rng: &mut Random, directions: Vec<Vector3<f64>>) -> Simulated {
         let distortion = self.parts.distortion(self.field);
-        let samples = directions
+        let clean = self.realism.clean(rng, &distortion, &directions);
+        let samples = self.realism.noisy(rng, &clean, self.noise);
+        Simulated { samples, directions, distortion, calibration: distortion.exact_calibration(), clean }
+    }
+}
+
+impl Realism {
+    /// The readings of `directions` with the misfit and the drift, before noise.
+    pub fn clean(
+        &self,
+        rng: &mut Random,
+        distortion: &Distortion,
+        directions: &[Vector3<f64>],
+    ) -> Vec<Vector3<f64>> {
+        // q(u) has RMS √(3/15) = 0.447 over the sphere.
+        let bend = (self.misfit > 0.0).then(|| (rng.rotation(), self.misfit / sqrt(3.0 / 15.0)));
+        let drift =
+            if self.drift > 0.0 { rng.direction() * self.drift * distortion.field } else { Vector3::zeros() };
+        let n = directions.len().max(2) as f64;
+        directions
             .iter()
-            .map(|u| {
-                let noise = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * self.noise;
-                distortion.reading(u) + noise
+            .enumerate()
+            .map(|(k, u)| {
+                let u = match bend {
+                    Some((q, size)) => {
+                        let v = q.inverse() * u;
+                        u + q * Vector3::new(v.y * v.z, v.z * v.x, v.x * v.y) * size
+                    }
+                    None => *u,
+                };
+                distortion.reading(&u) + drift * (k as f64 / (n - 1.0) - 0.5)
             })
-            .collect();
-        Simulated { samples, directions, distortion, calibration: distortion.exact_calibration() }
+            .collect()
+    }
+
+    /// `clean` with this noise (σ per axis, output units) and quantisation.
+    pub fn noisy(&self, rng: &mut Random, clean: &[Vector3<f64>], sigma: f64) -> Vec<Vector3<f64>> {
+        let rho = self.correlation;
+        let kick = sqrt(1.0 - rho * rho);
+        let mut e: Option<Vector3<f64>> = None;
+        clean
+            .iter()
+            .map(|c| {
+                let fresh = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
+                let now = match e {
+                    Some(previous) if rho != 0.0 => previous * rho + fresh * kick,
+                    _ => fresh,
+                };
+                e = Some(now);
+                let h = c + now;
+                if self.quantum > 0.0 {
+                    h.map(|x| libm::round(x / self.quantum) * self.quantum)
+                } else {
+                    h
+                }
+            })
+            .collect()
     }
 }
 

@@ -27,6 +27,11 @@ struct Truth {
     bad: Vec<[usize; 2]>,
     /// Offset drift over the recording, multiple of the field along x.
     drift: f64,
+    /// AR(1) correlation of the noise, non-ellipsoidal distortion (fraction of the field)
+    /// and quantisation step (0: none).
+    correlation: f64,
+    misfit: f64,
+    quantum: f64,
 }
 
 fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
@@ -81,6 +86,7 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         samples: args.samples,
         coverage,
         seed: args.seed,
+        realism: realism(args)?,
     };
     let faults = faults(args)?;
     let mut out = sim.run();
@@ -110,6 +116,9 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
             calibration: out.calibration,
             bad,
             drift: args.drift,
+            correlation: args.correlation,
+            misfit: args.misfit,
+            quantum: args.quantum,
         };
         let json = serde_json::to_string_pretty(&truth).expect("plain data serialises") + "\n";
         super::write_file(path, &json)?;
@@ -125,6 +134,26 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// The realistic-residual flags, checked.
+fn realism(args: &SimulateArgs) -> Result<magfit::sim::Realism, CliError> {
+    let bad = |flag: &str, m: &str| CliError::input(flag, None, m.to_string());
+    if !(0.0..1.0).contains(&args.correlation) {
+        return Err(bad("--correlation", "must be at least 0 and below 1"));
+    }
+    if !(0.0..=0.5).contains(&args.misfit) {
+        return Err(bad("--misfit", "must be between 0 and 0.5 (a fraction of the field)"));
+    }
+    if !(args.quantum.is_finite() && args.quantum >= 0.0) {
+        return Err(bad("--quantum", "must be zero or positive"));
+    }
+    Ok(magfit::sim::Realism {
+        correlation: args.correlation,
+        misfit: args.misfit,
+        drift: 0.0,
+        quantum: args.quantum,
+    })
 }
 
 /// The fault flags, checked.

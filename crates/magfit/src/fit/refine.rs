@@ -122,7 +122,7 @@ pub(crate) fn cost(points: &Frame<'_>, e: &Ellipsoid) -> f64 {
 /// what the judgement's prediction needs of the residual's order in time: the scores of
 /// runs of [`CLUSTER`] consecutive samples (`s_g = Σ_g Jᵢᵀrᵢ`, `t_g = Σ_g Jᵢᵀ`) as the
 /// sums `Σ s sᵀ`, `Σ (s tᵀ + t sᵀ)`, `Σ t tᵀ`, so that the scores of any constant shift
-/// of the residual follow, and `Σ (rᵢ − rᵢ₋₁)²` over consecutive samples.
+/// of the residual follow.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct NormalEquations<const N: usize> {
     pub jtj: SMatrix<f64, N, N>,
@@ -130,7 +130,6 @@ pub(crate) struct NormalEquations<const N: usize> {
     pub cost: f64,
     pub sum: f64,
     pub scores: Scores<N>,
-    pub differences: f64,
 }
 
 /// Sums of outer products of per-cluster scores (see [`NormalEquations`]).
@@ -143,8 +142,8 @@ pub(crate) struct Scores<const N: usize> {
 
 /// Consecutive samples per cluster of the scores: three blocks. The residuals of the
 /// bundled real recordings are correlated over tens of samples (lag-1 autocorrelation
-/// 0.6–0.94); clusters of 10–50 gave the same ranking of real windows within 0.01, 1 and
-/// 100 (no clustering, or one residual pattern per second) did worse (docs/evaluation.md).
+/// 0.6–0.94); clusters of 10–50 gave the same ranking of real windows within 0.01, while 1
+/// (no clustering) and 100 did worse (docs/evaluation.md).
 pub(crate) const CLUSTER: usize = 3 * BLOCK;
 
 /// The normal equations of the nine-parameter model (offset and symmetric matrix) at `e`.
@@ -194,8 +193,6 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
     let mut jtr = [0.0f64; N];
     let mut cost = 0.0;
     let mut sum = 0.0;
-    let mut differences = 0.0;
-    let mut previous: Option<f64> = None;
     // columns[i][k]: entry i of point k's row; a point with |y| = 0 keeps a zero row.
     let mut columns = [[0.0f64; BLOCK]; N];
     let mut residuals = [0.0f64; BLOCK];
@@ -239,10 +236,6 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
             residuals[fill] = r;
             cost += r * r;
             sum += r * root;
-            if let Some(p) = previous {
-                differences += (r - p) * (r - p);
-            }
-            previous = Some(r);
             fill += 1;
             if fill == BLOCK {
                 flush(&columns, &residuals, &mut jtj, &mut cluster);
@@ -268,7 +261,6 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
         cost,
         sum,
         scores: Scores { ss: symmetric(&cluster.ss), st: symmetric(&cluster.st), tt: symmetric(&cluster.tt) },
-        differences,
     }
 }
 

@@ -63,14 +63,35 @@ pub struct MissingDirection {
 /// assert!(missing[0].direction.z < -0.9 && missing[0].advice.contains("-z"));
 /// ```
 pub fn coverage(directions: &[Vector3<f64>]) -> (f64, Vec<MissingDirection>) {
+    coverage_of_cells(&cell_of_each(directions))
+}
+
+/// A direction of length zero has no cell.
+pub const NO_CELL: u16 = u16::MAX;
+
+/// The coverage cell of each direction ([`NO_CELL`] for a zero vector).
+pub fn cell_of_each(directions: &[Vector3<f64>]) -> Vec<u16> {
+    let grid = &cells().grid;
+    directions
+        .iter()
+        .map(|u| {
+            let norm = u.norm();
+            if norm > 0.0 {
+                grid.cell(&(u / norm)) as u16
+            } else {
+                NO_CELL
+            }
+        })
+        .collect()
+}
+
+/// [`coverage`] of directions already placed in their cells.
+pub fn coverage_of_cells(of_each: &[u16]) -> (f64, Vec<MissingDirection>) {
     let Cells { grid, centres, neighbours } = cells();
     let n = grid.len();
     let mut occupied = alloc::vec![false; n];
-    for u in directions {
-        let norm = u.norm();
-        if norm > 0.0 {
-            occupied[grid.cell(&(u / norm))] = true;
-        }
+    for &c in of_each.iter().filter(|&&c| c != NO_CELL) {
+        occupied[c as usize] = true;
     }
     let fraction = occupied.iter().filter(|&&o| o).count() as f64 / n as f64;
 

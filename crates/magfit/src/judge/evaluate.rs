@@ -9,7 +9,7 @@
 //! counted apart: every judge rejects those, and including them would flatter them all.
 
 use super::{judge, JudgeOptions};
-use crate::sim::{random_distortion, Coverage, Random, Simulation};
+use crate::sim::{random_distortion, Coverage, Random, Realism, Simulation};
 use crate::{vector_error, Distortion};
 use alloc::string::String;
 use alloc::vec::Vec;
@@ -28,10 +28,32 @@ pub struct Window {
     pub noise: f64,
     /// The true field directions in the sensor frame, one per sample.
     pub directions: Vec<Vector3<f64>>,
+    /// The readings before noise (with any misfit and drift); empty for real windows.
+    pub clean: Vec<Vector3<f64>>,
+    /// What the residual holds besides white noise.
+    pub realism: Realism,
 }
 
-/// The windows of an evaluation (deterministic for a seed).
+/// What the simulated windows' residuals are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Residuals {
+    /// White Gaussian noise.
+    White,
+    /// Correlated noise, a non-ellipsoidal distortion, drift and quantisation, each drawn
+    /// at random per window ([`Realism::random`]).
+    Realistic,
+    /// Every other window realistic.
+    Mixed,
+}
+
+/// The windows of an evaluation with white noise (deterministic for a seed).
 pub fn simulated_windows(count: usize, seed: u64) -> Vec<Window> {
+    simulated_windows_with(count, seed, Residuals::White)
+}
+
+/// The windows of an evaluation (deterministic for a seed; the white-noise windows are
+/// the same whatever `residuals` says of the others).
+pub fn simulated_windows_with(count: usize, seed: u64, residuals: Residuals) -> Vec<Window> {
     let mut rng = Random::new(seed);
     (0..count)
         .map(|i| {
@@ -55,6 +77,16 @@ pub fn simulated_windows(count: usize, seed: u64) -> Vec<Window> {
             sim.parts = random_distortion(&mut rng, sim.field);
             sim.noise = noise * sim.field;
             sim.inclination_deg = rng.range(-70.0, 70.0);
+            let realistic = match residuals {
+                Residuals::White => false,
+                Residuals::Realistic => true,
+                Residuals::Mixed => i % 2 == 1,
+            };
+            if realistic {
+                // A stream of its own, so that the white windows stay those of the seed.
+                let mut r = Random::new(seed ^ 0x7265_616c ^ (i as u64).wrapping_mul(0x9e37_79b9));
+                sim.realism = Realism::random(&mut r, sim.field);
+            }
             let out = sim.run();
             Window {
                 samples: out.samples,
@@ -62,6 +94,8 @@ pub fn simulated_windows(count: usize, seed: u64) -> Vec<Window> {
                 coverage: name(coverage),
                 noise,
                 directions: out.directions,
+                clean: out.clean,
+                realism: sim.realism,
             }
         })
         .collect()
@@ -82,9 +116,6 @@ pub fn real_windows(
 ) -> Vec<Window> {
     const MIN: usize = 100;
     const MAX: usize = 1000;
-    if samples.len() < MIN {
-        return Vec::new();
-    }
     let mut rng = Random::new(seed);
     let directions: Vec<Vector3<f64>> = samples.iter().map(|h| truth.apply(h).normalize()).collect();
     let residual = crate::math::sqrt(
@@ -98,15 +129,20 @@ pub fn real_windows(
         coverage,
         noise: residual,
         directions: picked.iter().map(|&i| directions[i]).collect(),
+        clean: Vec::new(),
+        realism: Realism::default(),
     };
     let mut windows = Vec::with_capacity(count);
     let mut attempts = 0;
     while windows.len() < count && attempts < 20 * count {
         attempts += 1;
         let pick = rng.uniform();
-        let n = rng.range(MIN as f64, MAX as f64 + 1.0) as usize;
+        // At most half the recording: a window is a part of it, not its truth again.
+        let n = (rng.range(MIN as f64, MAX as f64 + 1.0) as usize).min(samples.len() / 2);
+        if n < MIN {
+            break;
+        }
         if pick < 0.5 {
-            let n = n.min(samples.len());
             let start = (rng.uniform() * (samples.len() - n + 1) as f64) as usize;
             windows.push(window((start..start + n).collect(), "stretch".into()));
             continue;
@@ -182,6 +218,8 @@ pub struct Scored {
     pub residual: f64,
     /// Normalised X, Y, Z.
     pub indices: [f64; 3],
+    /// Whether magfit's verdict accepted the window.
+    pub accepted: bool,
 }
 
 /// Judge one window and measure its actual error.
@@ -203,11 +241,13 @@ pub fn score(window: &Window, options: &JudgeOptions) -> Scored {
         runaway,
         residual,
         indices: [j.indices.x_norm, j.indices.y_norm, j.indices.z_norm],
+        accepted: j.verdict == super::Verdict::Accept,
     }
 }
 
 /// The best any judge can do on a window: `P(ε > max_error)` over `replicas` fresh
-/// draws of the noise with the same directions and the same true distortion. The
+/// draws of the noise with the same directions, the same true distortion and the same
+/// misfit and drift (a simulated window only: a real one has no clean readings). The
 /// realised ε of one window is one such draw, so even this oracle misorders windows
 /// whose error is as likely above the limit as below; its ROC AUC is the ceiling.
 pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f64 {
@@ -215,14 +255,8 @@ pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f6
     let sigma = window.noise * window.distortion.field;
     let over = (0..replicas)
         .filter(|_| {
-            let samples: Vec<Vector3<f64>> = window
-                .directions
-                .iter()
-                .map(|u| {
-                    window.distortion.reading(u)
-                        + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma
-                })
-                .collect();
+            // Fresh noise (correlated as the window's was) on the same clean readings.
+            let samples = window.realism.noisy(&mut rng, &window.clean, sigma);
             crate::fit(&samples, &crate::FitOptions::default())
                 .map_or(true, |f| vector_error(&f.calibration, &window.distortion) > max_error)
         })
@@ -301,6 +335,49 @@ pub struct Evaluation {
     pub bad: usize,
     /// Each judge's quality.
     pub judges: Vec<JudgeQuality>,
+    /// How magfit's verdict did.
+    pub verdict: VerdictRates,
+}
+
+/// How often the verdict was right, over the windows the fit did not refuse.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VerdictRates {
+    /// Share of bad windows rejected.
+    pub bad_rejected: f64,
+    /// Share of good windows accepted.
+    pub good_accepted: f64,
+    /// The mean of the two.
+    pub balanced_accuracy: f64,
+    /// Accepted windows whose ε exceeds twice the limit.
+    pub accepted_over_twice: usize,
+    /// The accepted windows of largest ε, worst first (at most five; indices into the
+    /// scored windows).
+    pub worst_accepted: Vec<usize>,
+}
+
+/// The verdict's rates over scored windows.
+pub fn verdict_rates(scored: &[Scored], max_error: f64) -> VerdictRates {
+    let fitted = || scored.iter().enumerate().filter_map(|(i, s)| s.actual.map(|a| (i, a, s.accepted)));
+    let share = |bad: bool, accepted: bool| {
+        let all = fitted().filter(|(_, a, _)| (*a > max_error) == bad).count();
+        let hit = fitted().filter(|(_, a, acc)| (*a > max_error) == bad && *acc == accepted).count();
+        if all == 0 {
+            f64::NAN
+        } else {
+            hit as f64 / all as f64
+        }
+    };
+    let (bad_rejected, good_accepted) = (share(true, false), share(false, true));
+    let mut accepted: Vec<(usize, f64)> =
+        fitted().filter(|(_, _, acc)| *acc).map(|(i, a, _)| (i, a)).collect();
+    accepted.sort_by(|a, b| b.1.total_cmp(&a.1));
+    VerdictRates {
+        bad_rejected,
+        good_accepted,
+        balanced_accuracy: (bad_rejected + good_accepted) / 2.0,
+        accepted_over_twice: accepted.iter().filter(|(_, a)| *a > 2.0 * max_error).count(),
+        worst_accepted: accepted.iter().take(5).map(|(i, _)| *i).collect(),
+    }
 }
 
 /// What a judge predicts of a window (higher: more likely bad).
@@ -341,6 +418,7 @@ pub fn evaluate(scored: &[Scored], max_error: f64) -> Evaluation {
                 JudgeQuality { name, auc: roc_auc(&p, &bad), spearman: spearman(&p, &actual) }
             })
             .collect(),
+        verdict: verdict_rates(scored, max_error),
     }
 }
 
@@ -480,7 +558,7 @@ mod quality {
 /// band of predicted error, the number of windows and the median of actual / predicted.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationRow {
-    /// Coverage class (`full`, `walk`, `cap`, `band`, `circles`, `plane`).
+    /// Coverage class (`full`, `walk`, `stretch` (real), `cap`, `band`, `circles`, `plane`).
     pub class: String,
     /// The band of predicted error, `[lo, hi)`.
     pub predicted: (f64, f64),
@@ -497,7 +575,7 @@ pub const PREDICTED_BANDS: [(f64, f64); 4] =
 /// The calibration of the information-based prediction over scored windows.
 pub fn calibration_table(windows: &[Window], scored: &[Scored]) -> Vec<CalibrationRow> {
     let mut rows = Vec::new();
-    for class in ["full", "walk", "cap", "band", "circles", "plane"] {
+    for class in ["full", "walk", "stretch", "cap", "band", "circles", "plane"] {
         for band in PREDICTED_BANDS {
             let mut ratios: Vec<f64> = windows
                 .iter()

@@ -12,22 +12,21 @@
 //! Three covariances, because real residuals are not independent noise:
 //!
 //! * **independent** — `Σ = σ̂² (JᵀJ)⁻¹`, `σ̂² = Σr²/(N − 9)`: right for white noise;
-//! * **clustered** — the cluster-robust ("sandwich") covariance
+//! * **consecutive** — the cluster-robust ("sandwich") covariance
 //!   `Σ = (JᵀJ)⁻¹ (Σ_g s_g s_gᵀ) (JᵀJ)⁻¹ · G/(G − 1) · (N − 1)/(N − 9)` over runs `g` of
-//!   24 consecutive samples with scores `s_g = Σ_g Jᵢᵀ(rᵢ − r̄)`: a residual correlated
+//!   24 consecutive samples, with scores `s_g = Σ_g Jᵢᵀ(rᵢ − r̄)`: a residual correlated
 //!   over tens of samples (lag-1 autocorrelation 0.6–0.94 on the bundled recordings)
-//!   carries less information than its count says, and the sandwich sees it without a
+//!   carries less information than its count says, and the sandwich sees that without a
 //!   model of the correlation;
-//! * **slow residual** — what varies too slowly for either: a residual that follows the
-//!   direction (a distortion the ellipsoid cannot represent) or drifts over the whole
-//!   window averages down over the directions visited, not over the samples. Its share of
-//!   the residual variance, `σ²_slow = max(0, var r − ½·mean (Δr)² − 2·var r/√N)`
-//!   (successive differences leave out what changes slowly; the last term is two standard
-//!   deviations of that difference on white noise, so that noise alone adds nothing), is taken as independent from one
-//!   occupied coverage cell to the next: `ε²_slow = σ²_slow · (N / cells) · tr(DᵀPD (JᵀJ)⁻¹)/M`.
+//! * **directional** — the same sandwich with the coverage cells as clusters: a residual
+//!   that follows the direction (a distortion the ellipsoid cannot represent, a drift
+//!   along a path that never returns) is one draw per cell, however many samples the cell
+//!   holds. A recording that passes a cell many times at different moments averages its
+//!   drift there, and the cell's score shows it.
 //!
-//! The prediction is `√(max(independent, clustered)² + slow²)`: on white noise it is the
-//! independent one (the other two are then no larger), so nothing is lost there.
+//! The prediction is the largest of the three: on white noise they estimate the same
+//! covariance, so little is lost there; each of the other two catches what the first
+//! misses. `magfit evaluate --real` measures it on the bundled recordings.
 //!
 //! Why it works where the residual cannot: on a cap of the sphere the residual stays at
 //! the noise floor while `JᵀJ` loses rank in the directions the cap does not constrain,
@@ -87,43 +86,105 @@ pub fn predict(samples: &[Vector3<f64>], calibration: &Calibration) -> Option<Pr
     let a = shape * radius;
     let points = Frame::new(samples, calibration.offset, radius);
     let pass = ellipsoid_normal_equations(&points, &Ellipsoid { centre: Vector3::zeros(), shape: a });
-    let grid = super::coverage::coverage_grid();
-    let mut occupied = alloc::vec![false; grid.len()];
-    for c in samples.iter().map(|h| calibration.apply(h)) {
-        if c.norm() > 0.0 {
-            occupied[grid.cell(&c.normalize())] = true;
+    let directions: alloc::vec::Vec<Vector3<f64>> = samples.iter().map(|h| calibration.apply(h)).collect();
+    let cells = super::coverage::cell_of_each(&directions);
+    let directional = Directional::new(samples, calibration, &cells);
+    Information::from_refinement(&pass, &a, 1.0, samples.len())?.predict(directional.as_ref())
+}
+
+/// The directional sandwich's scores: per coverage cell, `Σ Jᵢᵀ(rᵢ − r̄)` in this module's
+/// units, and their outer products.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Directional {
+    meat: M9,
+    groups: usize,
+}
+
+impl Directional {
+    /// From a pass over `samples` at `calibration`, each sample in the cell
+    /// `cells[i]` ([`super::coverage::cell_of_each`] of its calibrated direction). `None`
+    /// when fewer than two cells hold samples.
+    pub fn new(samples: &[Vector3<f64>], calibration: &Calibration, cells: &[u16]) -> Option<Self> {
+        if samples.len() != cells.len() || samples.is_empty() {
+            return None;
         }
+        let shape = calibration.matrix / calibration.field;
+        let radius = 1.0 / cbrt(shape.determinant());
+        let a = shape * radius;
+        let mut scores = [SMatrix::<f64, 9, 1>::zeros(); super::coverage::COVERAGE_CELLS];
+        let mut sums = [SMatrix::<f64, 9, 1>::zeros(); super::coverage::COVERAGE_CELLS];
+        let mut seen = [false; super::coverage::COVERAGE_CELLS];
+        let mut total = 0.0;
+        let mut counted = 0usize;
+        for (h, &cell) in samples.iter().zip(cells) {
+            let Some(slot) = scores.get_mut(cell as usize) else { continue };
+            let Some((row, r)) = row(&a, &((h - calibration.offset) / radius)) else { continue };
+            *slot += row * r;
+            sums[cell as usize] += row;
+            seen[cell as usize] = true;
+            total += r;
+            counted += 1;
+        }
+        let groups = seen.iter().filter(|&&s| s).count();
+        if groups < 2 || counted == 0 {
+            return None;
+        }
+        // About the mean residual: s − r̄·t per cell.
+        let mean = total / counted as f64;
+        let meat = scores.iter().zip(&sums).fold(M9::zeros(), |m, (s, t)| {
+            let c = s - t * mean;
+            m + c * c.transpose()
+        });
+        Some(Directional { meat, groups })
     }
-    let cells = occupied.iter().filter(|&&o| o).count();
-    Information::from_refinement(&pass, &a, 1.0, samples.len())?.predict(cells)
+}
+
+/// The Jacobian row and residual of one sample `x` (offset removed, in units of the
+/// radius) for the shape `a`, in the refinement's parameter order; `None` at the centre.
+fn row(a: &Matrix3<f64>, x: &Vector3<f64>) -> Option<(SMatrix<f64, 9, 1>, f64)> {
+    let y = a * x;
+    let norm = y.norm();
+    if norm <= 0.0 {
+        return None;
+    }
+    let yh = y / norm;
+    let db = -(a * yh);
+    let mut row = SMatrix::<f64, 9, 1>::zeros();
+    row[0] = db.x;
+    row[1] = db.y;
+    row[2] = db.z;
+    for i in 0..3 {
+        row[3 + i] = yh[i] * x[i];
+    }
+    row[6] = yh[1] * x[2] + yh[2] * x[1];
+    row[7] = yh[0] * x[2] + yh[2] * x[0];
+    row[8] = yh[0] * x[1] + yh[1] * x[0];
+    Some((row, norm - 1.0))
 }
 
 /// The predicted ε and its parts (fractions of the field; see the module's notes).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Prediction {
-    /// What is predicted: `√(max(independent, clustered)² + slow_residual²)`.
+    /// What is predicted: the largest of the three.
     pub error: f64,
     /// From `σ̂² (JᵀJ)⁻¹`: independent residuals.
     pub independent: f64,
     /// From the cluster-robust covariance over runs of consecutive samples.
-    pub clustered: f64,
-    /// From the slowly varying part of the residual, averaged over the cells visited.
-    pub slow_residual: f64,
+    pub consecutive: f64,
+    /// From the cluster-robust covariance over coverage cells (0 when under two cells).
+    pub directional: f64,
 }
 
 /// What the prediction needs of a fit, in this module's units (offset in units of the
 /// radius, `Ã` of determinant 1), at the fitted calibration: `JᵀJ`, the residual sum of
-/// squares, the residual's variance, the cluster scores' outer products about that mean and
-/// the sum of squared successive differences.
+/// squares and the consecutive clusters' scores' outer products about the mean residual.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Information {
     jtj: M9,
     rss: f64,
-    variance: f64,
     meat: M9,
     clusters: usize,
-    differences: f64,
     samples: usize,
     shape: Matrix3<f64>,
 }
@@ -160,19 +221,16 @@ impl Information {
         Some(Information {
             jtj: scale(&pass.jtj),
             rss,
-            variance: (pass.cost - n * mean * mean).max(0.0) / (kappa * kappa) / n,
             meat,
             clusters: samples.div_ceil(crate::fit::refine::CLUSTER),
-            differences: pass.differences / (kappa * kappa),
             samples,
             shape: shape / g,
         })
     }
 
     /// The predicted ε, or `None` when the data do not determine the nine parameters;
-    /// `cells` is the number of coverage cells ([`super::coverage::COVERAGE_CELLS`]) the
-    /// samples occupy.
-    pub fn predict(&self, cells: usize) -> Option<Prediction> {
+    /// `directional` holds the cell scores of the same samples at the same calibration.
+    pub fn predict(&self, directional: Option<&Directional>) -> Option<Prediction> {
         if self.samples <= 9 {
             return None;
         }
@@ -183,22 +241,21 @@ impl Information {
             let e = sqrt(sensitivity.component_mul(covariance).sum().max(0.0));
             e.is_finite().then_some(e)
         };
-        let independent = spread(&(inverse * (self.rss / (n - 9.0))))?;
-        let g = self.clusters as f64;
-        let clustered = if self.clusters >= 2 {
-            spread(&(inverse * self.meat * inverse * (g / (g - 1.0) * (n - 1.0) / (n - 9.0))))?
-        } else {
-            0.0
+        let sandwich = |meat: &M9, groups: usize| {
+            let g = groups as f64;
+            if groups < 2 {
+                return Some(0.0);
+            }
+            spread(&(inverse * meat * inverse * (g / (g - 1.0) * (n - 1.0) / (n - 9.0))))
         };
-        let variance = self.variance;
-        let white = self.differences / (2.0 * (n - 1.0).max(1.0));
-        // var − white estimates the lag-1 autocovariance; on white noise it scatters about
-        // zero with a standard deviation of var/√N, so only what exceeds two of those counts.
-        let slow_variance = (variance - white - 2.0 * variance / sqrt(n)).max(0.0);
-        let slow_residual = spread(&(inverse * (slow_variance * n / cells.max(1) as f64)))?;
-        let noise = independent.max(clustered);
-        let error = sqrt(noise * noise + slow_residual * slow_residual);
-        error.is_finite().then_some(Prediction { error, independent, clustered, slow_residual })
+        let independent = spread(&(inverse * (self.rss / (n - 9.0))))?;
+        let consecutive = sandwich(&self.meat, self.clusters)?;
+        let directional = match directional {
+            Some(d) => sandwich(&d.meat, d.groups)?,
+            None => 0.0,
+        };
+        let error = independent.max(consecutive).max(directional);
+        error.is_finite().then_some(Prediction { error, independent, consecutive, directional })
     }
 }
 
@@ -259,25 +316,21 @@ mod tests {
                 let f = fit(&out.samples, &FitOptions { field, ..FitOptions::default() }).unwrap();
                 let Some(information) = f.information else { continue };
                 let own_pass = predict(&out.samples, &f.calibration).unwrap();
-                let cells = {
-                    let grid = crate::judge::coverage::coverage_grid();
-                    let mut seen = alloc::vec![false; grid.len()];
-                    out.samples
-                        .iter()
-                        .for_each(|h| seen[grid.cell(&f.calibration.apply(h).normalize())] = true);
-                    seen.iter().filter(|&&s| s).count()
-                };
-                let reused = information.predict(cells).unwrap();
-                // Equal but for the last, unevaluated step of at most 1e-7 of the field (the cluster
-                // scores, sums of few terms, move by up to 1e-6 of themselves with it).
+                let directions: alloc::vec::Vec<_> =
+                    out.samples.iter().map(|h| f.calibration.apply(h)).collect();
+                let cells = crate::judge::coverage::cell_of_each(&directions);
+                let directional = Directional::new(&out.samples, &f.calibration, &cells);
+                let reused = information.predict(directional.as_ref()).unwrap();
+                // Equal but for the last, unevaluated step of at most 1e-7 of the field (the
+                // cluster scores, sums of few terms, move by up to 1e-6 of themselves with it).
                 for (a, b) in [
                     (reused.error, own_pass.error),
                     (reused.independent, own_pass.independent),
-                    (reused.clustered, own_pass.clustered),
+                    (reused.consecutive, own_pass.consecutive),
+                    (reused.directional, own_pass.directional),
                 ] {
                     assert!((a / b - 1.0).abs() < 1e-5, "seed {seed}: {reused:?} vs {own_pass:?}");
                 }
-                assert!((reused.slow_residual - own_pass.slow_residual).abs() < 1e-4 * own_pass.error);
                 checked += 1;
             }
         }

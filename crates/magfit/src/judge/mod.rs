@@ -293,12 +293,14 @@ fn assess(
             samples.iter().map(|h| h - m).collect()
         }
     };
-    let (coverage, missing_directions) = coverage::coverage(&directions);
-    let cells = libm::round(coverage * coverage::COVERAGE_CELLS as f64) as usize;
+    let cells = coverage::cell_of_each(&directions);
+    let (coverage, missing_directions) = coverage::coverage_of_cells(&cells);
     let information = fitted.as_ref().ok().and_then(|f| f.information);
-    let statistical = match information {
-        Some(information) => information.predict(cells),
-        None => own.and_then(|c| fisher::predict(samples, &c)),
+    let statistical = match (information, own) {
+        (Some(information), Some(c)) => {
+            information.predict(fisher::Directional::new(samples, &c, &cells).as_ref())
+        }
+        (_, c) => c.and_then(|c| fisher::predict(samples, &c)),
     };
     // What a model with fewer parameters cannot represent: its calibration against the
     // nine-parameter fit of the same samples. The prediction adds it (in quadrature: the
