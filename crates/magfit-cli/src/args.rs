@@ -384,14 +384,21 @@ pub struct SimulateArgs {
     pub drift: f64,
     /// Correlated noise: AR(1) with this correlation from one sample to the next (0–0.999;
     /// σ stays --noise).
-    #[arg(long, value_name = "RHO", default_value_t = 0.0)]
+    #[arg(long, value_name = "RHO", default_value_t = 0.0, allow_hyphen_values = true)]
     pub correlation: f64,
+    /// A slow wander of the field strength (a hand carrying the sensor through a room's
+    /// gradients), RMS as a fraction of the field.
+    #[arg(long, value_name = "F", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub wander: f64,
+    /// The wander's correlation time, samples.
+    #[arg(long, value_name = "SAMPLES", default_value_t = 200.0, allow_hyphen_values = true)]
+    pub wander_time: f64,
     /// A distortion the ellipsoid cannot represent (degree-2 terms), RMS as a fraction of
     /// the field.
-    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    #[arg(long, value_name = "F", default_value_t = 0.0, allow_hyphen_values = true)]
     pub misfit: f64,
     /// Round the readings to multiples of this step, output units (a sensor's count).
-    #[arg(long, value_name = "STEP", default_value_t = 0.0)]
+    #[arg(long, value_name = "STEP", default_value_t = 0.0, allow_hyphen_values = true)]
     pub quantum: f64,
 }
 

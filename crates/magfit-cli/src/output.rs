@@ -421,6 +421,8 @@ pub struct JudgementJson {
     pub fuzzy_error: f64,
     /// `null` when the data do not determine the calibration at all.
     pub predicted_error: Option<f64>,
+    /// The statistical prediction's three parts (`null` with `predicted_error`).
+    pub prediction: Option<magfit::judge::fisher::Prediction>,
     pub coverage: f64,
     pub missing_directions: Vec<MissingJson>,
     pub verdict: Verdict,
@@ -454,6 +456,7 @@ impl JudgementJson {
             z_norm: i.z_norm,
             fuzzy_error: j.fuzzy_error,
             predicted_error: j.predicted_error,
+            prediction: j.prediction,
             coverage: j.coverage,
             missing_directions: j
                 .missing_directions

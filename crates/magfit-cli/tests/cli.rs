@@ -341,18 +341,34 @@ fn judge_json(file: &str, extra: &[&str]) -> (i32, Value) {
 
 #[test]
 fn judge_accepts_full_coverage_and_flags_half_a_sphere() {
-    for r in REFERENCES.iter().filter(|r| !r.file.contains("hamagure_set2") && !r.file.contains("caribou")) {
+    // The recordings that cover at least 90 % of the sphere are accepted.
+    let mut full = 0;
+    for r in REFERENCES.iter() {
         let file = real(r.file);
         let mut extra = vec![];
         if let Some(c) = r.columns {
             extra.extend(["--columns", c]);
         }
         let (code, v) = judge_json(&file, &extra);
+        if v["overall"]["coverage"].as_f64().unwrap() < 0.9 {
+            continue;
+        }
+        full += 1;
         assert_eq!(code, 0, "{}: {}", r.file, v["overall"]["reasons"]);
         assert_eq!(v["overall"]["verdict"], "accept");
-        assert!(v["overall"]["coverage"].as_f64().unwrap() > 0.8, "{}", r.file);
         assert_eq!(v["windows"], Value::Array(vec![]));
+        let p = &v["overall"]["prediction"];
+        let part = |k: &str| p[k].as_f64().unwrap();
+        assert_eq!(part("error"), part("independent").max(part("consecutive")).max(part("directional")));
     }
+    assert_eq!(full, 3, "qmc5883l, ck_explorer and hamagure_set1 cover the sphere");
+    // The 81 % of wagonwheel's 1139 samples hold a residual that varies from direction to
+    // direction (lag-1 autocorrelation 0.95; its halves' fits differ from the whole's by
+    // 4.4 and 1.1 %): the prediction counts each direction once, and says so.
+    let (code, v) = judge_json(&real("wagonwheel_example/data.csv"), &[]);
+    assert_eq!(code, 1);
+    let reasons = v["overall"]["reasons"].to_string();
+    assert!(reasons.contains("varies from direction to direction"), "{reasons}");
     let (code, v) = judge_json(&real("hamagure_set2/data-set_2.csv"), &[]);
     assert_eq!(code, 1);
     let o = &v["overall"];
@@ -538,4 +554,72 @@ fn colour_only_on_a_terminal_and_never_with_no_color() {
     assert!(tty(false).contains("\x1b[1;32mACCEPT\x1b[0m"));
     let plain = tty(true);
     assert!(plain.contains("ACCEPT") && !plain.contains('\x1b'));
+}
+
+#[test]
+fn evaluate_on_the_bundled_real_recordings() {
+    let dir = real("");
+    let out = magfit(&["evaluate", "--real", &dir, "--per-recording", "60", "--format", "json"]);
+    let v = json(&out);
+    assert_eq!(v["source"], "real");
+    let recordings = v["recordings"].as_array().unwrap();
+    let used: Vec<&str> = recordings
+        .iter()
+        .filter(|r| r["used"] == Value::Bool(true))
+        .map(|r| r["path"].as_str().unwrap())
+        .collect();
+    // The accepted recordings covering at least 70 % of the sphere; never the half sphere.
+    assert_eq!(used.len(), 5, "{used:?}");
+    assert!(used.iter().all(|p| !p.contains("hamagure_set2") && !p.contains("broad_32")), "{used:?}");
+    let skipped = recordings.iter().find(|r| r["path"].as_str().unwrap().contains("hamagure_set2")).unwrap();
+    assert_eq!(skipped["note"], "its own verdict is reject");
+    assert_eq!(v["windows"].as_u64(), Some(300));
+    let auc = |name: &str| {
+        v["judges"].as_array().unwrap().iter().find(|j| j["judge"] == name).unwrap()["roc_auc"]
+            .as_f64()
+            .unwrap()
+    };
+    // Residuals taken as independent rank real windows far worse than the prediction that
+    // allows for their correlation (0.86 against 0.93 on 160 windows per recording).
+    assert!(auc("information-based") > auc("independent residuals") + 0.03, "{}", v["judges"]);
+    assert!(auc("information-based") > 0.9, "{}", v["judges"]);
+    assert!(auc("half-log truths (ceiling)") > auc("information-based"));
+    let verdict = &v["verdict"];
+    assert!(verdict["bad_rejected"].as_f64().unwrap() > 0.9, "{verdict}");
+    // Not a directory of recordings: one line naming it.
+    let out = magfit(&["evaluate", "--real", &real("hamagure_set1/data-set_1.csv")]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("data-set_1.csv") && err.lines().count() == 1, "{err}");
+}
+
+#[test]
+fn simulate_realistic_residuals_and_refuse_bad_ones() {
+    let out = magfit(&[
+        "simulate",
+        "--coverage",
+        "walk",
+        "-n",
+        "2000",
+        "--correlation",
+        "0.9",
+        "--wander",
+        "0.01",
+        "--quantum",
+        "0.1",
+        "--seed",
+        "4",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let xs: Vec<f64> = text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(xs.len(), 2000);
+    assert!(xs.iter().all(|x| ((x * 10.0).round() - x * 10.0).abs() < 1e-6), "counts of 0.1");
+    for (flag, value) in
+        [("--correlation", "1"), ("--misfit", "-0.1"), ("--wander", "0.9"), ("--wander-time", "0")]
+    {
+        let out = magfit(&["simulate", flag, value]);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(flag), "{flag}");
+    }
 }

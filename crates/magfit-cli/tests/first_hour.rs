@@ -116,7 +116,10 @@ fn apply_uses_the_calibrations_columns_keeps_the_rest_and_warns() {
     assert_eq!(first[0], 1711531763.618238);
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
     assert!((first[4] / v["field"].as_f64().unwrap() - 1.0).abs() < 0.1, "{first:?}");
-    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Its 1139 samples are judged reject (a residual that varies with the direction), which
+    // apply says once; nothing else.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.lines().count() == 1 && err.contains("judged REJECT"), "{err}");
 
     // A calibration fitted on named columns, applied to a file without them: a named error.
     let broad = dir.path().join("broad.json");

@@ -122,8 +122,12 @@ pub struct Simulation {
 
 /// What makes a real recording's residual more than white noise, each off at zero.
 ///
-/// * `correlation` — the noise is AR(1), `eₖ = ρ·eₖ₋₁ + √(1 − ρ²)·σ·N(0, 1)` per axis, with
-///   this `ρ` from one sample to the next (stationary σ stays the simulation's `noise`);
+/// * `correlation` — the sensor noise is AR(1), `eₖ = ρ·eₖ₋₁ + √(1 − ρ²)·σ·N(0, 1)` per
+///   axis, with this `ρ` from one sample to the next (stationary σ stays the simulation's
+///   `noise`);
+/// * `wander`, `wander_time` — the field strength itself wanders slowly, as it does when a
+///   hand carries the sensor through a room's gradients: `|B|·(1 + sₖ)` with `s` an AR(1)
+///   process of RMS `wander` and correlation time `wander_time` samples;
 /// * `misfit` — a distortion the ellipsoid cannot represent: the field direction `u` is
 ///   bent by `misfit · Q·q(Qᵀu)/0.447` with `q(u) = (u_y u_z, u_z u_x, u_x u_y)` and a random
 ///   rotation `Q`, an RMS of `misfit` over the sphere; its terms are of degree 2, orthogonal
@@ -134,8 +138,12 @@ pub struct Simulation {
 ///   count).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Realism {
-    /// AR(1) correlation of the noise at the sample rate.
+    /// AR(1) correlation of the sensor noise at the sample rate.
     pub correlation: f64,
+    /// RMS slow variation of the field strength, a fraction of the field.
+    pub wander: f64,
+    /// Its correlation time, samples.
+    pub wander_time: f64,
     /// RMS non-ellipsoidal distortion, a fraction of the field.
     pub misfit: f64,
     /// Offset drift over the recording, a fraction of the field.
@@ -145,14 +153,18 @@ pub struct Realism {
 }
 
 impl Realism {
-    /// The residuals of the bundled real recordings, drawn at random: correlation
-    /// 0.5–0.95, misfit 0–1 % of the field, drift 0–1 %, counts of 1/100–1/1000 of the field.
+    /// Residuals like those of the bundled real recordings, drawn at random within what
+    /// was measured on them (docs/evaluation.md): noise correlation 0–0.95 at the sample
+    /// rate, a wander of the field of 0–1.5 % over 50–500 samples, a consistent misfit
+    /// of 0–0.5 %, drift 0–1 %, counts of 1/2000–1/200 of the field.
     pub fn random(rng: &mut Random, field: f64) -> Self {
         Realism {
-            correlation: rng.range(0.5, 0.95),
-            misfit: rng.range(0.0, 0.01),
+            correlation: rng.range(0.0, 0.95),
+            wander: rng.range(0.0, 0.015),
+            wander_time: rng.range(50.0, 500.0),
+            misfit: rng.range(0.0, 0.005),
             drift: rng.range(0.0, 0.01),
-            quantum: field / rng.range(100.0, 1000.0),
+            quantum: field / rng.range(200.0, 2000.0),
         }
     }
 }
@@ -260,7 +272,7 @@ impl Simulation {
     pub fn observe(&self, rng: &mut Random, directions: Vec<Vector3<f64>>) -> Simulated {
         let distortion = self.parts.distortion(self.field);
         let clean = self.realism.clean(rng, &distortion, &directions);
-        let samples = self.realism.noisy(rng, &clean, self.noise);
+        let samples = self.realism.noisy(rng, &clean, &distortion, self.noise);
         Simulated { samples, directions, distortion, calibration: distortion.exact_calibration(), clean }
     }
 }
@@ -294,21 +306,37 @@ impl Realism {
             .collect()
     }
 
-    /// `clean` with this noise (σ per axis, output units) and quantisation.
-    pub fn noisy(&self, rng: &mut Random, clean: &[Vector3<f64>], sigma: f64) -> Vec<Vector3<f64>> {
-        let rho = self.correlation;
-        let kick = sqrt(1.0 - rho * rho);
+    /// `clean` with the wander of the field, this noise (σ per axis, output units) and
+    /// quantisation; `distortion` is the one `clean` was made with.
+    pub fn noisy(
+        &self,
+        rng: &mut Random,
+        clean: &[Vector3<f64>],
+        distortion: &Distortion,
+        sigma: f64,
+    ) -> Vec<Vector3<f64>> {
+        let ar = |rho: f64| (rho, sqrt(1.0 - rho * rho));
+        let (rho, kick) = ar(self.correlation);
+        let (slow_rho, slow_kick) =
+            ar(if self.wander > 0.0 { libm::exp(-1.0 / self.wander_time.max(1.0)) } else { 0.0 });
         let mut e: Option<Vector3<f64>> = None;
+        let mut s = 0.0;
         clean
             .iter()
-            .map(|c| {
+            .enumerate()
+            .map(|(k, c)| {
                 let fresh = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
                 let now = match e {
                     Some(previous) if rho != 0.0 => previous * rho + fresh * kick,
                     _ => fresh,
                 };
                 e = Some(now);
-                let h = c + now;
+                let mut h = c + now;
+                if self.wander > 0.0 {
+                    let step = rng.normal() * self.wander;
+                    s = if k == 0 { step } else { s * slow_rho + step * slow_kick };
+                    h += (c - distortion.offset) * s;
+                }
                 if self.quantum > 0.0 {
                     h.map(|x| libm::round(x / self.quantum) * self.quantum)
                 } else {

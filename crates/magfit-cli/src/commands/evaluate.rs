@@ -346,7 +346,10 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
             let _ = writeln!(s, "\ninformation-based prediction: median actual / predicted ε (windows)");
             let bands = ["< 0.5 %", "0.5-1 %", "1-3 %", ">= 3 %"];
             let _ = writeln!(s, "{:<8} {}", "class", bands.map(|b| format!("{b:>14}")).join(""));
-            for class in ["full", "walk", "stretch", "cap", "band", "circles", "plane"] {
+            for class in ["full", "walk", "stretch", "cap", "band", "circles", "plane"]
+                .into_iter()
+                .filter(|c| table.iter().any(|r| r.class == *c))
+            {
                 let cells: Vec<String> = magfit::judge::evaluate::PREDICTED_BANDS
                     .iter()
                     .map(|band| {

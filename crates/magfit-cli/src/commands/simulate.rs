@@ -27,9 +27,12 @@ struct Truth {
     bad: Vec<[usize; 2]>,
     /// Offset drift over the recording, multiple of the field along x.
     drift: f64,
-    /// AR(1) correlation of the noise, non-ellipsoidal distortion (fraction of the field)
+    /// AR(1) correlation of the noise, slow wander of the field strength (RMS fraction, and
+    /// its correlation time in samples), non-ellipsoidal distortion (fraction of the field)
     /// and quantisation step (0: none).
     correlation: f64,
+    wander: f64,
+    wander_time: f64,
     misfit: f64,
     quantum: f64,
 }
@@ -117,6 +120,8 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
             bad,
             drift: args.drift,
             correlation: args.correlation,
+            wander: args.wander,
+            wander_time: args.wander_time,
             misfit: args.misfit,
             quantum: args.quantum,
         };
@@ -145,11 +150,19 @@ fn realism(args: &SimulateArgs) -> Result<magfit::sim::Realism, CliError> {
     if !(0.0..=0.5).contains(&args.misfit) {
         return Err(bad("--misfit", "must be between 0 and 0.5 (a fraction of the field)"));
     }
+    if !(0.0..=0.5).contains(&args.wander) {
+        return Err(bad("--wander", "must be between 0 and 0.5 (a fraction of the field)"));
+    }
+    if !(args.wander_time.is_finite() && args.wander_time >= 1.0) {
+        return Err(bad("--wander-time", "must be at least 1 sample"));
+    }
     if !(args.quantum.is_finite() && args.quantum >= 0.0) {
         return Err(bad("--quantum", "must be zero or positive"));
     }
     Ok(magfit::sim::Realism {
         correlation: args.correlation,
+        wander: args.wander,
+        wander_time: args.wander_time,
         misfit: args.misfit,
         drift: 0.0,
         quantum: args.quantum,

@@ -210,6 +210,8 @@ pub struct Scored {
     pub fuzzy: f64,
     /// The information-based prediction (`INFINITY` when undetermined).
     pub predicted: f64,
+    /// Its part that takes the residuals as independent (`INFINITY` when undetermined).
+    pub independent: f64,
     /// Coverage of the equal-area cells.
     pub coverage: f64,
     /// Whether the fit's geometric refinement ran away (a reject reason of its own).
@@ -237,6 +239,7 @@ pub fn score(window: &Window, options: &JudgeOptions) -> Scored {
         oracle: None,
         fuzzy: j.fuzzy_error,
         predicted: j.predicted_error.unwrap_or(f64::INFINITY),
+        independent: j.prediction.map_or(f64::INFINITY, |p| p.independent),
         coverage: j.coverage,
         runaway,
         residual,
@@ -255,8 +258,8 @@ pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f6
     let sigma = window.noise * window.distortion.field;
     let over = (0..replicas)
         .filter(|_| {
-            // Fresh noise (correlated as the window's was) on the same clean readings.
-            let samples = window.realism.noisy(&mut rng, &window.clean, sigma);
+            // Fresh noise and wander (correlated as the window's were) on the same clean readings.
+            let samples = window.realism.noisy(&mut rng, &window.clean, &window.distortion, sigma);
             crate::fit(&samples, &crate::FitOptions::default())
                 .map_or(true, |f| vector_error(&f.calibration, &window.distortion) > max_error)
         })
@@ -398,9 +401,10 @@ pub fn evaluate(scored: &[Scored], max_error: f64) -> Evaluation {
     let fitted: Vec<&Scored> = scored.iter().filter(|s| s.actual.is_some()).collect();
     let actual: Vec<f64> = fitted.iter().map(|s| s.actual.unwrap_or(f64::INFINITY)).collect();
     let bad: Vec<bool> = actual.iter().map(|&a| a > max_error).collect();
-    let judges: [(&'static str, Prediction); 6] = [
+    let judges: [(&'static str, Prediction); 7] = [
         ("magfit verdict", |s| if s.runaway { f64::INFINITY } else { s.predicted }),
         ("information-based", |s| s.predicted),
+        ("independent residuals", |s| s.independent),
         ("paper fuzzy", |s| s.fuzzy),
         ("coverage only", |s| 1.0 - s.coverage),
         ("residual only", |s| s.residual),

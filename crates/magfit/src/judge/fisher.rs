@@ -139,6 +139,44 @@ impl Directional {
     }
 }
 
+/// The cluster-robust prediction for any grouping of the samples (`group[i]` is sample
+/// `i`'s), from a pass of its own at `calibration`: for trying other clusterings than the
+/// two [`predict`] uses. `None` when under two groups hold samples.
+pub fn predict_grouped(samples: &[Vector3<f64>], calibration: &Calibration, group: &[usize]) -> Option<f64> {
+    let n = samples.len();
+    if n <= 9 || group.len() != n {
+        return None;
+    }
+    let shape = calibration.matrix / calibration.field;
+    let radius = 1.0 / cbrt(shape.determinant());
+    let a = shape * radius;
+    let rows: alloc::vec::Vec<_> = samples
+        .iter()
+        .zip(group)
+        .filter_map(|(h, &g)| Some((row(&a, &((h - calibration.offset) / radius))?, g)))
+        .collect();
+    let mean = rows.iter().map(|((_, r), _)| r).sum::<f64>() / rows.len().max(1) as f64;
+    let groups = group.iter().copied().max()? + 1;
+    let mut scores = alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups];
+    let mut seen = alloc::vec![false; groups];
+    let mut jtj = M9::zeros();
+    for ((row, r), g) in &rows {
+        jtj += row * row.transpose();
+        scores[*g] += row * (r - mean);
+        seen[*g] = true;
+    }
+    let g = seen.iter().filter(|&&s| s).count() as f64;
+    if g < 2.0 {
+        return None;
+    }
+    let meat = scores.iter().fold(M9::zeros(), |m, s| m + s * s.transpose());
+    let inverse = jtj.try_inverse()?;
+    let nf = n as f64;
+    let covariance = inverse * meat * inverse * (g / (g - 1.0) * (nf - 1.0) / (nf - 9.0));
+    let e = sqrt((projected_sensitivity(&a) / GRID as f64).component_mul(&covariance).sum().max(0.0));
+    e.is_finite().then_some(e)
+}
+
 /// The Jacobian row and residual of one sample `x` (offset removed, in units of the
 /// radius) for the shape `a`, in the refinement's parameter order; `None` at the centre.
 fn row(a: &Matrix3<f64>, x: &Vector3<f64>) -> Option<(SMatrix<f64, 9, 1>, f64)> {

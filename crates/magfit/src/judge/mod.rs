@@ -327,6 +327,7 @@ fn assess(
         max_error: options.max_error,
         outliers,
         lack_of_fit,
+        prediction: statistical,
     });
     Judgement {
         start,

@@ -35,6 +35,8 @@ pub(crate) struct Evidence<'a> {
     /// The model fitted, when it has fewer parameters than the ellipsoid, and the ε its
     /// calibration has against the ellipsoid's.
     pub lack_of_fit: Option<(crate::fit::Model, f64)>,
+    /// The statistical prediction's parts.
+    pub prediction: Option<super::fisher::Prediction>,
 }
 
 /// A robust fit that leaves out more than this share of the samples is not trusted to
@@ -111,9 +113,10 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
                 Some(p) if p > e.max_error => {
                     reject = true;
                     reasons.push(format!(
-                        "predicted full-sphere error {} exceeds the limit {}{}",
+                        "predicted full-sphere error {} exceeds the limit {}{}{}",
                         percent(p),
                         percent(e.max_error),
+                        cause(e.prediction.as_ref()),
                         where_to()
                     ));
                 }
@@ -135,6 +138,20 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
 }
 
 /// Reasons from what the robust fit left out; whether they reject.
+/// Which of the prediction's covariances decided it, when not the one of independent noise.
+fn cause(p: Option<&super::fisher::Prediction>) -> &'static str {
+    match p {
+        Some(p) if p.directional > p.independent.max(p.consecutive) && p.directional > 1.2 * p.independent => {
+            " (the residual varies from direction to direction more than noise does, so each direction \
+             counts once, however many samples it holds)"
+        }
+        Some(p) if p.consecutive > 1.2 * p.independent => {
+            " (the residual is correlated from sample to sample, so the samples carry the information of fewer)"
+        }
+        _ => "",
+    }
+}
+
 fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<String>) -> bool {
     use crate::faults::FaultKind;
     let mut reject = false;
