@@ -127,9 +127,12 @@ pub enum FitFormat {
     Ros,
 }
 
-/// The units of the input, for outputs whose firmware expects its own.
+/// The units of the input.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Units {
+    /// Raw sensor counts (no fixed size: outputs that need a physical unit refuse them).
+    #[value(name = "counts")]
+    Counts,
     /// Microtesla.
     #[value(name = "uT")]
     Microtesla,
@@ -148,16 +151,46 @@ pub enum Units {
 }
 
 impl Units {
-    /// Gauss per input unit.
-    pub fn gauss(self) -> f64 {
+    /// Gauss per input unit (`None` for counts).
+    pub fn gauss(self) -> Option<f64> {
         match self {
-            Units::Microtesla => 0.01,
-            Units::Nanotesla => 1e-5,
-            Units::Tesla => 1e4,
-            Units::Gauss => 1.0,
-            Units::Milligauss => 1e-3,
+            Units::Counts => None,
+            Units::Microtesla => Some(0.01),
+            Units::Nanotesla => Some(1e-5),
+            Units::Tesla => Some(1e4),
+            Units::Gauss => Some(1.0),
+            Units::Milligauss => Some(1e-3),
         }
     }
+
+    /// The name `--units` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Units::Counts => "counts",
+            Units::Microtesla => "uT",
+            Units::Nanotesla => "nT",
+            Units::Tesla => "T",
+            Units::Gauss => "gauss",
+            Units::Milligauss => "mG",
+        }
+    }
+}
+
+/// What the numbers mean: the input's units and the field's inclination where it was
+/// recorded (for `fit`, `judge` and `report`).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct FieldFlags {
+    /// The input's units: counts, uT, nT, T, gauss or mG. Needed for --format ardupilot,
+    /// px4 and ros (their firmware expects milligauss or gauss); with it the field is
+    /// checked against the Earth's 22–67 µT, without it magfit says what the field looks
+    /// like.
+    #[arg(long, value_enum)]
+    pub units: Option<Units>,
+    /// The field's inclination where the data were recorded, degrees (−90 to 90; about
+    /// 60 in central Europe, 65 in Canada, −50 in southern Australia): the error is then
+    /// also given in degrees of heading there, not only as the least it can be.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub inclination: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -183,10 +216,8 @@ pub struct FitArgs {
     /// text summary still goes to standard output.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
-    /// The input's units: uT, nT, T, gauss or mG (needed for --format ardupilot and px4,
-    /// whose firmware expects milligauss and gauss).
-    #[arg(long, value_enum)]
-    pub units: Option<Units>,
+    #[command(flatten)]
+    pub field_flags: FieldFlags,
     /// A simulated truth (`magfit simulate --truth`): also print the fit's full-sphere error
     /// ε against it, and in degrees of heading.
     #[arg(long, value_name = "FILE")]
@@ -220,6 +251,8 @@ pub struct JudgeArgs {
     /// Known field strength in input units (else the whole file's fit gives the radius).
     #[arg(long, value_name = "F")]
     pub field: Option<f64>,
+    #[command(flatten)]
+    pub field_flags: FieldFlags,
     #[command(flatten)]
     pub judge: JudgeFlags,
     /// Output format on standard output.
@@ -308,6 +341,8 @@ pub struct ReportArgs {
     /// Also write each plot as an SVG file into this directory.
     #[arg(long, value_name = "DIR")]
     pub svg: Option<PathBuf>,
+    #[command(flatten)]
+    pub field_flags: FieldFlags,
     #[command(flatten)]
     pub judge: JudgeFlags,
 }

@@ -49,6 +49,11 @@ pub struct FitReport {
     pub missing_directions: Vec<MissingJson>,
     /// What was left out of the fit (`null` with --keep-outliers).
     pub outliers: Option<OutliersJson>,
+    /// The prediction's three parts (see `magfit judge`).
+    pub prediction: Option<magfit::judge::fisher::Prediction>,
+    /// `--inclination`, for the heading error in the text.
+    #[serde(skip)]
+    pub inclination: Option<f64>,
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -156,6 +161,8 @@ impl FitReport {
             reasons: j.reasons,
             missing_directions: j.missing_directions,
             outliers: j.outliers,
+            prediction: j.prediction,
+            inclination: None,
         }
     }
 
@@ -350,6 +357,7 @@ impl FitReport {
         }
         judgement_text(
             &mut s,
+            self.inclination,
             self.predicted_error,
             self.fuzzy_error,
             self.coverage,
@@ -479,6 +487,23 @@ impl JudgementJson {
 pub struct JudgeReport {
     pub overall: JudgementJson,
     pub windows: Vec<JudgementJson>,
+    /// `--inclination`, for the heading error in the text.
+    #[serde(skip)]
+    pub inclination: Option<f64>,
+}
+
+/// The heading error a full-sphere error `e` means: ε tilts the horizontal part of the
+/// field by about ε radians where the field is horizontal, by ε / cos(inclination)
+/// elsewhere. Without an inclination, the least it can be.
+pub fn heading_text(e: f64, inclination: Option<f64>) -> String {
+    let least = e.to_degrees();
+    match inclination {
+        Some(i) => {
+            let at = (e / i.to_radians().cos().abs().max(1e-3)).to_degrees();
+            format!(" (about {at:.2}° of heading at inclination {i}°; ≥ {least:.2}° anywhere)")
+        }
+        None => format!(" (≥ {least:.2}° of heading)"),
+    }
 }
 
 /// The verdict word, green or red on a terminal.
@@ -506,6 +531,7 @@ pub fn pct(x: f64) -> String {
 /// The predictions, verdict, reasons and missing directions, for people.
 fn judgement_text(
     s: &mut String,
+    inclination: Option<f64>,
     predicted: Option<f64>,
     fuzzy: f64,
     coverage: f64,
@@ -513,11 +539,7 @@ fn judgement_text(
     reasons: &[String],
     missing: &[MissingJson],
 ) {
-    // ε tilts the horizontal field by about ε radians where the field is horizontal, and
-    // by ε / cos(inclination) elsewhere: the figure is the least heading error it means.
-    let heading = predicted
-        .filter(|p| *p < 1.0)
-        .map_or(String::new(), |p| format!(" (≥ {:.2}° of heading)", p.to_degrees()));
+    let heading = predicted.filter(|p| *p < 1.0).map_or(String::new(), |p| heading_text(p, inclination));
     let predicted = predicted.map_or("undetermined".to_string(), pct);
     let _ = writeln!(
         s,
@@ -556,6 +578,7 @@ impl JudgeReport {
         }
         judgement_text(
             &mut s,
+            self.inclination,
             o.predicted_error,
             o.fuzzy_error,
             o.coverage,

@@ -445,6 +445,51 @@ fn ardupilot_px4_and_ros_parameters_calibrate_as_magfit_does() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--units"));
 }
 
+/// Units: checked against the Earth's field when given, guessed and said when not, and
+/// counts refused where a firmware needs a physical unit. The heading error at an
+/// inclination is ε / cos(inclination).
+#[test]
+fn units_and_the_heading_error_at_an_inclination() {
+    let broad = real("broad_30_stationary_magnet_C/mag.csv");
+    let text = stdout(&magfit(&["fit", &broad, "--units", "uT"]));
+    assert!(text.contains("µT: within the Earth's 22–67 µT"), "{text}");
+    let text = stdout(&magfit(&["fit", &broad, "--units", "mG"]));
+    assert!(text.contains("outside the Earth's 22–67 µT: check --units"), "{text}");
+    // Without units: hamagure's field of 0.41 is the Earth's in gauss, the QMC5883L's
+    // 1084 in none (counts).
+    let text = stdout(&magfit(&["fit", &real("hamagure_set1/data-set_1.csv")]));
+    assert!(text.contains("is the Earth's if the input is in gauss; say --units"), "{text}");
+    let qmc = real("qmc5883l_tomisuarez/noisy_raw_data.csv");
+    let out = magfit(&["judge", &qmc]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("raw counts? (--units counts)"), "{text}");
+    let text = stdout(&magfit(&["fit", &qmc, "--units", "counts"]));
+    assert!(text.contains("counts (raw sensor units)"), "{text}");
+    for format in ["ardupilot", "px4", "ros"] {
+        let out = magfit(&["fit", &qmc, "--units", "counts", "--format", format]);
+        assert_eq!(out.status.code(), Some(2), "{format}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--units: counts have no fixed size in gauss") && out.stdout.is_empty(),
+            "{err}"
+        );
+    }
+    // At inclination 60° the heading error is twice the least.
+    let ck = real("ck_explorer_accmag/acc_mag_log.csv");
+    let v = fit_json(&ck, &[]);
+    let least = v["predicted_error"].as_f64().unwrap().to_degrees();
+    let text = stdout(&magfit(&["fit", &ck, "--inclination", "60"]));
+    let at = format!("about {:.2}° of heading at inclination 60°; ≥ {least:.2}° anywhere", 2.0 * least);
+    assert!(text.contains(&at), "{at} in {text}");
+    let text = String::from_utf8_lossy(&magfit(&["judge", &ck, "--inclination", "-60"]).stdout).to_string();
+    assert!(text.contains("at inclination -60°"), "{text}");
+    for bad in ["100", "-91", "nan"] {
+        let out = magfit(&["judge", &ck, "--inclination", bad]);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        assert!(String::from_utf8_lossy(&out.stderr).starts_with("magfit: error:"), "{bad}");
+    }
+}
+
 /// Every flag the documentation names exists, and every flag a subcommand has is documented.
 #[test]
 fn help_and_the_documentation_agree_on_the_flags() {

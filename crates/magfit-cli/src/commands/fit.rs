@@ -32,15 +32,26 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
     report.outliers = super::with_times(&samples, &args.input.file, report.outliers.take());
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
-    let gauss = match (format, args.units) {
-        (FitFormat::Ardupilot | FitFormat::Px4, None) => return Err(CliError::input(
+    let units = args.field_flags.units;
+    report.inclination = super::inclination(&args.field_flags)?;
+    let needs_units = matches!(format, FitFormat::Ardupilot | FitFormat::Px4 | FitFormat::Ros);
+    let gauss = match units.map(|u| u.gauss()) {
+        _ if !needs_units => 1.0,
+        Some(Some(gauss)) => gauss,
+        None => return Err(CliError::input(
             "--units",
             None,
-            "ArduPilot's and PX4's parameters have units of their own (milligauss, gauss): say the input's, \
-                 e.g. --units uT"
+            "ArduPilot's, PX4's and ROS's parameters have units of their own (milligauss, gauss): say the \
+                 input's, e.g. --units uT"
                 .into(),
         )),
-        (_, units) => units.map_or(1.0, |u| u.gauss()),
+        Some(None) => return Err(CliError::input(
+            "--units",
+            None,
+            "counts have no fixed size in gauss: ArduPilot's, PX4's and ROS's parameters need the input in \
+                 uT, nT, T, gauss or mG"
+                .into(),
+        )),
     };
     let render = |format: FitFormat| match format {
         FitFormat::Text => report.text(),
@@ -51,19 +62,8 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         FitFormat::Px4 => report.px4_params(gauss),
         FitFormat::Ros => report.ros_params(gauss),
     };
-    // With units, whether the field is the Earth's (22–67 µT) or something else.
-    let plausibility = args.units.map(|u| {
-        let microtesla = fit.calibration.field * u.gauss() * 100.0;
-        if (22.0..=67.0).contains(&microtesla) {
-            format!("field     {} µT: within the Earth's 22–67 µT\n", crate::output::sig(microtesla))
-        } else {
-            format!(
-                "note      the field is {} µT in the units given, outside the Earth's 22–67 µT: check --units, \
-                 or a magnet or steel near the sensor\n",
-                crate::output::sig(microtesla)
-            )
-        }
-    });
+    // Whether the field is the Earth's in the units given, or which units it looks like.
+    let plausibility = Some(super::field_line(fit.calibration.field, units));
     let against = match &args.truth {
         Some(path) => Some(truth_line(path, &fit.calibration)?),
         None => None,

@@ -8,6 +8,7 @@ use magfit::FitOptions;
 /// Returns the output and whether the overall verdict is accept.
 pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
     let options = super::judge_options(&args.judge, args.field)?;
+    super::inclination(&args.field_flags)?;
     if args.window == Some(0) {
         return Err(CliError::input("--window", None, "must be at least 1".into()));
     }
@@ -33,11 +34,19 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
     };
     let mut overall_json = JudgementJson::new(&overall);
     overall_json.outliers = super::with_times(&samples, &args.input.file, overall_json.outliers.take());
-    let report =
-        JudgeReport { overall: overall_json, windows: windows.iter().map(JudgementJson::new).collect() };
+    let report = JudgeReport {
+        overall: overall_json,
+        windows: windows.iter().map(JudgementJson::new).collect(),
+        inclination: super::inclination(&args.field_flags)?,
+    };
     let text = match args.format {
         Format::Text => {
-            report.text(&samples.source, &format!("{} ({})", samples.columns.join(", "), samples.column_note))
+            let mut text = report
+                .text(&samples.source, &format!("{} ({})", samples.columns.join(", "), samples.column_note));
+            if let Some(f) = reference {
+                text += &super::field_line(f.field, args.field_flags.units);
+            }
+            text
         }
         Format::Json => serde_json::to_string_pretty(&report).expect("plain data serialises") + "\n",
     };

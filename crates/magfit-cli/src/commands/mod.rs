@@ -10,7 +10,7 @@ pub mod report;
 pub mod simulate;
 pub mod tune;
 
-use crate::args::{InputArgs, JudgeFlags};
+use crate::args::{FieldFlags, InputArgs, JudgeFlags, Units};
 use crate::error::CliError;
 use crate::input::{self, Column};
 use magfit::judge::JudgeOptions;
@@ -178,4 +178,73 @@ pub fn stream(
 pub fn write_file(path: &Path, text: &str) -> Result<(), CliError> {
     std::fs::write(path, text)
         .map_err(|e| CliError::input(&path.display().to_string(), None, format!("cannot write: {e}")))
+}
+
+/// The Earth's field strength, µT, from the equator's weakest to the poles' strongest.
+const EARTH_MICROTESLA: std::ops::RangeInclusive<f64> = 22.0..=67.0;
+
+/// For people, what the fitted `field` is in the given units, or, without units, which
+/// units it looks like (a field that is the Earth's in one of them): a label for the text
+/// output's left column, and the message.
+pub fn field_note(field: f64, units: Option<Units>) -> (&'static str, String) {
+    let sig = crate::output::sig;
+    match units.map(|u| (u, u.gauss())) {
+        Some((_, Some(gauss))) => {
+            let microtesla = field * gauss * 100.0;
+            if EARTH_MICROTESLA.contains(&microtesla) {
+                ("field", format!("{} µT: within the Earth's 22–67 µT", sig(microtesla)))
+            } else {
+                (
+                    "note",
+                    format!(
+                        "the field is {} µT in the units given, outside the Earth's 22–67 µT: check --units, \
+                         or a magnet or steel near the sensor",
+                        sig(microtesla)
+                    ),
+                )
+            }
+        }
+        Some((_, None)) => ("field", format!("{} counts (raw sensor units)", sig(field))),
+        None => {
+            let candidates =
+                [Units::Microtesla, Units::Gauss, Units::Milligauss, Units::Nanotesla, Units::Tesla];
+            let earth =
+                |u: &&Units| u.gauss().is_some_and(|g| EARTH_MICROTESLA.contains(&(field * g * 100.0)));
+            match candidates.iter().find(earth) {
+                Some(u) => (
+                    "units",
+                    format!(
+                        "a field of {} is the Earth's if the input is in {}; say --units to be sure",
+                        sig(field),
+                        u.name()
+                    ),
+                ),
+                None => (
+                    "units",
+                    format!(
+                        "a field of {} is the Earth's in no common unit: raw counts? (--units counts)",
+                        sig(field)
+                    ),
+                ),
+            }
+        }
+    }
+}
+
+/// [`field_note`] as a line of the text output.
+pub fn field_line(field: f64, units: Option<Units>) -> String {
+    let (label, message) = field_note(field, units);
+    format!("{label:<10}{message}\n")
+}
+
+/// `--inclination`, checked.
+pub fn inclination(flags: &FieldFlags) -> Result<Option<f64>, CliError> {
+    match flags.inclination {
+        Some(i) if !(i.is_finite() && (-90.0..=90.0).contains(&i)) => Err(CliError::input(
+            "--inclination",
+            None,
+            format!("must be between -90 and 90 degrees, got {i}"),
+        )),
+        i => Ok(i),
+    }
 }

@@ -30,6 +30,7 @@ fn streaming_spread(values: impl Iterator<Item = f64>) -> f64 {
 
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let options = super::judge_options(&args.judge, args.field)?;
+    let inclination = super::inclination(&args.field_flags)?;
     if args.window == Some(0) {
         return Err(CliError::input("--window", None, "must be at least 1".into()));
     }
@@ -128,8 +129,16 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
             vec!["field (mean |calibrated|)".into(), crate::output::sig(cal.field)],
             vec!["spread of |B| before (std / mean of |raw|)".into(), pct(raw_spread)],
             vec!["residual after (RMS of |calibrated| / field − 1)".into(), pct(fitted.residual_rms)],
-            vec!["predicted full-sphere error".into(), j.predicted_error.map_or("undetermined".into(), pct)],
+            vec![
+                "predicted full-sphere error".into(),
+                j.predicted_error.map_or("undetermined".into(), |p| {
+                    let heading =
+                        if p < 1.0 { crate::output::heading_text(p, inclination) } else { String::new() };
+                    pct(p) + &heading
+                }),
+            ],
             vec!["the paper's fuzzy prediction".into(), pct(j.fuzzy_error)],
+            vec!["units".into(), super::field_note(cal.field, args.field_flags.units).1],
         ],
     );
     for w in &fitted.warnings {
