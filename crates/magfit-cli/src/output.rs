@@ -357,10 +357,7 @@ impl FitReport {
         }
         judgement_text(
             &mut s,
-            self.inclination,
-            self.predicted_error,
-            self.fuzzy_error,
-            self.coverage,
+            &error_line(self.predicted_error, self.inclination, self.fuzzy_error, self.coverage),
             self.verdict,
             &self.reasons,
             &self.missing_directions,
@@ -528,25 +525,26 @@ pub fn pct(x: f64) -> String {
     }
 }
 
+/// The first line of a judgement for people: the predictions and the coverage.
+fn error_line(predicted: Option<f64>, inclination: Option<f64>, fuzzy: f64, coverage: f64) -> String {
+    let heading = predicted.filter(|p| *p < 1.0).map_or(String::new(), |p| heading_text(p, inclination));
+    let predicted = predicted.map_or("undetermined".to_string(), pct);
+    format!(
+        "error     predicted {predicted}{heading}   fuzzy {}   coverage {:.0} %",
+        pct(fuzzy),
+        coverage * 100.0
+    )
+}
+
 /// The predictions, verdict, reasons and missing directions, for people.
 fn judgement_text(
     s: &mut String,
-    inclination: Option<f64>,
-    predicted: Option<f64>,
-    fuzzy: f64,
-    coverage: f64,
+    error: &str,
     verdict: Verdict,
     reasons: &[String],
     missing: &[MissingJson],
 ) {
-    let heading = predicted.filter(|p| *p < 1.0).map_or(String::new(), |p| heading_text(p, inclination));
-    let predicted = predicted.map_or("undetermined".to_string(), pct);
-    let _ = writeln!(
-        s,
-        "error     predicted {predicted}{heading}   fuzzy {}   coverage {:.0} %",
-        pct(fuzzy),
-        coverage * 100.0
-    );
+    let _ = writeln!(s, "{error}");
     let _ = writeln!(s, "verdict   {}", coloured_verdict(verdict));
     for r in reasons {
         let _ = writeln!(s, "  - {r}");
@@ -578,10 +576,7 @@ impl JudgeReport {
         }
         judgement_text(
             &mut s,
-            self.inclination,
-            o.predicted_error,
-            o.fuzzy_error,
-            o.coverage,
+            &error_line(o.predicted_error, self.inclination, o.fuzzy_error, o.coverage),
             o.verdict,
             &o.reasons,
             &o.missing_directions,
