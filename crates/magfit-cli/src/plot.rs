@@ -1,6 +1,7 @@
 //! SVG figures, drawn with plotters. Presentation only: every number comes from the core.
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One series of a per-group figure.
 pub struct Series<'a> {
@@ -17,6 +18,9 @@ pub fn per_group(title: &str, series: &[Series<'_>], labels: &[String], limits: 
         series.iter().flat_map(|s| s.values.iter().flatten()).copied().filter(|v| *v > 0.0 && v.is_finite());
     let (lo, hi) = finite.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let (lo, hi) = if lo.is_finite() { (lo.min(1e-3) / 20.0, hi.max(0.2) * 2.0) } else { (1e-4, 1.0) };
+    // Room above the data for the legend (log scale), so that it covers none of them.
+    let f = legend_share(limits.len() + series.len(), 378.0);
+    let hi = f64::exp((hi.ln() - f * lo.ln()) / (1.0 - f));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (820, 480)).into_drawing_area();
@@ -62,20 +66,31 @@ pub fn per_group(title: &str, series: &[Series<'_>], labels: &[String], limits: 
             });
             let _ = chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())));
         }
-        let top = lo * 1.6;
-        let _ =
-            chart.draw_series(labels.iter().enumerate().map(|(i, l)| {
-                Text::new(l.clone(), ((i + 1) as f64 - 0.3, top), ("sans-serif", 12).into_font())
-            }));
+        // Each group's label under it, in the empty band below the data.
+        let under = lo * 1.6;
+        let centred =
+            ("sans-serif", 12).into_font().into_text_style(&root).pos(Pos::new(HPos::Center, VPos::Center));
+        let _ = chart.draw_series(
+            labels
+                .iter()
+                .enumerate()
+                .map(|(i, l)| Text::new(l.clone(), ((i + 1) as f64, under), centred.clone())),
+        );
         let _ = chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperRight)
             .border_style(BLACK)
             .background_style(WHITE.mix(0.9))
             .draw();
         let _ = root.present();
     }
     svg
+}
+
+/// The share of a plot's height its legend of `entries` needs at the top (16 px a line,
+/// a border and a gap), for a plotting area `height` pixels high.
+fn legend_share(entries: usize, height: f64) -> f64 {
+    ((16.0 * entries as f64 + 24.0) / height).min(0.5)
 }
 
 fn svg_fallback(title: &str) -> String {
@@ -98,6 +113,8 @@ pub struct Panel {
     pub rejected: Vec<(f64, f64)>,
     pub outline: Vec<(f64, f64)>,
     pub colour: RGBColor,
+    /// The horizontal and vertical axes' names, with their units.
+    pub axes: [String; 2],
 }
 
 /// The colour of samples left out of the fit, in every plot.
@@ -128,13 +145,21 @@ pub fn projections(panels: &[Panel], columns: usize) -> String {
             let Ok(mut chart) = ChartBuilder::on(area)
                 .caption(&panel.title, ("sans-serif", 14))
                 .margin(8)
-                .x_label_area_size(24)
-                .y_label_area_size(44)
+                .x_label_area_size(38)
+                .y_label_area_size(58)
                 .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
             else {
                 continue;
             };
-            let _ = chart.configure_mesh().x_labels(5).y_labels(5).light_line_style(WHITE).draw();
+            let _ = chart
+                .configure_mesh()
+                .x_labels(5)
+                .y_labels(5)
+                .x_desc(&panel.axes[0])
+                .y_desc(&panel.axes[1])
+                .axis_desc_style(("sans-serif", 11))
+                .light_line_style(WHITE)
+                .draw();
             let colour = panel.colour;
             let _ =
                 chart.draw_series(thin(&panel.points).map(|p| Circle::new(p, 1, colour.mix(0.5).filled())));
@@ -216,7 +241,8 @@ pub fn magnitude_histogram(before: &[f64], after: &[f64]) -> String {
         c
     };
     let (cb, ca) = (count(before), count(after));
-    let top = cb.iter().chain(&ca).copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+    // Room above the highest bar for the legend.
+    let top = cb.iter().chain(&ca).copied().max().unwrap_or(1).max(1) as f64 / (1.0 - legend_share(2, 270.0));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (820, 360)).into_drawing_area();
@@ -230,7 +256,12 @@ pub fn magnitude_histogram(before: &[f64], after: &[f64]) -> String {
         else {
             return svg_fallback("histogram");
         };
-        let _ = chart.configure_mesh().x_desc("|B| / mean |B|").y_desc("samples").draw();
+        let _ = chart
+            .configure_mesh()
+            .x_desc("|B| / mean |B|")
+            .y_desc("samples")
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .draw();
         let width = (hi - lo) / BINS as f64;
         for (counts, colour, name) in
             [(&cb, RGBColor(200, 40, 40), "before (raw)"), (&ca, RGBColor(30, 90, 200), "after")]
@@ -246,37 +277,56 @@ pub fn magnitude_histogram(before: &[f64], after: &[f64]) -> String {
                     })
                 });
         }
-        let _ = chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw();
+        let _ = chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw();
         let _ = root.present();
     }
     svg
 }
 
-/// Firing strength of each of the 27 rules.
+/// Firing strength of each of the 27 rules, one row each with its label written across
+/// (rotated labels under 27 columns overlap one another and the axis).
 pub fn rule_firing(labels: &[String], firing: &[f64]) -> String {
     let mut svg = String::new();
+    let rows = firing.len();
     {
-        let root = SVGBackend::with_string(&mut svg, (820, 360)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (820, 80 + 16 * rows as u32)).into_drawing_area();
         let _ = root.fill(&WHITE);
         let top = firing.iter().copied().fold(0.0f64, f64::max).max(1e-6) * 1.1;
         let Ok(mut chart) = ChartBuilder::on(&root)
             .caption("Firing strength of the 27 rules (X Y Z → error)", ("sans-serif", 16))
             .margin(12)
-            .x_label_area_size(70)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0f64..firing.len() as f64, 0f64..top)
+            .x_label_area_size(36)
+            .y_label_area_size(90)
+            .build_cartesian_2d(0f64..top, (0..rows).into_segmented())
         else {
             return svg_fallback("rules");
         };
+        // Rule 1 at the top: row k is drawn at rows − 1 − k.
+        let label = |v: &SegmentValue<usize>| match v {
+            SegmentValue::CenterOf(y) => labels.get(rows - 1 - *y).cloned().unwrap_or_default(),
+            _ => String::new(),
+        };
         let _ = chart
             .configure_mesh()
-            .x_labels(firing.len())
-            .x_label_formatter(&|x| labels.get(*x as usize).cloned().unwrap_or_default())
-            .x_label_style(("sans-serif", 11).into_font().transform(FontTransform::Rotate90))
-            .y_desc("firing strength")
+            .disable_y_mesh()
+            .y_labels(rows)
+            .y_label_formatter(&label)
+            .y_label_style(("monospace", 12))
+            .x_desc("firing strength (the share of the prediction each rule carries)")
             .draw();
         let _ = chart.draw_series(firing.iter().enumerate().map(|(k, &w)| {
-            Rectangle::new([(k as f64 + 0.1, 0.0), (k as f64 + 0.9, w)], RGBColor(120, 60, 170).filled())
+            let y = rows - 1 - k;
+            let mut bar = Rectangle::new(
+                [(0.0, SegmentValue::Exact(y)), (w, SegmentValue::Exact(y + 1))],
+                RGBColor(120, 60, 170).filled(),
+            );
+            bar.set_margin(2, 2, 0, 0);
+            bar
         }));
         let _ = root.present();
     }
@@ -293,6 +343,8 @@ pub fn magnitude_series(along: &[(usize, f64, bool)], n: usize, stretches: &[(us
     }
     let pad = 0.05 * (hi - lo);
     let (lo, hi) = (lo - pad, hi + pad);
+    // Room above the data for the legend.
+    let hi = lo + (hi - lo) / (1.0 - legend_share(2, 220.0));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (820, 300)).into_drawing_area();
@@ -306,7 +358,12 @@ pub fn magnitude_series(along: &[(usize, f64, bool)], n: usize, stretches: &[(us
         else {
             return svg_fallback("|B| along the recording");
         };
-        let _ = chart.configure_mesh().x_desc("sample").y_desc("|calibrated| / field").draw();
+        let _ = chart
+            .configure_mesh()
+            .x_desc("sample (0-based, in the file's order)")
+            .y_desc("|calibrated| / field")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .draw();
         let _ =
             chart.draw_series(stretches.iter().map(|&(a, b)| {
                 Rectangle::new([(a as f64, lo), (b as f64, hi)], REJECTED.mix(0.18).filled())

@@ -172,6 +172,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
             rejected: raw_of(&left_out, i, k),
             outline: cal.outline(i, k, 200),
             colour: RGBColor(200, 40, 40),
+            axes: [raw_axis(&samples.columns[i]), raw_axis(&samples.columns[k])],
         });
     }
     for (i, k, name) in planes {
@@ -181,6 +182,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
             rejected: cal_of(&left_out, i, k),
             outline: sphere.outline(i, k, 200),
             colour: RGBColor(30, 90, 200),
+            axes: [AXES[i], AXES[k]].map(|a| format!("calibrated {a} (input units)")),
         });
     }
     let svg = plot::projections(&panels, 3);
@@ -407,6 +409,7 @@ fn unfittable(
             rejected: Vec::new(),
             outline: Vec::new(),
             colour: RGBColor(200, 40, 40),
+            axes: [raw_axis(&samples.columns[i]), raw_axis(&samples.columns[k])],
         })
         .collect();
     let svg = plot::projections(&panels, 3);
@@ -439,4 +442,12 @@ fn verdict_block(verdict: Verdict, reasons: &[String], samples: usize, source: &
     }
     v.push_str("</ul>");
     v
+}
+
+/// The sensor axes, in column order.
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// A raw column's axis title: its name, with the input's units.
+fn raw_axis(column: &str) -> String {
+    format!("{column} (raw, input units)")
 }
