@@ -5,6 +5,25 @@ use magfit::fit::robust::{fit_robust, RobustOptions};
 use magfit::judge::{judge_fit, judge_robust};
 use magfit::{FitOptions, Model};
 
+/// What `magfit fit` computes of samples, and the Python binding with it: the robust fit
+/// (the plain one with `keep_outliers`) and its judgement.
+pub fn fit_samples(
+    points: &[magfit::nalgebra::Vector3<f64>],
+    options: &FitOptions,
+    judge_options: &magfit::judge::JudgeOptions,
+    keep_outliers: bool,
+) -> Result<(magfit::FitResult, magfit::judge::Judgement), magfit::Error> {
+    if keep_outliers {
+        let fit = magfit::fit(points, options)?;
+        let judgement = judge_fit(points, Ok(fit.clone()), judge_options);
+        Ok((fit, judgement))
+    } else {
+        let robust = fit_robust(points, options, &RobustOptions::default())?;
+        let fit = robust.fit.clone();
+        Ok((fit, judge_robust(points, Ok(robust), judge_options)))
+    }
+}
+
 pub fn run(args: &FitArgs) -> Result<String, CliError> {
     let judge_options = super::judge_options(&args.judge, args.field)?;
     let samples = super::read_input(&args.input)?;
@@ -18,16 +37,8 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         refine: !args.no_refine,
         field: args.field,
     };
-    let fail = |e: magfit::Error| super::fit_error(&samples, e);
-    let (fit, judgement) = if args.judge.keep_outliers {
-        let fit = magfit::fit(&samples.points, &options).map_err(fail)?;
-        let judgement = judge_fit(&samples.points, Ok(fit.clone()), &judge_options);
-        (fit, judgement)
-    } else {
-        let robust = fit_robust(&samples.points, &options, &RobustOptions::default()).map_err(fail)?;
-        let fit = robust.fit.clone();
-        (fit, judge_robust(&samples.points, Ok(robust), &judge_options))
-    };
+    let (fit, judgement) = fit_samples(&samples.points, &options, &judge_options, args.judge.keep_outliers)
+        .map_err(|e| super::fit_error(&samples, e))?;
     let mut report =
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
     report.outliers = super::with_times(&samples, &args.input.file, report.outliers.take());

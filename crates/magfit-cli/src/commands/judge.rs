@@ -5,6 +5,32 @@ use magfit::fit::robust::{fit_robust, RobustOptions};
 use magfit::judge::{judge_fit, judge_robust, Verdict};
 use magfit::FitOptions;
 
+/// What `magfit judge` computes of samples, and the Python binding with it: the
+/// judgement of the whole (on a robust fit unless `keep_outliers`) and, with `window`,
+/// of consecutive windows of that many samples on every core, each judged on the samples
+/// the whole's fit kept, against its calibration.
+pub fn judge_samples(
+    points: &[magfit::nalgebra::Vector3<f64>],
+    window: Option<usize>,
+    options: &magfit::judge::JudgeOptions,
+    keep_outliers: bool,
+) -> (magfit::judge::Judgement, Vec<magfit::judge::Judgement>) {
+    let fit_options = FitOptions { field: options.field, ..FitOptions::default() };
+    let (overall, inliers) = if keep_outliers {
+        (judge_fit(points, magfit::fit(points, &fit_options), options), None)
+    } else {
+        let robust = fit_robust(points, &fit_options, &RobustOptions::default());
+        let inliers = robust.as_ref().ok().map(|r| r.inliers.clone());
+        (judge_robust(points, robust, options), inliers)
+    };
+    let reference = overall.fit.as_ref().ok().map(|f| f.calibration);
+    let windows = match window {
+        Some(n) => super::judge_windows_parallel(points, inliers.as_deref(), n, reference.as_ref(), options),
+        None => Vec::new(),
+    };
+    (overall, windows)
+}
+
 /// Returns the output and whether the overall verdict is accept.
 pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
     let options = super::judge_options(&args.judge, args.field)?;
@@ -13,25 +39,8 @@ pub fn run(args: &JudgeArgs) -> Result<(String, bool), CliError> {
         return Err(CliError::input("--window", None, "must be at least 1".into()));
     }
     let samples = super::read_input(&args.input)?;
-    let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
-    let (overall, inliers) = if args.judge.keep_outliers {
-        (judge_fit(&samples.points, magfit::fit(&samples.points, &fit_options), &options), None)
-    } else {
-        let robust = fit_robust(&samples.points, &fit_options, &RobustOptions::default());
-        let inliers = robust.as_ref().ok().map(|r| r.inliers.clone());
-        (judge_robust(&samples.points, robust, &options), inliers)
-    };
+    let (overall, windows) = judge_samples(&samples.points, args.window, &options, args.judge.keep_outliers);
     let reference = overall.fit.as_ref().ok().map(|f| f.calibration);
-    let windows = match args.window {
-        Some(n) => super::judge_windows_parallel(
-            &samples.points,
-            inliers.as_deref(),
-            n,
-            reference.as_ref(),
-            &options,
-        ),
-        None => Vec::new(),
-    };
     let mut overall_json = JudgementJson::new(&overall);
     overall_json.outliers = super::with_times(&samples, &args.input.file, overall_json.outliers.take());
     let report = JudgeReport {

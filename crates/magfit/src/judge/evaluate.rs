@@ -119,7 +119,7 @@ pub fn real_windows(
     let mut rng = Random::new(seed);
     let directions: Vec<Vector3<f64>> = samples.iter().map(|h| truth.apply(h).normalize()).collect();
     let residual = crate::math::sqrt(
-        samples.iter().map(|h| (truth.apply(h).norm() / truth.field - 1.0).powi(2)).sum::<f64>()
+        samples.iter().map(|h| truth.apply(h).norm() / truth.field - 1.0).map(|r| r * r).sum::<f64>()
             / samples.len() as f64,
     );
     let distortion = Distortion::undone_by(truth);

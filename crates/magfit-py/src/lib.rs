@@ -1,0 +1,563 @@
+//! magfit for Python: numpy in, numpy out, the numbers of the `magfit` command line.
+//!
+//! A thin layer: samples become a slice of the core's vectors (without a copy when they
+//! are a C-contiguous float64 array), the work runs with the interpreter released, and
+//! the results are the command line's own JSON documents (`magfit_cli::output`), so that
+//! Python and the CLI cannot drift apart. Arrays in those documents come back as numpy
+//! arrays.
+
+use magfit::fit::Model;
+use magfit::judge::JudgeOptions;
+use magfit::nalgebra::{Matrix3, Vector3};
+use magfit::FitOptions;
+use magfit_cli::output::{FitReport, JudgementJson};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+use serde_json::Value;
+
+create_exception!(
+    magfit,
+    MagfitError,
+    PyValueError,
+    "Any error magfit reports: bad input or data no calibration fits."
+);
+create_exception!(magfit, InputError, MagfitError, "The samples are not an (N, 3) array of finite numbers.");
+create_exception!(magfit, TooFewSamplesError, MagfitError, "Fewer samples than the model needs.");
+create_exception!(
+    magfit,
+    DegenerateError,
+    MagfitError,
+    "The samples do not describe an ellipsoid: identical, on one plane, or too elongated."
+);
+create_exception!(magfit, CalibrationError, MagfitError, "A calibration document that cannot be read.");
+
+/// The exception for a core error, with the command line's message.
+fn error(e: magfit::Error) -> PyErr {
+    let message = e.to_string();
+    match e {
+        magfit::Error::NonFinite { .. } => InputError::new_err(message),
+        magfit::Error::TooFewSamples { .. } => TooFewSamplesError::new_err(message),
+        magfit::Error::InvalidCalibration(_) => CalibrationError::new_err(message),
+        _ => DegenerateError::new_err(message),
+    }
+}
+
+/// Samples as the core's vectors: borrowed from a C-contiguous float64 (N, 3) array,
+/// else converted by `numpy.asarray`.
+struct Samples<'py> {
+    array: PyReadonlyArray2<'py, f64>,
+}
+
+impl<'py> Samples<'py> {
+    fn new(samples: &Bound<'py, PyAny>) -> PyResult<Self> {
+        let array = match samples.extract::<PyReadonlyArray2<'py, f64>>() {
+            Ok(a) => a,
+            Err(_) => {
+                let numpy = samples.py().import("numpy")?;
+                let converted = numpy
+                    .call_method1("ascontiguousarray", (samples, numpy.getattr("float64")?))
+                    .map_err(|e| InputError::new_err(format!("samples are not numbers: {e}")))?;
+                converted.extract::<PyReadonlyArray2<'py, f64>>().map_err(|_| {
+                    let shape = converted.getattr("shape").map(|s| s.to_string()).unwrap_or_default();
+                    InputError::new_err(format!("samples must be an (N, 3) array, got shape {shape}"))
+                })?
+            }
+        };
+        let shape = array.shape();
+        if shape[1] != 3 {
+            return Err(InputError::new_err(format!(
+                "samples must be an (N, 3) array, got shape ({}, {})",
+                shape[0], shape[1]
+            )));
+        }
+        Ok(Samples { array })
+    }
+
+    /// The vectors, borrowed when the array is contiguous.
+    fn vectors(&self) -> std::borrow::Cow<'_, [Vector3<f64>]> {
+        match self.array.as_slice() {
+            Ok(flat) => std::borrow::Cow::Borrowed(bytemuck::cast_slice(flat)),
+            Err(_) => {
+                let a = self.array.as_array();
+                std::borrow::Cow::Owned(
+                    a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect(),
+                )
+            }
+        }
+    }
+}
+
+fn model(name: &str) -> PyResult<Model> {
+    match name {
+        "sphere" => Ok(Model::Sphere),
+        "axis" => Ok(Model::Axis),
+        "ellipsoid" => Ok(Model::Ellipsoid),
+        "auto" => Ok(Model::Auto),
+        other => {
+            Err(MagfitError::new_err(format!("model must be sphere, axis, ellipsoid or auto, got {other:?}")))
+        }
+    }
+}
+
+fn judge_options(field: Option<f64>, max_error: f64) -> PyResult<JudgeOptions> {
+    if let Some(f) = field {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(MagfitError::new_err(format!("field must be a positive number, got {f}")));
+        }
+    }
+    if !(max_error.is_finite() && max_error > 0.0 && max_error < 1.0) {
+        return Err(MagfitError::new_err(format!("max_error is a fraction (0.01 = 1 %), got {max_error}")));
+    }
+    Ok(JudgeOptions { field, max_error, paper_constants: false })
+}
+
+/// A JSON value as Python: arrays of numbers (nested or not) as numpy arrays.
+fn to_python<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Number(n) => match n.as_i64() {
+            Some(i) => i.into_pyobject(py)?.into_any(),
+            None => n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any(),
+        },
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(items) => match numeric(items) {
+            Some(array) => array_to_numpy(py, items, array)?,
+            None => PyList::new(py, items.iter().map(|i| to_python(py, i)).collect::<PyResult<Vec<_>>>()?)?
+                .into_any(),
+        },
+        Value::Object(map) => {
+            let d = PyDict::new(py);
+            for (k, v) in map {
+                d.set_item(k, to_python(py, v)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// The shape of an array of numbers, or of equally long arrays of numbers.
+fn numeric(items: &[Value]) -> Option<(usize, Option<usize>)> {
+    if items.iter().all(Value::is_number) {
+        return Some((items.len(), None));
+    }
+    let width = items.first()?.as_array()?.len();
+    items
+        .iter()
+        .all(|i| i.as_array().is_some_and(|r| r.len() == width && r.iter().all(Value::is_number)))
+        .then_some((items.len(), Some(width)))
+}
+
+fn array_to_numpy<'py>(
+    py: Python<'py>,
+    items: &[Value],
+    (rows, width): (usize, Option<usize>),
+) -> PyResult<Bound<'py, PyAny>> {
+    let flat: Vec<&Value> = match width {
+        None => items.iter().collect(),
+        Some(_) => items.iter().flat_map(|r| r.as_array().into_iter().flatten()).collect(),
+    };
+    let integers = flat.iter().all(|v| v.is_i64());
+    let shape = width.map_or(vec![rows], |w| vec![rows, w]);
+    if integers {
+        let data: Vec<i64> = flat.iter().filter_map(|v| v.as_i64()).collect();
+        Ok(PyArray1::from_vec(py, data).reshape(shape)?.into_any())
+    } else {
+        let data: Vec<f64> = flat.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect();
+        Ok(PyArray1::from_vec(py, data).reshape(shape)?.into_any())
+    }
+}
+
+/// A JSON value as a Python dict (plain lists, as `json.loads` gives).
+fn to_plain<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (v.to_string(),))
+}
+
+/// A calibration: `calibrated = matrix · (raw − offset)`, and what was found fitting it.
+///
+/// Made by `magfit.fit`, or read with `Calibration.from_json` from what `magfit fit -o`
+/// writes. Pickles (through its JSON) and compares equal to its own round trip.
+#[pyclass(module = "magfit", frozen, eq)]
+#[derive(PartialEq)]
+struct Calibration {
+    calibration: magfit::Calibration,
+    /// The document `magfit fit -o` writes.
+    doc: Value,
+}
+
+#[pymethods]
+impl Calibration {
+    /// Hard-iron offset, input units, shape (3,).
+    #[getter]
+    fn offset<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.calibration.offset.as_slice())
+    }
+
+    /// The symmetric positive definite matrix, shape (3, 3), rows first.
+    #[getter]
+    fn matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let m = &self.calibration.matrix;
+        let rows: Vec<Vec<f64>> = (0..3).map(|r| (0..3).map(|c| m[(r, c)]).collect()).collect();
+        Ok(PyArray2::from_vec2(py, &rows)?)
+    }
+
+    /// The calibrated field magnitude, input units.
+    #[getter]
+    fn field(&self) -> f64 {
+        self.calibration.field
+    }
+
+    /// RMS of |calibrated| / field − 1 over the samples fitted (None when read from a
+    /// document without it).
+    #[getter]
+    fn residual_rms(&self) -> Option<f64> {
+        self.doc["residual_rms"].as_f64()
+    }
+
+    /// The model fitted: sphere, axis or ellipsoid.
+    #[getter]
+    fn model(&self) -> Option<String> {
+        self.doc["model"].as_str().map(String::from)
+    }
+
+    /// Whether the geometric refinement's result was kept.
+    #[getter]
+    fn refined(&self) -> Option<bool> {
+        self.doc["refined"].as_bool()
+    }
+
+    /// What the user should know about this fit.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.doc["warnings"]
+            .as_array()
+            .map_or_else(Vec::new, |w| w.iter().filter_map(|s| s.as_str().map(String::from)).collect())
+    }
+
+    /// Samples fitted.
+    #[getter]
+    fn samples(&self) -> Option<u64> {
+        self.doc["samples"].as_u64()
+    }
+
+    /// "accept" or "reject": the judgement of the samples fitted.
+    #[getter]
+    fn verdict(&self) -> Option<String> {
+        self.doc["verdict"].as_str().map(String::from)
+    }
+
+    /// The full-sphere vector error ε predicted for this calibration.
+    #[getter]
+    fn predicted_error(&self) -> Option<f64> {
+        self.doc["predicted_error"].as_f64()
+    }
+
+    /// Calibrate samples: an (N, 3) array in, an (N, 3) array out.
+    fn apply<'py>(
+        &self,
+        py: Python<'py>,
+        samples: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = Samples::new(samples)?;
+        let v = s.vectors();
+        let c = self.calibration;
+        let out: Vec<f64> = py.detach(|| v.iter().flat_map(|h| c.apply(h).data.0[0]).collect());
+        Ok(PyArray1::from_vec(py, out).reshape([v.len(), 3])?)
+    }
+
+    /// The document `magfit fit -o` writes, which `magfit apply` and `from_json` read.
+    fn to_json(&self) -> String {
+        serde_json::to_string_pretty(&self.doc).expect("plain data serialises") + "\n"
+    }
+
+    /// Everything `to_json` holds, as a dict.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_plain(py, &self.doc)
+    }
+
+    /// Read a calibration document (`magfit fit -o`, or `to_json`).
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        let calibration: magfit::Calibration = serde_json::from_str(text)
+            .map_err(|e| CalibrationError::new_err(format!("not a calibration: {e}")))?;
+        let doc: Value = serde_json::from_str(text).map_err(|e| CalibrationError::new_err(e.to_string()))?;
+        Ok(Calibration { calibration, doc })
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let from_json = py.get_type::<Calibration>().getattr("from_json")?;
+        Ok((from_json, PyTuple::new(py, [self.to_json()])?))
+    }
+
+    fn __repr__(&self) -> String {
+        let c = &self.calibration;
+        format!(
+            "Calibration(offset=[{}, {}, {}], field={}, verdict={})",
+            c.offset.x,
+            c.offset.y,
+            c.offset.z,
+            c.field,
+            self.doc["verdict"].as_str().unwrap_or("unknown")
+        )
+    }
+}
+
+/// The judgement of samples: every field of `magfit judge --format json` as an attribute
+/// (numpy arrays where the JSON has arrays of numbers), `windows` the judgements of the
+/// windows, `to_dict()` the document.
+#[pyclass(module = "magfit", frozen, eq)]
+#[derive(PartialEq)]
+struct Judgement {
+    doc: Value,
+    windows: Vec<Value>,
+}
+
+#[pymethods]
+impl Judgement {
+    fn __getattr__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        match self.doc.get(name) {
+            Some(v) => to_python(py, v),
+            None => Err(pyo3::exceptions::PyAttributeError::new_err(format!(
+                "Judgement has no attribute {name:?}"
+            ))),
+        }
+    }
+
+    /// The judgements of the windows (`window=N`), each with the fields of this one.
+    #[getter]
+    fn windows(&self) -> Vec<Judgement> {
+        self.windows.iter().map(|w| Judgement { doc: w.clone(), windows: Vec::new() }).collect()
+    }
+
+    /// The document, as `magfit judge --format json` prints it: `{"overall": …, "windows": […]}`
+    /// for a whole judgement.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_plain(py, &self.document())
+    }
+
+    fn to_json(&self) -> String {
+        serde_json::to_string_pretty(&self.document()).expect("plain data serialises") + "\n"
+    }
+
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        let v: Value =
+            serde_json::from_str(text).map_err(|e| MagfitError::new_err(format!("not a judgement: {e}")))?;
+        let windows = v["windows"].as_array().cloned().unwrap_or_default();
+        let doc = v.get("overall").cloned().unwrap_or(v);
+        Ok(Judgement { doc, windows })
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let from_json = py.get_type::<Judgement>().getattr("from_json")?;
+        Ok((from_json, PyTuple::new(py, [self.to_json()])?))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Judgement(verdict={}, predicted_error={}, coverage={}, samples={})",
+            self.doc["verdict"].as_str().unwrap_or("?"),
+            self.doc["predicted_error"],
+            self.doc["coverage"],
+            self.doc["samples"]
+        )
+    }
+}
+
+impl Judgement {
+    fn document(&self) -> Value {
+        serde_json::json!({"overall": self.doc, "windows": self.windows})
+    }
+}
+
+/// Fit a calibration to samples, an (N, 3) array-like in any units.
+///
+/// As `magfit fit`: a robust fit that leaves out glitches, spikes and disturbed stretches
+/// (``robust=False`` fits every sample), refined geometrically unless ``refine=False``,
+/// and judged. ``field`` scales the matrix so that |calibrated| equals it.
+///
+/// >>> import magfit, numpy as np
+/// >>> samples, truth = magfit.simulate(samples=500, seed=1)
+/// >>> cal = magfit.fit(samples)
+/// >>> cal.verdict
+/// 'accept'
+/// >>> bool(magfit.vector_error(cal, truth) < 0.01)
+/// True
+#[pyfunction]
+#[pyo3(signature = (samples, model="ellipsoid", refine=true, field=None, robust=true, max_error=0.01))]
+fn fit(
+    py: Python<'_>,
+    samples: &Bound<'_, PyAny>,
+    model: &str,
+    refine: bool,
+    field: Option<f64>,
+    robust: bool,
+    max_error: f64,
+) -> PyResult<Calibration> {
+    let options = FitOptions { model: self::model(model)?, refine, field };
+    let judge_options = judge_options(field, max_error)?;
+    let s = Samples::new(samples)?;
+    let points = s.vectors();
+    let (f, j) = py
+        .detach(|| magfit_cli::commands::fit::fit_samples(&points, &options, &judge_options, !robust))
+        .map_err(error)?;
+    let report = FitReport::new("<python>", &["x", "y", "z"].map(String::from), "an (N, 3) array", &f, &j);
+    let doc = serde_json::to_value(&report).expect("plain data serialises");
+    Ok(Calibration { calibration: f.calibration, doc })
+}
+
+/// Judge whether samples are good enough to calibrate from, and where to rotate next.
+///
+/// As `magfit judge`: the whole (on a robust fit unless ``robust=False``) and, with
+/// ``window=N``, consecutive windows of N samples. Raises only for input that is not
+/// samples; data no calibration fits are judged "reject" with the reason.
+///
+/// >>> import magfit
+/// >>> samples, _ = magfit.simulate(samples=400, coverage="cap:60", seed=2)
+/// >>> j = magfit.judge(samples)
+/// >>> j.verdict, j.missing_directions[0]["direction"].shape
+/// ('reject', (3,))
+#[pyfunction]
+#[pyo3(signature = (samples, window=None, field=None, max_error=0.01, robust=true))]
+fn judge(
+    py: Python<'_>,
+    samples: &Bound<'_, PyAny>,
+    window: Option<usize>,
+    field: Option<f64>,
+    max_error: f64,
+    robust: bool,
+) -> PyResult<Judgement> {
+    let options = judge_options(field, max_error)?;
+    if window == Some(0) {
+        return Err(MagfitError::new_err("window must be at least 1"));
+    }
+    let s = Samples::new(samples)?;
+    let points = s.vectors();
+    if let Some(i) = points.iter().position(|h| !(h.x.is_finite() && h.y.is_finite() && h.z.is_finite())) {
+        return Err(error(magfit::Error::NonFinite { index: i }));
+    }
+    let (overall, windows) =
+        py.detach(|| magfit_cli::commands::judge::judge_samples(&points, window, &options, !robust));
+    let json =
+        |j: &magfit::judge::Judgement| serde_json::to_value(JudgementJson::new(j)).expect("plain data");
+    Ok(Judgement { doc: json(&overall), windows: windows.iter().map(json).collect() })
+}
+
+/// Simulate a rotating, distorted sensor: returns ``(samples, truth)``, samples an (N, 3)
+/// array and truth a dict with the distortion (``field``, ``w``, ``offset``: raw =
+/// field · w · u + offset) and ``calibration``, the Calibration that undoes it.
+///
+/// ``coverage``: full, walk, cap:DEG, band:DEG, circles:K or plane. ``correlation``,
+/// ``wander`` (with ``wander_time``), ``misfit`` and ``quantum`` give the residuals of
+/// real recordings (see `magfit simulate --help`).
+#[pyfunction]
+#[pyo3(signature = (samples=1000, coverage="walk", field=50.0, noise=0.5, inclination=60.0, seed=1,
+    random_distortion=true, correlation=0.0, wander=0.0, wander_time=200.0, misfit=0.0, quantum=0.0))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    samples: usize,
+    coverage: &str,
+    field: f64,
+    noise: f64,
+    inclination: f64,
+    seed: u64,
+    random_distortion: bool,
+    correlation: f64,
+    wander: f64,
+    wander_time: f64,
+    misfit: f64,
+    quantum: f64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
+    use magfit::sim::{Coverage, Random, Realism, Simulation};
+    let coverage: Coverage =
+        coverage.parse().map_err(|m: &str| MagfitError::new_err(format!("coverage: {m}")))?;
+    if !(field.is_finite() && field > 0.0 && noise.is_finite() && noise >= 0.0 && samples > 0) {
+        return Err(MagfitError::new_err(
+            "field must be positive, noise zero or positive, samples at least 1",
+        ));
+    }
+    if !((-90.0..=90.0).contains(&inclination)
+        && (0.0..1.0).contains(&correlation)
+        && wander >= 0.0
+        && misfit >= 0.0
+        && quantum >= 0.0
+        && wander_time >= 1.0)
+    {
+        return Err(MagfitError::new_err(
+            "inclination must be within ±90°, correlation in [0, 1), wander, misfit and quantum zero or positive, wander_time at least 1",
+        ));
+    }
+    let mut sim = Simulation::new(coverage, samples, seed);
+    sim.field = field;
+    sim.noise = noise;
+    sim.inclination_deg = inclination;
+    sim.realism = Realism { correlation, wander, wander_time, misfit, drift: 0.0, quantum };
+    if random_distortion {
+        // The command line's stream: `magfit simulate --random-distortion` gives the same.
+        sim.parts = magfit::sim::random_distortion(&mut Random::new(seed ^ 0x6d61_6766_6974), field);
+    }
+    let out = py.detach(|| sim.run());
+    let flat: Vec<f64> = out.samples.iter().flat_map(|h| [h.x, h.y, h.z]).collect();
+    let array = PyArray1::from_vec(py, flat).reshape([out.samples.len(), 3])?;
+    let d = out.distortion;
+    let truth = PyDict::new(py);
+    truth.set_item("field", d.field)?;
+    let rows: Vec<Vec<f64>> = (0..3).map(|r| (0..3).map(|c| d.w[(r, c)]).collect()).collect();
+    truth.set_item("w", PyArray2::from_vec2(py, &rows)?)?;
+    truth.set_item("offset", PyArray1::from_slice(py, d.offset.as_slice()))?;
+    let exact = out.calibration;
+    let doc = serde_json::json!({
+        "offset": [exact.offset.x, exact.offset.y, exact.offset.z],
+        "matrix": (0..3).map(|r| (0..3).map(|c| exact.matrix[(r, c)]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
+        "field": exact.field,
+    });
+    truth.set_item("calibration", Calibration { calibration: exact, doc })?;
+    Ok((array, truth))
+}
+
+/// The full-sphere vector error ε of a calibration against a truth: the dict `simulate`
+/// returns, or another Calibration (then ε between the two). 0.01 is about 0.6° of heading.
+#[pyfunction]
+fn vector_error(calibration: &Calibration, truth: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let distortion = if let Ok(other) = truth.downcast::<Calibration>() {
+        magfit::Distortion::undone_by(&other.get().calibration)
+    } else {
+        let get =
+            |k: &str| truth.get_item(k).map_err(|_| MagfitError::new_err(format!("truth has no {k:?}")));
+        let field: f64 = get("field")?.extract()?;
+        let w: Vec<Vec<f64>> = get("w")?.call_method0("tolist")?.extract()?;
+        let offset: Vec<f64> = get("offset")?.call_method0("tolist")?.extract()?;
+        if w.len() != 3 || w.iter().any(|r| r.len() != 3) || offset.len() != 3 {
+            return Err(MagfitError::new_err("truth: w must be 3 × 3 and offset 3 long"));
+        }
+        magfit::Distortion {
+            field,
+            w: Matrix3::from_fn(|r, c| w[r][c]),
+            offset: Vector3::new(offset[0], offset[1], offset[2]),
+        }
+    };
+    Ok(magfit::vector_error(&calibration.calibration, &distortion))
+}
+
+#[pymodule]
+#[pyo3(name = "magfit")]
+fn magfit_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(judge, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(vector_error, m)?)?;
+    m.add_class::<Calibration>()?;
+    m.add_class::<Judgement>()?;
+    m.add("MagfitError", py.get_type::<MagfitError>())?;
+    m.add("InputError", py.get_type::<InputError>())?;
+    m.add("TooFewSamplesError", py.get_type::<TooFewSamplesError>())?;
+    m.add("DegenerateError", py.get_type::<DegenerateError>())?;
+    m.add("CalibrationError", py.get_type::<CalibrationError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
