@@ -80,7 +80,7 @@ pub enum Command {
 }
 
 /// The input file and how to read its columns.
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct InputArgs {
     /// Input file (CSV, TSV, semicolon or space separated), or - for standard input.
     pub file: String,
@@ -105,6 +105,8 @@ pub enum ModelArg {
 pub enum Format {
     Text,
     Json,
+    /// One line of JSON per input file (errors as `{"source", "error"}`), for many files.
+    JsonLines,
 }
 
 /// `magfit fit` can also print the calibration as source code for a firmware.
@@ -112,6 +114,8 @@ pub enum Format {
 pub enum FitFormat {
     Text,
     Json,
+    /// One line of JSON per input file (errors as `{"source", "error"}`), for many files.
+    JsonLines,
     /// A C header: `static const float` offset and matrix.
     C,
     /// Rust constants.
@@ -197,6 +201,10 @@ pub struct FieldFlags {
 pub struct FitArgs {
     #[command(flatten)]
     pub input: InputArgs,
+    /// More input files, each fitted on its own, on all cores: --format text, json or
+    /// json-lines; a file that cannot be read is reported and the rest go on.
+    #[arg(value_name = "MORE")]
+    pub more: Vec<String>,
     /// Calibration model: sphere (4 parameters), axis (6, the paper's eq. 4),
     /// ellipsoid (9, Li–Griffiths), auto (chosen by information criterion).
     #[arg(long, value_enum, default_value_t = ModelArg::Ellipsoid)]
@@ -245,6 +253,10 @@ pub struct JudgeFlags {
 pub struct JudgeArgs {
     #[command(flatten)]
     pub input: InputArgs,
+    /// More input files, each judged on its own, on all cores (--format json-lines gives a
+    /// line per file); a file that cannot be read is reported and the rest go on.
+    #[arg(value_name = "MORE")]
+    pub more: Vec<String>,
     /// Also judge consecutive windows of N samples (as the paper's groups of 200).
     #[arg(long, value_name = "N")]
     pub window: Option<usize>,

@@ -3,7 +3,7 @@
 
 use clap::Parser;
 
-use magfit_cli::error::{EXIT_ERROR, EXIT_OK, EXIT_REJECT};
+use magfit_cli::error::{EXIT_ERROR, EXIT_OK};
 use magfit_cli::{args, commands, terminal};
 use std::io::Write;
 use std::process::ExitCode;
@@ -26,11 +26,9 @@ fn main() -> ExitCode {
         }
     };
     let result = match &cli.command {
-        args::Command::Fit(a) => commands::fit::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Fit(a) => commands::fit::run(a),
         args::Command::Apply(a) => commands::apply::run(a).map(|t| (t, EXIT_OK)),
-        args::Command::Judge(a) => {
-            commands::judge::run(a).map(|(t, accept)| (t, if accept { EXIT_OK } else { EXIT_REJECT }))
-        }
+        args::Command::Judge(a) => commands::judge::run(a),
         args::Command::Experiment(a) => commands::experiment::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Report(a) => commands::report::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Evaluate(a) => commands::evaluate::run(a).map(|t| (t, EXIT_OK)),

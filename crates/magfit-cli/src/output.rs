@@ -482,6 +482,8 @@ impl JudgementJson {
 /// The JSON document of `magfit judge`.
 #[derive(Serialize, Debug)]
 pub struct JudgeReport {
+    /// The input file (`<stdin>` for standard input).
+    pub source: String,
     pub overall: JudgementJson,
     pub windows: Vec<JudgementJson>,
     /// `--inclination`, for the heading error in the text.

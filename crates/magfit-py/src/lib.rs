@@ -78,9 +78,10 @@ impl<'py> Samples<'py> {
 
     /// The vectors, borrowed when the array is contiguous.
     fn vectors(&self) -> std::borrow::Cow<'_, [Vector3<f64>]> {
-        match self.array.as_slice() {
-            Ok(flat) => std::borrow::Cow::Borrowed(bytemuck::cast_slice(flat)),
-            Err(_) => {
+        // `as_slice` also takes a Fortran-ordered array, whose rows are not consecutive.
+        match self.array.as_slice().ok().filter(|_| self.array.is_c_contiguous()) {
+            Some(flat) => std::borrow::Cow::Borrowed(bytemuck::cast_slice(flat)),
+            None => {
                 let a = self.array.as_array();
                 std::borrow::Cow::Owned(
                     a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect(),
@@ -265,7 +266,7 @@ impl Calibration {
         let v = s.vectors();
         let c = self.calibration;
         let out: Vec<f64> = py.detach(|| v.iter().flat_map(|h| c.apply(h).data.0[0]).collect());
-        Ok(PyArray1::from_vec(py, out).reshape([v.len(), 3])?)
+        PyArray1::from_vec(py, out).reshape([v.len(), 3])
     }
 
     /// The document `magfit fit -o` writes, which `magfit apply` and `from_json` read.
@@ -380,7 +381,7 @@ impl Judgement {
 /// and judged. ``field`` scales the matrix so that |calibrated| equals it.
 ///
 /// >>> import magfit, numpy as np
-/// >>> samples, truth = magfit.simulate(samples=500, seed=1)
+/// >>> samples, truth = magfit.simulate(samples=500, coverage="full", seed=1)
 /// >>> cal = magfit.fit(samples)
 /// >>> cal.verdict
 /// 'accept'

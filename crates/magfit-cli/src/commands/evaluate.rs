@@ -292,6 +292,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     };
     Ok(match args.format {
         Format::Json => serde_json::to_string_pretty(&json).expect("plain data serialises") + "\n",
+        Format::JsonLines => serde_json::to_string(&json).expect("plain data serialises") + "\n",
         Format::Text => {
             let mut s = String::new();
             if real {

@@ -24,9 +24,28 @@ pub fn fit_samples(
     }
 }
 
-pub fn run(args: &FitArgs) -> Result<String, CliError> {
+/// `magfit fit FILE [MORE…]`: the output and the exit code (0, or 2 when a file of many
+/// failed; one file's failure is the error).
+pub fn run(args: &FitArgs) -> Result<(String, u8), CliError> {
+    if args.more.is_empty() {
+        return run_one(args, &args.input).map(|text| (text, crate::error::EXIT_OK));
+    }
+    let format = args.format.unwrap_or(FitFormat::Text);
+    if !matches!(format, FitFormat::Text | FitFormat::Json | FitFormat::JsonLines) {
+        return Err(CliError::input("--format", None, "with several files: text, json or json-lines".into()));
+    }
+    if args.output.is_some() || args.truth.is_some() {
+        return Err(CliError::input("-o", None, "-o and --truth take one input file".into()));
+    }
+    super::judge_options(&args.judge, args.field)?;
+    Ok(super::many_files(&args.input, &args.more, format == FitFormat::JsonLines, |input| {
+        run_one(args, input)
+    }))
+}
+
+fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, CliError> {
     let judge_options = super::judge_options(&args.judge, args.field)?;
-    let samples = super::read_input(&args.input)?;
+    let samples = super::read_input(input)?;
     let options = FitOptions {
         model: match args.model {
             ModelArg::Sphere => Model::Sphere,
@@ -41,7 +60,7 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
         .map_err(|e| super::fit_error(&samples, e))?;
     let mut report =
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
-    report.outliers = super::with_times(&samples, &args.input.file, report.outliers.take());
+    report.outliers = super::with_times(&samples, &input.file, report.outliers.take());
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let units = args.field_flags.units;
     report.inclination = super::inclination(&args.field_flags)?;
@@ -67,6 +86,7 @@ pub fn run(args: &FitArgs) -> Result<String, CliError> {
     let render = |format: FitFormat| match format {
         FitFormat::Text => report.text(),
         FitFormat::Json => report.json(),
+        FitFormat::JsonLines => serde_json::to_string(&report).expect("plain data serialises") + "\n",
         FitFormat::C => report.c_header(),
         FitFormat::Rust => report.rust_source(),
         FitFormat::Ardupilot => report.ardupilot_params(gauss),

@@ -248,3 +248,53 @@ pub fn inclination(flags: &FieldFlags) -> Result<Option<f64>, CliError> {
         i => Ok(i),
     }
 }
+
+/// Run `one` on `first` and each of `more`, on all cores, and join the outputs in the
+/// order given; a file that fails is one line (JSON `{"source", "error"}` in JSON lines,
+/// else a `magfit: error:` line on standard error) and the others go on. The exit code is
+/// 2 when any failed.
+pub fn many_files(
+    first: &InputArgs,
+    more: &[String],
+    json_lines: bool,
+    one: impl Fn(&InputArgs) -> Result<String, CliError> + Sync,
+) -> (String, u8) {
+    use rayon::prelude::*;
+    let files: Vec<&str> =
+        std::iter::once(first.file.as_str()).chain(more.iter().map(String::as_str)).collect();
+    let results: Vec<(String, Result<String, CliError>)> = files
+        .par_iter()
+        .map(|f| {
+            let input = InputArgs { file: f.to_string(), ..first.clone() };
+            let source = if *f == "-" { "<stdin>".to_string() } else { f.to_string() };
+            (source, one(&input))
+        })
+        .collect();
+    let mut out = String::new();
+    let mut code = crate::error::EXIT_OK;
+    for (k, (source, r)) in results.into_iter().enumerate() {
+        match r {
+            Ok(text) => {
+                if k > 0 && !json_lines {
+                    out.push('\n');
+                }
+                out.push_str(&text);
+            }
+            Err(e) => {
+                code = crate::error::EXIT_ERROR;
+                let label = crate::terminal::stderr_paint("magfit: error:", crate::terminal::Colour::Red);
+                eprintln!("{label} {e}");
+                if json_lines {
+                    #[derive(serde::Serialize)]
+                    struct Failed<'a> {
+                        source: &'a str,
+                        error: String,
+                    }
+                    let line = Failed { source: &source, error: e.to_string() };
+                    out.push_str(&(serde_json::to_string(&line).expect("plain data serialises") + "\n"));
+                }
+            }
+        }
+    }
+    (out, code)
+}

@@ -1,0 +1,115 @@
+"""magfit: three-axis magnetometer calibration that knows when its data is not good enough.
+
+numpy in, numpy out, the numbers of the ``magfit`` command line.
+"""
+
+from typing import Any, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ArrayLike = Union[npt.ArrayLike, Sequence[Sequence[float]]]
+
+class MagfitError(ValueError):
+    """Any error magfit reports: bad input or data no calibration fits."""
+
+class InputError(MagfitError):
+    """The samples are not an (N, 3) array of finite numbers."""
+
+class TooFewSamplesError(MagfitError):
+    """Fewer samples than the model needs."""
+
+class DegenerateError(MagfitError):
+    """The samples do not describe an ellipsoid: identical, on one plane, or too elongated."""
+
+class CalibrationError(MagfitError):
+    """A calibration document that cannot be read."""
+
+class Calibration:
+    """``calibrated = matrix · (raw − offset)``, and what was found fitting it."""
+
+    @property
+    def offset(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def matrix(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def field(self) -> float: ...
+    @property
+    def residual_rms(self) -> Optional[float]: ...
+    @property
+    def model(self) -> Optional[str]: ...
+    @property
+    def refined(self) -> Optional[bool]: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    @property
+    def samples(self) -> Optional[int]: ...
+    @property
+    def verdict(self) -> Optional[str]: ...
+    @property
+    def predicted_error(self) -> Optional[float]: ...
+    def apply(self, samples: ArrayLike) -> npt.NDArray[np.float64]: ...
+    def to_json(self) -> str: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    @staticmethod
+    def from_json(text: str) -> "Calibration": ...
+
+class Judgement:
+    """Every field of ``magfit judge --format json`` as an attribute."""
+
+    start: int
+    end: int
+    samples: int
+    x_empty_bins: int
+    x_norm: float
+    y_span: float
+    y_norm: float
+    z_hull_volume: float
+    z_norm: float
+    fuzzy_error: float
+    predicted_error: Optional[float]
+    prediction: Optional[dict[str, float]]
+    coverage: float
+    missing_directions: list[dict[str, Any]]
+    verdict: str
+    reasons: list[str]
+    outliers: Optional[dict[str, Any]]
+    @property
+    def windows(self) -> list["Judgement"]: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_json(self) -> str: ...
+    @staticmethod
+    def from_json(text: str) -> "Judgement": ...
+
+def fit(
+    samples: ArrayLike,
+    model: str = "ellipsoid",
+    refine: bool = True,
+    field: Optional[float] = None,
+    robust: bool = True,
+    max_error: float = 0.01,
+) -> Calibration: ...
+def judge(
+    samples: ArrayLike,
+    window: Optional[int] = None,
+    field: Optional[float] = None,
+    max_error: float = 0.01,
+    robust: bool = True,
+) -> Judgement: ...
+def simulate(
+    samples: int = 1000,
+    coverage: str = "walk",
+    field: float = 50.0,
+    noise: float = 0.5,
+    inclination: float = 60.0,
+    seed: int = 1,
+    random_distortion: bool = True,
+    correlation: float = 0.0,
+    wander: float = 0.0,
+    wander_time: float = 200.0,
+    misfit: float = 0.0,
+    quantum: float = 0.0,
+) -> Tuple[npt.NDArray[np.float64], dict[str, Any]]: ...
+def vector_error(calibration: Calibration, truth: Union[Calibration, dict[str, Any]]) -> float: ...
