@@ -308,7 +308,9 @@ pub fn rule_firing(labels: &[String], firing: &[f64]) -> String {
         };
         // Rule 1 at the top: row k is drawn at rows − 1 − k.
         let label = |v: &SegmentValue<usize>| match v {
-            SegmentValue::CenterOf(y) => labels.get(rows - 1 - *y).cloned().unwrap_or_default(),
+            SegmentValue::CenterOf(y) => {
+                rows.checked_sub(1 + *y).and_then(|k| labels.get(k)).cloned().unwrap_or_default()
+            }
             _ => String::new(),
         };
         let _ = chart
@@ -320,7 +322,7 @@ pub fn rule_firing(labels: &[String], firing: &[f64]) -> String {
             .x_desc("firing strength (the share of the prediction each rule carries)")
             .draw();
         let _ = chart.draw_series(firing.iter().enumerate().map(|(k, &w)| {
-            let y = rows - 1 - k;
+            let y = rows.saturating_sub(1 + k);
             let mut bar = Rectangle::new(
                 [(0.0, SegmentValue::Exact(y)), (w, SegmentValue::Exact(y + 1))],
                 RGBColor(120, 60, 170).filled(),

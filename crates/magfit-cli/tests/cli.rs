@@ -623,3 +623,30 @@ fn simulate_realistic_residuals_and_refuse_bad_ones() {
         assert!(String::from_utf8_lossy(&out.stderr).contains(flag), "{flag}");
     }
 }
+
+#[test]
+fn many_files_each_on_its_own_and_one_bad_file_does_not_stop_the_rest() {
+    let (a, b) = (real("hamagure_set1/data-set_1.csv"), real("hamagure_set2/data-set_2.csv"));
+    let out = magfit(&["judge", &a, "/no/such.csv", &b, "--format", "json-lines"]);
+    assert_eq!(out.status.code(), Some(2));
+    let lines: Vec<Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[1]["error"], "/no/such.csv: no such file");
+    for (line, file) in [(&lines[0], &a), (&lines[2], &b)] {
+        let single: Value =
+            serde_json::from_slice(&magfit(&["judge", file, "--format", "json"]).stdout).unwrap();
+        assert_eq!(line, &single);
+        assert_eq!(line["source"], file.as_str());
+    }
+    // Without a failure: 1 when any verdict is reject (hamagure_set2), 0 when all accept.
+    assert_eq!(magfit(&["judge", &a, &b]).status.code(), Some(1));
+    assert_eq!(magfit(&["judge", &a, &a]).status.code(), Some(0));
+    let out = magfit(&["fit", &a, &b]);
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("data-set_1.csv: 3000 samples") && text.contains("data-set_2.csv: 9765 samples"));
+    let out = magfit(&["fit", &a, &b, "--format", "c"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("with several files"));
+}

@@ -217,3 +217,14 @@ def test_the_interpreter_runs_other_threads_while_fitting() -> None:
     # With the interpreter held for the whole fit, the other thread would tick only at the
     # switch interval's few chances.
     assert len(ticks) > 1000, len(ticks)
+
+
+def test_the_docstring_examples_run() -> None:
+    import doctest
+
+    runner = doctest.DocTestRunner()
+    for f in (magfit.fit, magfit.judge):
+        test = doctest.DocTestParser().get_doctest(f.__doc__ or "", {"magfit": magfit}, f.__name__, None, 0)
+        assert test.examples, f.__name__
+        runner.run(test)
+    assert runner.failures == 0
