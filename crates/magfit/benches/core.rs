@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the core: every fit, closed form and refined, at N = 200, 3000
 //! and 100 000; the robust fit beside the plain one at 200, 3000 and 1 000 000; each
-//! judgement piece at N = 200; a whole windowed judgement.
+//! judgement piece at N = 200; a whole windowed judgement; the streaming calibrator.
 //!
 //! Run with `cargo bench -p magfit` (or `cargo bench` for everything).
 
@@ -107,9 +107,37 @@ fn judgement(c: &mut Criterion) {
     });
 }
 
+/// The streaming calibrator: a push that does not refit, and a refit of a full store
+/// beside the batch judgement of the same samples.
+fn streaming(c: &mut Criterion) {
+    use magfit::stream::{Stream, StreamOptions};
+    let data = samples(20_000, Coverage::Walk);
+    let mut group = c.benchmark_group("stream");
+    let mut stream = Stream::new(StreamOptions { refit_every: 0, ..StreamOptions::default() });
+    for h in &data {
+        stream.push(*h);
+    }
+    stream.refit();
+    let mut k = 0;
+    group.bench_function("push", |b| {
+        b.iter(|| {
+            k = (k + 1) % data.len();
+            black_box(stream.push(black_box(data[k])))
+        })
+    });
+    let kept = stream.kept_in_order();
+    group.bench_function(BenchmarkId::new("refit", kept.len()), |b| {
+        b.iter(|| black_box(stream.refit().is_some()))
+    });
+    group.bench_function(BenchmarkId::new("batch_judge", kept.len()), |b| {
+        b.iter(|| judge(black_box(&kept), &JudgeOptions::default()))
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    targets = fits, robust, judgement
+    targets = fits, robust, judgement, streaming
 }
 criterion_main!(benches);

@@ -49,6 +49,7 @@ mod metric;
 mod model;
 #[cfg(feature = "sim")]
 pub mod sim;
+pub mod stream;
 
 pub use error::Error;
 pub use fit::{fit, FitOptions, FitResult, Model, Warning};

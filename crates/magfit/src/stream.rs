@@ -1,0 +1,250 @@
+//! Calibrating while the sensor turns: one sample at a time, a bounded set kept to cover
+//! the sphere, a refit every few samples with the full judgement of what is kept.
+//!
+//! **What is kept.** The sphere is cut into the coverage grid's 100 equal-area cells
+//! ([`crate::judge::coverage::COVERAGE_CELLS`]); each cell keeps at most
+//! `capacity / 100` samples (rounded up), the newest replacing the oldest when it is
+//! full. A board held still fills one cell and no more; every direction reached stays
+//! represented; and a recording that goes on for hours holds at most `capacity`
+//! samples (MotionCal keeps a fixed set too; ArduPilot refuses samples too close to one
+//! it has). Directions are those of the latest calibration, or, before one, of the
+//! samples about their running mean; after each refit the kept samples are placed in
+//! the cells again, so that a better calibration spreads them better.
+//!
+//! **Memory**: the kept samples (`capacity` × 24 bytes, allocated once), one ring index
+//! per cell, and the latest judgement — nothing grows with the stream's length.
+//!
+//! **Cost**: a push that does not refit is a cell lookup and a copy; a refit is
+//! [`crate::judge::judge`] of the kept samples, as the batch path would make it.
+
+use crate::judge::coverage::{coverage_grid, COVERAGE_CELLS};
+use crate::judge::{judge, JudgeOptions, Judgement, Verdict};
+use crate::Calibration;
+use alloc::vec::Vec;
+use nalgebra::Vector3;
+
+/// How a stream keeps samples and when it refits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StreamOptions {
+    /// At most this many samples are kept (default 300).
+    pub capacity: usize,
+    /// Refit after this many samples were kept since the last fit (default 25; 0: only
+    /// on demand).
+    pub refit_every: usize,
+    /// How the kept samples are judged.
+    pub judge: JudgeOptions,
+}
+
+impl Default for StreamOptions {
+    fn default() -> Self {
+        StreamOptions { capacity: 300, refit_every: 25, judge: JudgeOptions::default() }
+    }
+}
+
+/// What a push did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pushed {
+    /// Kept in a cell that had room.
+    Kept,
+    /// Kept in place of the oldest sample of its cell.
+    Replaced,
+    /// Not a finite reading: ignored.
+    Ignored,
+    /// Kept, and the stream refitted.
+    Refitted,
+}
+
+/// A streaming calibrator.
+///
+/// ```
+/// use magfit::stream::{Stream, StreamOptions};
+/// use magfit::judge::Verdict;
+///
+/// let mut stream = Stream::new(StreamOptions::default());
+/// // A sensor turned through every direction, twice over.
+/// for _ in 0..2 {
+///     for u in magfit::sphere_grid(500) {
+///         stream.push(u * 50.0 + nalgebra::Vector3::new(3.0, -1.0, 2.0));
+///     }
+/// }
+/// assert!(stream.kept().len() <= 300);
+/// let status = stream.refit().unwrap();
+/// assert_eq!(status.verdict, Verdict::Accept);
+/// assert!((stream.calibration().unwrap().offset.x - 3.0).abs() < 1e-6);
+/// ```
+#[derive(Debug, Clone)]
+pub struct Stream {
+    options: StreamOptions,
+    per_cell: usize,
+    /// Kept samples, and when each arrived.
+    kept: Vec<Vector3<f64>>,
+    arrived: Vec<u64>,
+    /// Per cell, the indices into `kept` of its samples.
+    members: Vec<Vec<u32>>,
+    /// Samples pushed, kept since the last fit, and the running sum for the mean.
+    pushed: u64,
+    since_fit: usize,
+    sum: Vector3<f64>,
+    judgement: Option<Judgement>,
+}
+
+impl Stream {
+    /// An empty stream.
+    pub fn new(options: StreamOptions) -> Self {
+        let capacity = options.capacity.max(COVERAGE_CELLS);
+        let per_cell = capacity.div_ceil(COVERAGE_CELLS);
+        let capacity = per_cell * COVERAGE_CELLS;
+        Stream {
+            options: StreamOptions { capacity, ..options },
+            per_cell,
+            kept: Vec::with_capacity(capacity),
+            arrived: Vec::with_capacity(capacity),
+            members: (0..COVERAGE_CELLS).map(|_| Vec::with_capacity(per_cell)).collect(),
+            pushed: 0,
+            since_fit: 0,
+            sum: Vector3::zeros(),
+            judgement: None,
+        }
+    }
+
+    /// The options, with `capacity` as used (a multiple of the 100 cells).
+    pub fn options(&self) -> &StreamOptions {
+        &self.options
+    }
+
+    /// Take one raw sample.
+    pub fn push(&mut self, sample: Vector3<f64>) -> Pushed {
+        if !(sample.x.is_finite() && sample.y.is_finite() && sample.z.is_finite()) {
+            return Pushed::Ignored;
+        }
+        self.pushed += 1;
+        self.sum += sample;
+        let cell = self.cell_of(&sample);
+        let members = &mut self.members[cell as usize];
+        let pushed = if members.len() < self.per_cell {
+            members.push(self.kept.len() as u32);
+            self.kept.push(sample);
+            self.arrived.push(self.pushed);
+            Pushed::Kept
+        } else {
+            // The cell's oldest sample gives way.
+            let oldest = members.iter().copied().min_by_key(|&i| self.arrived[i as usize]).unwrap_or(0);
+            self.kept[oldest as usize] = sample;
+            self.arrived[oldest as usize] = self.pushed;
+            Pushed::Replaced
+        };
+        self.since_fit += 1;
+        if self.options.refit_every > 0 && self.since_fit >= self.options.refit_every {
+            self.refit();
+            return Pushed::Refitted;
+        }
+        pushed
+    }
+
+    /// Fit and judge the kept samples now, in the order they arrived. First they are
+    /// placed in the cells of the latest calibration (which spreads them better than the
+    /// one they were kept by; what no longer fits its cell is dropped, oldest first), so
+    /// that the calibration is always exactly the batch fit of [`Stream::kept_in_order`].
+    /// `None` while fewer than ten samples are kept.
+    pub fn refit(&mut self) -> Option<&Judgement> {
+        self.since_fit = 0;
+        if self.calibration().is_some() {
+            self.replace_in_cells();
+        }
+        if self.kept.len() < 10 {
+            return None;
+        }
+        self.judgement = Some(judge(&self.kept_in_order(), &self.options.judge));
+        self.judgement.as_ref()
+    }
+
+    fn replace_in_cells(&mut self) {
+        let mut order: Vec<usize> = (0..self.kept.len()).collect();
+        // Newest first, so that a cell that overflows keeps its newest samples.
+        order.sort_by_key(|&i| core::cmp::Reverse(self.arrived[i]));
+        let samples: Vec<(Vector3<f64>, u64)> =
+            order.iter().map(|&i| (self.kept[i], self.arrived[i])).collect();
+        self.kept.clear();
+        self.arrived.clear();
+        for m in &mut self.members {
+            m.clear();
+        }
+        for (h, t) in samples {
+            let c = self.cell_of(&h) as usize;
+            if self.members[c].len() < self.per_cell {
+                self.members[c].push(self.kept.len() as u32);
+                self.kept.push(h);
+                self.arrived.push(t);
+            }
+        }
+    }
+
+    /// Bytes the stream holds for its samples: fixed at creation.
+    pub fn memory(&self) -> usize {
+        self.kept.capacity() * core::mem::size_of::<Vector3<f64>>()
+            + self.arrived.capacity() * core::mem::size_of::<u64>()
+            + self.members.iter().map(|m| m.capacity() * core::mem::size_of::<u32>()).sum::<usize>()
+    }
+
+    /// The latest judgement (`None` before the first refit).
+    pub fn status(&self) -> Option<&Judgement> {
+        self.judgement.as_ref()
+    }
+
+    /// The latest calibration, when the latest refit could fit one.
+    pub fn calibration(&self) -> Option<Calibration> {
+        self.judgement.as_ref().and_then(|j| j.fit.as_ref().ok()).map(|f| f.calibration)
+    }
+
+    /// Whether the latest judgement accepts.
+    pub fn accepted(&self) -> bool {
+        self.judgement.as_ref().is_some_and(|j| j.verdict == Verdict::Accept)
+    }
+
+    /// How far towards acceptance, 0–1: the limit over the predicted error, 1 once
+    /// accepted (0 before a first judgement or when nothing can be predicted).
+    pub fn progress(&self) -> f64 {
+        match &self.judgement {
+            Some(j) if j.verdict == Verdict::Accept => 1.0,
+            Some(j) => j.predicted_error.map_or(0.0, |p| (self.options.judge.max_error / p).clamp(0.0, 0.99)),
+            None => 0.0,
+        }
+    }
+
+    /// The kept samples (in no particular order).
+    pub fn kept(&self) -> &[Vector3<f64>] {
+        &self.kept
+    }
+
+    /// The kept samples in the order they arrived: what a refit fits.
+    pub fn kept_in_order(&self) -> Vec<Vector3<f64>> {
+        let mut order: Vec<usize> = (0..self.kept.len()).collect();
+        order.sort_by_key(|&i| self.arrived[i]);
+        order.into_iter().map(|i| self.kept[i]).collect()
+    }
+
+    /// Samples pushed so far (finite ones).
+    pub fn pushed(&self) -> u64 {
+        self.pushed
+    }
+
+    /// Forget everything (the options stay).
+    pub fn reset(&mut self) {
+        *self = Stream::new(self.options);
+    }
+
+    /// The coverage cell of a raw sample's direction: by the latest calibration, else
+    /// about the running mean.
+    fn cell_of(&self, h: &Vector3<f64>) -> u16 {
+        let d = match self.calibration() {
+            Some(c) => c.apply(h),
+            None => h - self.sum / self.pushed.max(1) as f64,
+        };
+        let n = d.norm();
+        if n > 0.0 {
+            coverage_grid().cell(&(d / n)) as u16
+        } else {
+            0
+        }
+    }
+}
