@@ -33,6 +33,15 @@ pub enum Command {
         "Exit codes: 0 the overall verdict is accept; 1 it is reject; 2 bad input or bad arguments."
     ))]
     Judge(JudgeArgs),
+    /// Calibrate from a stream of lines as the sensor turns: one line per refit, until the
+    /// input ends (or the verdict accepts, with --auto-stop).
+    #[command(after_help = concat!(
+        "Examples:\n  cat /dev/ttyACM0 | magfit live - --auto-stop -o cal.json\n  magfit live --follow log.csv --format json-lines\n\n",
+        "Lines: MotionCal's Raw: (counts of 0.1 µT) and Uni: (µT), plain x,y,z (or t,x,y,z: the reading last),\n",
+        "or CSV under a header naming the magnetometer's columns. Other lines are counted, never fatal.\n\n",
+        "Exit codes: 0 the last verdict is accept; 1 it is reject; 2 bad input or bad arguments."
+    ))]
+    Live(LiveArgs),
     /// Rerun the paper's experiment (section 4) on simulated data with a known truth.
     #[command(after_help = concat!(
         "Example:\n  magfit experiment --seed 1 -o experiment/\n\n",
@@ -485,4 +494,64 @@ fn parse_triple(s: &str) -> Result<[f64; 3], String> {
 
 fn parse_six(s: &str) -> Result<[f64; 6], String> {
     parse_list::<6>(s)
+}
+
+/// `live --line-format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LiveFormat {
+    /// Told by each line.
+    Auto,
+    /// MotionCal's `Raw:ax,ay,az,gx,gy,gz,mx,my,mz`, integer counts, 0.1 µT per count.
+    Raw,
+    /// MotionCal's `Uni:…`, the magnetometer in µT.
+    Uni,
+    /// Numbers, the last three the reading.
+    Xyz,
+    /// CSV under a header naming the magnetometer's columns.
+    Csv,
+}
+
+/// `live --format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LiveOutput {
+    /// A line for people (JSON lines anyway when standard output is not a terminal).
+    Text,
+    /// One JSON object per refit.
+    JsonLines,
+}
+
+#[derive(Args, Debug)]
+pub struct LiveArgs {
+    /// Where the lines come from: - for standard input, or a file.
+    pub source: String,
+    /// Keep reading the file as another program appends to it (until interrupted or
+    /// --auto-stop).
+    #[arg(long)]
+    pub follow: bool,
+    /// How lines are read.
+    #[arg(long, value_enum, default_value_t = LiveFormat::Auto)]
+    pub line_format: LiveFormat,
+    /// Samples kept to cover the sphere (bounded memory, whatever the stream's length).
+    #[arg(long, value_name = "N", default_value_t = 300)]
+    pub capacity: usize,
+    /// Refit after this many new samples.
+    #[arg(long, value_name = "K", default_value_t = 25)]
+    pub refit_every: usize,
+    /// Stop as soon as the verdict is accept.
+    #[arg(long)]
+    pub auto_stop: bool,
+    /// Write the last calibration here, as `fit -o` does (JSON, or C / Rust by extension).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Write every line as it arrives to this file (flushed line by line).
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Known field strength in input units.
+    #[arg(long, value_name = "F")]
+    pub field: Option<f64>,
+    #[command(flatten)]
+    pub judge: JudgeFlags,
+    /// Output on standard output.
+    #[arg(long, value_enum, default_value_t = LiveOutput::Text)]
+    pub format: LiveOutput,
 }

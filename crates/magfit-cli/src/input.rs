@@ -484,6 +484,25 @@ const UNITS: [&str; 12] = ["ut", "µt", "μt", "nt", "mt", "t", "g", "gauss", "m
 /// What a column name says: the axis it holds and how much it sounds like a magnetometer
 /// (3: says mag, magnetic, compass or field; 2: a one-letter prefix m, b or h; 1: a bare
 /// axis letter). `None` for anything else (accelerometer, gyroscope, calibrated output).
+/// The magnetometer's x, y, z columns of a header, by their names: triplets of one prefix
+/// with all three axes, the most magnetic-sounding first, then the first in the header.
+pub fn named_columns(h: &[String]) -> Option<[usize; 3]> {
+    let named: Vec<Option<(usize, u8, String)>> = h.iter().map(|c| named_axis(c)).collect();
+    let mut best: Option<(u8, [usize; 3])> = None;
+    for (i, n) in named.iter().enumerate() {
+        let Some((0, rank, prefix)) = n else { continue };
+        let pick = |axis: usize| {
+            named.iter().position(|m| matches!(m, Some((a, _, p)) if *a == axis && p == prefix))
+        };
+        if let (Some(y), Some(z)) = (pick(1), pick(2)) {
+            if best.is_none_or(|(r, _)| *rank > r) {
+                best = Some((*rank, [i, y, z]));
+            }
+        }
+    }
+    best.map(|(_, cols)| cols)
+}
+
 fn named_axis(name: &str) -> Option<(usize, u8, String)> {
     let mut clean = String::new();
     let mut depth = 0;
@@ -558,25 +577,8 @@ fn choose_columns(
         }
         return Ok((out, "as given by --columns".to_string()));
     }
-    if let Some((_, h)) = header {
-        // Triplets of one prefix with all three axes; the most magnetic-sounding first,
-        // then the first in the header.
-        let named: Vec<Option<(usize, u8, String)>> = h.iter().map(|c| named_axis(c)).collect();
-        let mut best: Option<(u8, [usize; 3])> = None;
-        for (i, n) in named.iter().enumerate() {
-            let Some((0, rank, prefix)) = n else { continue };
-            let pick = |axis: usize| {
-                named.iter().position(|m| matches!(m, Some((a, _, p)) if *a == axis && p == prefix))
-            };
-            if let (Some(y), Some(z)) = (pick(1), pick(2)) {
-                if best.is_none_or(|(r, _)| *rank > r) {
-                    best = Some((*rank, [i, y, z]));
-                }
-            }
-        }
-        if let Some((_, cols)) = best {
-            return Ok((cols, "chosen by their names".to_string()));
-        }
+    if let Some(cols) = header.and_then(|(_, h)| named_columns(h)) {
+        return Ok((cols, "chosen by their names".to_string()));
     }
     let numeric: Vec<usize> = (0..first_row.len()).filter(|&i| as_number(first_row[i]).is_some()).collect();
     // A column that only increases over the first rows is a time or a sequence number.

@@ -29,6 +29,7 @@ fn main() -> ExitCode {
         args::Command::Fit(a) => commands::fit::run(a),
         args::Command::Apply(a) => commands::apply::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Judge(a) => commands::judge::run(a),
+        args::Command::Live(a) => commands::live::run(a),
         args::Command::Experiment(a) => commands::experiment::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Report(a) => commands::report::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Evaluate(a) => commands::evaluate::run(a).map(|t| (t, EXIT_OK)),

@@ -321,7 +321,8 @@ fn simulate_fit_apply_round_trip() {
 
 #[test]
 fn help_documents_exit_codes_and_examples() {
-    for sub in ["fit", "apply", "judge", "report", "simulate", "experiment", "evaluate", "tune-fuzzy"] {
+    for sub in ["fit", "apply", "judge", "live", "report", "simulate", "experiment", "evaluate", "tune-fuzzy"]
+    {
         let out = magfit(&[sub, "--help"]);
         let text = String::from_utf8(out.stdout).unwrap();
         assert!(text.contains("Example:") || text.contains("Examples:"), "{sub}");

@@ -518,8 +518,18 @@ fn help_and_the_documentation_agree_on_the_flags() {
         out
     };
     let mut known = std::collections::BTreeSet::new();
-    let subcommands =
-        ["fit", "apply", "judge", "clean", "report", "simulate", "evaluate", "experiment", "tune-fuzzy"];
+    let subcommands = [
+        "fit",
+        "apply",
+        "judge",
+        "live",
+        "clean",
+        "report",
+        "simulate",
+        "evaluate",
+        "experiment",
+        "tune-fuzzy",
+    ];
     for sub in subcommands {
         let help = stdout(&magfit(&[sub, "--help"]));
         let own = flags(&help);

@@ -119,7 +119,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
 }
 
 /// The format a file's extension asks for; JSON (what `apply` reads) when it says none.
-fn format_of(path: &std::path::Path) -> FitFormat {
+pub(crate) fn format_of(path: &std::path::Path) -> FitFormat {
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("h" | "c" | "hpp") => FitFormat::C,
         Some("rs") => FitFormat::Rust,

@@ -6,6 +6,7 @@ pub mod evaluate;
 pub mod experiment;
 pub mod fit;
 pub mod judge;
+pub mod live;
 pub mod report;
 pub mod simulate;
 pub mod tune;

@@ -1,0 +1,164 @@
+//! `magfit live`: lines in as a board would print them, a line out per refit, the stop
+//! when it is good enough, and nothing lost.
+
+use serde_json::Value;
+use std::io::Write;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn magfit() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_magfit"))
+}
+
+/// A simulated sensor turned by hand (a walk), as rows of x, y, z in µT.
+fn walk(n: usize, seed: u64) -> Vec<[f64; 3]> {
+    let out = magfit()
+        .args(["simulate", "--coverage", "walk", "-n", &n.to_string(), "--random-distortion", "--seed"])
+        .arg(seed.to_string())
+        .output()
+        .unwrap();
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|f| f.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect()
+}
+
+/// MotionCal's Raw: lines (accelerometer, gyroscope, then the magnetometer in counts of
+/// 0.1 µT), with two lines that are not readings among them.
+fn raw_lines(rows: &[[f64; 3]]) -> String {
+    let mut s = String::new();
+    for (i, r) in rows.iter().enumerate() {
+        let c = r.map(|x| (x * 10.0).round() as i64);
+        s += &format!("Raw:120,-40,8190,3,-1,0,{},{},{}\n", c[0], c[1], c[2]);
+        if i == 30 {
+            s += "hello from the sketch\n";
+        }
+        if i == 40 {
+            s += "Raw:1,2,3\n";
+        }
+    }
+    s
+}
+
+fn run_with_stdin(args: &[&str], input: &str) -> std::process::Output {
+    let mut child = magfit()
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    // A board stops listening when the tool is done: a closed pipe is not an error here.
+    let _ = stdin.write_all(input.as_bytes());
+    drop(stdin);
+    child.wait_with_output().unwrap()
+}
+
+fn updates(out: &std::process::Output) -> Vec<Value> {
+    String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn motioncal_raw_lines_until_good_enough_then_stop_and_save() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cal, record) = (dir.path().join("cal.json"), dir.path().join("raw.txt"));
+    let input = raw_lines(&walk(8000, 21));
+    let out = run_with_stdin(
+        &["live", "-", "--auto-stop", "-o", cal.to_str().unwrap(), "--record", record.to_str().unwrap()],
+        &input,
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let u = updates(&out);
+    assert!(u.len() >= 2);
+    let last = u.last().unwrap();
+    assert_eq!(last["verdict"], "accept");
+    assert_eq!(last["next"], "good enough: stop");
+    assert_eq!(last["progress"], 1.0);
+    // Stopped at the first accept, long before the input ended; every earlier one rejected.
+    assert!(last["samples"].as_u64().unwrap() < 8000);
+    assert!(u[..u.len() - 1].iter().all(|x| x["verdict"] == "reject"));
+    assert!(u.iter().all(|x| x["kept"].as_u64().unwrap() <= 300));
+    assert_eq!(last["bad_lines"], 2);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("2 lines were not readings (first: line 32"), "{err}");
+    // MotionCal's counts are 0.1 µT: the field is the simulated 50 µT's size, not 500.
+    let field = last["field"].as_f64().unwrap();
+    assert!(field > 25.0 && field < 80.0, "{field}");
+    // The saved calibration is the last one printed; the record holds every line read.
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    assert_eq!(saved["offset"], last["offset"]);
+    assert_eq!(saved["verdict"], "accept");
+    let recorded = std::fs::read_to_string(&record).unwrap();
+    assert!(input.starts_with(&recorded) && recorded.lines().count() > 100);
+}
+
+#[test]
+fn csv_under_a_header_and_uni_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = walk(3000, 22);
+    let csv = dir.path().join("log.csv");
+    let mut text = String::from("t_s,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n");
+    for (i, r) in rows.iter().enumerate() {
+        text += &format!("{},0,0,9.8,{},{},{}\n", i as f64 * 0.02, r[0], r[1], r[2]);
+    }
+    std::fs::write(&csv, &text).unwrap();
+    let out = magfit().args(["live", csv.to_str().unwrap(), "--refit-every", "100"]).output().unwrap();
+    let u = updates(&out);
+    assert_eq!(u.len(), 30, "a refit per 100 samples of 3000");
+    assert_eq!(u.last().unwrap()["samples"], 3000);
+    assert_eq!(u.last().unwrap()["bad_lines"], 0);
+    let code = out.status.code().unwrap();
+    assert_eq!(code, if u.last().unwrap()["verdict"] == "accept" { 0 } else { 1 });
+
+    let uni: String =
+        rows.iter().map(|r| format!("Uni:0.1,0.2,9.8,0,0,0,{},{},{}\n", r[0], r[1], r[2])).collect();
+    let u = updates(&run_with_stdin(&["live", "-", "--format", "json-lines"], &uni));
+    let f = u.last().unwrap()["field"].as_f64().unwrap();
+    assert!(f > 25.0 && f < 80.0, "{f}");
+}
+
+#[test]
+fn follow_a_file_another_program_appends_to() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("growing.txt");
+    std::fs::write(&log, "").unwrap();
+    let mut child = magfit()
+        .args(["live", "--follow", "--auto-stop", log.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rows = walk(8000, 23);
+    let mut file = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+    // The logger writes in bursts; magfit waits at the end of the file for more.
+    for chunk in rows.chunks(1000) {
+        for r in chunk {
+            writeln!(file, "{},{},{}", r[0], r[1], r[2]).unwrap();
+        }
+        file.flush().unwrap();
+        std::thread::sleep(Duration::from_millis(250));
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(updates(&out).last().unwrap()["verdict"], "accept");
+}
+
+#[test]
+fn bad_arguments_and_too_little_data_are_one_line() {
+    let out = run_with_stdin(&["live", "-", "--capacity", "50"], "1,2,3\n");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).starts_with("magfit: error: --capacity"));
+    let out = run_with_stdin(&["live", "-"], "1,2,3\n4,5,6\n");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("too few to calibrate") && err.lines().count() == 1, "{err}");
+}
