@@ -537,7 +537,8 @@ pub struct LiveArgs {
     /// Refit after this many new samples.
     #[arg(long, value_name = "K", default_value_t = 25)]
     pub refit_every: usize,
-    /// Stop as soon as the verdict is accept.
+    /// Stop when it is good enough: two refits in a row accept, each predicting at most
+    /// 0.8 of the limit.
     #[arg(long)]
     pub auto_stop: bool,
     /// Write the last calibration here, as `fit -o` does (JSON, or C / Rust by extension).

@@ -80,9 +80,11 @@ fn motioncal_raw_lines_until_good_enough_then_stop_and_save() {
     assert_eq!(last["verdict"], "accept");
     assert_eq!(last["next"], "good enough: stop");
     assert_eq!(last["progress"], 1.0);
-    // Stopped at the first accept, long before the input ended; every earlier one rejected.
+    // Stopped once two refits in a row accepted with a margin, long before the input
+    // ended; the refit before the last accepted too.
     assert!(last["samples"].as_u64().unwrap() < 8000);
-    assert!(u[..u.len() - 1].iter().all(|x| x["verdict"] == "reject"));
+    assert_eq!(u[u.len() - 2]["verdict"], "accept");
+    assert!(u.iter().any(|x| x["verdict"] == "reject"));
     assert!(u.iter().all(|x| x["kept"].as_u64().unwrap() <= 300));
     assert_eq!(last["bad_lines"], 2);
     let err = String::from_utf8_lossy(&out.stderr);

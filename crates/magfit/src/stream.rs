@@ -86,7 +86,19 @@ pub struct Stream {
     since_fit: usize,
     sum: Vector3<f64>,
     judgement: Option<Judgement>,
+    /// Consecutive refits that accepted with the stopping margin.
+    settling: usize,
 }
+
+/// When to stop: this many consecutive refits accept, each with a prediction at most
+/// [`SETTLE_MARGIN`] of the limit. Checking after every refit and stopping at the first
+/// accept picks the lucky draws: on 64 simulated hand-held streams (walks, full turns,
+/// caps, a band, circles; `tests/stream.rs`) stopping at the first accept took 6 of 40
+/// calibrations above 1 % (worst 2.2 %), this rule 2 of 39 (worst 1.06 %), at a median of
+/// 450 samples instead of 150.
+pub const SETTLE_REFITS: usize = 2;
+/// See [`SETTLE_REFITS`].
+pub const SETTLE_MARGIN: f64 = 0.8;
 
 impl Stream {
     /// An empty stream.
@@ -104,6 +116,7 @@ impl Stream {
             since_fit: 0,
             sum: Vector3::zeros(),
             judgement: None,
+            settling: 0,
         }
     }
 
@@ -154,7 +167,11 @@ impl Stream {
         if self.kept.len() < 10 {
             return None;
         }
-        self.judgement = Some(judge(&self.kept_in_order(), &self.options.judge));
+        let j = judge(&self.kept_in_order(), &self.options.judge);
+        let limit = SETTLE_MARGIN * self.options.judge.max_error;
+        let good = j.verdict == Verdict::Accept && j.predicted_error.is_some_and(|p| p <= limit);
+        self.settling = if good { self.settling + 1 } else { 0 };
+        self.judgement = Some(j);
         self.judgement.as_ref()
     }
 
@@ -199,6 +216,12 @@ impl Stream {
     /// Whether the latest judgement accepts.
     pub fn accepted(&self) -> bool {
         self.judgement.as_ref().is_some_and(|j| j.verdict == Verdict::Accept)
+    }
+
+    /// Whether it is time to stop: the last [`SETTLE_REFITS`] refits accepted with the
+    /// margin of [`SETTLE_MARGIN`].
+    pub fn settled(&self) -> bool {
+        self.settling >= SETTLE_REFITS
     }
 
     /// How far towards acceptance, 0–1: the limit over the predicted error, 1 once

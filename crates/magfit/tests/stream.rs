@@ -86,3 +86,53 @@ fn the_verdict_follows_the_turning_and_says_where_to_turn() {
     stream.reset();
     assert!(stream.kept().is_empty() && stream.status().is_none() && stream.pushed() == 0);
 }
+
+/// The stopping rule on 64 simulated hand-held streams (field 500 counts, σ 3): at most 2
+/// first stops above 1 % and none above 1.5 %, where stopping at the first accept takes
+/// more and worse (measured: 6 of 40, worst 2.2 %).
+#[test]
+fn stopping_when_settled_is_rarely_early_and_never_far_off() {
+    use magfit::stream::Pushed;
+    let coverages = [
+        Coverage::Walk,
+        Coverage::Full,
+        Coverage::Cap(60.0),
+        Coverage::Cap(90.0),
+        Coverage::Cap(120.0),
+        Coverage::Band(20.0),
+        Coverage::Circles(2),
+        Coverage::Circles(3),
+    ];
+    let (mut stops, mut first_accepts, mut over, mut early, mut worst) = (0, 0, 0, 0, 0.0f64);
+    for c in coverages {
+        for seed in 0..8u64 {
+            let mut s = Simulation::new(c, 3000, seed * 31 + 7);
+            s.field = 500.0;
+            s.noise = 3.0;
+            s.parts = random_distortion(&mut Random::new(seed + 900), 500.0);
+            let out = s.run();
+            let mut stream = Stream::new(StreamOptions::default());
+            let mut first_seen = false;
+            for h in &out.samples {
+                if stream.push(*h) == Pushed::Refitted {
+                    let Some(cal) = stream.calibration() else { continue };
+                    let e = vector_error(&cal, &out.distortion);
+                    if stream.accepted() && !first_seen {
+                        first_seen = true;
+                        first_accepts += 1;
+                        early += usize::from(e > 0.01);
+                    }
+                    if stream.settled() {
+                        stops += 1;
+                        over += usize::from(e > 0.01);
+                        worst = worst.max(e);
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    assert!(stops >= 35, "{stops} of 64 streams stopped");
+    assert!(over <= 2 && worst < 0.015, "{over} stops above 1 %, worst {worst}");
+    assert!(early > over, "first accepts above 1 %: {early} of {first_accepts}");
+}

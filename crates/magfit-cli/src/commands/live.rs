@@ -197,7 +197,7 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
                     if writeln!(out, "{text}").and_then(|_| out.flush()).is_err() {
                         break;
                     }
-                    if args.auto_stop && stream.accepted() {
+                    if args.auto_stop && stream.settled() {
                         break;
                     }
                 }
@@ -238,7 +238,10 @@ fn update(stream: &Stream, bad: u64, elapsed: Duration) -> Update {
     let j = stream.status();
     let cal = stream.calibration();
     let next = match j {
-        Some(j) if j.verdict == magfit::judge::Verdict::Accept => "good enough: stop".to_string(),
+        Some(_) if stream.settled() => "good enough: stop".to_string(),
+        Some(j) if j.verdict == magfit::judge::Verdict::Accept => {
+            "accepted: keep turning a moment to confirm".to_string()
+        }
         Some(j) => j
             .missing_directions
             .first()
