@@ -36,10 +36,11 @@ pub enum Command {
     /// Calibrate from a stream of lines as the sensor turns: one line per refit, until the
     /// input ends (or the verdict accepts, with --auto-stop).
     #[command(after_help = concat!(
-        "Examples:\n  cat /dev/ttyACM0 | magfit live - --auto-stop -o cal.json\n  magfit live --follow log.csv --format json-lines\n\n",
+        "Examples:\n  magfit live --port /dev/ttyACM0 --auto-stop -o cal.json\n  ssh board cat /dev/ttyACM0 | magfit live -\n  magfit live --follow log.csv --format json-lines\n\n",
         "Lines: MotionCal's Raw: (counts of 0.1 µT) and Uni: (µT), plain x,y,z (or t,x,y,z: the reading last),\n",
         "or CSV under a header naming the magnetometer's columns. Other lines are counted, never fatal.\n\n",
-        "Exit codes: 0 the last verdict is accept; 1 it is reject; 2 bad input or bad arguments."
+        "Exit codes: 0 the last verdict is accept; 1 it is reject; 2 bad input, bad arguments, or a port that\n",
+        "went away (the recording and the last calibration are kept)."
     ))]
     Live(LiveArgs),
     /// Rerun the paper's experiment (section 4) on simulated data with a known truth.
@@ -522,8 +523,15 @@ pub enum LiveOutput {
 
 #[derive(Args, Debug)]
 pub struct LiveArgs {
-    /// Where the lines come from: - for standard input, or a file.
-    pub source: String,
+    /// Where the lines come from: - for standard input, or a file (or --port).
+    #[arg(required_unless_present = "port", conflicts_with = "port")]
+    pub source: Option<String>,
+    /// Read a serial port (a board's USB serial: /dev/ttyACM0, /dev/ttyUSB0, COM3).
+    #[arg(long, value_name = "PATH")]
+    pub port: Option<String>,
+    /// The serial port's speed.
+    #[arg(long, value_name = "N", default_value_t = 115_200)]
+    pub baud: u32,
     /// Keep reading the file as another program appends to it (until interrupted or
     /// --auto-stop).
     #[arg(long)]

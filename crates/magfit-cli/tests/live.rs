@@ -164,3 +164,61 @@ fn bad_arguments_and_too_little_data_are_one_line() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("too few to calibrate") && err.lines().count() == 1, "{err}");
 }
+
+/// A board on a serial port: a pseudo-terminal pair, magfit on one end, the simulated
+/// board writing MotionCal's lines on the other.
+#[cfg(unix)]
+#[test]
+fn a_board_on_a_serial_port_until_settled_and_one_that_goes_away() {
+    use serialport::{SerialPort, TTYPort};
+    let dir = tempfile::tempdir().unwrap();
+    let input = raw_lines(&walk(8000, 24));
+    let board = |lines: &str, chunks: usize, close_after: Option<usize>| {
+        let (first, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+        // The board's end, duplicated close-on-exec: magfit must not inherit it, or the
+        // board's going away would never reach it.
+        let mut master = first.try_clone_native().unwrap();
+        drop(first);
+        let name = slave.name().unwrap();
+        let cal = dir.path().join(format!("cal{chunks}.json"));
+        let record = dir.path().join(format!("rec{chunks}.txt"));
+        let mut child = magfit()
+            .args(["live", "--port", &name, "--baud", "115200", "--auto-stop", "--format", "json-lines"])
+            .args(["-o", cal.to_str().unwrap(), "--record", record.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let all: Vec<&str> = lines.lines().collect();
+        for (k, chunk) in all.chunks(all.len().div_ceil(chunks)).enumerate() {
+            if close_after == Some(k) {
+                break;
+            }
+            let _ = master.write_all((chunk.join("\n") + "\n").as_bytes());
+            let _ = master.flush();
+            std::thread::sleep(Duration::from_millis(100));
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+        }
+        drop(master);
+        drop(slave);
+        (child.wait_with_output().unwrap(), cal, record)
+    };
+    // Streams a hand-held walk: settled, saved, every line recorded.
+    let (out, cal, record) = board(&input, 40, None);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(updates(&out).last().unwrap()["next"], "good enough: stop");
+    assert!(cal.exists() && std::fs::read_to_string(&record).unwrap().lines().count() > 100);
+    // Pulled out after a few hundred lines: one line saying so, the recording and the last
+    // calibration kept, exit 2.
+    let (out, cal, record) = board(&input[..input.len() / 20], 4, Some(3));
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("the port went away") && err.contains("the recording and the last calibration are kept"),
+        "{err}"
+    );
+    assert!(cal.exists() && record.exists());
+}

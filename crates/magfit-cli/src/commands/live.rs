@@ -1,6 +1,6 @@
-//! `magfit live`: calibrate from a stream of lines as the sensor turns — standard input
-//! (piped from a serial port, `ssh`, `nc`), a file, or a file another program appends to
-//! (`--follow`). Each refit of the core's [`magfit::stream::Stream`] prints one line: JSON
+//! `magfit live`: calibrate from a stream of lines as the sensor turns — a serial port
+//! (`--port`), standard input (piped from `ssh`, `nc`), a file, or a file another program
+//! appends to (`--follow`). Each refit of the core's [`magfit::stream::Stream`] prints one line: JSON
 //! for scripts (`--format json-lines`, and whenever standard output is not a terminal), or
 //! a line for people with the one instruction that helps most.
 
@@ -145,13 +145,21 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
     if args.capacity < 100 || args.refit_every == 0 {
         return Err(CliError::input("--capacity", None, "at least 100, and --refit-every at least 1".into()));
     }
-    let source = args.source.as_str();
-    let name = if source == "-" { "<stdin>".to_string() } else { source.to_string() };
-    let mut input: Box<dyn BufRead> = if source == "-" {
-        Box::new(std::io::stdin().lock())
-    } else {
-        let f = std::fs::File::open(source).map_err(|e| CliError::input(&name, None, e.to_string()))?;
-        Box::new(std::io::BufReader::new(f))
+    let (name, mut input, port): (String, Box<dyn BufRead>, bool) = match (&args.port, args.source.as_deref())
+    {
+        (Some(path), _) => {
+            // Short timeouts: a quiet board is waited for, not an error.
+            let p = serialport::new(path, args.baud)
+                .timeout(Duration::from_millis(200))
+                .open()
+                .map_err(|e| CliError::input(path, None, format!("cannot open the serial port: {e}")))?;
+            (path.clone(), Box::new(std::io::BufReader::new(p)), true)
+        }
+        (None, Some("-") | None) => ("<stdin>".into(), Box::new(std::io::stdin().lock()), false),
+        (None, Some(file)) => {
+            let f = std::fs::File::open(file).map_err(|e| CliError::input(file, None, e.to_string()))?;
+            (file.to_string(), Box::new(std::io::BufReader::new(f)), false)
+        }
     };
     let mut record = match &args.record {
         Some(p) => Some(
@@ -168,17 +176,38 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
     let started = Instant::now();
     let mut out = std::io::stdout().lock();
     let mut line = String::new();
+    let mut ended: Option<String> = None;
     loop {
-        line.clear();
-        let read = input
-            .read_line(&mut line)
-            .map_err(|e| CliError::input(&name, Some(number + 1), e.to_string()))?;
+        // A line cut by a timeout stays in `line` and is completed by the next read.
+        if line.ends_with('\n') {
+            line.clear();
+        }
+        let read = match input.read_line(&mut line) {
+            Ok(n) => n,
+            Err(e)
+                if port
+                    && matches!(e.kind(), std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock) =>
+            {
+                continue;
+            }
+            Err(e) if port => {
+                ended = Some(format!("the port went away after {number} lines ({e})"));
+                break;
+            }
+            Err(e) => return Err(CliError::input(&name, Some(number + 1), e.to_string())),
+        };
         if read == 0 {
             if args.follow {
                 std::thread::sleep(Duration::from_millis(100));
                 continue;
             }
+            if port {
+                ended = Some(format!("the port went away after {number} lines"));
+            }
             break;
+        }
+        if port && !line.ends_with('\n') {
+            continue;
         }
         number += 1;
         if let Some(r) = &mut record {
@@ -228,6 +257,15 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
             _ => report.json(),
         };
         super::write_file(path, &text)?;
+    }
+    if let Some(why) = ended {
+        let kept = match (&args.record, &args.output) {
+            (Some(_), Some(_)) => " (the recording and the last calibration are kept)",
+            (Some(_), None) => " (the recording is kept)",
+            (None, Some(_)) => " (the last calibration is kept)",
+            (None, None) => "",
+        };
+        return Err(CliError::input(&name, None, format!("{why}{kept}")));
     }
     let last = update(&stream, bad, started.elapsed());
     let summary = if json { String::new() } else { format!("{}\n", human(&last)) };
