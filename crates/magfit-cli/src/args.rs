@@ -454,6 +454,17 @@ pub struct SimulateArgs {
     /// the field.
     #[arg(long, value_name = "F", default_value_t = 0.0, allow_hyphen_values = true)]
     pub misfit: f64,
+    /// Write the samples as a board streams them: in --line-format, one line at a time at
+    /// --rate, flushed (for `magfit live -` without hardware).
+    #[arg(long)]
+    pub stream: bool,
+    /// Lines per second with --stream (0: as fast as they can be written).
+    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    pub rate: f64,
+    /// The lines of --stream: raw (MotionCal's Raw:, counts of 0.1 µT with the field in
+    /// µT), uni (MotionCal's Uni:, µT) or csv (x,y,z).
+    #[arg(long, value_enum, default_value_t = StreamLines::Raw)]
+    pub line_format: StreamLines,
     /// Round the readings to multiples of this step, output units (a sensor's count).
     #[arg(long, value_name = "STEP", default_value_t = 0.0, allow_hyphen_values = true)]
     pub quantum: f64,
@@ -563,4 +574,12 @@ pub struct LiveArgs {
     /// Output on standard output.
     #[arg(long, value_enum, default_value_t = LiveOutput::Text)]
     pub format: LiveOutput,
+}
+
+/// `simulate --line-format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StreamLines {
+    Raw,
+    Uni,
+    Csv,
 }

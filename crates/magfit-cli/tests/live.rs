@@ -222,3 +222,27 @@ fn a_board_on_a_serial_port_until_settled_and_one_that_goes_away() {
     );
     assert!(cal.exists() && record.exists());
 }
+
+#[test]
+fn a_simulated_board_piped_into_live() {
+    let mut board = magfit()
+        .args(["simulate", "--coverage", "walk", "-n", "20000", "--random-distortion", "--seed", "25"])
+        .args(["--stream", "--rate", "4000", "--line-format", "uni"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let live = magfit()
+        .args(["live", "-", "--auto-stop"])
+        .stdin(board.stdout.take().unwrap())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    // The board stops quietly once live has what it needs and closes the pipe.
+    assert!(board.wait().unwrap().success());
+    assert_eq!(live.status.code(), Some(0), "{}", String::from_utf8_lossy(&live.stderr));
+    let last = updates(&live).pop().unwrap();
+    assert_eq!(last["next"], "good enough: stop");
+    assert!(last["samples"].as_u64().unwrap() < 20_000);
+    assert!(last["rate_hz"].as_f64().unwrap() < 8000.0, "paced by --rate");
+}

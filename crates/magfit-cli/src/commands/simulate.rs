@@ -131,6 +131,9 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
     // Seven significant digits of the field, like a real sensor's resolution and far finer
     // than any noise worth simulating.
     let decimals = (6 - args.field.log10().floor() as i32).clamp(0, 17) as usize;
+    if args.stream {
+        return stream_lines(args, &out.samples).map(|_| String::new());
+    }
     super::stream(args.output.as_deref(), |w| {
         writeln!(w, "x,y,z")?;
         for h in &out.samples {
@@ -139,6 +142,40 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// The samples as a board prints them, a line at a time at `--rate`, each flushed; the
+/// accelerometer and gyroscope fields of MotionCal's lines hold a level, still board.
+fn stream_lines(args: &SimulateArgs, samples: &[Vector3<f64>]) -> Result<(), CliError> {
+    use crate::args::StreamLines;
+    use std::io::Write;
+    if !(args.rate.is_finite() && args.rate >= 0.0) {
+        return Err(CliError::input("--rate", None, "must be zero or positive".into()));
+    }
+    let period = (args.rate > 0.0).then(|| std::time::Duration::from_secs_f64(1.0 / args.rate));
+    let start = std::time::Instant::now();
+    let mut out = std::io::stdout().lock();
+    for (k, h) in samples.iter().enumerate() {
+        let line = match args.line_format {
+            StreamLines::Raw => {
+                let c = h.map(|x| (x * 10.0).round() as i64);
+                format!("Raw:0,0,8192,0,0,0,{},{},{}", c.x, c.y, c.z)
+            }
+            StreamLines::Uni => {
+                format!("Uni:0.000,0.000,9.807,0.0000,0.0000,0.0000,{:.3},{:.3},{:.3}", h.x, h.y, h.z)
+            }
+            StreamLines::Csv => format!("{},{},{}", h.x, h.y, h.z),
+        };
+        if writeln!(out, "{line}").and_then(|_| out.flush()).is_err() {
+            // The reader is done (`magfit live --auto-stop`): not an error.
+            return Ok(());
+        }
+        if let Some(p) = period {
+            let due = start + p * (k as u32 + 1);
+            std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
+        }
+    }
+    Ok(())
 }
 
 /// The realistic-residual flags, checked.
