@@ -224,14 +224,15 @@ impl Stream {
         self.settling >= SETTLE_REFITS
     }
 
-    /// How far towards acceptance, 0–1: the limit over the predicted error, 1 once
-    /// accepted (0 before a first judgement or when nothing can be predicted).
+    /// How far towards stopping, 0–1: 1 once [`Stream::settled`], else the stopping
+    /// margin's share of the predicted error, below 1 (0 before a first judgement or when
+    /// nothing can be predicted).
     pub fn progress(&self) -> f64 {
-        match &self.judgement {
-            Some(j) if j.verdict == Verdict::Accept => 1.0,
-            Some(j) => j.predicted_error.map_or(0.0, |p| (self.options.judge.max_error / p).clamp(0.0, 0.99)),
-            None => 0.0,
+        if self.settled() {
+            return 1.0;
         }
+        let target = SETTLE_MARGIN * self.options.judge.max_error;
+        self.judgement.as_ref().and_then(|j| j.predicted_error).map_or(0.0, |p| (target / p).clamp(0.0, 0.99))
     }
 
     /// The kept samples (in no particular order).

@@ -277,9 +277,10 @@ fn update(stream: &Stream, bad: u64, elapsed: Duration) -> Update {
     let cal = stream.calibration();
     let next = match j {
         Some(_) if stream.settled() => "good enough: stop".to_string(),
-        Some(j) if j.verdict == magfit::judge::Verdict::Accept => {
-            "accepted: keep turning a moment to confirm".to_string()
-        }
+        Some(j) if j.verdict == magfit::judge::Verdict::Accept => match j.missing_directions.first() {
+            Some(m) => format!("accepted, not yet settled: {}", m.advice),
+            None => "accepted, not yet settled: keep turning a moment".to_string(),
+        },
         Some(j) => j
             .missing_directions
             .first()
