@@ -543,6 +543,11 @@ pub struct LiveArgs {
     /// The serial port's speed.
     #[arg(long, value_name = "N", default_value_t = 115_200)]
     pub baud: u32,
+    /// At the end, send the calibration back on --port in this board protocol: motioncal
+    /// (MotionCal's 68-byte packet, which PJRC's and Adafruit's sketches store; needs
+    /// Raw: or Uni: lines, whose units are µT).
+    #[arg(long, value_enum, value_name = "PROTOCOL", requires = "port")]
+    pub send: Option<SendProtocol>,
     /// Keep reading the file as another program appends to it (until interrupted or
     /// --auto-stop).
     #[arg(long)]
@@ -582,4 +587,10 @@ pub enum StreamLines {
     Raw,
     Uni,
     Csv,
+}
+
+/// `live --send`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SendProtocol {
+    Motioncal,
 }

@@ -173,7 +173,7 @@ fn a_board_on_a_serial_port_until_settled_and_one_that_goes_away() {
     use serialport::{SerialPort, TTYPort};
     let dir = tempfile::tempdir().unwrap();
     let input = raw_lines(&walk(8000, 24));
-    let board = |lines: &str, chunks: usize, close_after: Option<usize>| {
+    let board = |lines: &str, chunks: usize, close_after: Option<usize>, send: bool| {
         let (first, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
         // The board's end, duplicated close-on-exec: magfit must not inherit it, or the
         // board's going away would never reach it.
@@ -185,6 +185,7 @@ fn a_board_on_a_serial_port_until_settled_and_one_that_goes_away() {
         let mut child = magfit()
             .args(["live", "--port", &name, "--baud", "115200", "--auto-stop", "--format", "json-lines"])
             .args(["-o", cal.to_str().unwrap(), "--record", record.to_str().unwrap()])
+            .args(if send { &["--send", "motioncal"][..] } else { &[][..] })
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -202,18 +203,55 @@ fn a_board_on_a_serial_port_until_settled_and_one_that_goes_away() {
                 break;
             }
         }
+        let mut sent = Vec::new();
+        if send {
+            let out = child.wait_with_output().unwrap();
+            master.set_timeout(Duration::from_millis(500)).unwrap();
+            let mut buf = [0u8; 256];
+            while let Ok(n) = std::io::Read::read(&mut master, &mut buf) {
+                if n == 0 {
+                    break;
+                }
+                sent.extend_from_slice(&buf[..n]);
+            }
+            return (out, cal, record, sent);
+        }
         drop(master);
         drop(slave);
-        (child.wait_with_output().unwrap(), cal, record)
+        (child.wait_with_output().unwrap(), cal, record, sent)
     };
     // Streams a hand-held walk: settled, saved, every line recorded.
-    let (out, cal, record) = board(&input, 40, None);
+    let (out, cal, record, sent) = board(&input, 40, None, true);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(updates(&out).last().unwrap()["next"], "good enough: stop");
     assert!(cal.exists() && std::fs::read_to_string(&record).unwrap().lines().count() > 100);
+    // And the calibration went back to the board as MotionCal's packet, decoded here from
+    // its published layout: 117, 84, sixteen little-endian f32, a CRC-16 of the rest.
+    let packet = &sent[sent.len() - 68..];
+    assert_eq!(&packet[..2], &[117, 84]);
+    let crc = packet[..66].iter().fold(0xFFFFu16, |mut c, &b| {
+        c ^= b as u16;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { (c >> 1) ^ 0xA001 } else { c >> 1 };
+        }
+        c
+    });
+    assert_eq!(u16::from_le_bytes([packet[66], packet[67]]), crc);
+    let f = |k: usize| f32::from_le_bytes(packet[2 + 4 * k..6 + 4 * k].try_into().unwrap()) as f64;
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    let num = |v: &Value| v.as_f64().unwrap();
+    assert!((0..6).all(|k| f(k) == 0.0), "no accelerometer or gyroscope offsets");
+    for i in 0..3 {
+        assert!((f(6 + i) - num(&saved["offset"][i])).abs() < 1e-4, "offset {i}");
+    }
+    assert!((f(9) - num(&saved["field"])).abs() < 1e-4);
+    let m = |r: usize, c: usize| num(&saved["matrix"][r][c]);
+    for (k, (r, c)) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)].into_iter().enumerate() {
+        assert!((f(10 + k) - m(r, c)).abs() < 1e-6, "matrix {r}{c}");
+    }
     // Pulled out after a few hundred lines: one line saying so, the recording and the last
     // calibration kept, exit 2.
-    let (out, cal, record) = board(&input[..input.len() / 20], 4, Some(3));
+    let (out, cal, record, _) = board(&input[..input.len() / 20], 4, Some(3), false);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

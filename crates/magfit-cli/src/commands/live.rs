@@ -4,7 +4,7 @@
 //! for scripts (`--format json-lines`, and whenever standard output is not a terminal), or
 //! a line for people with the one instruction that helps most.
 
-use crate::args::{LiveArgs, LiveFormat, LiveOutput};
+use crate::args::{LiveArgs, LiveFormat, LiveOutput, Units};
 use crate::error::{CliError, EXIT_OK, EXIT_REJECT};
 use crate::output::{pct, sig, FitReport};
 use magfit::nalgebra::Vector3;
@@ -19,6 +19,10 @@ pub struct LineReader {
     format: Option<LiveFormat>,
     /// Columns named by a CSV header.
     columns: Option<[usize; 3]>,
+    /// The format of the readings so far (`Auto` once they were of several), and of the
+    /// line being read.
+    seen: Option<LiveFormat>,
+    current: Option<LiveFormat>,
 }
 
 /// What a line held.
@@ -37,7 +41,20 @@ pub enum Line {
 impl LineReader {
     /// A reader of `format` (`None`: told by each line).
     pub fn new(format: Option<LiveFormat>) -> Self {
-        LineReader { format: format.filter(|f| *f != LiveFormat::Auto), columns: None }
+        LineReader {
+            format: format.filter(|f| *f != LiveFormat::Auto),
+            columns: None,
+            seen: None,
+            current: None,
+        }
+    }
+
+    /// The units of the readings so far: µT when every one came from MotionCal's lines.
+    pub fn units(&self) -> Option<Units> {
+        match self.seen {
+            Some(LiveFormat::Raw | LiveFormat::Uni) => Some(Units::Microtesla),
+            _ => None,
+        }
     }
 
     /// MotionCal's `Raw:` lines are nine integers, the magnetometer last in counts of
@@ -45,6 +62,18 @@ impl LineReader {
     /// three numbers (x, y, z) or more with the reading last (t, x, y, z); a first line of
     /// names is a CSV header whose magnetometer columns are then read.
     pub fn read(&mut self, line: &str) -> Line {
+        let read = self.parse(line);
+        if let (Line::Sample(_), Some(now)) = (&read, self.current) {
+            self.seen = match self.seen {
+                None => Some(now),
+                Some(k) if k == now => Some(k),
+                Some(_) => Some(LiveFormat::Auto),
+            };
+        }
+        read
+    }
+
+    fn parse(&mut self, line: &str) -> Line {
         let line = line.trim_matches(|c: char| c.is_whitespace() || c == '\u{feff}');
         if line.is_empty() || line.starts_with('#') {
             return Line::Nothing;
@@ -59,6 +88,7 @@ impl LineReader {
         } else {
             LiveFormat::Xyz
         });
+        self.current = Some(format);
         let numbers = |text: &str| -> Result<Vec<f64>, String> {
             text.split([',', ';', '\t', ' '])
                 .filter(|f| !f.is_empty())
@@ -145,6 +175,7 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
     if args.capacity < 100 || args.refit_every == 0 {
         return Err(CliError::input("--capacity", None, "at least 100, and --refit-every at least 1".into()));
     }
+    let mut back: Option<Box<dyn serialport::SerialPort>> = None;
     let (name, mut input, port): (String, Box<dyn BufRead>, bool) = match (&args.port, args.source.as_deref())
     {
         (Some(path), _) => {
@@ -153,6 +184,9 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
                 .timeout(Duration::from_millis(200))
                 .open()
                 .map_err(|e| CliError::input(path, None, format!("cannot open the serial port: {e}")))?;
+            if args.send.is_some() {
+                back = Some(p.try_clone().map_err(|e| CliError::input(path, None, e.to_string()))?);
+            }
             (path.clone(), Box::new(std::io::BufReader::new(p)), true)
         }
         (None, Some("-") | None) => ("<stdin>".into(), Box::new(std::io::stdin().lock()), false),
@@ -257,6 +291,23 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
             _ => report.json(),
         };
         super::write_file(path, &text)?;
+    }
+    // Back to the board, in µT: MotionCal's lines are the only ones whose units are known.
+    if let (Some(port), Ok(fit)) = (back.as_mut(), &judgement.fit) {
+        if !matches!(reader.units(), Some(Units::Microtesla)) {
+            return Err(CliError::input(
+                &name,
+                None,
+                "--send motioncal needs Raw: or Uni: lines (µT)".into(),
+            ));
+        }
+        if ended.is_none() {
+            let packet = crate::motioncal::packet(&fit.calibration);
+            port.write_all(&packet)
+                .and_then(|_| port.flush())
+                .map_err(|e| CliError::input(&name, None, format!("cannot send the calibration: {e}")))?;
+            eprintln!("magfit: sent the calibration to {name} (MotionCal's packet)");
+        }
     }
     if let Some(why) = ended {
         let kept = match (&args.record, &args.output) {
