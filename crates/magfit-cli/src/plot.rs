@@ -76,15 +76,22 @@ pub fn per_group(title: &str, series: &[Series<'_>], labels: &[String], limits: 
                 .enumerate()
                 .map(|(i, l)| Text::new(l.clone(), ((i + 1) as f64, under), centred.clone())),
         );
-        let _ = chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw();
+        legend(&mut chart);
         let _ = root.present();
     }
     svg
+}
+
+/// The legend in the upper right, in the room [`legend_share`] kept free of data.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) {
+    let _ = chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.9))
+        .draw();
 }
 
 /// The share of a plot's height its legend of `entries` needs at the top (16 px a line,
@@ -277,12 +284,7 @@ pub fn magnitude_histogram(before: &[f64], after: &[f64]) -> String {
                     })
                 });
         }
-        let _ = chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw();
+        legend(&mut chart);
         let _ = root.present();
     }
     svg
@@ -383,12 +385,7 @@ pub fn magnitude_series(along: &[(usize, f64, bool)], n: usize, stretches: &[(us
         let _ = chart
             .draw_series(thin(&left).map(|p| Circle::new(p, 2, REJECTED.filled())))
             .map(|s| s.label("left out").legend(|(x, y)| Circle::new((x + 7, y), 3, REJECTED.filled())));
-        let _ = chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw();
+        legend(&mut chart);
         let _ = root.present();
     }
     svg
