@@ -105,23 +105,39 @@ impl Directional {
     /// `cells[i]` ([`super::coverage::cell_of_each`] of its calibrated direction). `None`
     /// when fewer than two cells hold samples.
     pub fn new(samples: &[Vector3<f64>], calibration: &Calibration, cells: &[u16]) -> Option<Self> {
-        if samples.len() != cells.len() || samples.is_empty() {
+        Self::of_groups(
+            samples,
+            calibration,
+            cells.iter().map(|&c| usize::from(c)),
+            super::coverage::COVERAGE_CELLS,
+        )
+    }
+
+    /// The same scores for any grouping: sample `i` in group `group[i]` of `groups`
+    /// (a sample of a group out of range counts in none).
+    fn of_groups(
+        samples: &[Vector3<f64>],
+        calibration: &Calibration,
+        group: impl Iterator<Item = usize>,
+        groups: usize,
+    ) -> Option<Self> {
+        if samples.is_empty() {
             return None;
         }
         let shape = calibration.matrix / calibration.field;
         let radius = 1.0 / cbrt(shape.determinant());
         let a = shape * radius;
-        let mut scores = [SMatrix::<f64, 9, 1>::zeros(); super::coverage::COVERAGE_CELLS];
-        let mut sums = [SMatrix::<f64, 9, 1>::zeros(); super::coverage::COVERAGE_CELLS];
-        let mut seen = [false; super::coverage::COVERAGE_CELLS];
+        let mut scores = alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups];
+        let mut sums = alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups];
+        let mut seen = alloc::vec![false; groups];
         let mut total = 0.0;
         let mut counted = 0usize;
-        for (h, &cell) in samples.iter().zip(cells) {
-            let Some(slot) = scores.get_mut(cell as usize) else { continue };
+        for (h, g) in samples.iter().zip(group) {
+            let Some(slot) = scores.get_mut(g) else { continue };
             let Some((row, r)) = row(&a, &((h - calibration.offset) / radius)) else { continue };
             *slot += row * r;
-            sums[cell as usize] += row;
-            seen[cell as usize] = true;
+            sums[g] += row;
+            seen[g] = true;
             total += r;
             counted += 1;
         }
@@ -129,7 +145,7 @@ impl Directional {
         if groups < 2 || counted == 0 {
             return None;
         }
-        // About the mean residual: s − r̄·t per cell.
+        // About the mean residual: s − r̄·t per group.
         let mean = total / counted as f64;
         let meat = scores.iter().zip(&sums).fold(M9::zeros(), |m, (s, t)| {
             let c = s - t * mean;
@@ -143,38 +159,17 @@ impl Directional {
 /// `i`'s), from a pass of its own at `calibration`: for trying other clusterings than the
 /// two [`predict`] uses. `None` when under two groups hold samples.
 pub fn predict_grouped(samples: &[Vector3<f64>], calibration: &Calibration, group: &[usize]) -> Option<f64> {
-    let n = samples.len();
-    if n <= 9 || group.len() != n {
+    if samples.len() <= 9 || group.len() != samples.len() {
         return None;
     }
     let shape = calibration.matrix / calibration.field;
     let radius = 1.0 / cbrt(shape.determinant());
     let a = shape * radius;
-    let rows: alloc::vec::Vec<_> = samples
-        .iter()
-        .zip(group)
-        .filter_map(|(h, &g)| Some((row(&a, &((h - calibration.offset) / radius))?, g)))
-        .collect();
-    let mean = rows.iter().map(|((_, r), _)| r).sum::<f64>() / rows.len().max(1) as f64;
+    let points = Frame::new(samples, calibration.offset, radius);
+    let pass = ellipsoid_normal_equations(&points, &Ellipsoid { centre: Vector3::zeros(), shape: a });
     let groups = group.iter().copied().max()? + 1;
-    let mut scores = alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups];
-    let mut seen = alloc::vec![false; groups];
-    let mut jtj = M9::zeros();
-    for ((row, r), g) in &rows {
-        jtj += row * row.transpose();
-        scores[*g] += row * (r - mean);
-        seen[*g] = true;
-    }
-    let g = seen.iter().filter(|&&s| s).count() as f64;
-    if g < 2.0 {
-        return None;
-    }
-    let meat = scores.iter().fold(M9::zeros(), |m, s| m + s * s.transpose());
-    let inverse = jtj.try_inverse()?;
-    let nf = n as f64;
-    let covariance = inverse * meat * inverse * (g / (g - 1.0) * (nf - 1.0) / (nf - 9.0));
-    let e = sqrt((projected_sensitivity(&a) / GRID as f64).component_mul(&covariance).sum().max(0.0));
-    e.is_finite().then_some(e)
+    let scores = Directional::of_groups(samples, calibration, group.iter().copied(), groups)?;
+    Information::from_refinement(&pass, &a, 1.0, samples.len())?.predict(Some(&scores)).map(|p| p.directional)
 }
 
 /// The Jacobian row and residual of one sample `x` (offset removed, in units of the
