@@ -312,6 +312,25 @@ pub struct EvaluateArgs {
     /// Windows carved from each real recording (with --real).
     #[arg(long, value_name = "N", default_value_t = 160)]
     pub per_recording: usize,
+    /// Evaluate live stopping instead: simulated hand-held streams through `magfit live`'s
+    /// stopping rule, its first accept and MotionCal's rule, side by side.
+    #[arg(long)]
+    pub stream: bool,
+    /// Seeds per coverage (with --stream).
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub seeds: u64,
+    /// The stopping rule to measure (with --stream): consecutive accepting refits.
+    #[arg(long, value_name = "K", default_value_t = magfit::stream::SETTLE_REFITS)]
+    pub settle_refits: usize,
+    /// The stopping rule to measure (with --stream): the prediction's share of the limit.
+    #[arg(long, value_name = "F", default_value_t = magfit::stream::SETTLE_MARGIN)]
+    pub settle_margin: f64,
+    /// The first seed (with --stream; seeds run from it).
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub first_seed: u64,
+    /// Refit every this many samples (with --stream).
+    #[arg(long, value_name = "K", default_value_t = magfit::stream::REFIT_EVERY)]
+    pub refit_every: usize,
     /// Output format on standard output.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
@@ -526,10 +545,21 @@ pub enum LiveFormat {
 /// `live --format`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LiveOutput {
-    /// A line for people (JSON lines anyway when standard output is not a terminal).
+    /// The terminal UI (JSON lines anyway when standard output is not a terminal).
     Text,
     /// One JSON object per refit.
     JsonLines,
+}
+
+/// `magfit live --save-format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LiveSave {
+    /// What `magfit fit -o` writes and `magfit apply` reads.
+    Json,
+    /// A C header.
+    C,
+    /// Rust constants.
+    Rust,
 }
 
 #[derive(Args, Debug)]
@@ -558,14 +588,19 @@ pub struct LiveArgs {
     /// Samples kept to cover the sphere (bounded memory, whatever the stream's length).
     #[arg(long, value_name = "N", default_value_t = 300)]
     pub capacity: usize,
+    /// The calibration file's format (default: by the extension of -o, as `fit -o`;
+    /// JSON when it says none).
+    #[arg(long, value_enum, value_name = "FORMAT")]
+    pub save_format: Option<LiveSave>,
     /// Refit after this many new samples.
-    #[arg(long, value_name = "K", default_value_t = 25)]
+    #[arg(long, value_name = "K", default_value_t = magfit::stream::REFIT_EVERY)]
     pub refit_every: usize,
     /// Stop when it is good enough: two refits in a row accept, each predicting at most
-    /// 0.8 of the limit.
+    /// half the limit.
     #[arg(long)]
     pub auto_stop: bool,
-    /// Write the last calibration here, as `fit -o` does (JSON, or C / Rust by extension).
+    /// Write the last calibration here, as `fit -o` does (JSON, or C / Rust by extension);
+    /// the terminal UI saves to magfit-live.json without it.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Write every line as it arrives to this file (flushed line by line).

@@ -47,6 +47,7 @@ pub mod judge;
 mod math;
 mod metric;
 mod model;
+pub mod motioncal;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod stream;

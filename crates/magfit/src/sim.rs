@@ -33,6 +33,20 @@ pub enum Coverage {
     Plane,
 }
 
+impl core::fmt::Display for Coverage {
+    /// The form [`Coverage::from_str`](core::str::FromStr) reads.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Coverage::Full => f.write_str("full"),
+            Coverage::Walk => f.write_str("walk"),
+            Coverage::Plane => f.write_str("plane"),
+            Coverage::Cap(d) => write!(f, "cap:{d}"),
+            Coverage::Band(d) => write!(f, "band:{d}"),
+            Coverage::Circles(k) => write!(f, "circles:{k}"),
+        }
+    }
+}
+
 impl core::str::FromStr for Coverage {
     type Err = &'static str;
     fn from_str(s: &str) -> Result<Self, Self::Err> {

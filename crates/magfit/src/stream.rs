@@ -28,16 +28,39 @@ use nalgebra::Vector3;
 pub struct StreamOptions {
     /// At most this many samples are kept (default 300).
     pub capacity: usize,
-    /// Refit after this many samples were kept since the last fit (default 25; 0: only
-    /// on demand).
+    /// Refit after this many samples were kept since the last fit (default
+    /// [`REFIT_EVERY`]; 0: only on demand).
     pub refit_every: usize,
     /// How the kept samples are judged.
     pub judge: JudgeOptions,
+    /// When it is time to stop.
+    pub settle: Settle,
 }
 
 impl Default for StreamOptions {
     fn default() -> Self {
-        StreamOptions { capacity: 300, refit_every: 25, judge: JudgeOptions::default() }
+        StreamOptions {
+            capacity: 300,
+            refit_every: REFIT_EVERY,
+            judge: JudgeOptions::default(),
+            settle: Settle::default(),
+        }
+    }
+}
+
+/// The stopping rule: `refits` consecutive refits accept, each with a prediction at most
+/// `margin` × the limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settle {
+    /// Consecutive accepting refits (default [`SETTLE_REFITS`]).
+    pub refits: usize,
+    /// Share of the limit the prediction must be under (default [`SETTLE_MARGIN`]).
+    pub margin: f64,
+}
+
+impl Default for Settle {
+    fn default() -> Self {
+        Settle { refits: SETTLE_REFITS, margin: SETTLE_MARGIN }
     }
 }
 
@@ -92,13 +115,19 @@ pub struct Stream {
 
 /// When to stop: this many consecutive refits accept, each with a prediction at most
 /// [`SETTLE_MARGIN`] of the limit. Checking after every refit and stopping at the first
-/// accept picks the lucky draws: on 64 simulated hand-held streams (walks, full turns,
-/// caps, a band, circles; `tests/stream.rs`) stopping at the first accept took 6 of 40
-/// calibrations above 1 % (worst 2.2 %), this rule 2 of 39 (worst 1.06 %), at a median of
-/// 450 samples instead of 150.
+/// accept picks the lucky draws. Measured by `magfit evaluate --stream --seeds 40` (360
+/// simulated hand-held streams, [`crate::judge::stopping`]; docs/live.md has the table of
+/// rules tried): stopping at the first accept hands over 37 of 200 calibrations above
+/// 1 % (worst 2.5 %); this rule 0 of 140 (worst 0.98 %), 3.7× sooner than MotionCal's
+/// rule on the streams both stop on. Two refits in a row add little over one — 90 % of
+/// the kept samples are shared — the margin does the work; a rule that also asked the
+/// calibration to stop moving between the refits changed nothing measurable.
 pub const SETTLE_REFITS: usize = 2;
 /// See [`SETTLE_REFITS`].
-pub const SETTLE_MARGIN: f64 = 0.8;
+pub const SETTLE_MARGIN: f64 = 0.5;
+/// A refit every this many samples by default: at 300 kept samples one costs about
+/// 0.16 ms, and finer steps let a quick full turn stop at 50 samples rather than 75.
+pub const REFIT_EVERY: usize = 10;
 
 impl Stream {
     /// An empty stream.
@@ -168,7 +197,7 @@ impl Stream {
             return None;
         }
         let j = judge(&self.kept_in_order(), &self.options.judge);
-        let limit = SETTLE_MARGIN * self.options.judge.max_error;
+        let limit = self.options.settle.margin * self.options.judge.max_error;
         let good = j.verdict == Verdict::Accept && j.predicted_error.is_some_and(|p| p <= limit);
         self.settling = if good { self.settling + 1 } else { 0 };
         self.judgement = Some(j);
@@ -221,7 +250,7 @@ impl Stream {
     /// Whether it is time to stop: the last [`SETTLE_REFITS`] refits accepted with the
     /// margin of [`SETTLE_MARGIN`].
     pub fn settled(&self) -> bool {
-        self.settling >= SETTLE_REFITS
+        self.settling >= self.options.settle.refits.max(1)
     }
 
     /// How far towards stopping, 0–1: 1 once [`Stream::settled`], else the stopping
@@ -231,7 +260,7 @@ impl Stream {
         if self.settled() {
             return 1.0;
         }
-        let target = SETTLE_MARGIN * self.options.judge.max_error;
+        let target = self.options.settle.margin * self.options.judge.max_error;
         self.judgement.as_ref().and_then(|j| j.predicted_error).map_or(0.0, |p| (target / p).clamp(0.0, 0.99))
     }
 

@@ -87,52 +87,32 @@ fn the_verdict_follows_the_turning_and_says_where_to_turn() {
     assert!(stream.kept().is_empty() && stream.status().is_none() && stream.pushed() == 0);
 }
 
-/// The stopping rule on 64 simulated hand-held streams (field 500 counts, σ 3): at most 2
-/// first stops above 1 % and none above 1.5 %, where stopping at the first accept takes
-/// more and worse (measured: 6 of 40, worst 2.2 %).
+/// The stopping rule on the 45 simulated hand-held streams of `magfit evaluate --stream`
+/// (nine coverages, five seeds; field 500 counts, σ 3): at most 1 in 40 stops above 1 %,
+/// none above 1.5 %, fewer than stopping at the first accept, and at least 3× sooner than
+/// MotionCal's rule on the streams both stop on. The same on 90 streams of other seeds.
 #[test]
-fn stopping_when_settled_is_rarely_early_and_never_far_off() {
-    use magfit::stream::Pushed;
-    let coverages = [
-        Coverage::Walk,
-        Coverage::Full,
-        Coverage::Cap(60.0),
-        Coverage::Cap(90.0),
-        Coverage::Cap(120.0),
-        Coverage::Band(20.0),
-        Coverage::Circles(2),
-        Coverage::Circles(3),
-    ];
-    let (mut stops, mut first_accepts, mut over, mut early, mut worst) = (0, 0, 0, 0, 0.0f64);
-    for c in coverages {
-        for seed in 0..8u64 {
-            let mut s = Simulation::new(c, 3000, seed * 31 + 7);
-            s.field = 500.0;
-            s.noise = 3.0;
-            s.parts = random_distortion(&mut Random::new(seed + 900), 500.0);
-            let out = s.run();
-            let mut stream = Stream::new(StreamOptions::default());
-            let mut first_seen = false;
-            for h in &out.samples {
-                if stream.push(*h) == Pushed::Refitted {
-                    let Some(cal) = stream.calibration() else { continue };
-                    let e = vector_error(&cal, &out.distortion);
-                    if stream.accepted() && !first_seen {
-                        first_seen = true;
-                        first_accepts += 1;
-                        early += usize::from(e > 0.01);
-                    }
-                    if stream.settled() {
-                        stops += 1;
-                        over += usize::from(e > 0.01);
-                        worst = worst.max(e);
-                        break;
-                    }
-                }
+fn stopping_when_settled_is_rarely_early_never_far_off_and_soon() {
+    use magfit::judge::stopping::{median_speedup, run_stream, stream_cases, summarise};
+    for (first, seeds) in [(0, 5), (200, 10)] {
+        let runs: Vec<_> = stream_cases(first, seeds)
+            .into_iter()
+            .map(|(c, s)| run_stream(c, s, StreamOptions::default()))
+            .collect();
+        let live = summarise(&runs, 0.01, |r| r.settled);
+        let first_accept = summarise(&runs, 0.01, |r| r.first_accept);
+        let motioncal = summarise(&runs, 0.01, |r| r.motioncal);
+        assert!(live.stopped * 2 >= runs.len() * 2 / 5, "{live:?}");
+        assert!(live.over * 40 <= live.stopped && live.worst < 0.015, "{live:?}");
+        assert!(first_accept.over > live.over, "{first_accept:?} against {live:?}");
+        assert!(motioncal.over == 0 && motioncal.stopped < live.stopped, "{motioncal:?}");
+        let speedup = median_speedup(&runs).unwrap();
+        assert!(speedup >= 3.0, "{speedup}× sooner than MotionCal");
+        // Never on data that cannot determine the calibration: yaw only, two circles.
+        for r in &runs {
+            if matches!(r.coverage, Coverage::Plane | Coverage::Circles(2) | Coverage::Cap(60.0)) {
+                assert!(r.settled.is_none(), "{r:?}");
             }
         }
     }
-    assert!(stops >= 35, "{stops} of 64 streams stopped");
-    assert!(over <= 2 && worst < 0.015, "{over} stops above 1 %, worst {worst}");
-    assert!(early > over, "first accepts above 1 %: {early} of {first_accepts}");
 }

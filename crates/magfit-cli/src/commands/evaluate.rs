@@ -192,6 +192,9 @@ fn real_set(dir: &Path, args: &EvaluateArgs, options: &JudgeOptions) -> Result<S
 }
 
 pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
+    if args.stream {
+        return super::stopping::run(args);
+    }
     if args.windows < 10 {
         return Err(CliError::input("--windows", None, "must be at least 10".into()));
     }

@@ -9,6 +9,7 @@ pub mod judge;
 pub mod live;
 pub mod report;
 pub mod simulate;
+pub mod stopping;
 pub mod tune;
 
 use crate::args::{FieldFlags, InputArgs, JudgeFlags, Units};

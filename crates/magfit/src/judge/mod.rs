@@ -22,6 +22,8 @@ mod quickhull;
 #[cfg(feature = "sim")]
 pub mod robustness;
 pub mod rules;
+#[cfg(feature = "sim")]
+pub mod stopping;
 pub mod verdict;
 
 use crate::fit::{fit, FitOptions, FitResult, Model};

@@ -39,6 +39,14 @@ pub(crate) struct Evidence<'a> {
     pub prediction: Option<super::fisher::Prediction>,
 }
 
+/// Fewer samples than this are never accepted: the prediction scales with the noise
+/// estimated from the residual, which with N − 9 degrees of freedom can be far below the
+/// truth when N is small (a fit of 10 samples through 9 parameters has almost no residual
+/// and predicts almost no error). From 50 (41 degrees of freedom) the estimated noise is
+/// above 0.74 of the true one with 99 % probability; on simulated streams, accepting from
+/// 10 samples handed over calibrations 2–64 % off (`magfit evaluate --stream`).
+pub const MIN_ACCEPT_SAMPLES: usize = 50;
+
 /// A robust fit that leaves out more than this share of the samples is not trusted to
 /// have found the one calibration the recording holds.
 pub const MAX_DROPPED: f64 = 0.25;
@@ -82,6 +90,14 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
             reasons.push(format!("no calibration can be fitted: {err}"));
         }
         Ok(fit) => {
+            if fit.samples < MIN_ACCEPT_SAMPLES {
+                reject = true;
+                reasons.push(format!(
+                    "only {} samples: too few to tell the noise from the fit (at least {MIN_ACCEPT_SAMPLES}); keep \
+                     turning the sensor",
+                    fit.samples
+                ));
+            }
             for w in &fit.warnings {
                 if let Warning::RefinementRejected { reason } = w {
                     reject = true;
