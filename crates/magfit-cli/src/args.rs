@@ -325,6 +325,9 @@ pub struct EvaluateArgs {
     /// The stopping rule to measure (with --stream): the prediction's share of the limit.
     #[arg(long, value_name = "F", default_value_t = magfit::stream::SETTLE_MARGIN)]
     pub settle_margin: f64,
+    /// Samples the stream keeps (with --stream).
+    #[arg(long, value_name = "N", default_value_t = magfit::stream::CAPACITY)]
+    pub capacity: usize,
     /// The first seed (with --stream; seeds run from it).
     #[arg(long, value_name = "S", default_value_t = 0)]
     pub first_seed: u64,
@@ -586,7 +589,7 @@ pub struct LiveArgs {
     #[arg(long, value_enum, default_value_t = LiveFormat::Auto)]
     pub line_format: LiveFormat,
     /// Samples kept to cover the sphere (bounded memory, whatever the stream's length).
-    #[arg(long, value_name = "N", default_value_t = 300)]
+    #[arg(long, value_name = "N", default_value_t = magfit::stream::CAPACITY)]
     pub capacity: usize,
     /// The calibration file's format (default: by the extension of -o, as `fit -o`;
     /// JSON when it says none).

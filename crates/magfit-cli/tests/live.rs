@@ -85,7 +85,7 @@ fn motioncal_raw_lines_until_good_enough_then_stop_and_save() {
     assert!(last["samples"].as_u64().unwrap() < 8000);
     assert_eq!(u[u.len() - 2]["verdict"], "accept");
     assert!(u.iter().any(|x| x["verdict"] == "reject"));
-    assert!(u.iter().all(|x| x["kept"].as_u64().unwrap() <= 300));
+    assert!(u.iter().all(|x| x["kept"].as_u64().unwrap() <= 600));
     assert_eq!(last["bad_lines"], 2);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("2 lines were not readings (first: line 32"), "{err}");
@@ -283,4 +283,232 @@ fn a_simulated_board_piped_into_live() {
     assert_eq!(last["next"], "good enough: stop");
     assert!(last["samples"].as_u64().unwrap() < 20_000);
     assert!(last["rate_hz"].as_f64().unwrap() < 8000.0, "paced by --rate");
+}
+
+/// A board on a serial port turned about its vertical only, then tipped as the instruction
+/// says — a 40° cone about the axis it named, a noisy sensor (σ 2 % of the field): never
+/// accepted; the instruction names an axis the yaw leaves out, and another once that axis
+/// is covered.
+#[test]
+fn yaw_only_then_the_named_axis_never_accepted_and_the_instruction_moves_on() {
+    use serialport::{SerialPort, TTYPort};
+    use std::io::BufRead;
+    use std::sync::{Arc, Mutex};
+    let dir = tempfile::tempdir().unwrap();
+    let truth = dir.path().join("truth.json");
+    let out = magfit()
+        .args(["simulate", "--coverage", "plane", "--samples", "600", "--random-distortion", "--seed", "5"])
+        .args(["--noise", "1", "--stream", "--rate", "0", "--line-format", "raw", "--truth"])
+        .arg(&truth)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let yaw = String::from_utf8(out.stdout).unwrap();
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let d = &t["distortion"];
+    let num = |v: &Value| v.as_f64().unwrap();
+    let w = |r: usize, c: usize| num(&d["w"][r][c]);
+    let (field, offset) = (num(&d["field"]), [0, 1, 2].map(|i| num(&d["offset"][i])));
+
+    let (first, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let master = first.try_clone_native().unwrap();
+    drop(first);
+    let name = slave.name().unwrap();
+    let mut child = magfit()
+        .args(["live", "--port", &name, "--format", "json-lines"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let updates = Arc::new(Mutex::new(Vec::<Value>::new()));
+    let reader = {
+        let updates = Arc::clone(&updates);
+        let stdout = child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stdout).lines() {
+                updates.lock().unwrap().push(serde_json::from_str(&line.unwrap()).unwrap());
+            }
+        })
+    };
+    let wait_for = |samples: u64| {
+        for _ in 0..300 {
+            if let Some(u) =
+                updates.lock().unwrap().iter().rev().find(|u| u["samples"].as_u64() >= Some(samples))
+            {
+                return u.clone();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("no update at {samples} samples");
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let send = |master: &mut Box<dyn SerialPort>, text: &str| {
+        let all: Vec<&str> = text.lines().collect();
+        for chunk in all.chunks(50) {
+            master.write_all((chunk.join("\n") + "\n").as_bytes()).unwrap();
+            master.flush().unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    let mut master: Box<dyn SerialPort> = Box::new(master);
+    send(&mut master, &yaw);
+    let after_yaw = wait_for(600);
+    let next = after_yaw["next"].as_str().unwrap().to_string();
+    // The axis it named, e.g. "point the -x-z axis along …" → (−1, 0, −1)/√2.
+    let label = next.strip_prefix("point the ").and_then(|r| r.split(' ').next()).expect(&next);
+    let mut axis = [0.0f64; 3];
+    for (k, c) in label.char_indices().filter(|(_, c)| "xyz".contains(*c)) {
+        axis["xyz".find(c).unwrap()] = if &label[k - 1..k] == "-" { -1.0 } else { 1.0 };
+    }
+    let norm = axis.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let axis = axis.map(|a| a / norm);
+    // The board tipped that way: field directions within 40° of the axis, as raw counts of
+    // 0.1 µT through the true distortion, with the same noise.
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let helper = if axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    };
+    let e1 = {
+        let c = cross(axis, helper);
+        let n = c.iter().map(|a| a * a).sum::<f64>().sqrt();
+        c.map(|a| a / n)
+    };
+    let e2 = cross(axis, e1);
+    let mut cap = String::new();
+    for _ in 0..900 {
+        let cos_t = 1.0 - uniform() * (1.0 - 40f64.to_radians().cos());
+        let sin_t = (1.0 - cos_t * cos_t).sqrt();
+        let phi = uniform() * std::f64::consts::TAU;
+        let u: [f64; 3] =
+            std::array::from_fn(|i| cos_t * axis[i] + sin_t * (phi.cos() * e1[i] + phi.sin() * e2[i]));
+        let h: [f64; 3] = std::array::from_fn(|r| {
+            let gauss = (-2.0 * (1.0 - uniform()).ln()).sqrt() * (std::f64::consts::TAU * uniform()).cos();
+            field * (0..3).map(|c| w(r, c) * u[c]).sum::<f64>() + offset[r] + gauss
+        });
+        let c = h.map(|x| (x * 10.0).round() as i64);
+        cap += &format!("Raw:0,0,8192,0,0,0,{},{},{}\n", c[0], c[1], c[2]);
+    }
+    send(&mut master, &cap);
+    wait_for(1500);
+    drop(master);
+    drop(slave);
+    let status = child.wait().unwrap();
+    reader.join().unwrap();
+    let updates = updates.lock().unwrap().clone();
+    assert!(updates.len() > 100, "{} updates", updates.len());
+    assert!(updates.iter().all(|u| u["verdict"] == "reject"), "accepted somewhere");
+    let named = |from: u64, to: u64, axis: &str| {
+        let these: Vec<&Value> =
+            updates.iter().filter(|u| (from..to).contains(&u["samples"].as_u64().unwrap())).collect();
+        let hits = these
+            .iter()
+            .filter(|u| u["next"].as_str().unwrap().starts_with(&format!("point the {axis} axis")))
+            .count();
+        hits as f64 / these.len() as f64
+    };
+    // The yaw named one axis steadily, and the tipped board covered it: another is named.
+    assert!(named(300, 601, label) >= 0.8, "yaw: {label} named in {:.2}", named(300, 601, label));
+    assert!(
+        named(1100, 1501, label) <= 0.1,
+        "after the cap {label} named in {:.2}",
+        named(1100, 1501, label)
+    );
+    // The board went away at the end: one line, exit 2.
+    assert_eq!(status.code(), Some(2));
+}
+
+/// The terminal UI, driven as a person would under tmux: a walk is accepted and says so,
+/// q saves; a yaw-only recording is rejected with the instruction on screen, and s, p, r
+/// answer. Needs tmux; CI installs it and sets MAGFIT_TMUX_TEST so that it cannot skip.
+#[test]
+fn the_screen_shows_the_verdict_and_the_instruction_and_q_saves() {
+    let tmux_here = Command::new("tmux").arg("-V").output().is_ok_and(|o| o.status.success());
+    if !tmux_here {
+        assert!(
+            std::env::var_os("MAGFIT_TMUX_TEST").is_none(),
+            "MAGFIT_TMUX_TEST is set but tmux is missing"
+        );
+        eprintln!("tmux is not installed: the terminal UI test is skipped");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("walk.txt"), raw_lines(&walk(3000, 8))).unwrap();
+    let yaw = magfit()
+        .args(["simulate", "--coverage", "plane", "--samples", "600", "--random-distortion", "--seed", "5"])
+        .args(["--stream", "--rate", "0", "--line-format", "raw"])
+        .output()
+        .unwrap();
+    std::fs::write(dir.path().join("yaw.txt"), yaw.stdout).unwrap();
+    let socket = format!("magfit-test-{}", std::process::id());
+    let tmux = |args: &[&str]| {
+        let out = Command::new("tmux").args(["-L", &socket]).args(args).output().unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let screen_until = |session: &str, what: &str| {
+        for _ in 0..200 {
+            let screen = tmux(&["capture-pane", "-p", "-t", session]);
+            if screen.contains(what) {
+                return screen;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        panic!("never showed {what:?}:\n{}", tmux(&["capture-pane", "-p", "-t", session]));
+    };
+    let start = |session: &str, file: &str| {
+        let command = format!(
+            "cd {} && {} live {file} -o {session}.json; echo EXIT=$?; sleep 60",
+            dir.path().display(),
+            env!("CARGO_BIN_EXE_magfit")
+        );
+        tmux(&["new-session", "-d", "-s", session, "-x", "120", "-y", "40", &command]);
+    };
+    start("walk", "walk.txt");
+    start("yaw", "yaw.txt");
+    let cleanup = KillServer(socket.clone());
+    // The walk: accepted, said plainly, the discs drawn.
+    let screen = screen_until("walk", "the input ended");
+    for shown in ["ACCEPT — good enough, stop", "▶ good enough: stop", "+z hemisphere", "█", "predicted"]
+    {
+        assert!(screen.contains(shown), "no {shown:?} on\n{screen}");
+    }
+    tmux(&["send-keys", "-t", "walk", "s"]);
+    screen_until("walk", "saved to walk.json");
+    tmux(&["send-keys", "-t", "walk", "q"]);
+    let screen = screen_until("walk", "EXIT=");
+    assert!(screen.contains("saved the calibration to walk.json") && screen.contains("EXIT=0"), "{screen}");
+    let saved: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("walk.json")).unwrap()).unwrap();
+    assert!(saved["field"].as_f64().unwrap() > 0.0);
+    // Yaw only: rejected, the instruction names an axis and how much is missing.
+    let screen = screen_until("yaw", "the input ended");
+    assert!(screen.contains("REJECT") && screen.contains("▶ point the"), "{screen}");
+    assert!(screen.contains("% of the sphere still missing"), "{screen}");
+    // Yaw only has no calibration at all (the samples lie on one plane): nothing to save.
+    assert!(screen.contains("single plane"), "{screen}");
+    tmux(&["send-keys", "-t", "yaw", "s"]);
+    screen_until("yaw", "no calibration to save yet");
+    tmux(&["send-keys", "-t", "yaw", "p"]);
+    screen_until("yaw", "paused: p to go on");
+    tmux(&["send-keys", "-t", "yaw", "r"]);
+    screen_until("yaw", "started again");
+    tmux(&["send-keys", "-t", "yaw", "q"]);
+    let screen = screen_until("yaw", "EXIT=");
+    assert!(screen.contains("too few to calibrate") && screen.contains("EXIT=2"), "{screen}");
+    drop(cleanup);
+}
+
+/// Ends a tmux server when the test ends, passed or not.
+struct KillServer(String);
+
+impl Drop for KillServer {
+    fn drop(&mut self) {
+        let _ = Command::new("tmux").args(["-L", &self.0, "kill-server"]).output();
+    }
 }

@@ -26,7 +26,7 @@ use nalgebra::Vector3;
 /// How a stream keeps samples and when it refits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamOptions {
-    /// At most this many samples are kept (default 300).
+    /// At most this many samples are kept (default [`CAPACITY`]).
     pub capacity: usize,
     /// Refit after this many samples were kept since the last fit (default
     /// [`REFIT_EVERY`]; 0: only on demand).
@@ -40,7 +40,7 @@ pub struct StreamOptions {
 impl Default for StreamOptions {
     fn default() -> Self {
         StreamOptions {
-            capacity: 300,
+            capacity: CAPACITY,
             refit_every: REFIT_EVERY,
             judge: JudgeOptions::default(),
             settle: Settle::default(),
@@ -90,7 +90,7 @@ pub enum Pushed {
 ///         stream.push(u * 50.0 + nalgebra::Vector3::new(3.0, -1.0, 2.0));
 ///     }
 /// }
-/// assert!(stream.kept().len() <= 300);
+/// assert!(stream.kept().len() <= 600);
 /// let status = stream.refit().unwrap();
 /// assert_eq!(status.verdict, Verdict::Accept);
 /// assert!((stream.calibration().unwrap().offset.x - 3.0).abs() < 1e-6);
@@ -116,17 +116,21 @@ pub struct Stream {
 /// When to stop: this many consecutive refits accept, each with a prediction at most
 /// [`SETTLE_MARGIN`] of the limit. Checking after every refit and stopping at the first
 /// accept picks the lucky draws. Measured by `magfit evaluate --stream --seeds 40` (360
-/// simulated hand-held streams, [`crate::judge::stopping`]; docs/live.md has the table of
-/// rules tried): stopping at the first accept hands over 37 of 200 calibrations above
-/// 1 % (worst 2.5 %); this rule 0 of 140 (worst 0.98 %), 3.7× sooner than MotionCal's
-/// rule on the streams both stop on. Two refits in a row add little over one — 90 % of
-/// the kept samples are shared — the margin does the work; a rule that also asked the
-/// calibration to stop moving between the refits changed nothing measurable.
+/// simulated hand-held streams, [`crate::judge::stopping`]; docs/live.md has the rules
+/// tried): stopping at the first accept hands over 37 of 200 calibrations above 1 %
+/// (worst 2.0 %); this rule 0 of 166 (worst 0.86 %), 3.7× sooner than MotionCal's rule on
+/// the streams both stop on. Two refits in a row add little over one (most kept samples
+/// are shared): the margin does the work.
 pub const SETTLE_REFITS: usize = 2;
 /// See [`SETTLE_REFITS`].
-pub const SETTLE_MARGIN: f64 = 0.5;
-/// A refit every this many samples by default: at 300 kept samples one costs about
-/// 0.16 ms, and finer steps let a quick full turn stop at 50 samples rather than 75.
+pub const SETTLE_MARGIN: f64 = 0.45;
+/// Samples kept by default: six per cell. Twice as many as three per cell lets a walk
+/// stop a fifth sooner at the same safety (the prediction falls with the samples kept);
+/// a refit of 600 costs about twice one of 300, still well under a millisecond.
+pub const CAPACITY: usize = 600;
+/// A refit every this many samples by default: at 600 kept samples one costs about
+/// 0.21 ms (`cargo bench -p magfit --bench core -- stream`), and finer steps let a quick
+/// full turn stop at 60 samples rather than 75.
 pub const REFIT_EVERY: usize = 10;
 
 impl Stream {
@@ -201,6 +205,15 @@ impl Stream {
         let good = j.verdict == Verdict::Accept && j.predicted_error.is_some_and(|p| p <= limit);
         self.settling = if good { self.settling + 1 } else { 0 };
         self.judgement = Some(j);
+        self.judgement.as_ref()
+    }
+
+    /// The judgement of everything pushed: the latest when no sample came since it, else
+    /// a [`Stream::refit`] now. What a stream hands over when it ends.
+    pub fn up_to_date(&mut self) -> Option<&Judgement> {
+        if self.since_fit > 0 || self.judgement.is_none() {
+            self.refit();
+        }
         self.judgement.as_ref()
     }
 

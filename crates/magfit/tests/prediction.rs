@@ -134,3 +134,34 @@ fn real_windows_are_parts_of_the_recording_in_their_order() {
     // Too short a recording to carve.
     assert!(real_windows(&out.samples[..150], &truth, 10, 4).is_empty());
 }
+
+/// A fit through almost as many samples as parameters has almost no residual and so
+/// predicts almost no error: below `MIN_ACCEPT_SAMPLES` the verdict rejects, saying why,
+/// however small the prediction; from there on, data that deserve it are accepted.
+#[test]
+fn too_few_samples_are_never_accepted_however_small_the_prediction() {
+    use magfit::judge::verdict::MIN_ACCEPT_SAMPLES;
+    use magfit::judge::{judge, JudgeOptions, Verdict};
+    let mut wrongly_confident = 0;
+    for seed in 0..20u64 {
+        let mut s = Simulation::new(Coverage::Full, 20, seed);
+        s.parts = random_distortion(&mut Random::new(seed + 70), 500.0);
+        s.field = 500.0;
+        s.noise = 3.0;
+        let out = s.run();
+        let j = judge(&out.samples, &JudgeOptions::default());
+        assert_eq!(j.verdict, Verdict::Reject, "seed {seed}");
+        assert!(j.reasons.iter().any(|r| r.contains("only 20 samples")), "{:?}", j.reasons);
+        let f = j.fit.as_ref().unwrap();
+        let predicted_fine = j.predicted_error.is_some_and(|p| p <= 0.01);
+        wrongly_confident +=
+            usize::from(predicted_fine && vector_error(&f.calibration, &out.distortion) > 0.01);
+    }
+    // Without the rule some would have been accepted above the limit: the rule is needed.
+    assert!(wrongly_confident >= 1, "no fit of 20 samples predicted within the limit and was above it");
+    let mut s = Simulation::new(Coverage::Full, MIN_ACCEPT_SAMPLES * 4, 3);
+    s.parts = random_distortion(&mut Random::new(73), 500.0);
+    s.field = 500.0;
+    s.noise = 1.0;
+    assert_eq!(judge(&s.run().samples, &JudgeOptions::default()).verdict, Verdict::Accept);
+}

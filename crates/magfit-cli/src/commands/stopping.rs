@@ -55,7 +55,11 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     if !(args.settle_margin > 0.0 && args.settle_margin <= 1.0) {
         return Err(CliError::input("--settle-margin", None, "must be in (0, 1]".into()));
     }
+    if args.capacity < 100 {
+        return Err(CliError::input("--capacity", None, "at least 100".into()));
+    }
     let mut options = StreamOptions {
+        capacity: args.capacity,
         refit_every: args.refit_every,
         settle: Settle { refits: args.settle_refits, margin: args.settle_margin },
         ..StreamOptions::default()

@@ -2,9 +2,9 @@
 //! (`--port`), standard input (piped from `ssh`, `nc`), a file, or a file another program
 //! appends to (`--follow`).
 //!
-//! Three parts: [`source`] reads lines on a thread of its own (and records them);
+//! Three parts: `source` reads lines on a thread of its own (and records them);
 //! [`Session`] turns them into samples for the core's [`magfit::stream::Stream`] and
-//! knows what to show; a front end shows it — the terminal UI ([`tui`]) when standard
+//! knows what to show; a front end shows it — the terminal UI (`tui`) when standard
 //! output is a terminal, else one line per refit (JSON for scripts, `--format json-lines`
 //! and whenever standard output is not a terminal).
 
@@ -63,7 +63,14 @@ pub struct Session {
     paused: bool,
     /// The latest sample, for the screen's "you are here".
     last: Option<Vector3<f64>>,
+    /// The missing direction the instruction names. It stays while it is still missing
+    /// (within [`AIM_KEEP_DEG`]), so that the instruction does not jump from refit to refit
+    /// while the calibration, and with it every direction, still moves.
+    aim: Option<Vector3<f64>>,
 }
+
+/// See `Session::aim`.
+const AIM_KEEP_DEG: f64 = 45.0;
 
 impl Session {
     fn new(options: StreamOptions, reader: LineReader) -> Self {
@@ -76,6 +83,7 @@ impl Session {
             started: Instant::now(),
             paused: false,
             last: None,
+            aim: None,
         }
     }
 
@@ -85,7 +93,11 @@ impl Session {
         match self.reader.read(line) {
             Line::Sample(h) => {
                 self.last = Some(h);
-                !self.paused && self.stream.push(h) == Pushed::Refitted
+                let refitted = !self.paused && self.stream.push(h) == Pushed::Refitted;
+                if refitted {
+                    self.aim = self.missing().map(|m| m.direction);
+                }
+                refitted
             }
             Line::Bad(why) => {
                 self.bad += 1;
@@ -102,6 +114,23 @@ impl Session {
         self.stream.reset();
         self.started = Instant::now();
         self.last = None;
+        self.aim = None;
+    }
+
+    /// The missing direction to name: the one named before while it is still missing,
+    /// else the largest.
+    fn missing(&self) -> Option<&magfit::judge::coverage::MissingDirection> {
+        let missing = &self.stream.status()?.missing_directions;
+        let keep = AIM_KEEP_DEG.to_radians().cos();
+        let kept = self.aim.and_then(|aim| {
+            missing
+                .iter()
+                .map(|m| (m, m.direction.dot(&aim)))
+                .filter(|(_, c)| *c >= keep)
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(m, _)| m)
+        });
+        kept.or(missing.first())
     }
 
     /// The judgement of what is kept now, without touching the stream's stopping state.
@@ -132,16 +161,11 @@ impl Session {
         let next = match j {
             _ if self.paused => "paused: p to go on".to_string(),
             Some(_) if stream.settled() => "good enough: stop".to_string(),
-            Some(j) if j.verdict == Verdict::Accept => match j.missing_directions.first() {
+            Some(j) if j.verdict == Verdict::Accept => match self.missing() {
                 Some(m) => format!("accepted, not yet settled: {}", still(m)),
                 None => "accepted, not yet settled: keep turning a moment".to_string(),
             },
-            Some(j) => j
-                .missing_directions
-                .first()
-                .map(still)
-                .or_else(|| j.reasons.first().cloned())
-                .unwrap_or_default(),
+            Some(j) => self.missing().map(still).or_else(|| j.reasons.first().cloned()).unwrap_or_default(),
             None => "keep turning".to_string(),
         };
         Update {
@@ -214,8 +238,9 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
     if let Stop::Input(Ending::Failed { line, why }) = &stop {
         return Err(CliError::input(&name, Some(*line), why.clone()));
     }
-    // The end: a last judgement of what is kept, saved as `fit -o` writes it.
-    let Some(judgement) = session.stream.refit().cloned() else {
+    // The end: the judgement of everything read (the last one shown when nothing came
+    // since), saved as `fit -o` writes it.
+    let Some(judgement) = session.stream.up_to_date().cloned() else {
         return Err(CliError::input(
             &name,
             None,
