@@ -512,3 +512,97 @@ impl Drop for KillServer {
         let _ = Command::new("tmux").args(["-L", &self.0, "kill-server"]).output();
     }
 }
+
+/// A board on a serial port whose line is not clean: bursts of a wrong baud rate's noise
+/// (bytes that are not UTF-8), CRLF line ends, and lines cut in two by a pause longer than
+/// the port's timeout. The noise is counted, never fatal; the cut lines are read whole;
+/// the walk is accepted within 1 % of the truth; the recording holds every byte.
+#[test]
+fn noise_crlf_and_cut_lines_on_a_port_are_counted_and_the_walk_still_calibrates() {
+    use serialport::{SerialPort, TTYPort};
+    let dir = tempfile::tempdir().unwrap();
+    let truth = dir.path().join("truth.json");
+    let out = magfit()
+        .args(["simulate", "--coverage", "walk", "-n", "6000", "--random-distortion", "--seed", "31"])
+        .args(["--stream", "--rate", "0", "--line-format", "raw", "--truth"])
+        .arg(&truth)
+        .output()
+        .unwrap();
+    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(String::from).collect();
+    let (first, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let mut master = first.try_clone_native().unwrap();
+    drop(first);
+    let (cal, record) = (dir.path().join("cal.json"), dir.path().join("rec.txt"));
+    let mut child = magfit()
+        .args(["live", "--port", &slave.name().unwrap(), "--auto-stop", "--format", "json-lines"])
+        .arg("-o")
+        .arg(&cal)
+        .arg("--record")
+        .arg(&record)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let (mut sent, mut noise) = (Vec::new(), 0);
+    for (k, line) in lines.iter().enumerate() {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        let mut bytes = line.clone().into_bytes();
+        bytes.extend_from_slice(if k % 3 == 0 { b"\r\n" } else { b"\n" });
+        if k % 50 == 10 {
+            // A wrong baud rate's noise: high bytes, one line of it.
+            let burst: Vec<u8> =
+                (0..40).map(|i| 0x80 + ((k * 7 + i * 13) % 0x7f) as u8).chain([b'\n']).collect();
+            master.write_all(&burst).unwrap();
+            sent.extend_from_slice(&burst);
+            noise += 1;
+        }
+        if k % 200 == 5 {
+            // Cut in two by a pause longer than the port's 200 ms timeout.
+            let (a, b) = bytes.split_at(bytes.len() / 2);
+            master.write_all(a).unwrap();
+            master.flush().unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+            master.write_all(b).unwrap();
+        } else {
+            master.write_all(&bytes).unwrap();
+        }
+        sent.extend_from_slice(&bytes);
+        if k % 25 == 0 {
+            master.flush().unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    drop(master);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let last = updates(&out).pop().unwrap();
+    assert_eq!(last["next"], "good enough: stop");
+    // The recording is what came, byte for byte (the reader runs ahead of the fits, so it
+    // may hold more than was used). Of the lines used, every noise burst is one bad line
+    // and nothing else is: the cut lines were read whole, the CRLF ones as readings.
+    let read = std::fs::read(&record).unwrap();
+    assert!(sent.starts_with(&read), "the recording is what came, byte for byte");
+    let (samples, bad) =
+        (last["samples"].as_u64().unwrap() as usize, last["bad_lines"].as_u64().unwrap() as usize);
+    let used = read.split(|&b| b == b'\n').take(samples + bad);
+    let bursts = used.filter(|l| l.first().is_some_and(|&b| b >= 0x80)).count();
+    assert!(bursts >= 3 && bursts <= noise, "{bursts} bursts");
+    assert_eq!(bad, bursts);
+    // The calibration against the truth: within 1 %.
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let truth: magfit::Distortion = serde_json::from_value(t["distortion"].clone()).unwrap();
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    let num = |v: &Value| v.as_f64().unwrap();
+    let calibration = magfit::Calibration::new(
+        magfit::nalgebra::Vector3::from_fn(|i, _| num(&saved["offset"][i])),
+        magfit::nalgebra::Matrix3::from_fn(|r, c| num(&saved["matrix"][r][c])),
+        num(&saved["field"]),
+    )
+    .unwrap();
+    // The simulator's units are µT, its Raw: lines counts of 0.1 µT, read back as µT.
+    let e = magfit::vector_error(&calibration, &truth);
+    assert!(e <= 0.01, "ε {e}");
+}
