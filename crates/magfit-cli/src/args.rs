@@ -33,8 +33,9 @@ pub enum Command {
         "Exit codes: 0 the overall verdict is accept; 1 it is reject; 2 bad input or bad arguments."
     ))]
     Judge(JudgeArgs),
-    /// Calibrate from a stream of lines as the sensor turns: one line per refit, until the
-    /// input ends (or the verdict accepts, with --auto-stop).
+    /// Calibrate from a stream of lines as the sensor turns: a screen of the coverage, the
+    /// verdict and where to turn on a terminal (keys q quit and save, s save, r reset, p
+    /// pause), else one JSON line per refit.
     #[command(after_help = concat!(
         "Examples:\n  magfit live --port /dev/ttyACM0 --auto-stop -o cal.json\n  ssh board cat /dev/ttyACM0 | magfit live -\n  magfit live --follow log.csv --format json-lines\n\n",
         "Lines: MotionCal's Raw: (counts of 0.1 µT) and Uni: (µT), plain x,y,z (or t,x,y,z: the reading last),\n",
@@ -52,7 +53,7 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// Measure how well each judge predicts the actual error, on simulated or real windows.
     #[command(after_help = concat!(
-        "Examples:\n  magfit evaluate --windows 2000 --seed 2 --oracle 32\n  magfit evaluate --real tests/data/real\n\n",
+        "Examples:\n  magfit evaluate --windows 2000 --seed 2 --oracle 32\n  magfit evaluate --real tests/data/real\n  magfit evaluate --stream --seeds 40\n\n",
         "Exit codes: 0 success; 2 bad arguments."
     ))]
     Evaluate(EvaluateArgs),

@@ -8,7 +8,6 @@ pub mod args;
 pub mod commands;
 pub mod error;
 pub mod input;
-pub mod motioncal;
 pub mod output;
 pub mod plot;
 pub mod report;

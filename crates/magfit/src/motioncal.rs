@@ -1,6 +1,8 @@
-//! MotionCal's rule for "good enough", written from its published definitions (PJRC's
-//! MotionCal: `quality.c`, `rawdata.c`, `magcal.c`, `gui.cpp`), so that magfit's stopping
-//! can be measured side by side with the tool people use today.
+//! MotionCal, the calibration tool of PJRC's and Adafruit's boards: its rule for "good
+//! enough", written from its published definitions (PJRC's MotionCal: `quality.c`,
+//! `rawdata.c`, `magcal.c`, `gui.cpp`), so that magfit's stopping can be measured side by
+//! side with the tool people use today; and its calibration packet ([`packet`]), which
+//! the boards' sketches read from the serial port and store.
 //!
 //! MotionCal keeps a buffer of [`BUFFER`] raw samples; when it is full a new sample takes
 //! the place of one of the closest pair (or, every `10 × gaps` samples while the gap error
@@ -276,6 +278,65 @@ impl MotionCal {
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .unwrap_or((f64::INFINITY, i))
     }
+}
+
+/// The length of MotionCal's calibration packet.
+pub const PACKET: usize = 68;
+
+/// The CRC-16 the sketches check: reflected 0xA001, initial 0xFFFF.
+pub fn crc16(bytes: &[u8]) -> u16 {
+    bytes.iter().fold(0xFFFF_u16, |mut crc, &b| {
+        crc ^= u16::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xA001 } else { crc >> 1 };
+        }
+        crc
+    })
+}
+
+/// MotionCal's calibration packet: 68 bytes, all little-endian.
+///
+/// | bytes | what |
+/// |---|---|
+/// | 0–1 | the signature 117, 84 |
+/// | 2–13, 14–25 | accelerometer and gyroscope offsets, three `f32` each (sent as zero) |
+/// | 26–37 | the hard-iron offset, three `f32`, µT |
+/// | 38–41 | the field strength, `f32`, µT |
+/// | 42–65 | the soft-iron matrix: `m00, m11, m22, m01, m02, m12` as `f32` |
+/// | 66–67 | CRC-16 (reflected polynomial 0xA001, initial 0xFFFF) of bytes 0–65 |
+///
+/// The board applies it as magfit does: `calibrated = M · (raw − offset)`, `|calibrated|`
+/// about the field. Layout as MotionCal's `send_calibration` writes it (rawdata.c).
+/// `cal` must be in µT.
+pub fn packet(cal: &Calibration) -> [u8; PACKET] {
+    let m = &cal.matrix;
+    let values: [f64; 16] = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        cal.offset.x,
+        cal.offset.y,
+        cal.offset.z,
+        cal.field,
+        m[(0, 0)],
+        m[(1, 1)],
+        m[(2, 2)],
+        m[(0, 1)],
+        m[(0, 2)],
+        m[(1, 2)],
+    ];
+    let mut out = [0u8; PACKET];
+    out[0] = 117;
+    out[1] = 84;
+    for (k, v) in values.iter().enumerate() {
+        out[2 + 4 * k..6 + 4 * k].copy_from_slice(&(*v as f32).to_le_bytes());
+    }
+    let crc = crc16(&out[..66]);
+    out[66..].copy_from_slice(&crc.to_le_bytes());
+    out
 }
 
 #[cfg(test)]
