@@ -512,6 +512,8 @@ pub fn parse_with<R: BufRead>(
         let msg = if header.is_some() { "header only, no samples" } else { "empty file, no samples" };
         return Err(CliError::input(&source, None, msg.to_string()));
     }
+    // What the doubling growth left spare (up to a third on a million samples).
+    points.shrink_to_fit();
     Ok(Samples { source, points, columns: names, column_note: note, layout, skipped })
 }
 

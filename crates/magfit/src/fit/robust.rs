@@ -96,7 +96,9 @@ impl RobustFit {
 
     /// The samples the fit used, in order.
     pub fn inlier_samples(&self, samples: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-        samples.iter().zip(&self.inliers).filter(|(_, &k)| k).map(|(s, _)| *s).collect()
+        let mut kept = Vec::with_capacity(samples.len() - self.dropped());
+        kept.extend(samples.iter().zip(&self.inliers).filter(|(_, &k)| k).map(|(s, _)| *s));
+        kept
     }
 }
 
@@ -129,12 +131,12 @@ pub fn fit_robust(
         return Err(Error::NonFinite { index });
     }
     let (mut found, excluded) = faults::glitches(samples);
-    let kept: Vec<usize> = (0..n).filter(|&i| !excluded[i]).collect();
+    let kept = Kept::new(&excluded);
     // No copy when the glitch detectors left everything in (the common case).
     let kept_samples: alloc::borrow::Cow<'_, [Vector3<f64>]> = if kept.len() == n {
         alloc::borrow::Cow::Borrowed(samples)
     } else {
-        alloc::borrow::Cow::Owned(kept.iter().map(|&i| samples[i]).collect())
+        alloc::borrow::Cow::Owned(kept.iter().map(|i| samples[i]).collect())
     };
     if kept_samples.len() < options.model.min_samples() {
         // What is wrong with the data as given (all one point, say) says more than the count.
@@ -167,6 +169,10 @@ pub fn fit_robust(
         if fits_inliers && changed <= SETTLED.max(n / 100_000) {
             break;
         }
+        // Refitting: this classification's residuals are not needed again, and they go
+        // before the copy of the inliers and the next classification's scratch come (on a
+        // million samples those were the peak of the process's memory).
+        c.scaled = Vec::new();
         // Every sample when none is left out: no copy.
         let chosen: alloc::borrow::Cow<'_, [Vector3<f64>]> = if next.iter().all(|&k| k) {
             alloc::borrow::Cow::Borrowed(samples)
@@ -177,13 +183,14 @@ pub fn fit_robust(
         };
         // From the last estimate: the optimum of the inliers is near it.
         guess = super::fit_from(&chosen, options, Some(&guess.calibration))?;
+        drop(chosen);
         fits_inliers = true;
         inliers = next;
         c = classify(samples, &kept, &guess, robust.cutoff);
     }
     let result = guess;
     let mut weights = alloc::vec![0.0; n];
-    for (&i, &u) in kept.iter().zip(&c.scaled) {
+    for (i, &u) in kept.iter().zip(&c.scaled) {
         if inliers[i] {
             let t = u / BIWEIGHT;
             weights[i] = if t.abs() < 1.0 { (1.0 - t * t) * (1.0 - t * t) } else { 0.0 };
@@ -195,6 +202,34 @@ pub fn fit_robust(
     found.extend(faults::drift(samples, &inliers, &result.calibration));
     found.sort_by_key(|f| f.kind);
     Ok(RobustFit { fit: result, inliers, weights, scale: c.scale, faults: found })
+}
+
+/// The samples the glitch detectors left in, by index: every one (no list held, the
+/// common case: on a million samples the list was 8 MB) or those listed.
+struct Kept {
+    n: usize,
+    list: Option<Vec<usize>>,
+}
+
+impl Kept {
+    fn new(excluded: &[bool]) -> Self {
+        let n = excluded.len();
+        let list = excluded.iter().any(|&e| e).then(|| (0..n).filter(|&i| !excluded[i]).collect());
+        Kept { n, list }
+    }
+
+    fn len(&self) -> usize {
+        self.list.as_ref().map_or(self.n, Vec::len)
+    }
+
+    /// The sample index of the `k`-th kept sample.
+    fn index(&self, k: usize) -> usize {
+        self.list.as_ref().map_or(k, |l| l[k])
+    }
+
+    fn iter(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len()).map(|k| self.index(k))
+    }
 }
 
 /// Where samples stand against a fit.
@@ -211,8 +246,8 @@ fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
     fit.calibration.apply(h).norm() / fit.calibration.field - 1.0
 }
 
-fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f64) -> Classified {
-    let mut scaled: Vec<f64> = kept.iter().map(|&i| radial(fit, &samples[i])).collect();
+fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64) -> Classified {
+    let mut scaled: Vec<f64> = kept.iter().map(|i| radial(fit, &samples[i])).collect();
     let (med, scale) = centre_and_scale(&scaled);
     let scale = scale.max(SCALE_FLOOR);
     for x in scaled.iter_mut() {
@@ -222,7 +257,7 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
     // residual run (they take the neighbour's value).
     let mut departing = alloc::vec![false; samples.len()];
     let mut series = alloc::vec![0.0; samples.len()];
-    for (&i, &u) in kept.iter().zip(&scaled) {
+    for (i, &u) in kept.iter().zip(&scaled) {
         departing[i] = u.abs() > cutoff;
         series[i] = u;
     }
@@ -251,7 +286,7 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
                 // The run's windows all depart: their common samples are the disturbance
                 // (all of them when the run starts, then one more per window).
                 let first = if run == SMOOTH { k + 1 - run + SMOOTH / 2 } else { k + SMOOTH / 2 };
-                for &i in &kept[first..=k + SMOOTH / 2] {
+                for i in (first..=k + SMOOTH / 2).map(|k| kept.index(k)) {
                     departing[i] = true;
                     if series[i].abs() < EDGE_FLOOR {
                         series[i] = m.signum() * EDGE_FLOOR;
@@ -274,14 +309,14 @@ fn classify(samples: &[Vector3<f64>], kept: &[usize], fit: &FitResult, cutoff: f
 /// to the samples the fit left out.
 fn classify_for_report(
     samples: &[Vector3<f64>],
-    kept: &[usize],
+    kept: &Kept,
     fit: &FitResult,
     c: &Classified,
     inliers: &[bool],
 ) -> Vec<Fault> {
     let is_glitch = {
         let mut g = alloc::vec![true; samples.len()];
-        for &i in kept {
+        for i in kept.iter() {
             g[i] = false;
         }
         g

@@ -71,9 +71,14 @@ pub const NO_CELL: u16 = u16::MAX;
 
 /// The coverage cell of each direction ([`NO_CELL`] for a zero vector).
 pub fn cell_of_each(directions: &[Vector3<f64>]) -> Vec<u16> {
+    cells_of(directions.iter().copied())
+}
+
+/// [`cell_of_each`] of directions as they are made (calibrated samples, say), so that a
+/// million of them need not be held at once.
+pub fn cells_of(directions: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vec<u16> {
     let grid = &cells().grid;
     directions
-        .iter()
         .map(|u| {
             let norm = u.norm();
             if norm > 0.0 {

@@ -132,7 +132,11 @@ pub fn judge_robust(
             } else {
                 alloc::borrow::Cow::Owned(robust.inlier_samples(samples))
             };
-            let mut j = assess(&inliers, 0, samples.len(), Ok(robust.fit), None, options, Some(&outliers));
+            // The per-sample weights and flags are not needed here: gone before the passes.
+            let fit = robust.fit;
+            drop(robust.weights);
+            drop(robust.inliers);
+            let mut j = assess(&inliers, 0, samples.len(), Ok(fit), None, options, Some(&outliers));
             j.outliers = Some(outliers);
             j
         }
@@ -288,14 +292,14 @@ fn assess(
     let system = rules::paper_system();
     let (fuzzy_error, rule_firing) =
         rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
-    let directions: Vec<Vector3<f64>> = match calibration {
-        Some(c) => samples.iter().map(|h| c.apply(h)).collect(),
+    // The cells straight from the samples: the directions themselves are not kept.
+    let cells = match calibration {
+        Some(c) => coverage::cells_of(samples.iter().map(|h| c.apply(h))),
         None => {
             let m = mean();
-            samples.iter().map(|h| h - m).collect()
+            coverage::cells_of(samples.iter().map(|h| h - m))
         }
     };
-    let cells = coverage::cell_of_each(&directions);
     let (coverage, missing_directions) = coverage::coverage_of_cells(&cells);
     let information = fitted.as_ref().ok().and_then(|f| f.information);
     let statistical = match (information, own) {
