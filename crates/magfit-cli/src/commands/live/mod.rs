@@ -17,7 +17,7 @@ pub use lines::{Line, LineReader};
 use crate::args::{LiveArgs, LiveOutput, LiveSave, Units};
 use crate::error::{CliError, EXIT_OK, EXIT_REJECT};
 use crate::output::{pct, sig, FitReport};
-use magfit::judge::{judge, Judgement, Verdict};
+use magfit::judge::{Judgement, Verdict};
 use magfit::nalgebra::Vector3;
 use magfit::stream::{Pushed, Stream, StreamOptions};
 use serde::Serialize;
@@ -133,10 +133,9 @@ impl Session {
         kept.or(missing.first())
     }
 
-    /// The judgement of what is kept now, without touching the stream's stopping state.
-    fn judgement(&self) -> Option<Judgement> {
-        let kept = self.stream.kept_in_order();
-        (kept.len() >= 10).then(|| judge(&kept, &self.stream.options().judge))
+    /// Samples per second since the start (or the last reset).
+    fn rate(&self) -> f64 {
+        self.stream.pushed() as f64 / self.started.elapsed().as_secs_f64().max(1e-9)
     }
 
     /// The calibrated direction of the latest sample.
@@ -172,7 +171,7 @@ impl Session {
             samples: stream.pushed(),
             kept: stream.kept().len(),
             bad_lines: self.bad,
-            rate_hz: stream.pushed() as f64 / self.started.elapsed().as_secs_f64().max(1e-9),
+            rate_hz: self.rate(),
             verdict: j.map_or(Verdict::Reject, |j| j.verdict),
             predicted_error: j.and_then(|j| j.predicted_error),
             coverage: j.map_or(0.0, |j| j.coverage),

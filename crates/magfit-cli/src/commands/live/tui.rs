@@ -108,7 +108,7 @@ fn show(
         }
         screen.here = session.direction();
         if changed || drawn.elapsed() > Duration::from_millis(250) {
-            screen.update.rate_hz = session.update().rate_hz;
+            screen.update.rate_hz = session.rate();
             terminal
                 .draw(|f| draw(f, &screen))
                 .map_err(|e| CliError::input("<terminal>", None, e.to_string()))?;
@@ -125,8 +125,9 @@ fn show(
             KeyCode::Char('q') | KeyCode::Esc => break,
             KeyCode::Char('c') if key.modifiers.contains(KeyModifiers::CONTROL) => break,
             KeyCode::Char('s') => {
-                screen.message = Some(match (output, session.judgement()) {
-                    (Some(path), Some(j)) => match super::save(path, args.save_format, name, &j) {
+                // What the screen shows is what is saved: the latest refit's calibration.
+                screen.message = Some(match (output, session.stream.status()) {
+                    (Some(path), Some(j)) => match super::save(path, args.save_format, name, j) {
                         Ok(()) => format!("saved to {}", path.display()),
                         Err(e) => e.to_string(),
                     },
