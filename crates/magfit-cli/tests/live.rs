@@ -45,6 +45,21 @@ fn raw_lines(rows: &[[f64; 3]]) -> String {
     s
 }
 
+/// A simulated board's MotionCal `Raw:` lines (the field in µT, counts of 0.1 µT) of a
+/// random distortion, as fast as they can be written, and its truth in `truth`.
+fn raw_stream(coverage: &str, n: usize, seed: u64, more: &[&str], truth: &std::path::Path) -> String {
+    let out = magfit()
+        .args(["simulate", "--coverage", coverage, "-n", &n.to_string(), "--random-distortion", "--seed"])
+        .arg(seed.to_string())
+        .args(more)
+        .args(["--stream", "--rate", "0", "--line-format", "raw", "--truth"])
+        .arg(truth)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
 fn run_with_stdin(args: &[&str], input: &str) -> std::process::Output {
     let mut child = magfit()
         .args(args)
@@ -296,14 +311,7 @@ fn yaw_only_then_the_named_axis_never_accepted_and_the_instruction_moves_on() {
     use std::sync::{Arc, Mutex};
     let dir = tempfile::tempdir().unwrap();
     let truth = dir.path().join("truth.json");
-    let out = magfit()
-        .args(["simulate", "--coverage", "plane", "--samples", "600", "--random-distortion", "--seed", "5"])
-        .args(["--noise", "1", "--stream", "--rate", "0", "--line-format", "raw", "--truth"])
-        .arg(&truth)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let yaw = String::from_utf8(out.stdout).unwrap();
+    let yaw = raw_stream("plane", 600, 5, &["--noise", "1"], &truth);
     let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
     let d = &t["distortion"];
     let num = |v: &Value| v.as_f64().unwrap();
@@ -440,12 +448,8 @@ fn the_screen_shows_the_verdict_and_the_instruction_and_q_saves() {
     }
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("walk.txt"), raw_lines(&walk(3000, 8))).unwrap();
-    let yaw = magfit()
-        .args(["simulate", "--coverage", "plane", "--samples", "600", "--random-distortion", "--seed", "5"])
-        .args(["--stream", "--rate", "0", "--line-format", "raw"])
-        .output()
-        .unwrap();
-    std::fs::write(dir.path().join("yaw.txt"), yaw.stdout).unwrap();
+    let yaw = raw_stream("plane", 600, 5, &[], &dir.path().join("yaw-truth.json"));
+    std::fs::write(dir.path().join("yaw.txt"), yaw).unwrap();
     let socket = format!("magfit-test-{}", std::process::id());
     let tmux = |args: &[&str]| {
         let out = Command::new("tmux").args(["-L", &socket]).args(args).output().unwrap();
@@ -522,13 +526,7 @@ fn noise_crlf_and_cut_lines_on_a_port_are_counted_and_the_walk_still_calibrates(
     use serialport::{SerialPort, TTYPort};
     let dir = tempfile::tempdir().unwrap();
     let truth = dir.path().join("truth.json");
-    let out = magfit()
-        .args(["simulate", "--coverage", "walk", "-n", "6000", "--random-distortion", "--seed", "31"])
-        .args(["--stream", "--rate", "0", "--line-format", "raw", "--truth"])
-        .arg(&truth)
-        .output()
-        .unwrap();
-    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(String::from).collect();
+    let lines: Vec<String> = raw_stream("walk", 6000, 31, &[], &truth).lines().map(String::from).collect();
     let (first, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
     let mut master = first.try_clone_native().unwrap();
     drop(first);

@@ -126,11 +126,12 @@ pub const SETTLE_REFITS: usize = 2;
 pub const SETTLE_MARGIN: f64 = 0.45;
 /// Samples kept by default: six per cell. Twice as many as three per cell lets a walk
 /// stop a fifth sooner at the same safety (the prediction falls with the samples kept);
-/// a refit of 600 costs about twice one of 300, still well under a millisecond.
+/// a refit of 600 costs 0.21 ms, still well under a millisecond.
 pub const CAPACITY: usize = 600;
 /// A refit every this many samples by default: at 600 kept samples one costs about
 /// 0.21 ms (`cargo bench -p magfit --bench core -- stream`), and finer steps let a quick
-/// full turn stop at 60 samples rather than 75.
+/// full turn stop sooner: two accepting refits from the 50th sample on come at 50 and 60
+/// samples, not 50 and 75 as with a refit every 25 (measured median: 60).
 pub const REFIT_EVERY: usize = 10;
 
 impl Stream {
