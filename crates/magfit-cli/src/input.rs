@@ -213,12 +213,20 @@ const BATCH: usize = 8;
 
 /// A line without its end, comment, surrounding blanks and (on the first line) BOM.
 fn clean(line: &[u8], first: bool) -> &[u8] {
+    clean_with(line, first, true)
+}
+
+/// [`clean`], with `comments` false when the text holds no `#` at all (one search of the
+/// block instead of one per line).
+fn clean_with(line: &[u8], first: bool, comments: bool) -> &[u8] {
     let mut line = line;
     if first {
         line = line.strip_prefix(b"\xef\xbb\xbf".as_slice()).unwrap_or(line);
     }
-    if let Some(hash) = memchr::memchr(b'#', line) {
-        line = &line[..hash];
+    if comments {
+        if let Some(hash) = memchr::memchr(b'#', line) {
+            line = &line[..hash];
+        }
     }
     line.trim_ascii()
 }
@@ -237,6 +245,10 @@ fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
     let mut skipped = Vec::new();
     let mut lines = 0;
     let mut start = 0;
+    // What holds for the whole block need not be asked of each line: both searches run at
+    // vector speed over the block, where per line they cost a call each.
+    let comments = memchr::memchr(b'#', text).is_some();
+    let ascii = text.is_ascii();
     // Line ends found with memchr's vector search: this loop runs once per sample.
     let ends = memchr::memchr_iter(b'\n', text)
         .map(|i| i + 1)
@@ -245,11 +257,12 @@ fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
         let raw = &text[start..end];
         start = end;
         lines += 1;
-        let line = clean(raw, false);
+        let line = clean_with(raw, false, comments);
         if line.is_empty() {
             continue;
         }
-        match row.parse(line) {
+        let quick = if ascii || line.is_ascii() { row.plain(line) } else { None };
+        match quick.map_or_else(|| row.careful(line), Ok) {
             Ok(v) => points.push(v),
             Err(message) if skip => skipped.push((lines, message)),
             Err(message) => return Block { points, lines, error: Some((lines, message)), skipped },
@@ -267,60 +280,82 @@ struct RowParser {
 
 impl RowParser {
     fn parse(&self, line: &[u8]) -> Result<[f64; 3], String> {
-        match self.plain(line) {
+        match line.is_ascii().then(|| self.plain(line)).flatten() {
             Some(v) => Ok(v),
             None => self.careful(line),
         }
     }
 
-    /// The common row quickly, on bytes: ASCII, plain numbers in range. `None` for
-    /// anything else — quotes, decimal commas, too few fields, a value that is not a
-    /// number or not finite — which [`RowParser::careful`] then reads, or names the problem
-    /// of. Both accept the same rows and give the same numbers (tested).
+    /// The common row quickly, on bytes: ASCII (the caller has checked), plain numbers in
+    /// range. `None` for anything else — quotes, decimal commas, too few fields, a value
+    /// that is not a number or not finite — which [`RowParser::careful`] then reads, or
+    /// names the problem of. Both accept the same rows and give the same numbers (tested).
+    ///
+    /// One scan of the line: each wanted number is read where it starts
+    /// (`fast_float2::parse_partial`), and must then be followed by blanks and the
+    /// delimiter or the line's end; an unwanted field is skipped to its delimiter. Splitting
+    /// the line into fields first and parsing each field was 393 MiB/s (`cargo bench -p
+    /// magfit-cli --bench cli -- parse`); `str::parse` on the fields of a `str`, 273.
     fn plain(&self, line: &[u8]) -> Option<[f64; 3]> {
-        if !line.is_ascii() {
+        let Delimiter::Char(c) = self.delimiter else { return self.plain_whitespace(line) };
+        if !c.is_ascii() {
             return None;
         }
-        let number = |field: &[u8]| -> Option<f64> {
-            let field = field.trim_ascii();
-            // fast-float2 on bytes: with this row reader, 273 → 393 MiB/s (`cargo bench -p
-            // magfit-cli --bench cli -- parse`) against `str::parse` on fields of a `str`.
-            let x: f64 = fast_float2::parse(field).ok()?;
-            (x.is_finite() && x.abs() <= MAX_VALUE).then_some(x)
-        };
+        let d = c as u8;
         let last = self.columns.iter().copied().max().unwrap_or(0);
         let mut v = [0.0f64; 3];
-        let mut take = |i: usize, field: &[u8]| -> Option<()> {
-            for (k, &c) in self.columns.iter().enumerate() {
-                if c == i {
-                    v[k] = number(field)?;
+        let mut at = 0;
+        for i in 0..=last {
+            let wanted = self.columns.iter().any(|&k| k == i);
+            if wanted {
+                while at < line.len() && line[at].is_ascii_whitespace() {
+                    at += 1;
                 }
-            }
-            Some(())
-        };
-        let mut i = 0;
-        match self.delimiter {
-            Delimiter::Char(c) if c.is_ascii() => {
-                let d = c as u8;
-                let mut start = 0;
-                while i <= last {
-                    let end = line[start..].iter().position(|&b| b == d).map_or(line.len(), |p| start + p);
-                    take(i, &line[start..end])?;
-                    i += 1;
-                    if end == line.len() {
-                        break;
+                let (x, used): (f64, usize) = fast_float2::parse_partial(&line[at..]).ok()?;
+                if !(x.is_finite() && x.abs() <= MAX_VALUE) {
+                    return None;
+                }
+                at += used;
+                while at < line.len() && line[at].is_ascii_whitespace() {
+                    at += 1;
+                }
+                for (k, &col) in self.columns.iter().enumerate() {
+                    if col == i {
+                        v[k] = x;
                     }
-                    start = end + 1;
+                }
+                if at < line.len() && line[at] != d {
+                    return None;
+                }
+            } else {
+                at = memchr::memchr(d, &line[at..]).map_or(line.len(), |p| at + p);
+            }
+            if at == line.len() {
+                // The line ends here: the last wanted field must be this one.
+                return (i == last).then_some(v);
+            }
+            at += 1; // past the delimiter
+        }
+        Some(v)
+    }
+
+    /// [`RowParser::plain`] of a row of fields separated by white space.
+    fn plain_whitespace(&self, line: &[u8]) -> Option<[f64; 3]> {
+        let last = self.columns.iter().copied().max().unwrap_or(0);
+        let mut v = [0.0f64; 3];
+        let mut i = 0;
+        let fields = line.split(|b| b.is_ascii_whitespace()).filter(|f| !f.is_empty());
+        for (k, field) in fields.enumerate().take(last + 1) {
+            for (slot, &c) in self.columns.iter().enumerate() {
+                if c == k {
+                    let x: f64 = fast_float2::parse(field).ok()?;
+                    if !(x.is_finite() && x.abs() <= MAX_VALUE) {
+                        return None;
+                    }
+                    v[slot] = x;
                 }
             }
-            Delimiter::Char(_) => return None,
-            Delimiter::Whitespace => {
-                let fields = line.split(|b| b.is_ascii_whitespace()).filter(|f| !f.is_empty());
-                for (k, field) in fields.enumerate().take(last + 1) {
-                    take(k, field)?;
-                    i = k + 1;
-                }
-            }
+            i = k + 1;
         }
         (i > last).then_some(v)
     }
@@ -718,7 +753,7 @@ mod tests {
             let delim = if delimiter == ' ' || delimiter == '\t' { Delimiter::Whitespace } else { Delimiter::Char(delimiter) };
             let row = RowParser { delimiter: delim, columns };
             let line = line.trim().as_bytes();
-            if let Some(v) = row.plain(line) {
+            if let Some(v) = line.is_ascii().then(|| row.plain(line)).flatten() {
                 let careful = row.careful(line);
                 proptest::prop_assert!(careful.is_ok(), "{:?}: careful says {careful:?}", String::from_utf8_lossy(line));
                 let c = careful.unwrap();

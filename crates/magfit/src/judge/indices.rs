@@ -22,6 +22,11 @@ pub const BINS: usize = 648;
 /// them, spread through the recording, by well under 0.1 %.
 pub const HULL_SAMPLES: usize = 20_000;
 
+/// Of more samples than this, X first places every k-th sample, `k = ⌈N / OCCUPANCY_SAMPLES⌉`,
+/// and then asks of the others only whether they fall in a bin still empty (see
+/// [`occupancy`]): the answer is exact, and on dense data most of the work is skipped.
+pub const OCCUPANCY_SAMPLES: usize = 50_000;
+
 /// How to normalise the indices.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Normalisation {
@@ -88,16 +93,71 @@ pub fn indices(samples: &[Vector3<f64>], centre: &Vector3<f64>, normalisation: N
 
 /// Which of the 648 φ–θ bins hold a sample (row-major: θ rows from −90°, φ columns from
 /// −180°), with angles about `centre`.
+///
+/// Exact, with the work spent where the answer can still change: above
+/// [`OCCUPANCY_SAMPLES`], every k-th sample is placed first; then each sample's θ row is
+/// found (one division) and its φ bin only when that row still has an empty bin, and the
+/// pass ends as soon as no bin is empty. Every k-th sample of the bundled recordings
+/// leaves from 2 to 62 more bins empty than all of them already at k = 2 (tests/large.rs),
+/// so a subset alone would not do.
 pub fn occupancy(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS] {
-    // φ bins by diamond angle, θ bins by sin θ = z/r: exact, and no trigonometry per
-    // sample. The boundaries are computed once.
-    struct Bounds {
-        phi: crate::math::AzimuthBins,
-        sin_theta: crate::math::Bounds,
+    let bounds = bin_bounds();
+    let mut bins = Bins { occupied: [false; BINS], empty_in_row: [36; 18], empty: BINS };
+    if samples.len() > OCCUPANCY_SAMPLES {
+        let stride = samples.len().div_ceil(OCCUPANCY_SAMPLES);
+        for h in samples.iter().step_by(stride) {
+            bins.place(bounds, &(h - centre));
+        }
     }
-    static BOUNDS: OnceBox<Bounds> = OnceBox::new();
-    let Bounds { phi: phi_bins, sin_theta } = BOUNDS.get_or_init(|| {
-        alloc::boxed::Box::new(Bounds {
+    for chunk in samples.chunks(1024) {
+        if bins.empty == 0 {
+            break;
+        }
+        for h in chunk {
+            bins.place(bounds, &(h - centre));
+        }
+    }
+    bins.occupied
+}
+
+/// The bins filled so far, and how many are still empty, per θ row and in all.
+struct Bins {
+    occupied: [bool; BINS],
+    empty_in_row: [u8; 18],
+    empty: usize,
+}
+
+impl Bins {
+    #[inline(always)]
+    fn place(&mut self, bounds: &BinBounds, d: &Vector3<f64>) {
+        let r = d.norm();
+        if !(r > 0.0) {
+            return;
+        }
+        let j = bounds.sin_theta.count_at_most(d.z / r);
+        if self.empty_in_row[j] == 0 {
+            return;
+        }
+        let bin = j * 36 + bounds.phi.bin(d.x, d.y);
+        if !self.occupied[bin] {
+            self.occupied[bin] = true;
+            self.empty_in_row[j] -= 1;
+            self.empty -= 1;
+        }
+    }
+}
+
+/// φ bins by diamond angle, θ bins by sin θ = z/r: exact, and no trigonometry per sample.
+/// The boundaries are computed once.
+struct BinBounds {
+    phi: crate::math::AzimuthBins,
+    sin_theta: crate::math::Bounds,
+}
+
+fn bin_bounds() -> &'static BinBounds {
+    static BOUNDS: OnceBox<BinBounds> = OnceBox::new();
+    BOUNDS.get_or_init(|| {
+        alloc::boxed::Box::new(BinBounds {
             phi: crate::math::AzimuthBins::new(36),
             sin_theta: crate::math::Bounds::new(
                 (0..17).map(|j| libm::sin(((j as f64 + 1.0) * 10.0 - 90.0).to_radians())).collect(),
@@ -105,17 +165,20 @@ pub fn occupancy(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS
                 1.0,
             ),
         })
-    });
+    })
+}
+
+/// Every sample placed in its bin, the reference [`occupancy`] is held to.
+#[doc(hidden)]
+pub fn occupancy_of_each(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bool; BINS] {
+    let bounds = bin_bounds();
     let mut occupied = [false; BINS];
     for h in samples {
         let d = h - centre;
         let r = d.norm();
-        if !(r > 0.0) {
-            continue;
+        if r > 0.0 {
+            occupied[bounds.sin_theta.count_at_most(d.z / r) * 36 + bounds.phi.bin(d.x, d.y)] = true;
         }
-        let i = phi_bins.bin(d.x, d.y);
-        let j = sin_theta.count_at_most(d.z / r);
-        occupied[j * 36 + i] = true;
     }
     occupied
 }

@@ -1,0 +1,56 @@
+//! Large inputs: the answers computed from a bounded subset equal, within what is stated,
+//! the answers of every sample.
+
+use magfit::judge::indices::{occupancy, occupancy_of_each, OCCUPANCY_SAMPLES};
+use magfit::sim::{Coverage, Simulation};
+use std::path::PathBuf;
+
+fn real_sets() -> Vec<(String, Vec<magfit::nalgebra::Vector3<f64>>)> {
+    let dir: PathBuf = [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real"].iter().collect();
+    let mut sets = Vec::new();
+    for entry in std::fs::read_dir(&dir).expect("the bundled recordings") {
+        let entry = entry.expect("a directory entry");
+        for file in std::fs::read_dir(entry.path()).expect("a recording's directory") {
+            let path = file.expect("an entry").path();
+            if path.extension().is_some_and(|e| e == "csv") {
+                let samples = magfit_cli::input::read(path.to_str().expect("a UTF-8 path"), None)
+                    .expect("a bundled recording reads");
+                sets.push((entry.file_name().to_string_lossy().into_owned(), samples.points));
+            }
+        }
+    }
+    sets.sort_by(|a, b| a.0.cmp(&b.0));
+    sets
+}
+
+fn empty(o: &[bool; 648]) -> usize {
+    o.iter().filter(|&&b| !b).count()
+}
+
+/// X's bins are exact: the quick occupancy (a subset first, then only what could still
+/// fill an empty bin) equals placing every sample, on the real sets and on simulated ones
+/// large enough for the subset to be taken.
+#[test]
+fn occupancy_is_exact_on_real_and_large_simulated_sets() {
+    let mut worst_subset = 0;
+    for (name, samples) in real_sets() {
+        let Ok(fit) = magfit::fit(&samples, &Default::default()) else { continue };
+        let c = fit.calibration.offset;
+        let all = occupancy_of_each(&samples, &c);
+        assert_eq!(occupancy(&samples, &c), all, "{name}");
+        // Why a subset alone will not do: every second sample already leaves bins empty.
+        let half: Vec<_> = samples.iter().step_by(2).copied().collect();
+        worst_subset = worst_subset.max(empty(&occupancy_of_each(&half, &c)) - empty(&all));
+    }
+    assert!((2..=62).contains(&worst_subset), "the doc's figure: {worst_subset}");
+    for (coverage, n) in
+        [(Coverage::Walk, 300_000), (Coverage::Cap(60.0), 200_000), (Coverage::Circles(2), 120_000)]
+    {
+        assert!(n > OCCUPANCY_SAMPLES);
+        let samples = Simulation::new(coverage, n, 3).run().samples;
+        let c = magfit::fit(&samples, &Default::default()).map(|f| f.calibration.offset).unwrap_or_default();
+        let all = occupancy_of_each(&samples, &c);
+        assert_eq!(occupancy(&samples, &c), all, "{coverage:?}");
+        println!("{coverage:?}: X {}", empty(&all));
+    }
+}
