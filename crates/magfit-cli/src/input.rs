@@ -306,7 +306,7 @@ impl RowParser {
         let mut v = [0.0f64; 3];
         let mut at = 0;
         for i in 0..=last {
-            let wanted = self.columns.iter().any(|&k| k == i);
+            let wanted = self.columns.contains(&i);
             if wanted {
                 while at < line.len() && line[at].is_ascii_whitespace() {
                     at += 1;
