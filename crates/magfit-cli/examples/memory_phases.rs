@@ -19,6 +19,7 @@ fn main() {
     let robust =
         magfit::fit::robust::fit_robust(&samples, &Default::default(), &Default::default()).expect("fits");
     eprintln!("robust    {} kB", peak());
-    let j = magfit::judge::judge_robust(&samples, Ok(robust), &Default::default());
+    // As `magfit fit` does: the readings handed over, the inliers gathered in place.
+    let j = magfit::judge::judge_robust_owned(samples, Ok(robust), &Default::default());
     eprintln!("judge     {} kB ({:?})", peak(), j.verdict);
 }

@@ -403,7 +403,9 @@ fn fit(
     let s = Samples::new(samples)?;
     let points = s.vectors();
     let (f, j) = py
-        .detach(|| magfit_cli::commands::fit::fit_samples(&points, &options, &judge_options, !robust))
+        .detach(|| {
+            magfit_cli::commands::fit::fit_samples(points.into_owned(), &options, &judge_options, !robust)
+        })
         .map_err(error)?;
     let report = FitReport::new("<python>", &["x", "y", "z"].map(String::from), "an (N, 3) array", &f, &j);
     let doc = serde_json::to_value(&report).expect("plain data serialises");

@@ -2,25 +2,25 @@ use crate::args::{FitArgs, FitFormat, ModelArg};
 use crate::error::CliError;
 use crate::output::FitReport;
 use magfit::fit::robust::{fit_robust, RobustOptions};
-use magfit::judge::{judge_fit, judge_robust};
+use magfit::judge::{judge_fit, judge_robust_owned};
 use magfit::{FitOptions, Model};
 
 /// What `magfit fit` computes of samples, and the Python binding with it: the robust fit
 /// (the plain one with `keep_outliers`) and its judgement.
 pub fn fit_samples(
-    points: &[magfit::nalgebra::Vector3<f64>],
+    points: Vec<magfit::nalgebra::Vector3<f64>>,
     options: &FitOptions,
     judge_options: &magfit::judge::JudgeOptions,
     keep_outliers: bool,
 ) -> Result<(magfit::FitResult, magfit::judge::Judgement), magfit::Error> {
     if keep_outliers {
-        let fit = magfit::fit(points, options)?;
-        let judgement = judge_fit(points, Ok(fit.clone()), judge_options);
+        let fit = magfit::fit(&points, options)?;
+        let judgement = judge_fit(&points, Ok(fit.clone()), judge_options);
         Ok((fit, judgement))
     } else {
-        let robust = fit_robust(points, options, &RobustOptions::default())?;
+        let robust = fit_robust(&points, options, &RobustOptions::default())?;
         let fit = robust.fit.clone();
-        Ok((fit, judge_robust(points, Ok(robust), judge_options)))
+        Ok((fit, judge_robust_owned(points, Ok(robust), judge_options)))
     }
 }
 
@@ -45,7 +45,7 @@ pub fn run(args: &FitArgs) -> Result<(String, u8), CliError> {
 
 fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, CliError> {
     let judge_options = super::judge_options(&args.judge, args.field)?;
-    let samples = super::read_input(input)?;
+    let mut samples = super::read_input(input)?;
     let options = FitOptions {
         model: match args.model {
             ModelArg::Sphere => Model::Sphere,
@@ -56,7 +56,10 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         refine: !args.no_refine,
         field: args.field,
     };
-    let (fit, judgement) = fit_samples(&samples.points, &options, &judge_options, args.judge.keep_outliers)
+    // The readings are not needed after the fit: handed over, so that the judgement can
+    // gather the inliers in place.
+    let points = std::mem::take(&mut samples.points);
+    let (fit, judgement) = fit_samples(points, &options, &judge_options, args.judge.keep_outliers)
         .map_err(|e| super::fit_error(&samples, e))?;
     let mut report =
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);

@@ -209,11 +209,23 @@ pub(crate) fn fit_from(
     options: &FitOptions,
     warm: Option<&Calibration>,
 ) -> Result<FitResult, Error> {
+    fit_kept(samples, None, options, warm)
+}
+
+/// [`fit_from`] of the samples `keep` marks (every one without it), read in place: the
+/// robust fit's inliers need no copy.
+pub(crate) fn fit_kept(
+    samples: &[Vector3<f64>],
+    keep: Option<&[bool]>,
+    options: &FitOptions,
+    warm: Option<&Calibration>,
+) -> Result<FitResult, Error> {
     let needed = options.model.min_samples();
-    if samples.len() < needed {
-        return Err(Error::TooFewSamples { needed, got: samples.len() });
+    let count = keep.map_or(samples.len(), |k| k.iter().filter(|&&k| k).count());
+    if count < needed {
+        return Err(Error::TooFewSamples { needed, got: count });
     }
-    let data = Frame::normalised(samples)?;
+    let data = Frame::normalised_kept(samples, keep)?;
     let s = scatter(data.points());
     let thickness = crate::math::sqrt(sym_eigenvalues(&covariance(&s))[0].max(0.0));
     if thickness < PLANAR_THICKNESS {
@@ -289,7 +301,7 @@ pub(crate) fn fit_from(
         model: fitted.model,
         refined: fitted.refined,
         residual_rms,
-        samples: samples.len(),
+        samples: data.len(),
         warnings: fitted.warnings,
         sphere_field,
         information: fitted.last_pass.and_then(|pass| {

@@ -11,10 +11,13 @@ use crate::Error;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Samples seen in a local frame, `x = (h − centre) / scale`, mapped as they are read
-/// rather than copied: a million samples cost no second buffer.
+/// rather than copied: a million samples cost no second buffer. A frame may see only the
+/// samples a mask keeps (the inliers of a robust fit), again without a copy.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Frame<'a> {
     samples: &'a [Vector3<f64>],
+    keep: Option<&'a [bool]>,
+    len: usize,
     pub centre: Vector3<f64>,
     pub scale: f64,
 }
@@ -22,19 +25,28 @@ pub(crate) struct Frame<'a> {
 impl<'a> Frame<'a> {
     /// The frame about `centre` in units of `scale`.
     pub fn new(samples: &'a [Vector3<f64>], centre: Vector3<f64>, scale: f64) -> Self {
-        Frame { samples, centre, scale }
+        Frame { samples, keep: None, len: samples.len(), centre, scale }
     }
 
     /// The frame of zero mean and unit RMS radius: the fits' working coordinates.
+    #[cfg(test)]
     pub fn normalised(samples: &'a [Vector3<f64>]) -> Result<Self, Error> {
+        Self::normalised_kept(samples, None)
+    }
+
+    /// The frame of zero mean and unit RMS radius of the samples `keep` marks (all of
+    /// them without it): the fits' working coordinates.
+    pub fn normalised_kept(samples: &'a [Vector3<f64>], keep: Option<&'a [bool]>) -> Result<Self, Error> {
         if let Some(index) = samples.iter().position(|s| !s.iter().all(|v| v.is_finite())) {
             return Err(Error::NonFinite { index });
         }
-        let n = samples.len() as f64;
+        let len = keep.map_or(samples.len(), |k| k.iter().filter(|&&k| k).count());
+        let raw = Frame { samples, keep, len, centre: Vector3::zeros(), scale: 1.0 };
+        let n = len as f64;
         // Mean without overflow for values near f64::MAX: scale before summing.
         let inv_n = 1.0 / n;
-        let centre = samples.iter().fold(Vector3::zeros(), |acc, s| acc + s * inv_n);
-        let (max_dev, squares) = samples.iter().fold((0.0f64, 0.0), |(m, q), s| {
+        let centre = raw.points().fold(Vector3::zeros(), |acc, s| acc + s * inv_n);
+        let (max_dev, squares) = raw.points().fold((0.0f64, 0.0), |(m, q), s| {
             let d = s - centre;
             (m.max(d.amax()), q + d.norm_squared())
         });
@@ -47,21 +59,25 @@ impl<'a> Frame<'a> {
         let rms = if squares.is_finite() && squares > 1e-200 {
             sqrt(squares * inv_n)
         } else {
-            sqrt(samples.iter().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() * inv_n)
-                * max_dev
+            sqrt(raw.points().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() * inv_n) * max_dev
         };
-        Ok(Frame { samples, centre, scale: rms })
+        Ok(Frame { samples, keep, len, centre, scale: rms })
     }
 
     /// Number of samples.
     pub fn len(&self) -> usize {
-        self.samples.len()
+        self.len
     }
 
     /// The samples in this frame.
     pub fn points(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
         let inv = 1.0 / self.scale;
-        self.samples.iter().map(move |h| (h - self.centre) * inv)
+        let keep = self.keep;
+        self.samples
+            .iter()
+            .enumerate()
+            .filter(move |(i, _)| keep.is_none_or(|k| k[*i]))
+            .map(move |(_, h)| (h - self.centre) * inv)
     }
 
     /// Map a point of this frame back to raw coordinates.

@@ -173,17 +173,10 @@ pub fn fit_robust(
         // before the copy of the inliers and the next classification's scratch come (on a
         // million samples those were the peak of the process's memory).
         c.scaled = Vec::new();
-        // Every sample when none is left out: no copy.
-        let chosen: alloc::borrow::Cow<'_, [Vector3<f64>]> = if next.iter().all(|&k| k) {
-            alloc::borrow::Cow::Borrowed(samples)
-        } else {
-            alloc::borrow::Cow::Owned(
-                samples.iter().zip(&next).filter(|(_, &k)| k).map(|(s, _)| *s).collect(),
-            )
-        };
-        // From the last estimate: the optimum of the inliers is near it.
-        guess = super::fit_from(&chosen, options, Some(&guess.calibration))?;
-        drop(chosen);
+        // From the last estimate: the optimum of the inliers is near it. The inliers are
+        // read in place (on a million samples a copy was 24 MB).
+        let keep = (!next.iter().all(|&k| k)).then_some(next.as_slice());
+        guess = super::fit_kept(samples, keep, options, Some(&guess.calibration))?;
         fits_inliers = true;
         inliers = next;
         c = classify(samples, &kept, &guess, robust.cutoff);

@@ -124,24 +124,48 @@ pub fn judge_robust(
     options: &JudgeOptions,
 ) -> Judgement {
     match fitted {
-        Ok(robust) => {
-            let outliers =
-                Outliers { samples: samples.len(), dropped: robust.dropped(), faults: robust.faults.clone() };
-            let inliers: alloc::borrow::Cow<'_, [Vector3<f64>]> = if outliers.dropped == 0 {
-                alloc::borrow::Cow::Borrowed(samples)
-            } else {
-                alloc::borrow::Cow::Owned(robust.inlier_samples(samples))
-            };
-            // The per-sample weights and flags are not needed here: gone before the passes.
-            let fit = robust.fit;
-            drop(robust.weights);
-            drop(robust.inliers);
-            let mut j = assess(&inliers, 0, samples.len(), Ok(fit), None, options, Some(&outliers));
-            j.outliers = Some(outliers);
-            j
+        Ok(robust) if robust.dropped() > 0 => {
+            let inliers = robust.inlier_samples(samples);
+            judge_inliers(&inliers, samples.len(), robust, options)
         }
+        Ok(robust) => judge_inliers(samples, samples.len(), robust, options),
         Err(e) => assess(samples, 0, samples.len(), Err(e), None, options, None),
     }
+}
+
+/// [`judge_robust`] of samples the caller no longer needs: the inliers are gathered in
+/// place, where the borrowing form copies them (24 MB of a million samples).
+pub fn judge_robust_owned(
+    mut samples: Vec<Vector3<f64>>,
+    fitted: Result<crate::fit::robust::RobustFit, Error>,
+    options: &JudgeOptions,
+) -> Judgement {
+    let n = samples.len();
+    match fitted {
+        Ok(robust) => {
+            let mut keep = robust.inliers.iter();
+            samples.retain(|_| keep.next().copied().unwrap_or(true));
+            judge_inliers(&samples, n, robust, options)
+        }
+        Err(e) => assess(&samples, 0, n, Err(e), None, options, None),
+    }
+}
+
+/// The judgement of a robust fit's `inliers`, of `n` samples in all.
+fn judge_inliers(
+    inliers: &[Vector3<f64>],
+    n: usize,
+    robust: crate::fit::robust::RobustFit,
+    options: &JudgeOptions,
+) -> Judgement {
+    let outliers = Outliers { samples: n, dropped: robust.dropped(), faults: robust.faults };
+    // The per-sample weights and flags are not needed here: gone before the passes.
+    let fit = robust.fit;
+    drop(robust.weights);
+    drop(robust.inliers);
+    let mut j = assess(inliers, 0, n, Ok(fit), None, options, Some(&outliers));
+    j.outliers = Some(outliers);
+    j
 }
 
 /// Judge `samples` as a whole: fit them, then judge the fit and the spread of the data.
