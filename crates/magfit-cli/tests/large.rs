@@ -54,3 +54,39 @@ fn occupancy_is_exact_on_real_and_large_simulated_sets() {
         println!("{coverage:?}: X {}", empty(&all));
     }
 }
+
+/// The passes over a large input run in fixed chunks on every core: the result is the
+/// same to the last bit whatever the number of cores.
+#[test]
+fn a_large_fit_does_not_depend_on_the_number_of_cores() {
+    let mut s = Simulation::new(Coverage::Walk, 300_000, 8);
+    s.parts = magfit::sim::random_distortion(&mut magfit::sim::Random::new(8), s.field);
+    let mut samples = s.run().samples;
+    // Spikes, so that the robust fit's rounds fit a masked frame.
+    for i in (0..samples.len()).step_by(9973) {
+        samples[i] *= 3.0;
+    }
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("large.csv");
+    let mut text = String::from("x,y,z\n");
+    for h in &samples {
+        text += &format!("{},{},{}\n", h.x, h.y, h.z);
+    }
+    std::fs::write(&path, text).expect("written");
+    let run = |threads: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_magfit"))
+            .args(["fit", path.to_str().expect("UTF-8"), "--format", "json"])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .expect("magfit runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).expect("UTF-8")
+    };
+    let one = run("1");
+    // The 31 spikes put in, and a few of the walk's own tail.
+    let v: serde_json::Value = serde_json::from_str(&one).expect("JSON");
+    let dropped = v["outliers"]["count"].as_u64().expect("a count");
+    assert!((31..=40).contains(&dropped), "{dropped}");
+    assert_eq!(one, run("2"));
+    assert_eq!(one, run("3"));
+}

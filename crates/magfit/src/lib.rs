@@ -48,6 +48,7 @@ mod math;
 mod metric;
 mod model;
 pub mod motioncal;
+mod par;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod stream;

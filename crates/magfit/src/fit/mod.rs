@@ -23,7 +23,7 @@ use crate::math::{cbrt, ln, sym_eigenvalues};
 use crate::{Calibration, Error};
 use alloc::vec::Vec;
 use core::fmt;
-use moments::{covariance, scatter, Ellipsoid, Frame};
+use moments::{covariance, Ellipsoid, Frame};
 use nalgebra::Vector3;
 
 /// The calibration model to fit.
@@ -226,7 +226,7 @@ pub(crate) fn fit_kept(
         return Err(Error::TooFewSamples { needed, got: count });
     }
     let data = Frame::normalised_kept(samples, keep)?;
-    let s = scatter(data.points());
+    let s = moments::scatter_frame(&data);
     let thickness = crate::math::sqrt(sym_eigenvalues(&covariance(&s))[0].max(0.0));
     if thickness < PLANAR_THICKNESS {
         return Err(Error::Planar { thickness });
@@ -276,15 +276,23 @@ pub(crate) fn fit_kept(
     // fitting Model::Sphere without refinement would report.
     let e = fitted.ellipsoid;
     let sphere = sphere::fit(&s).ok();
-    let (mut sum_t, mut sum_t2, mut sum_sphere) = (0.0, 0.0, 0.0);
-    for x in data.points() {
-        let t = (e.shape * (x - e.centre)).norm() - 1.0;
-        sum_t += t;
-        sum_t2 += t * t;
-        if let Some(sp) = &sphere {
-            sum_sphere += (sp.shape * (x - sp.centre)).norm();
-        }
-    }
+    let (sum_t, sum_t2, sum_sphere) = data
+        .fold_chunks(
+            |part| {
+                let (mut sum_t, mut sum_t2, mut sum_sphere) = (0.0, 0.0, 0.0);
+                for x in part.points() {
+                    let t = (e.shape * (x - e.centre)).norm() - 1.0;
+                    sum_t += t;
+                    sum_t2 += t * t;
+                    if let Some(sp) = &sphere {
+                        sum_sphere += (sp.shape * (x - sp.centre)).norm();
+                    }
+                }
+                (sum_t, sum_t2, sum_sphere)
+            },
+            |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2),
+        )
+        .unwrap_or((0.0, 0.0, 0.0));
     let n = data.len() as f64;
     let mean = 1.0 + sum_t / n;
     let field = options.field.unwrap_or(unit_field * mean);
@@ -419,7 +427,15 @@ fn spread_subset(data: &Frame<'_>, start: &Ellipsoid) -> Vec<Vector3<f64>> {
         grid.cell(&(u / u.norm().max(f64::MIN_POSITIVE)))
     };
     // One cell lookup per sample: it is the costly part.
-    let cells: Vec<u16> = data.points().map(|x| cell(x) as u16).collect();
+    let cells: Vec<u16> = data
+        .fold_chunks(
+            |part| part.points().map(|x| cell(x) as u16).collect::<Vec<u16>>(),
+            |mut a, b| {
+                a.extend(b);
+                a
+            },
+        )
+        .unwrap_or_default();
     let mut count = alloc::vec![0usize; SUBSET_CELLS];
     for &c in &cells {
         count[usize::from(c)] += 1;
@@ -485,7 +501,7 @@ mod tests {
     fn a_large_recording_ends_at_the_optimum_of_every_sample() {
         let samples = recording(Coverage::Walk, 3 * REFINE_SAMPLES, 13);
         let data = Frame::normalised(&samples).unwrap();
-        let s = scatter(data.points());
+        let s = moments::scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(direct.converged);
         let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();
@@ -517,7 +533,7 @@ mod tests {
         // than keep the subset's answer.
         let samples = recording(Coverage::Circles(2), 1_000_000, 13);
         let data = Frame::normalised(&samples).unwrap();
-        let s = scatter(data.points());
+        let s = moments::scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(runaway(&start, &direct.ellipsoid).is_some());
         let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();

@@ -8,6 +8,7 @@
 
 use crate::math::sqrt;
 use crate::Error;
+use alloc::vec::Vec;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Samples seen in a local frame, `x = (h − centre) / scale`, mapped as they are read
@@ -37,7 +38,13 @@ impl<'a> Frame<'a> {
     /// The frame of zero mean and unit RMS radius of the samples `keep` marks (all of
     /// them without it): the fits' working coordinates.
     pub fn normalised_kept(samples: &'a [Vector3<f64>], keep: Option<&'a [bool]>) -> Result<Self, Error> {
-        if let Some(index) = samples.iter().position(|s| !s.iter().all(|v| v.is_finite())) {
+        let finite = |h: &Vector3<f64>| h.iter().all(|v| v.is_finite());
+        let bad = crate::par::fold_chunks(
+            samples,
+            |o, c| c.iter().position(|h| !finite(h)).map(|i| o + i),
+            |a, b| a.or(b),
+        );
+        if let Some(index) = bad.flatten() {
             return Err(Error::NonFinite { index });
         }
         let len = keep.map_or(samples.len(), |k| k.iter().filter(|&&k| k).count());
@@ -45,11 +52,20 @@ impl<'a> Frame<'a> {
         let n = len as f64;
         // Mean without overflow for values near f64::MAX: scale before summing.
         let inv_n = 1.0 / n;
-        let centre = raw.points().fold(Vector3::zeros(), |acc, s| acc + s * inv_n);
-        let (max_dev, squares) = raw.points().fold((0.0f64, 0.0), |(m, q), s| {
-            let d = s - centre;
-            (m.max(d.amax()), q + d.norm_squared())
-        });
+        let centre = raw
+            .fold_chunks(|f| f.points().fold(Vector3::zeros(), |acc, s| acc + s * inv_n), |a, b| a + b)
+            .unwrap_or_default();
+        let (max_dev, squares) = raw
+            .fold_chunks(
+                |f| {
+                    f.points().fold((0.0f64, 0.0), |(m, q), s| {
+                        let d = s - centre;
+                        (m.max(d.amax()), q + d.norm_squared())
+                    })
+                },
+                |a, b| (a.0.max(b.0), a.1 + b.1),
+            )
+            .unwrap_or((0.0, 0.0));
         let magnitude = centre.amax().max(max_dev);
         if !(max_dev > 1e-12 * magnitude) {
             return Err(Error::Identical);
@@ -62,6 +78,51 @@ impl<'a> Frame<'a> {
             sqrt(raw.points().map(|s| ((s - centre) / max_dev).norm_squared()).sum::<f64>() * inv_n) * max_dev
         };
         Ok(Frame { samples, keep, len, centre, scale: rms })
+    }
+
+    /// `map` of consecutive parts of the frame (see [`crate::par`]), the results combined
+    /// in order; `map` is also told how many of the frame's points come before its part.
+    pub fn fold_chunks_at<T: Send>(
+        &self,
+        map: impl Fn(&Frame<'_>, usize) -> T + Sync + Send,
+        combine: impl FnMut(T, T) -> T,
+    ) -> Option<T> {
+        let keep = self.keep;
+        // Points before each chunk, for a masked frame (its points are not its samples).
+        let before: Vec<usize> = match keep {
+            Some(k) if self.samples.len() > crate::par::CHUNK => {
+                let mut at = 0;
+                k.chunks(crate::par::CHUNK)
+                    .map(|c| {
+                        let first = at;
+                        at += c.iter().filter(|&&b| b).count();
+                        first
+                    })
+                    .collect()
+            }
+            _ => Vec::new(),
+        };
+        let (centre, scale) = (self.centre, self.scale);
+        crate::par::fold_chunks(
+            self.samples,
+            |o, c| {
+                let k = keep.map(|k| &k[o..o + c.len()]);
+                let len = k.map_or(c.len(), |k| k.iter().filter(|&&b| b).count());
+                let first =
+                    if keep.is_some() { before.get(o / crate::par::CHUNK).copied().unwrap_or(0) } else { o };
+                map(&Frame { samples: c, keep: k, len, centre, scale }, first)
+            },
+            combine,
+        )
+    }
+
+    /// [`Frame::fold_chunks_at`] for maps that need not know where their part starts.
+    pub fn fold_chunks<T: Send>(
+        &self,
+        map: impl Fn(&Frame<'_>) -> T + Sync + Send,
+        combine: impl FnMut(T, T) -> T,
+    ) -> Option<T> {
+        self.fold_chunks_at(|f, _| map(f), combine)
     }
 
     /// Number of samples.
@@ -108,6 +169,11 @@ pub(crate) struct Ellipsoid {
 pub(crate) fn monomials(p: &Vector3<f64>) -> [f64; 10] {
     let (x, y, z) = (p.x, p.y, p.z);
     [x * x, y * y, z * z, 2.0 * y * z, 2.0 * x * z, 2.0 * x * y, 2.0 * x, 2.0 * y, 2.0 * z, 1.0]
+}
+
+/// [`scatter`] of a frame's points, its chunks on every core.
+pub(crate) fn scatter_frame(frame: &Frame<'_>) -> SMatrix<f64, 10, 10> {
+    frame.fold_chunks(|f| scatter(f.points()), |a, b| a + b).unwrap_or_else(SMatrix::zeros)
 }
 
 /// The scatter matrix `S = Σ d dᵀ` of the monomials `d` over all points: the sufficient

@@ -153,8 +153,10 @@ pub(crate) fn ellipsoid_normal_equations(points: &Frame<'_>, e: &Ellipsoid) -> N
 
 /// Per-sample weights of the cost `Σ wᵢ rᵢ²`: every sample counts once, or as a slice
 /// says (the robust M-estimator's). The unweighted case folds to the plain pass.
-pub(crate) trait Weights: Copy {
+pub(crate) trait Weights: Copy + Send + Sync {
     fn at(&self, i: usize) -> f64;
+    /// The weights of the points from the `first`-th on.
+    fn from(self, first: usize) -> Self;
 }
 
 #[derive(Clone, Copy)]
@@ -165,12 +167,18 @@ impl Weights for Unweighted {
     fn at(&self, _: usize) -> f64 {
         1.0
     }
+    fn from(self, _: usize) -> Self {
+        self
+    }
 }
 
 impl Weights for &[f64] {
     #[inline(always)]
     fn at(&self, i: usize) -> f64 {
         self[i]
+    }
+    fn from(self, first: usize) -> Self {
+        &self[first.min(self.len())..]
     }
 }
 
@@ -185,6 +193,32 @@ const BLOCK: usize = 8;
 /// reloading them (the information-based prediction of 200 samples, one such pass and a
 /// 9×9 inverse, took 6.4 µs that way and takes 5.2 µs blocked, best of five runs).
 fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    weights: W,
+) -> NormalEquations<N> {
+    // A large frame in chunks, on every core (the clusters of the scores restart at each
+    // chunk); a small one in one loop.
+    points
+        .fold_chunks_at(|part, first| accumulate_part::<P, N, W>(part, e, weights.from(first)), add)
+        .unwrap_or_else(|| accumulate_part::<P, N, W>(points, e, weights))
+}
+
+fn add<const N: usize>(a: NormalEquations<N>, b: NormalEquations<N>) -> NormalEquations<N> {
+    NormalEquations {
+        jtj: a.jtj + b.jtj,
+        jtr: a.jtr + b.jtr,
+        cost: a.cost + b.cost,
+        sum: a.sum + b.sum,
+        scores: Scores {
+            ss: a.scores.ss + b.scores.ss,
+            st: a.scores.st + b.scores.st,
+            tt: a.scores.tt + b.scores.tt,
+        },
+    }
+}
+
+fn accumulate_part<P: Parameters<N>, const N: usize, W: Weights>(
     points: &Frame<'_>,
     e: &Ellipsoid,
     weights: W,

@@ -240,7 +240,10 @@ fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
 }
 
 fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64) -> Classified {
-    let mut scaled: Vec<f64> = kept.iter().map(|i| radial(fit, &samples[i])).collect();
+    let mut scaled: Vec<f64> = match &kept.list {
+        None => crate::par::map(samples, |h| radial(fit, h)),
+        Some(list) => crate::par::map(list, |&i| radial(fit, &samples[i])),
+    };
     let (med, scale) = centre_and_scale(&scaled);
     let scale = scale.max(SCALE_FLOOR);
     for x in scaled.iter_mut() {

@@ -90,6 +90,23 @@ pub fn cells_of(directions: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vec<
         .collect()
 }
 
+/// [`cells_of`] of `direction(sample)` for each sample, on every core for many.
+pub fn cells_of_samples(
+    samples: &[Vector3<f64>],
+    direction: impl Fn(&Vector3<f64>) -> Vector3<f64> + Sync + Send,
+) -> Vec<u16> {
+    let grid = &cells().grid;
+    crate::par::map(samples, |h| {
+        let u = direction(h);
+        let norm = u.norm();
+        if norm > 0.0 {
+            grid.cell(&(u / norm)) as u16
+        } else {
+            NO_CELL
+        }
+    })
+}
+
 /// [`coverage`] of directions already placed in their cells.
 pub fn coverage_of_cells(of_each: &[u16]) -> (f64, Vec<MissingDirection>) {
     let Cells { grid, centres, neighbours } = cells();

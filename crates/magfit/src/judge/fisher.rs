@@ -105,20 +105,16 @@ impl Directional {
     /// `cells[i]` ([`super::coverage::cell_of_each`] of its calibrated direction). `None`
     /// when fewer than two cells hold samples.
     pub fn new(samples: &[Vector3<f64>], calibration: &Calibration, cells: &[u16]) -> Option<Self> {
-        Self::of_groups(
-            samples,
-            calibration,
-            cells.iter().map(|&c| usize::from(c)),
-            super::coverage::COVERAGE_CELLS,
-        )
+        Self::of_groups(samples, calibration, cells, super::coverage::COVERAGE_CELLS)
     }
 
     /// The same scores for any grouping: sample `i` in group `group[i]` of `groups`
-    /// (a sample of a group out of range counts in none).
-    fn of_groups(
+    /// (a sample of a group out of range counts in none). Many samples are scored in
+    /// chunks on every core.
+    fn of_groups<G: Copy + Into<usize> + Sync>(
         samples: &[Vector3<f64>],
         calibration: &Calibration,
-        group: impl Iterator<Item = usize>,
+        group: &[G],
         groups: usize,
     ) -> Option<Self> {
         if samples.is_empty() {
@@ -127,20 +123,28 @@ impl Directional {
         let shape = calibration.matrix / calibration.field;
         let radius = 1.0 / cbrt(shape.determinant());
         let a = shape * radius;
-        let mut scores = alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups];
-        let mut sums = alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups];
-        let mut seen = alloc::vec![false; groups];
-        let mut total = 0.0;
-        let mut counted = 0usize;
-        for (h, g) in samples.iter().zip(group) {
-            let Some(slot) = scores.get_mut(g) else { continue };
-            let Some((row, r)) = row(&a, &((h - calibration.offset) / radius)) else { continue };
-            *slot += row * r;
-            sums[g] += row;
-            seen[g] = true;
-            total += r;
-            counted += 1;
-        }
+        let part = |first: usize, samples: &[Vector3<f64>]| {
+            let mut p = GroupScores {
+                scores: alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups],
+                sums: alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups],
+                seen: alloc::vec![false; groups],
+                total: 0.0,
+                counted: 0,
+            };
+            for (h, &g) in samples.iter().zip(&group[first.min(group.len())..]) {
+                let g: usize = g.into();
+                let Some(slot) = p.scores.get_mut(g) else { continue };
+                let Some((row, r)) = row(&a, &((h - calibration.offset) / radius)) else { continue };
+                *slot += row * r;
+                p.sums[g] += row;
+                p.seen[g] = true;
+                p.total += r;
+                p.counted += 1;
+            }
+            p
+        };
+        let GroupScores { scores, sums, seen, total, counted } =
+            crate::par::fold_chunks(samples, part, GroupScores::add)?;
         let groups = seen.iter().filter(|&&s| s).count();
         if groups < 2 || counted == 0 {
             return None;
@@ -152,6 +156,32 @@ impl Directional {
             m + c * c.transpose()
         });
         Some(Directional { meat, groups })
+    }
+}
+
+/// Per group of samples, the sums of their scores `Jᵢᵀrᵢ` and rows `Jᵢᵀ`.
+struct GroupScores {
+    scores: alloc::vec::Vec<SMatrix<f64, 9, 1>>,
+    sums: alloc::vec::Vec<SMatrix<f64, 9, 1>>,
+    seen: alloc::vec::Vec<bool>,
+    total: f64,
+    counted: usize,
+}
+
+impl GroupScores {
+    fn add(mut self, other: GroupScores) -> GroupScores {
+        for (a, b) in self.scores.iter_mut().zip(&other.scores) {
+            *a += b;
+        }
+        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+            *a += b;
+        }
+        for (a, b) in self.seen.iter_mut().zip(&other.seen) {
+            *a |= b;
+        }
+        self.total += other.total;
+        self.counted += other.counted;
+        self
     }
 }
 
@@ -168,7 +198,7 @@ pub fn predict_grouped(samples: &[Vector3<f64>], calibration: &Calibration, grou
     let points = Frame::new(samples, calibration.offset, radius);
     let pass = ellipsoid_normal_equations(&points, &Ellipsoid { centre: Vector3::zeros(), shape: a });
     let groups = group.iter().copied().max()? + 1;
-    let scores = Directional::of_groups(samples, calibration, group.iter().copied(), groups)?;
+    let scores = Directional::of_groups(samples, calibration, group, groups)?;
     Information::from_refinement(&pass, &a, 1.0, samples.len())?.predict(Some(&scores)).map(|p| p.directional)
 }
 

@@ -318,10 +318,10 @@ fn assess(
         rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
     // The cells straight from the samples: the directions themselves are not kept.
     let cells = match calibration {
-        Some(c) => coverage::cells_of(samples.iter().map(|h| c.apply(h))),
+        Some(c) => coverage::cells_of_samples(samples, |h| c.apply(h)),
         None => {
             let m = mean();
-            coverage::cells_of(samples.iter().map(|h| h - m))
+            coverage::cells_of_samples(samples, |h| h - m)
         }
     };
     let (coverage, missing_directions) = coverage::coverage_of_cells(&cells);
