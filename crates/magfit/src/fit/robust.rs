@@ -57,8 +57,6 @@ const CHANGE_SHARE: f64 = 0.15;
 const SETTLED: usize = 2;
 /// Samples of the running mean that finds small lasting disturbances.
 const SMOOTH: usize = 16;
-/// The departure a sample found by the running mean counts as for the stretch's edges.
-const EDGE_FLOOR: f64 = 0.0;
 
 /// How to fit robustly.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -182,13 +180,35 @@ pub fn fit_robust(
         c = classify(samples, &kept, &guess, robust.cutoff);
     }
     let result = guess;
-    let mut weights = alloc::vec![0.0; n];
-    for (i, &u) in kept.iter().zip(&c.scaled) {
-        if inliers[i] {
-            let t = u / BIWEIGHT;
-            weights[i] = if t.abs() < 1.0 { (1.0 - t * t) * (1.0 - t * t) } else { 0.0 };
+    let biweight = |u: f64| {
+        let t = u / BIWEIGHT;
+        if t.abs() < 1.0 {
+            (1.0 - t * t) * (1.0 - t * t)
+        } else {
+            0.0
         }
-    }
+    };
+    // The weights take the place of the residuals they are made of when both count every
+    // sample (no glitch left out): on a million samples a second array was 8 MB.
+    let scaled = core::mem::take(&mut c.scaled);
+    let weights = match &kept.list {
+        None => {
+            let mut w = scaled;
+            for (x, &keep) in w.iter_mut().zip(&inliers) {
+                *x = if keep { biweight(*x) } else { 0.0 };
+            }
+            w
+        }
+        Some(list) => {
+            let mut w = alloc::vec![0.0; n];
+            for (&i, &u) in list.iter().zip(&scaled) {
+                if inliers[i] {
+                    w[i] = biweight(u);
+                }
+            }
+            w
+        }
+    };
     // Findings from the grouping that chose the inliers.
     let final_c = classify_for_report(samples, &kept, &result, &c, &inliers);
     found.extend(final_c);
@@ -250,33 +270,51 @@ fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64)
         *x = (*x - med) / scale;
     }
     // In time order over every sample; glitches neither depart nor break a stretch's
-    // residual run (they take the neighbour's value).
+    // residual run. Without glitches the series is the scaled residuals themselves.
     let mut departing = alloc::vec![false; samples.len()];
-    let mut series = alloc::vec![0.0; samples.len()];
     for (i, &u) in kept.iter().zip(&scaled) {
         departing[i] = u.abs() > cutoff;
-        series[i] = u;
     }
+    let series: alloc::borrow::Cow<'_, [f64]> = match &kept.list {
+        None => alloc::borrow::Cow::Borrowed(&scaled),
+        Some(list) => {
+            let mut series = alloc::vec![0.0; samples.len()];
+            for (&i, &u) in list.iter().zip(&scaled) {
+                series[i] = u;
+            }
+            alloc::borrow::Cow::Owned(series)
+        }
+    };
     // A small disturbance that lasts: the running mean of the (clamped) departures, in its
     // own robust scale. Independent noise shrinks by √SMOOTH there and the disturbance does
     // not; the slowly varying residual of a real recording shrinks little, and its own
-    // scale keeps it from counting.
+    // scale keeps it from counting. The means are made twice rather than held (8 MB of a
+    // million samples): once for their scale, once to find the runs.
     let clamped = |k: usize| scaled[k].clamp(-cutoff, cutoff);
-    if scaled.len() > 4 * SMOOTH {
-        let mut mean = Vec::with_capacity(scaled.len());
+    let running = |each: &mut dyn FnMut(usize, f64)| {
         let mut sum: f64 = (0..SMOOTH).map(clamped).sum();
         for k in 0..=scaled.len() - SMOOTH {
             if k > 0 {
                 sum += clamped(k + SMOOTH - 1) - clamped(k - 1);
             }
-            mean.push(sum / SMOOTH as f64);
+            each(k, sum / SMOOTH as f64);
         }
-        let (med, spread) = centre_and_scale(&mean);
+    };
+    if scaled.len() > 4 * SMOOTH {
+        let count = scaled.len() - SMOOTH + 1;
+        let stride = count.div_ceil(MEDIAN_SAMPLES).max(1);
+        let mut picked = Vec::with_capacity(count.div_ceil(stride));
+        running(&mut |k, m| {
+            if k % stride == 0 {
+                picked.push(m);
+            }
+        });
+        let (med, spread) = centre_and_scale_of(picked);
         // Never below what independent noise leaves of one scale after the mean (1/√SMOOTH),
         // so that exact data's spikes do not make their neighbours depart.
         let spread = spread.max(1.0 / crate::math::sqrt(SMOOTH as f64));
         let mut run = 0;
-        for (k, m) in mean.iter().enumerate() {
+        running(&mut |k, m| {
             run = if (m - med).abs() > cutoff * spread { run + 1 } else { 0 };
             if run >= SMOOTH {
                 // The run's windows all depart: their common samples are the disturbance
@@ -284,12 +322,9 @@ fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64)
                 let first = if run == SMOOTH { k + 1 - run + SMOOTH / 2 } else { k + SMOOTH / 2 };
                 for i in (first..=k + SMOOTH / 2).map(|k| kept.index(k)) {
                     departing[i] = true;
-                    if series[i].abs() < EDGE_FLOOR {
-                        series[i] = m.signum() * EDGE_FLOOR;
-                    }
                 }
             }
-        }
+        });
     }
     let (spikes, stretches) = faults::stretches(&departing, &series);
     let mut left_out = spikes;
@@ -550,7 +585,11 @@ const MEDIAN_SAMPLES: usize = 100_000;
 /// 0.3 % of a scale of the whole series' — far below what moves a cutoff of five scales.
 fn centre_and_scale(v: &[f64]) -> (f64, f64) {
     let stride = v.len().div_ceil(MEDIAN_SAMPLES).max(1);
-    let mut picked: Vec<f64> = v.iter().step_by(stride).copied().collect();
+    centre_and_scale_of(v.iter().step_by(stride).copied().collect())
+}
+
+/// [`centre_and_scale`] of the values already picked.
+fn centre_and_scale_of(mut picked: Vec<f64>) -> (f64, f64) {
     let med = median(&mut picked);
     for x in picked.iter_mut() {
         *x = (*x - med).abs();
