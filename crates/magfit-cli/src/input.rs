@@ -241,34 +241,51 @@ struct Block {
 }
 
 fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
-    let mut points = Vec::with_capacity(text.len() / 24);
-    let mut skipped = Vec::new();
-    let mut lines = 0;
-    let mut start = 0;
+    let mut block =
+        Block { points: Vec::with_capacity(text.len() / 24), lines: 0, error: None, skipped: Vec::new() };
     // What holds for the whole block need not be asked of each line: both searches run at
     // vector speed over the block, where per line they cost a call each.
     let comments = memchr::memchr(b'#', text).is_some();
     let ascii = text.is_ascii();
-    // Line ends found with memchr's vector search: this loop runs once per sample.
-    let ends = memchr::memchr_iter(b'\n', text)
-        .map(|i| i + 1)
-        .chain((!text.is_empty() && text.last() != Some(&b'\n')).then_some(text.len()));
-    for end in ends {
-        let raw = &text[start..end];
-        start = end;
-        lines += 1;
-        let line = clean_with(raw, false, comments);
-        if line.is_empty() {
+    let scan = match row.delimiter {
+        Delimiter::Char(c) if c.is_ascii() && ascii && !comments => Some(c as u8),
+        _ => None,
+    };
+    let mut start = 0;
+    while start < text.len() {
+        // The common row read straight from the block, its line end found on the way;
+        // anything else line by line.
+        if let Some((v, next)) = scan.and_then(|d| row.scan(text, start, d)) {
+            block.lines += 1;
+            block.points.push(v);
+            start = next;
             continue;
         }
-        let quick = if ascii || line.is_ascii() { row.plain(line) } else { None };
-        match quick.map_or_else(|| row.careful(line), Ok) {
-            Ok(v) => points.push(v),
-            Err(message) if skip => skipped.push((lines, message)),
-            Err(message) => return Block { points, lines, error: Some((lines, message)), skipped },
+        let end = memchr::memchr(b'\n', &text[start..]).map_or(text.len(), |i| start + i + 1);
+        block.lines += 1;
+        if !line(&mut block, clean_with(&text[start..end], false, comments), row, ascii, skip) {
+            return block;
+        }
+        start = end;
+    }
+    block
+}
+
+/// One line of a block read into it, or its problem: `false` when that ends the block.
+fn line(block: &mut Block, line: &[u8], row: &RowParser, ascii: bool, skip: bool) -> bool {
+    if line.is_empty() {
+        return true;
+    }
+    let quick = if ascii || line.is_ascii() { row.plain(line) } else { None };
+    match quick.map_or_else(|| row.careful(line), Ok) {
+        Ok(v) => block.points.push(v),
+        Err(message) if skip => block.skipped.push((block.lines, message)),
+        Err(message) => {
+            block.error = Some((block.lines, message));
+            return false;
         }
     }
-    Block { points, lines, error: None, skipped }
+    true
 }
 
 /// Decodes the chosen columns of a data row.
@@ -337,6 +354,51 @@ impl RowParser {
             at += 1; // past the delimiter
         }
         Some(v)
+    }
+
+    /// [`RowParser::plain`] of the line starting at `text[start]`, read in place from a
+    /// block of ASCII text without comments, fields separated by `d`: the row's values and
+    /// where the next line starts, or `None` for anything [`RowParser::plain`] might read
+    /// differently (a blank line, too few fields, …), which is then read line by line.
+    fn scan(&self, text: &[u8], start: usize, d: u8) -> Option<([f64; 3], usize)> {
+        let blank = |b: u8| b.is_ascii_whitespace() && b != b'\n';
+        let last = self.columns.iter().copied().max().unwrap_or(0);
+        let n = text.len();
+        let mut v = [0.0f64; 3];
+        let mut at = start;
+        for i in 0..=last {
+            if self.columns.contains(&i) {
+                while at < n && blank(text[at]) {
+                    at += 1;
+                }
+                let (x, used): (f64, usize) = fast_float2::parse_partial(&text[at..]).ok()?;
+                if used == 0 || !(x.is_finite() && x.abs() <= MAX_VALUE) {
+                    return None;
+                }
+                at += used;
+                while at < n && blank(text[at]) {
+                    at += 1;
+                }
+                for (k, &col) in self.columns.iter().enumerate() {
+                    if col == i {
+                        v[k] = x;
+                    }
+                }
+            } else {
+                while at < n && text[at] != d && text[at] != b'\n' {
+                    at += 1;
+                }
+            }
+            if at == n || text[at] == b'\n' {
+                return (i == last).then_some((v, (at + 1).min(n)));
+            }
+            if text[at] != d {
+                return None;
+            }
+            at += 1;
+        }
+        let end = memchr::memchr(b'\n', &text[at..]).map_or(n, |k| at + k + 1);
+        Some((v, end))
     }
 
     /// [`RowParser::plain`] of a row of fields separated by white space.
@@ -759,6 +821,69 @@ mod tests {
                 let c = careful.unwrap();
                 proptest::prop_assert!(v.iter().zip(&c).all(|(a, b)| a.to_bits() == b.to_bits()), "{v:?} vs {c:?}");
             }
+        }
+    }
+
+    /// The block read line by line, every line through `clean`, `plain` and `careful`: what
+    /// reading rows straight from the block must agree with.
+    fn parse_block_by_lines(text: &[u8], row: &RowParser, skip: bool) -> Block {
+        let mut block = Block { points: Vec::new(), lines: 0, error: None, skipped: Vec::new() };
+        let mut start = 0;
+        while start < text.len() {
+            let end = memchr::memchr(b'\n', &text[start..]).map_or(text.len(), |i| start + i + 1);
+            block.lines += 1;
+            if !line(&mut block, clean(&text[start..end], false), row, false, skip) {
+                return block;
+            }
+            start = end;
+        }
+        block
+    }
+
+    proptest::proptest! {
+        /// Rows read straight from a block give what reading it line by line gives: the same
+        /// numbers to the bit, the same line count, the same problems on the same lines.
+        #[test]
+        fn reading_rows_from_the_block_agrees_with_reading_lines(
+            rows in proptest::collection::vec((proptest::num::f64::ANY, 0usize..10, proptest::option::of(r#"[a-z"',.+eE0-9 \t\r-]{0,4}"#)), 1..8),
+            delimiter in proptest::sample::select(vec![',', ';']),
+            columns in proptest::sample::select(vec![[0, 1, 2], [1, 2, 3], [3, 0, 1]]),
+            last_newline in proptest::bool::ANY,
+            skip in proptest::bool::ANY,
+        ) {
+            let d = delimiter.to_string();
+            let mut text = String::new();
+            for (k, (v, style, junk)) in rows.iter().enumerate() {
+                let fields: Vec<String> = (0..4).map(|j| format!("{:.4}", v * (j as f64 + 1.0))).collect();
+                let mut line = match style {
+                    0 => String::new(),
+                    1 => "  \t ".to_string(),
+                    2 => fields[..2].join(&d),
+                    3 => format!(" {} \r", fields.join(&format!(" {d} "))),
+                    4 => format!("{}{d}", fields.join(&d)),
+                    5 => fields.iter().map(|f| format!("\"{f}\"")).collect::<Vec<_>>().join(&d),
+                    6 => format!("{v:e}{d}{v}{d}{}{d}1", v * 2.0),
+                    _ => fields.join(&d),
+                };
+                if let Some(j) = junk {
+                    let at = (k * 7) % (line.len() + 1);
+                    if line.is_char_boundary(at) {
+                        line.insert_str(at, j);
+                    }
+                }
+                text += &line;
+                if k + 1 < rows.len() || last_newline {
+                    text.push('\n');
+                }
+            }
+            let row = RowParser { delimiter: Delimiter::Char(delimiter), columns };
+            let fast = parse_block(text.as_bytes(), &row, skip);
+            let slow = parse_block_by_lines(text.as_bytes(), &row, skip);
+            let bits = |b: &Block| b.points.iter().map(|p| p.map(f64::to_bits)).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(bits(&fast), bits(&slow), "{:?}", text);
+            proptest::prop_assert_eq!(fast.lines, slow.lines);
+            proptest::prop_assert_eq!(&fast.error, &slow.error);
+            proptest::prop_assert_eq!(&fast.skipped, &slow.skipped);
         }
     }
 
