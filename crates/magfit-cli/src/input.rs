@@ -233,7 +233,7 @@ fn clean_with(line: &[u8], first: bool, comments: bool) -> &[u8] {
 
 /// The readings of one block of whole lines, or the first problem (line 1-based within it).
 struct Block {
-    points: Vec<[f64; 3]>,
+    points: Vec<Vector3<f64>>,
     lines: usize,
     error: Option<(usize, String)>,
     /// Lines skipped (1-based within the block) when bad lines are skipped.
@@ -257,7 +257,7 @@ fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
         // anything else line by line.
         if let Some((v, next)) = scan.and_then(|d| row.scan(text, start, d)) {
             block.lines += 1;
-            block.points.push(v);
+            block.points.push(Vector3::from(v));
             start = next;
             continue;
         }
@@ -278,7 +278,7 @@ fn line(block: &mut Block, line: &[u8], row: &RowParser, ascii: bool, skip: bool
     }
     let quick = if ascii || line.is_ascii() { row.plain(line) } else { None };
     match quick.map_or_else(|| row.careful(line), Ok) {
-        Ok(v) => block.points.push(v),
+        Ok(v) => block.points.push(Vector3::from(v)),
         Err(message) if skip => block.skipped.push((block.lines, message)),
         Err(message) => {
             block.error = Some((block.lines, message));
@@ -482,6 +482,28 @@ fn unquote(s: &str) -> &str {
     }
 }
 
+/// The next [`BLOCK`] bytes of `reader` and the rest of their last line into `block`
+/// (empty at the end), read straight into it: a `BufReader` hands reads this large to the
+/// file without copying them through its own buffer.
+fn fill_block<R: BufRead>(reader: &mut R, block: &mut Vec<u8>) -> std::io::Result<()> {
+    // Resized, not cleared: only a shorter last block's tail is ever zeroed again.
+    block.resize(BLOCK, 0);
+    let mut got = 0;
+    while got < BLOCK {
+        match reader.read(&mut block[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    block.truncate(got);
+    if got == BLOCK {
+        reader.read_until(b'\n', block)?;
+    }
+    Ok(())
+}
+
 /// Parse samples from a reader; `source` names it in messages.
 pub fn parse<R: BufRead>(
     reader: R,
@@ -579,28 +601,32 @@ pub fn parse_with<R: BufRead>(
     // at most a batch of blocks of text is ever held.
     if let Some(row) = row {
         let mut done = false;
+        // The text buffers are kept from batch to batch: fresh ones cost a page fault per
+        // 4 KiB each time.
+        let mut buffers: Vec<Vec<u8>> = Vec::new();
         while !done {
-            let mut batch = Vec::with_capacity(BATCH);
-            while batch.len() < BATCH {
-                let mut block = Vec::with_capacity(BLOCK + 256);
-                let read = (&mut reader)
-                    .take(BLOCK as u64)
-                    .read_to_end(&mut block)
-                    .and_then(|_| reader.read_until(b'\n', &mut block))
+            let mut filled = 0;
+            while filled < BATCH {
+                if buffers.len() == filled {
+                    buffers.push(Vec::with_capacity(BLOCK + 256));
+                }
+                let block = &mut buffers[filled];
+                fill_block(&mut reader, block)
                     .map_err(|e| CliError::input(&source, Some(number + 1), format!("read failed: {e}")))?;
-                if block.is_empty() && read == 0 {
+                if block.is_empty() {
                     done = true;
                     break;
                 }
-                batch.push(block);
+                filled += 1;
             }
-            let parsed: Vec<Block> = batch.par_iter().map(|b| parse_block(b, &row, skip_bad_lines)).collect();
-            for block in parsed {
+            let parsed: Vec<Block> =
+                buffers[..filled].par_iter().map(|b| parse_block(b, &row, skip_bad_lines)).collect();
+            for mut block in parsed {
                 if let Some((line, message)) = block.error {
                     return Err(err(number + line, message));
                 }
                 skipped.extend(block.skipped.into_iter().map(|(l, m)| (number + l, m)));
-                points.extend(block.points.into_iter().map(Vector3::from));
+                points.append(&mut block.points);
                 number += block.lines;
             }
         }
