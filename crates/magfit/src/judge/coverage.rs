@@ -90,31 +90,58 @@ pub fn cells_of(directions: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vec<
         .collect()
 }
 
-/// [`cells_of`] of `direction(sample)` for each sample, on every core for many.
-pub fn cells_of_samples(
+/// The coverage cell of direction `u` (need not be a unit vector; [`NO_CELL`] for zero).
+pub fn cell_of(u: &Vector3<f64>) -> u16 {
+    let norm = u.norm();
+    if norm > 0.0 {
+        cells().grid.cell(&(u / norm)) as u16
+    } else {
+        NO_CELL
+    }
+}
+
+/// Which coverage cells hold `direction(sample)` of some sample, on every core for many.
+pub fn occupied_cells(
     samples: &[Vector3<f64>],
     direction: impl Fn(&Vector3<f64>) -> Vector3<f64> + Sync + Send,
-) -> Vec<u16> {
-    let grid = &cells().grid;
-    crate::par::map(samples, |h| {
-        let u = direction(h);
-        let norm = u.norm();
-        if norm > 0.0 {
-            grid.cell(&(u / norm)) as u16
-        } else {
-            NO_CELL
-        }
-    })
+) -> Vec<bool> {
+    crate::par::fold_chunks(
+        samples,
+        |_, part| {
+            let mut occupied = alloc::vec![false; COVERAGE_CELLS];
+            for h in part {
+                if let Some(o) = occupied.get_mut(usize::from(cell_of(&direction(h)))) {
+                    *o = true;
+                }
+            }
+            occupied
+        },
+        or_cells,
+    )
+    .unwrap_or_else(|| alloc::vec![false; COVERAGE_CELLS])
+}
+
+/// Cells occupied in either.
+pub(crate) fn or_cells(mut a: Vec<bool>, b: Vec<bool>) -> Vec<bool> {
+    for (x, y) in a.iter_mut().zip(&b) {
+        *x |= y;
+    }
+    a
 }
 
 /// [`coverage`] of directions already placed in their cells.
 pub fn coverage_of_cells(of_each: &[u16]) -> (f64, Vec<MissingDirection>) {
-    let Cells { grid, centres, neighbours } = cells();
-    let n = grid.len();
-    let mut occupied = alloc::vec![false; n];
+    let mut occupied = alloc::vec![false; cells().grid.len()];
     for &c in of_each.iter().filter(|&&c| c != NO_CELL) {
         occupied[c as usize] = true;
     }
+    coverage_of_occupied(&occupied)
+}
+
+/// [`coverage`] of the cells that hold a direction (`occupied[cell]`).
+pub fn coverage_of_occupied(occupied: &[bool]) -> (f64, Vec<MissingDirection>) {
+    let Cells { grid, centres, neighbours } = cells();
+    let n = grid.len();
     let fraction = occupied.iter().filter(|&&o| o).count() as f64 / n as f64;
 
     // Group empty cells into regions of neighbouring empty cells.

@@ -108,14 +108,47 @@ impl Directional {
         Self::of_groups(samples, calibration, cells, super::coverage::COVERAGE_CELLS)
     }
 
+    /// [`Directional::new`] with each sample's cell found in the same pass, by `cell`:
+    /// also which cells hold a sample (every sample counted, scored or not), so that the
+    /// coverage needs no pass and no list of cells of its own.
+    pub fn with_cells(
+        samples: &[Vector3<f64>],
+        calibration: &Calibration,
+        cell: impl Fn(&Vector3<f64>) -> u16 + Sync + Send,
+    ) -> (Option<Self>, alloc::vec::Vec<bool>) {
+        let s = GroupScores::of(samples, calibration, super::coverage::COVERAGE_CELLS, |_, h| {
+            usize::from(cell(h))
+        });
+        match s {
+            Some(s) => {
+                let occupied = s.occupied.clone();
+                (s.directional(), occupied)
+            }
+            None => (None, alloc::vec![false; super::coverage::COVERAGE_CELLS]),
+        }
+    }
+
     /// The same scores for any grouping: sample `i` in group `group[i]` of `groups`
-    /// (a sample of a group out of range counts in none). Many samples are scored in
-    /// chunks on every core.
+    /// (a sample of a group out of range counts in none).
     fn of_groups<G: Copy + Into<usize> + Sync>(
         samples: &[Vector3<f64>],
         calibration: &Calibration,
         group: &[G],
         groups: usize,
+    ) -> Option<Self> {
+        GroupScores::of(samples, calibration, groups, |i, _| group.get(i).map_or(usize::MAX, |&g| g.into()))?
+            .directional()
+    }
+}
+
+impl GroupScores {
+    /// The scores of `samples` at `calibration`, sample `i` (`h`) in group `group(i, h)`:
+    /// many samples in chunks on every core. `None` for no samples.
+    fn of(
+        samples: &[Vector3<f64>],
+        calibration: &Calibration,
+        groups: usize,
+        group: impl Fn(usize, &Vector3<f64>) -> usize + Sync + Send,
     ) -> Option<Self> {
         if samples.is_empty() {
             return None;
@@ -128,12 +161,14 @@ impl Directional {
                 scores: alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups],
                 sums: alloc::vec![SMatrix::<f64, 9, 1>::zeros(); groups],
                 seen: alloc::vec![false; groups],
+                occupied: alloc::vec![false; groups],
                 total: 0.0,
                 counted: 0,
             };
-            for (h, &g) in samples.iter().zip(&group[first.min(group.len())..]) {
-                let g: usize = g.into();
+            for (k, h) in samples.iter().enumerate() {
+                let g = group(first + k, h);
                 let Some(slot) = p.scores.get_mut(g) else { continue };
+                p.occupied[g] = true;
                 let Some((row, r)) = row(&a, &((h - calibration.offset) / radius)) else { continue };
                 *slot += row * r;
                 p.sums[g] += row;
@@ -143,15 +178,21 @@ impl Directional {
             }
             p
         };
-        let GroupScores { scores, sums, seen, total, counted } =
-            crate::par::fold_chunks(samples, part, GroupScores::add)?;
+        crate::par::fold_chunks(samples, part, GroupScores::add)
+    }
+
+    /// The directional part's meat, about the mean residual. `None` when fewer than two
+    /// groups hold scored samples.
+    fn directional(&self) -> Option<Directional> {
+        let GroupScores { scores, sums, seen, total, counted, .. } = self;
+        let (total, counted) = (*total, *counted);
         let groups = seen.iter().filter(|&&s| s).count();
         if groups < 2 || counted == 0 {
             return None;
         }
         // About the mean residual: s − r̄·t per group.
         let mean = total / counted as f64;
-        let meat = scores.iter().zip(&sums).fold(M9::zeros(), |m, (s, t)| {
+        let meat = scores.iter().zip(sums).fold(M9::zeros(), |m, (s, t)| {
             let c = s - t * mean;
             m + c * c.transpose()
         });
@@ -164,6 +205,8 @@ struct GroupScores {
     scores: alloc::vec::Vec<SMatrix<f64, 9, 1>>,
     sums: alloc::vec::Vec<SMatrix<f64, 9, 1>>,
     seen: alloc::vec::Vec<bool>,
+    /// Groups holding a sample, scored or not.
+    occupied: alloc::vec::Vec<bool>,
     total: f64,
     counted: usize,
 }
@@ -177,6 +220,9 @@ impl GroupScores {
             *a += b;
         }
         for (a, b) in self.seen.iter_mut().zip(&other.seen) {
+            *a |= b;
+        }
+        for (a, b) in self.occupied.iter_mut().zip(&other.occupied) {
             *a |= b;
         }
         self.total += other.total;

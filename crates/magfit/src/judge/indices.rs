@@ -197,15 +197,26 @@ pub fn empty_bins(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> usize {
 
 /// Y: `Σ (max h_i − min h_i)` over the three axes.
 pub fn axis_span(samples: &[Vector3<f64>]) -> f64 {
-    if samples.is_empty() {
+    // Per axis in plain arrays, on every core for many samples: min and max do not depend
+    // on the order they are taken in.
+    let extent = |part: &[Vector3<f64>]| {
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for h in part {
+            for k in 0..3 {
+                lo[k] = lo[k].min(h[k]);
+                hi[k] = hi[k].max(h[k]);
+            }
+        }
+        (lo, hi)
+    };
+    let Some((lo, hi)) = crate::par::fold_chunks(
+        samples,
+        |_, part| extent(part),
+        |(a, b), (c, d)| (core::array::from_fn(|k| a[k].min(c[k])), core::array::from_fn(|k| b[k].max(d[k]))),
+    ) else {
         return 0.0;
-    }
-    let (lo, hi) = samples
-        .iter()
-        .fold((Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)), |(lo, hi), h| {
-            (lo.inf(h), hi.sup(h))
-        });
-    (hi - lo).sum()
+    };
+    (0..3).map(|k| hi[k] - lo[k]).sum()
 }
 
 /// Samples on a sphere about a centre, for the tests.

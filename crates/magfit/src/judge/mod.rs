@@ -316,22 +316,25 @@ fn assess(
     let system = rules::paper_system();
     let (fuzzy_error, rule_firing) =
         rules::fuzzy_error(&system, &rules::OUTPUTS, [indices.x_norm, indices.y_norm, indices.z_norm]);
-    // The cells straight from the samples: the directions themselves are not kept.
-    let cells = match calibration {
-        Some(c) => coverage::cells_of_samples(samples, |h| c.apply(h)),
-        None => {
-            let m = mean();
-            coverage::cells_of_samples(samples, |h| h - m)
-        }
+    // Each sample's coverage cell straight from the sample (the directions themselves are
+    // not kept), in the directional part's pass when there is one.
+    let m = if calibration.is_none() { mean() } else { Vector3::zeros() };
+    let direction = |h: &Vector3<f64>| match &calibration {
+        Some(c) => c.apply(h),
+        None => h - m,
     };
-    let (coverage, missing_directions) = coverage::coverage_of_cells(&cells);
     let information = fitted.as_ref().ok().and_then(|f| f.information);
-    let statistical = match (information, own) {
+    let (statistical, occupied) = match (information, own) {
         (Some(information), Some(c)) => {
-            information.predict(fisher::Directional::new(samples, &c, &cells).as_ref())
+            let (directional, occupied) =
+                fisher::Directional::with_cells(samples, &c, |h| coverage::cell_of(&direction(h)));
+            (information.predict(directional.as_ref()), occupied)
         }
-        (_, c) => c.and_then(|c| fisher::predict(samples, &c)),
+        (_, c) => {
+            (c.and_then(|c| fisher::predict(samples, &c)), coverage::occupied_cells(samples, direction))
+        }
     };
+    let (coverage, missing_directions) = coverage::coverage_of_occupied(&occupied);
     // What a model with fewer parameters cannot represent: its calibration against the
     // nine-parameter fit of the same samples. The prediction adds it (in quadrature: the
     // two are independent), so that an offset-only calibration of a soft-iron sensor is
