@@ -482,8 +482,8 @@ pub fn drift(
     calibration: &crate::Calibration,
 ) -> Option<Fault> {
     use nalgebra::{Matrix4, Vector4};
-    let kept: Vec<usize> = (0..samples.len()).filter(|&i| inliers[i]).collect();
-    let third = kept.len() / 3;
+    let count = inliers.iter().filter(|&&k| k).count();
+    let third = count / 3;
     if third < 4 * DRIFT_CLUSTER {
         return None;
     }
@@ -522,14 +522,30 @@ pub fn drift(
         let cov = inv * meat * inv;
         Some((beta.fixed_rows::<3>(0).into_owned(), cov.fixed_view::<3, 3>(0, 0).into_owned()))
     };
-    let (first, last) = (&kept[..third], &kept[kept.len() - third..]);
     // At most DRIFT_SAMPLES of each third, evenly through it: the estimate's standard
-    // error is then still far below the floor, at a fraction of the cost.
-    let spread_out = |idx: &[usize]| -> Vec<usize> {
-        idx.iter().step_by(idx.len().div_ceil(DRIFT_SAMPLES).max(1)).copied().collect()
-    };
-    let (b1, c1) = part(&spread_out(first))?;
-    let (b3, c3) = part(&spread_out(last))?;
+    // error is then still far below the floor, at a fraction of the cost. Picked in one
+    // scan, without a list of every inlier (8 MB of a million samples).
+    let stride = third.div_ceil(DRIFT_SAMPLES).max(1);
+    let last_start = count - third;
+    let (mut first, mut last) = (Vec::new(), Vec::new());
+    let mut ends = [0usize; 4];
+    let mut k = 0;
+    for (i, _) in inliers.iter().enumerate().filter(|(_, &keep)| keep) {
+        if k < third && k % stride == 0 {
+            first.push(i);
+        }
+        if k >= last_start && (k - last_start) % stride == 0 {
+            last.push(i);
+        }
+        for (end, at) in ends.iter_mut().zip([0, third - 1, last_start, count - 1]) {
+            if k == at {
+                *end = i;
+            }
+        }
+        k += 1;
+    }
+    let (b1, c1) = part(&first)?;
+    let (b3, c3) = part(&last)?;
     let d = b3 - b1;
     let size = d.norm();
     // The standard error along the difference.
@@ -538,7 +554,7 @@ pub fn drift(
     (size > DRIFT_FLOOR && size > DRIFT_SIGMAS * se).then(|| Fault {
         kind: FaultKind::Drift,
         count: 0,
-        ranges: alloc::vec![(first[0], first[third - 1] + 1), (last[0], last[third - 1] + 1)],
+        ranges: alloc::vec![(ends[0], ends[1] + 1), (ends[2], ends[3] + 1)],
         size: Some(size),
         axis: None,
     })

@@ -139,5 +139,13 @@ fn drift_is_reported_and_a_steady_offset_is_not() {
         // Thirds centred at 1/6 and 5/6 of the recording: 2/3 of the drift apart, in units
         // of the field as calibrated (the matrix scales it by up to 1.6).
         assert!(size > 0.03 && size < 0.15, "seed {seed}: {:?}", r.faults);
+        // The ranges are the first and the last third of the inliers.
+        let ranges = &drift.expect("drift found").ranges;
+        let kept: Vec<usize> = (0..samples.len()).filter(|&i| r.inliers[i]).collect();
+        let third = kept.len() / 3;
+        assert_eq!(
+            ranges[..],
+            [(kept[0], kept[third - 1] + 1), (kept[kept.len() - third], kept[kept.len() - 1] + 1)]
+        );
     }
 }
