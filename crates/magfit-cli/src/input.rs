@@ -288,6 +288,52 @@ fn line(block: &mut Block, line: &[u8], row: &RowParser, ascii: bool, skip: bool
     true
 }
 
+/// The number `text` starts with and its length: [`decimal`] for the common form, else
+/// `fast_float2::parse_partial` (exponents, long mantissas, `inf`, …).
+#[inline]
+fn number(text: &[u8]) -> Option<(f64, usize)> {
+    decimal(text).or_else(|| fast_float2::parse_partial::<f64, _>(text).ok())
+}
+
+/// The plain decimal `[+-]digits[.digits]` of at most 15 digits that `text` starts with
+/// (not followed by an exponent), exactly: its digits as an integer `m < 10¹⁵ < 2⁵³` and
+/// `10^f` are both exact in binary, so `m / 10^f` rounds once, correctly (Clinger 1990,
+/// the fast path every correct parser takes first). `None` for anything else.
+#[inline]
+fn decimal(text: &[u8]) -> Option<(f64, usize)> {
+    const POWERS: [f64; 16] =
+        [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
+    let (negative, mut at) = match text.first() {
+        Some(b'-') => (true, 1),
+        Some(b'+') => (false, 1),
+        _ => (false, 0),
+    };
+    let mut mantissa: u64 = 0;
+    let mut digits = 0;
+    let mut fraction = 0;
+    let mut point = false;
+    while let Some(&b) = text.get(at) {
+        if b.is_ascii_digit() {
+            if digits == 15 {
+                return None;
+            }
+            mantissa = mantissa * 10 + u64::from(b - b'0');
+            digits += 1;
+            fraction += usize::from(point);
+        } else if b == b'.' && !point {
+            point = true;
+        } else {
+            break;
+        }
+        at += 1;
+    }
+    if digits == 0 || matches!(text.get(at), Some(b'e' | b'E')) {
+        return None;
+    }
+    let x = mantissa as f64 / POWERS[fraction];
+    Some((if negative { -x } else { x }, at))
+}
+
 /// Decodes the chosen columns of a data row.
 #[derive(Clone, Copy)]
 struct RowParser {
@@ -328,7 +374,7 @@ impl RowParser {
                 while at < line.len() && line[at].is_ascii_whitespace() {
                     at += 1;
                 }
-                let (x, used): (f64, usize) = fast_float2::parse_partial(&line[at..]).ok()?;
+                let (x, used) = number(&line[at..])?;
                 if !(x.is_finite() && x.abs() <= MAX_VALUE) {
                     return None;
                 }
@@ -371,7 +417,7 @@ impl RowParser {
                 while at < n && blank(text[at]) {
                     at += 1;
                 }
-                let (x, used): (f64, usize) = fast_float2::parse_partial(&text[at..]).ok()?;
+                let (x, used) = number(&text[at..])?;
                 if used == 0 || !(x.is_finite() && x.abs() <= MAX_VALUE) {
                     return None;
                 }
@@ -846,6 +892,30 @@ mod tests {
                 proptest::prop_assert!(careful.is_ok(), "{:?}: careful says {careful:?}", String::from_utf8_lossy(line));
                 let c = careful.unwrap();
                 proptest::prop_assert!(v.iter().zip(&c).all(|(a, b)| a.to_bits() == b.to_bits()), "{v:?} vs {c:?}");
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// The plain-decimal reader gives the standard library's number, to the bit, for
+        /// what it reads, and reads the common forms (at most 15 digits, no exponent).
+        #[test]
+        fn the_decimal_reader_agrees_with_the_standard_parser(
+            sign in proptest::sample::select(vec!["", "-", "+"]),
+            int in "[0-9]{0,9}",
+            frac in proptest::option::of("[0-9]{0,9}"),
+            tail in proptest::sample::select(vec!["", ",", " ", "e5", "x", "\n"]),
+        ) {
+            let number = format!("{sign}{int}{}", frac.as_ref().map_or(String::new(), |f| format!(".{f}")));
+            let text = format!("{number}{tail}");
+            let digits = int.len() + frac.as_ref().map_or(0, String::len);
+            match decimal(text.as_bytes()) {
+                Some((x, used)) => {
+                    proptest::prop_assert_eq!(used, number.len());
+                    let expect: f64 = number.parse().expect("a number the standard parser reads");
+                    proptest::prop_assert_eq!(x.to_bits(), expect.to_bits(), "{}", text);
+                }
+                None => proptest::prop_assert!(digits == 0 || digits > 15 || tail.starts_with('e'), "{}", text),
             }
         }
     }
