@@ -529,8 +529,7 @@ pub fn drift(
     let last_start = count - third;
     let (mut first, mut last) = (Vec::new(), Vec::new());
     let mut ends = [0usize; 4];
-    let mut k = 0;
-    for (i, _) in inliers.iter().enumerate().filter(|(_, &keep)| keep) {
+    for (k, (i, _)) in inliers.iter().enumerate().filter(|(_, &keep)| keep).enumerate() {
         if k < third && k % stride == 0 {
             first.push(i);
         }
@@ -542,7 +541,6 @@ pub fn drift(
                 *end = i;
             }
         }
-        k += 1;
     }
     let (b1, c1) = part(&first)?;
     let (b3, c3) = part(&last)?;
