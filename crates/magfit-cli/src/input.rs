@@ -232,6 +232,7 @@ fn clean_with(line: &[u8], first: bool, comments: bool) -> &[u8] {
 }
 
 /// The readings of one block of whole lines, or the first problem (line 1-based within it).
+#[derive(Default)]
 struct Block {
     points: Vec<Vector3<f64>>,
     lines: usize,
@@ -240,9 +241,17 @@ struct Block {
     skipped: Vec<(usize, String)>,
 }
 
+#[cfg(test)]
 fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
-    let mut block =
-        Block { points: Vec::with_capacity(text.len() / 24), lines: 0, error: None, skipped: Vec::new() };
+    let mut block = Block { points: Vec::new(), lines: 0, error: None, skipped: Vec::new() };
+    parse_block_into(text, row, skip, &mut block);
+    block
+}
+
+/// [`parse_block`] into `block`, whose points' capacity is used again (it is empty).
+fn parse_block_into(text: &[u8], row: &RowParser, skip: bool, block: &mut Block) {
+    block.points.reserve(text.len() / 24);
+    block.lines = 0;
     // What holds for the whole block need not be asked of each line: both searches run at
     // vector speed over the block, where per line they cost a call each.
     let comments = memchr::memchr(b'#', text).is_some();
@@ -263,12 +272,11 @@ fn parse_block(text: &[u8], row: &RowParser, skip: bool) -> Block {
         }
         let end = memchr::memchr(b'\n', &text[start..]).map_or(text.len(), |i| start + i + 1);
         block.lines += 1;
-        if !line(&mut block, clean_with(&text[start..end], false, comments), row, ascii, skip) {
-            return block;
+        if !line(block, clean_with(&text[start..end], false, comments), row, ascii, skip) {
+            return;
         }
         start = end;
     }
-    block
 }
 
 /// One line of a block read into it, or its problem: `false` when that ends the block.
@@ -650,6 +658,7 @@ pub fn parse_with<R: BufRead>(
         // The text buffers are kept from batch to batch: fresh ones cost a page fault per
         // 4 KiB each time.
         let mut buffers: Vec<Vec<u8>> = Vec::new();
+        let mut blocks: Vec<Block> = Vec::new();
         while !done {
             let mut filled = 0;
             while filled < BATCH {
@@ -665,13 +674,17 @@ pub fn parse_with<R: BufRead>(
                 }
                 filled += 1;
             }
-            let parsed: Vec<Block> =
-                buffers[..filled].par_iter().map(|b| parse_block(b, &row, skip_bad_lines)).collect();
-            for mut block in parsed {
-                if let Some((line, message)) = block.error {
+            // The blocks' point lists too are kept, emptied into the samples each time.
+            blocks.resize_with(filled.max(blocks.len()), Block::default);
+            buffers[..filled]
+                .par_iter()
+                .zip(blocks[..filled].par_iter_mut())
+                .for_each(|(b, block)| parse_block_into(b, &row, skip_bad_lines, block));
+            for block in &mut blocks[..filled] {
+                if let Some((line, message)) = block.error.take() {
                     return Err(err(number + line, message));
                 }
-                skipped.extend(block.skipped.into_iter().map(|(l, m)| (number + l, m)));
+                skipped.extend(block.skipped.drain(..).map(|(l, m)| (number + l, m)));
                 points.append(&mut block.points);
                 number += block.lines;
             }
