@@ -90,3 +90,20 @@ fn a_large_fit_does_not_depend_on_the_number_of_cores() {
     assert_eq!(one, run("2"));
     assert_eq!(one, run("3"));
 }
+
+/// Coverage and the missing directions, found in the directional part's pass, equal the
+/// coverage of every calibrated direction placed in its cell, on the real sets and on a
+/// simulated set of several chunks.
+#[test]
+fn coverage_from_the_judgements_pass_is_exact() {
+    let mut sets = real_sets();
+    sets.push(("cap:90, 200 000".into(), Simulation::new(Coverage::Cap(90.0), 200_000, 4).run().samples));
+    for (name, samples) in sets {
+        let j = magfit::judge::judge(&samples, &Default::default());
+        let Ok(fit) = &j.fit else { continue };
+        let directions: Vec<_> = samples.iter().map(|h| fit.calibration.apply(h)).collect();
+        let (coverage, missing) = magfit::judge::coverage::coverage(&directions);
+        assert_eq!(j.coverage, coverage, "{name}");
+        assert_eq!(j.missing_directions, missing, "{name}");
+    }
+}
