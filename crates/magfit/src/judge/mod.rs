@@ -134,7 +134,23 @@ pub fn judge_robust(
 }
 
 /// [`judge_robust`] of samples the caller no longer needs: the inliers are gathered in
-/// place, where the borrowing form copies them (24 MB of a million samples).
+/// place, where the borrowing form copies them (24 MB of a million samples). The
+/// judgement is the same.
+///
+/// ```
+/// use magfit::fit::robust::{fit_robust, RobustOptions};
+/// use magfit::judge::{judge_robust, judge_robust_owned, JudgeOptions};
+/// use nalgebra::Vector3;
+///
+/// let mut samples: Vec<_> = magfit::sphere_grid(600).iter().map(|u| u * 50.0).collect();
+/// samples[100] = Vector3::new(400.0, 0.0, 0.0);
+/// samples[300] = Vector3::new(0.0, -300.0, 9.0);
+/// let fit = || fit_robust(&samples, &Default::default(), &RobustOptions::default());
+/// let borrowed = judge_robust(&samples, fit(), &JudgeOptions::default());
+/// let owned = judge_robust_owned(samples.clone(), fit(), &JudgeOptions::default());
+/// assert_eq!(owned.outliers.as_ref().unwrap().dropped, 2);
+/// assert_eq!(owned, borrowed);
+/// ```
 pub fn judge_robust_owned(
     mut samples: Vec<Vector3<f64>>,
     fitted: Result<crate::fit::robust::RobustFit, Error>,
