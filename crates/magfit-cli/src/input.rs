@@ -361,59 +361,21 @@ impl RowParser {
     /// range. `None` for anything else — quotes, decimal commas, too few fields, a value
     /// that is not a number or not finite — which [`RowParser::careful`] then reads, or
     /// names the problem of. Both accept the same rows and give the same numbers (tested).
-    ///
-    /// One scan of the line: each wanted number is read where it starts
-    /// (`fast_float2::parse_partial`), and must then be followed by blanks and the
-    /// delimiter or the line's end; an unwanted field is skipped to its delimiter. Splitting
-    /// the line into fields first and parsing each field was 393 MiB/s (`cargo bench -p
-    /// magfit-cli --bench cli -- parse`); `str::parse` on the fields of a `str`, 273.
     fn plain(&self, line: &[u8]) -> Option<[f64; 3]> {
-        let Delimiter::Char(c) = self.delimiter else { return self.plain_whitespace(line) };
-        if !c.is_ascii() {
-            return None;
+        match self.delimiter {
+            // A line holds no line end: the block's scan reads it to its end.
+            Delimiter::Char(c) if c.is_ascii() => self.scan(line, 0, c as u8).map(|(v, _)| v),
+            Delimiter::Char(_) => None,
+            Delimiter::Whitespace => self.plain_whitespace(line),
         }
-        let d = c as u8;
-        let last = self.columns.iter().copied().max().unwrap_or(0);
-        let mut v = [0.0f64; 3];
-        let mut at = 0;
-        for i in 0..=last {
-            let wanted = self.columns.contains(&i);
-            if wanted {
-                while at < line.len() && line[at].is_ascii_whitespace() {
-                    at += 1;
-                }
-                let (x, used) = number(&line[at..])?;
-                if !(x.is_finite() && x.abs() <= MAX_VALUE) {
-                    return None;
-                }
-                at += used;
-                while at < line.len() && line[at].is_ascii_whitespace() {
-                    at += 1;
-                }
-                for (k, &col) in self.columns.iter().enumerate() {
-                    if col == i {
-                        v[k] = x;
-                    }
-                }
-                if at < line.len() && line[at] != d {
-                    return None;
-                }
-            } else {
-                at = memchr::memchr(d, &line[at..]).map_or(line.len(), |p| at + p);
-            }
-            if at == line.len() {
-                // The line ends here: the last wanted field must be this one.
-                return (i == last).then_some(v);
-            }
-            at += 1; // past the delimiter
-        }
-        Some(v)
     }
 
-    /// [`RowParser::plain`] of the line starting at `text[start]`, read in place from a
-    /// block of ASCII text without comments, fields separated by `d`: the row's values and
-    /// where the next line starts, or `None` for anything [`RowParser::plain`] might read
-    /// differently (a blank line, too few fields, …), which is then read line by line.
+    /// The row starting at `text[start]`, read in place from ASCII text without comments,
+    /// fields separated by `d`: the row's values and where the next line starts, or `None`
+    /// for anything else (a blank line, too few fields, a value that is not a plain number,
+    /// …), which is then read line by line. Each wanted number is read where it starts
+    /// ([`number`]) and must be followed by blanks and the delimiter or the line's end; an
+    /// unwanted field is skipped to its delimiter.
     fn scan(&self, text: &[u8], start: usize, d: u8) -> Option<([f64; 3], usize)> {
         let blank = |b: u8| b.is_ascii_whitespace() && b != b'\n';
         let last = self.columns.iter().copied().max().unwrap_or(0);
