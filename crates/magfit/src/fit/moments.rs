@@ -88,28 +88,32 @@ impl<'a> Frame<'a> {
         combine: impl FnMut(T, T) -> T,
     ) -> Option<T> {
         let keep = self.keep;
-        // Points before each chunk, for a masked frame (its points are not its samples).
+        // Points before each chunk and after the last, for a masked frame (its points are
+        // not its samples): each part's count is then a difference.
         let before: Vec<usize> = match keep {
             Some(k) if self.samples.len() > crate::par::CHUNK => {
                 let mut at = 0;
-                k.chunks(crate::par::CHUNK)
-                    .map(|c| {
-                        let first = at;
+                core::iter::once(0)
+                    .chain(k.chunks(crate::par::CHUNK).map(|c| {
                         at += c.iter().filter(|&&b| b).count();
-                        first
-                    })
+                        at
+                    }))
                     .collect()
             }
             _ => Vec::new(),
         };
-        let (centre, scale) = (self.centre, self.scale);
+        let (centre, scale, len) = (self.centre, self.scale, self.len);
         crate::par::fold_chunks(
             self.samples,
             |o, c| {
                 let k = keep.map(|k| &k[o..o + c.len()]);
-                let len = k.map_or(c.len(), |k| k.iter().filter(|&&b| b).count());
-                let first =
-                    if keep.is_some() { before.get(o / crate::par::CHUNK).copied().unwrap_or(0) } else { o };
+                // One chunk is the whole frame; of several, the counts come from `before`.
+                let (first, len) = match (keep, before.get(o / crate::par::CHUNK..=o / crate::par::CHUNK + 1))
+                {
+                    (None, _) => (o, c.len()),
+                    (Some(_), Some(&[a, b])) => (a, b - a),
+                    (Some(_), _) => (0, len),
+                };
                 map(&Frame { samples: c, keep: k, len, centre, scale }, first)
             },
             combine,

@@ -71,23 +71,7 @@ pub const NO_CELL: u16 = u16::MAX;
 
 /// The coverage cell of each direction ([`NO_CELL`] for a zero vector).
 pub fn cell_of_each(directions: &[Vector3<f64>]) -> Vec<u16> {
-    cells_of(directions.iter().copied())
-}
-
-/// [`cell_of_each`] of directions as they are made (calibrated samples, say), so that a
-/// million of them need not be held at once.
-pub fn cells_of(directions: impl ExactSizeIterator<Item = Vector3<f64>>) -> Vec<u16> {
-    let grid = &cells().grid;
-    directions
-        .map(|u| {
-            let norm = u.norm();
-            if norm > 0.0 {
-                grid.cell(&(u / norm)) as u16
-            } else {
-                NO_CELL
-            }
-        })
-        .collect()
+    directions.iter().map(cell_of).collect()
 }
 
 /// The coverage cell of direction `u` (need not be a unit vector; [`NO_CELL`] for zero).
@@ -122,7 +106,7 @@ pub fn occupied_cells(
 }
 
 /// Cells occupied in either.
-pub(crate) fn or_cells(mut a: Vec<bool>, b: Vec<bool>) -> Vec<bool> {
+fn or_cells(mut a: Vec<bool>, b: Vec<bool>) -> Vec<bool> {
     for (x, y) in a.iter_mut().zip(&b) {
         *x |= y;
     }

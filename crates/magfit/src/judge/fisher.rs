@@ -120,8 +120,8 @@ impl Directional {
             usize::from(cell(h))
         });
         match s {
-            Some(s) => {
-                let occupied = s.occupied.clone();
+            Some(mut s) => {
+                let occupied = core::mem::take(&mut s.occupied);
                 (s.directional(), occupied)
             }
             None => (None, alloc::vec![false; super::coverage::COVERAGE_CELLS]),

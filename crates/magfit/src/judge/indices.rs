@@ -130,11 +130,7 @@ struct Bins {
 impl Bins {
     #[inline(always)]
     fn place(&mut self, bounds: &BinBounds, d: &Vector3<f64>) {
-        let r = d.norm();
-        if !(r > 0.0) {
-            return;
-        }
-        let j = bounds.sin_theta.count_at_most(d.z / r);
+        let Some(j) = bounds.row(d) else { return };
         if self.empty_in_row[j] == 0 {
             return;
         }
@@ -152,6 +148,15 @@ impl Bins {
 struct BinBounds {
     phi: crate::math::AzimuthBins,
     sin_theta: crate::math::Bounds,
+}
+
+impl BinBounds {
+    /// The θ row of direction `d` about the centre (`None` at the centre itself).
+    #[inline(always)]
+    fn row(&self, d: &Vector3<f64>) -> Option<usize> {
+        let r = d.norm();
+        (r > 0.0).then(|| self.sin_theta.count_at_most(d.z / r))
+    }
 }
 
 fn bin_bounds() -> &'static BinBounds {
@@ -175,9 +180,8 @@ pub fn occupancy_of_each(samples: &[Vector3<f64>], centre: &Vector3<f64>) -> [bo
     let mut occupied = [false; BINS];
     for h in samples {
         let d = h - centre;
-        let r = d.norm();
-        if r > 0.0 {
-            occupied[bounds.sin_theta.count_at_most(d.z / r) * 36 + bounds.phi.bin(d.x, d.y)] = true;
+        if let Some(j) = bounds.row(&d) {
+            occupied[j * 36 + bounds.phi.bin(d.x, d.y)] = true;
         }
     }
     occupied
