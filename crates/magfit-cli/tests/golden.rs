@@ -87,13 +87,12 @@ fn run(bin: &Path, case: &Case, tmp: &Path) -> Vec<u8> {
         return std::fs::read(&args[1]).unwrap_or_else(|e| format!("cannot read: {e}\n").into_bytes());
     }
     let out = Command::new(bin).args(&args).current_dir(root()).output().expect("magfit runs");
-    let tmp_text = tmp.to_str().unwrap();
     let mut bytes = format!("exit {}\n", out.status.code().unwrap_or(-1)).into_bytes();
     bytes.extend_from_slice(&out.stdout);
     bytes.extend_from_slice(b"\n--- stderr\n");
+    bytes.extend_from_slice(&out.stderr);
     // The scratch folder's name differs from run to run.
-    bytes.extend_from_slice(String::from_utf8_lossy(&out.stderr).replace(tmp_text, "{tmp}").as_bytes());
-    bytes
+    String::from_utf8_lossy(&bytes).replace(tmp.to_str().unwrap(), "{tmp}").into_bytes()
 }
 
 fn digest(bytes: &[u8]) -> String {
@@ -175,7 +174,7 @@ fn a_simulated_million_samples_give_the_same_outputs() {
     let mut failures = Vec::new();
     for case in &cases {
         let out = run(&bin, case, tmp.path());
-        failures.extend(check(&case.name, String::from_utf8_lossy(&out).replace(t, "{tmp}").as_bytes()));
+        failures.extend(check(&case.name, &out));
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
