@@ -5,9 +5,9 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use magfit::judge::{judge_windows, JudgeOptions};
-use magfit::sim::{random_distortion, Coverage, Random, Simulation};
 use magfit::{fit, FitOptions};
 use magfit_cli::commands::judge_windows_parallel;
+use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 use std::fmt::Write;
 use std::hint::black_box;
 use std::time::Duration;

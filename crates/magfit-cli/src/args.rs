@@ -105,14 +105,6 @@ pub struct InputArgs {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ModelArg {
-    Sphere,
-    Axis,
-    Ellipsoid,
-    Auto,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Format {
     Text,
     Json,
@@ -218,14 +210,13 @@ pub struct FitArgs {
     pub more: Vec<String>,
     /// Calibration model: sphere (4 parameters), axis (6, the paper's eq. 4),
     /// ellipsoid (9, Li–Griffiths), auto (chosen by information criterion).
-    #[arg(long, value_enum, default_value_t = ModelArg::Ellipsoid)]
-    pub model: ModelArg,
+    #[arg(long, default_value = "ellipsoid", value_parser = model_parser())]
+    pub model: magfit::Model,
     /// Keep the closed-form fit; skip the geometric (maximum-likelihood) refinement.
     #[arg(long)]
     pub no_refine: bool,
-    /// Known field strength in input units: scale the matrix so |calibrated| equals it.
-    #[arg(long, value_name = "F")]
-    pub field: Option<f64>,
+    #[command(flatten)]
+    pub known: KnownField,
     /// Output format: text, json, or c / rust source for a firmware. Without it: text on
     /// standard output, and for -o the format its extension says (.json, .h/.c, .rs; JSON
     /// otherwise).
@@ -245,11 +236,66 @@ pub struct FitArgs {
     pub judge: JudgeFlags,
 }
 
+/// The models `--model` takes, by the names the core gives them.
+fn model_parser() -> impl clap::builder::TypedValueParser<Value = magfit::Model> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(magfit::Model::ALL.map(magfit::Model::name))
+        .map(|name| name.parse::<magfit::Model>().expect("one of the models' names"))
+}
+
+/// A known field strength: positive and finite.
+fn positive_field(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(f) if f.is_finite() && f > 0.0 => Ok(f),
+        Ok(f) => Err(format!("must be a positive number, got {f}")),
+        Err(_) => Err(format!("not a number: {s:?}")),
+    }
+}
+
+/// A full-sphere vector error ε, as a fraction: 0.01 is 1 %.
+pub(crate) fn vector_error_limit(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(e) if !(e.is_finite() && e > 0.0) => Err(format!("must be a positive number, got {e}")),
+        Ok(e) if e >= 1.0 => {
+            Err(format!("is a fraction (0.01 = 1 %), got {e} = {} %: did you mean {}?", e * 100.0, e / 100.0))
+        }
+        Ok(e) => Ok(e),
+        Err(_) => Err(format!("not a number: {s:?}")),
+    }
+}
+
+/// A window of at least one sample.
+fn window_size(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("not a whole number of samples: {s:?}")),
+    }
+}
+
+/// The field strength the data should have, when it is known.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct KnownField {
+    /// Known field strength in input units: the matrix is scaled so that |calibrated|
+    /// equals it, and the judgement's indices are normalised by it (else by the fit's).
+    #[arg(long, value_name = "F", value_parser = positive_field)]
+    pub field: Option<f64>,
+}
+
+/// `--window`: judge the recording's consecutive windows too.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct WindowFlag {
+    /// Also judge consecutive windows of N samples (as the paper's groups of 200), each
+    /// fitted on its own from the samples the whole's fit kept.
+    #[arg(long, value_name = "N", value_parser = window_size)]
+    pub window: Option<usize>,
+}
+
 /// What the judgement needs besides the input.
 #[derive(Args, Debug, Clone, Copy)]
 pub struct JudgeFlags {
     /// The full-sphere vector error ε you accept (0.01 = 1 %, about 0.6° of heading).
-    #[arg(long, value_name = "E", default_value_t = 0.01)]
+    #[arg(long, value_name = "E", default_value_t = 0.01, value_parser = vector_error_limit)]
     pub max_error: f64,
     /// Normalise the paper's indices by its own constants (648, 555, 3.28e6) instead of
     /// the field radius.
@@ -260,6 +306,28 @@ pub struct JudgeFlags {
     pub keep_outliers: bool,
 }
 
+impl JudgeFlags {
+    /// The judgement's options, with the known field when there is one.
+    pub fn options(&self, known: KnownField) -> magfit::judge::JudgeOptions {
+        magfit::judge::JudgeOptions {
+            field: known.field,
+            max_error: self.max_error,
+            paper_constants: self.paper_constants,
+        }
+    }
+
+    /// The pipeline's options: the judgement's, robust unless --keep-outliers, and the
+    /// windows asked for.
+    pub fn pipeline(&self, known: KnownField, window: Option<usize>) -> magfit::Options {
+        magfit::Options {
+            judge: self.options(known),
+            robust: !self.keep_outliers,
+            window,
+            ..magfit::Options::default()
+        }
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct JudgeArgs {
     #[command(flatten)]
@@ -268,12 +336,10 @@ pub struct JudgeArgs {
     /// line per file); a file that cannot be read is reported and the rest go on.
     #[arg(value_name = "MORE")]
     pub more: Vec<String>,
-    /// Also judge consecutive windows of N samples (as the paper's groups of 200).
-    #[arg(long, value_name = "N")]
-    pub window: Option<usize>,
-    /// Known field strength in input units (else the whole file's fit gives the radius).
-    #[arg(long, value_name = "F")]
-    pub field: Option<f64>,
+    #[command(flatten)]
+    pub window: WindowFlag,
+    #[command(flatten)]
+    pub known: KnownField,
     #[command(flatten)]
     pub field_flags: FieldFlags,
     #[command(flatten)]
@@ -292,7 +358,7 @@ pub struct EvaluateArgs {
     #[arg(long, default_value_t = 2)]
     pub seed: u64,
     /// A window is bad when the actual ε of magfit's fit exceeds this.
-    #[arg(long, value_name = "E", default_value_t = 0.01)]
+    #[arg(long, value_name = "E", default_value_t = 0.01, value_parser = vector_error_limit)]
     pub max_error: f64,
     /// Also score the oracle, P(ε > limit) from this many re-simulations of each window
     /// with its true distortion: the ceiling any judge can reach (0 to skip).
@@ -377,12 +443,10 @@ pub struct ReportArgs {
     /// Where to write the HTML report.
     #[arg(short, long, value_name = "FILE", default_value = "report.html")]
     pub output: PathBuf,
-    /// Also judge consecutive windows of N samples.
-    #[arg(long, value_name = "N")]
-    pub window: Option<usize>,
-    /// Known field strength in input units.
-    #[arg(long, value_name = "F")]
-    pub field: Option<f64>,
+    #[command(flatten)]
+    pub window: WindowFlag,
+    #[command(flatten)]
+    pub known: KnownField,
     /// Also write each plot as an SVG file into this directory.
     #[arg(long, value_name = "DIR")]
     pub svg: Option<PathBuf>,
@@ -510,9 +574,8 @@ pub struct CleanArgs {
     /// Write every row with a column `outlier` (empty, or the kind found) instead of the inliers only.
     #[arg(long)]
     pub flag: bool,
-    /// Known field strength in input units.
-    #[arg(long, value_name = "F")]
-    pub field: Option<f64>,
+    #[command(flatten)]
+    pub known: KnownField,
 }
 
 fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
@@ -610,9 +673,8 @@ pub struct LiveArgs {
     /// Write every line as it arrives to this file (flushed line by line).
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
-    /// Known field strength in input units.
-    #[arg(long, value_name = "F")]
-    pub field: Option<f64>,
+    #[command(flatten)]
+    pub known: KnownField,
     #[command(flatten)]
     pub judge: JudgeFlags,
     /// Output on standard output.

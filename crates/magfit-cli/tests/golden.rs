@@ -81,8 +81,7 @@ fn cases_of(recording: &str) -> Vec<Case> {
 /// Runs `case` with `bin` in the repository's root: exit code, standard output, standard
 /// error, as one byte string.
 fn run(bin: &Path, case: &Case, tmp: &Path) -> Vec<u8> {
-    let args: Vec<String> =
-        case.args.iter().map(|a| a.replace("{tmp}", tmp.to_str().unwrap())).collect();
+    let args: Vec<String> = case.args.iter().map(|a| a.replace("{tmp}", tmp.to_str().unwrap())).collect();
     if args[0] == "cat" {
         return std::fs::read(&args[1]).unwrap_or_else(|e| format!("cannot read: {e}\n").into_bytes());
     }
@@ -133,7 +132,8 @@ fn check(name: &str, actual: &[u8]) -> Option<String> {
 }
 
 fn bin() -> PathBuf {
-    std::env::var_os("MAGFIT_GOLDEN_BIN").map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_magfit")), PathBuf::from)
+    std::env::var_os("MAGFIT_GOLDEN_BIN")
+        .map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_magfit")), PathBuf::from)
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! the answers of every sample.
 
 use magfit::judge::indices::{occupancy, occupancy_of_each, OCCUPANCY_SAMPLES};
-use magfit::sim::{Coverage, Simulation};
+use magfit_lab::sim::{Coverage, Simulation};
 use std::path::PathBuf;
 
 fn real_sets() -> Vec<(String, Vec<magfit::nalgebra::Vector3<f64>>)> {
@@ -60,7 +60,7 @@ fn occupancy_is_exact_on_real_and_large_simulated_sets() {
 #[test]
 fn a_large_fit_does_not_depend_on_the_number_of_cores() {
     let mut s = Simulation::new(Coverage::Walk, 300_000, 8);
-    s.parts = magfit::sim::random_distortion(&mut magfit::sim::Random::new(8), s.field);
+    s.parts = magfit_lab::sim::random_distortion(&mut magfit_lab::sim::Random::new(8), s.field);
     let mut samples = s.run().samples;
     // Spikes, so that the robust fit's rounds fit a masked frame.
     for i in (0..samples.len()).step_by(9973) {

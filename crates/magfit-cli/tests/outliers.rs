@@ -61,7 +61,7 @@ fn faults_put_into_a_clean_real_recording_are_named() {
     let clean = calibration(&clean_json);
     let samples = magfit_cli::input::read(&file, None).unwrap().points;
     let field = clean.field;
-    let mut rng = magfit::sim::Random::new(9);
+    let mut rng = magfit_lab::sim::Random::new(9);
     let mut zeros = samples.clone();
     for i in (17..3000).step_by(100) {
         zeros[i] = Vector3::zeros();
@@ -70,7 +70,7 @@ fn faults_put_into_a_clean_real_recording_are_named() {
     for h in &mut shifted[2000..2300] {
         h.x += 0.3 * field;
     }
-    let spikes = |share: usize, rng: &mut magfit::sim::Random| {
+    let spikes = |share: usize, rng: &mut magfit_lab::sim::Random| {
         let mut s = samples.clone();
         for _ in 0..share {
             let i = (rng.uniform() * 3000.0) as usize;

@@ -475,7 +475,7 @@ fn simulate<'py>(
     misfit: f64,
     quantum: f64,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyDict>)> {
-    use magfit::sim::{Coverage, Random, Realism, Simulation};
+    use magfit_lab::sim::{Coverage, Random, Realism, Simulation};
     let coverage: Coverage =
         coverage.parse().map_err(|m: &str| MagfitError::new_err(format!("coverage: {m}")))?;
     if !(field.is_finite() && field > 0.0 && noise.is_finite() && noise >= 0.0 && samples > 0) {
@@ -501,7 +501,7 @@ fn simulate<'py>(
     sim.realism = Realism { correlation, wander, wander_time, misfit, drift: 0.0, quantum };
     if random_distortion {
         // The command line's stream: `magfit simulate --random-distortion` gives the same.
-        sim.parts = magfit::sim::random_distortion(&mut Random::new(seed ^ 0x6d61_6766_6974), field);
+        sim.parts = magfit_lab::sim::random_distortion(&mut Random::new(seed ^ 0x6d61_6766_6974), field);
     }
     let out = py.detach(|| sim.run());
     let flat: Vec<f64> = out.samples.iter().flat_map(|h| [h.x, h.y, h.z]).collect();

@@ -7,8 +7,8 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use magfit::judge::{coverage, fisher, hull, indices, judge, judge_windows, rules, JudgeOptions};
 use magfit::nalgebra::{Matrix3, Vector3};
-use magfit::sim::{random_distortion, Coverage, Random, Simulation};
 use magfit::{fit, FitOptions, Model};
+use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -49,7 +49,7 @@ fn fits(c: &mut Criterion) {
 /// The robust fit beside the plain one on the same walk, clean and with 5 % spikes.
 fn robust(c: &mut Criterion) {
     use magfit::fit::robust::{fit_robust, RobustOptions};
-    use magfit::sim::Faults;
+    use magfit_lab::sim::Faults;
     let mut group = c.benchmark_group("robust");
     for n in [200usize, 3000, 1_000_000] {
         let clean = samples(n, Coverage::Walk);

@@ -49,8 +49,7 @@ mod metric;
 mod model;
 pub mod motioncal;
 mod par;
-#[cfg(feature = "sim")]
-pub mod sim;
+pub mod pipeline;
 pub mod stream;
 
 pub use error::Error;
@@ -59,3 +58,4 @@ pub use math::{sphere_grid, sphere_rule};
 pub use metric::{vector_error, Distortion};
 pub use model::Calibration;
 pub use nalgebra;
+pub use pipeline::{calibrate, Calibrated, Options};

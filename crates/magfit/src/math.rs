@@ -226,7 +226,7 @@ mod tests {
 
     #[test]
     fn closed_form_eigenvalues_match_the_iterative_solver() {
-        let mut rng = crate::sim::Random::new(3);
+        let mut rng = magfit_lab::sim::Random::new(3);
         for case in 0..500 {
             let r = rng.rotation().into_inner();
             let mut d = Vector3::new(rng.range(0.01, 2.0), rng.range(0.01, 2.0), rng.range(0.01, 2.0));
@@ -249,7 +249,7 @@ mod tests {
 
     #[test]
     fn bounds_count_as_partition_point() {
-        let mut rng = crate::sim::Random::new(9);
+        let mut rng = magfit_lab::sim::Random::new(9);
         for m in [0usize, 1, 5, 17, 40] {
             let mut b: Vec<f64> = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
             b.sort_by(f64::total_cmp);

@@ -38,3 +38,15 @@ pub(crate) fn map<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync + Se
     }
     items.iter().map(f).collect()
 }
+
+/// `f` of every item, in order, each item on whichever core is free with the `parallel`
+/// feature (for few items of much work each: the windows of a recording).
+pub(crate) fn map_each<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync + Send) -> Vec<U> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.par_iter().map(f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    items.iter().map(f).collect()
+}

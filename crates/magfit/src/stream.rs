@@ -15,10 +15,10 @@
 //! per cell, and the latest judgement — nothing grows with the stream's length.
 //!
 //! **Cost**: a push that does not refit is a cell lookup and a copy; a refit is
-//! [`crate::judge::judge`] of the kept samples, as the batch path would make it.
+//! [`crate::calibrate`] of the kept samples (every one fitted), as the batch path would make it.
 
 use crate::judge::coverage::{coverage_grid, COVERAGE_CELLS};
-use crate::judge::{judge, JudgeOptions, Judgement, Verdict};
+use crate::judge::{JudgeOptions, Judgement, Verdict};
 use crate::Calibration;
 use alloc::vec::Vec;
 use nalgebra::Vector3;
@@ -201,7 +201,9 @@ impl Stream {
         if self.kept.len() < 10 {
             return None;
         }
-        let j = judge(&self.kept_in_order(), &self.options.judge);
+        let options =
+            crate::Options { judge: self.options.judge, robust: false, ..crate::Options::default() };
+        let j = crate::calibrate(self.kept_in_order(), &options).judgement;
         let limit = self.options.settle.margin * self.options.judge.max_error;
         let good = j.verdict == Verdict::Accept && j.predicted_error.is_some_and(|p| p <= limit);
         self.settling = if good { self.settling + 1 } else { 0 };

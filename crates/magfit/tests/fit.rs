@@ -1,11 +1,11 @@
 //! Properties of the fits on simulated data with a known truth.
 
 use magfit::nalgebra::{Matrix3, Vector3};
-use magfit::sim::{random_distortion, Coverage, Random, Simulation};
 use magfit::{fit, vector_error, Error, FitOptions, Model, Warning};
+use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 use proptest::prelude::*;
 
-fn simulate(coverage: Coverage, n: usize, noise_frac: f64, seed: u64) -> magfit::sim::Simulated {
+fn simulate(coverage: Coverage, n: usize, noise_frac: f64, seed: u64) -> magfit_lab::sim::Simulated {
     let mut s = Simulation::new(coverage, n, seed);
     s.parts = random_distortion(&mut Random::new(seed ^ 0xabc), s.field);
     s.noise = noise_frac * s.field;

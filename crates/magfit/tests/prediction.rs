@@ -3,8 +3,8 @@
 
 use magfit::judge::evaluate::{real_windows, simulated_windows, simulated_windows_with, Residuals};
 use magfit::judge::fisher::{predict, predict_grouped};
-use magfit::sim::{random_distortion, Coverage, Random, Realism, Simulation};
 use magfit::{fit, vector_error, FitOptions};
+use magfit_lab::sim::{random_distortion, Coverage, Random, Realism, Simulation};
 
 /// RMS over seeds of (independent part, prediction) / actual ε, on walks of 1500 samples
 /// with 1 % noise of the given realism.

@@ -3,8 +3,8 @@
 
 use magfit::faults::FaultKind;
 use magfit::fit::robust::{fit_robust, RobustFit, RobustOptions};
-use magfit::sim::{random_distortion, Coverage, Faults, Glitch, Random, Simulated, Simulation};
 use magfit::{fit, vector_error, FitOptions};
+use magfit_lab::sim::{random_distortion, Coverage, Faults, Glitch, Random, Simulated, Simulation};
 
 const FIELD: f64 = 50.0;
 

@@ -2,11 +2,11 @@
 //! verdict that follows the coverage as the sensor turns.
 
 use magfit::judge::{judge, JudgeOptions, Verdict};
-use magfit::sim::{random_distortion, Coverage, Random, Simulation};
 use magfit::stream::{Pushed, Stream, StreamOptions};
 use magfit::vector_error;
+use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 
-fn walk(samples: usize, seed: u64) -> magfit::sim::Simulated {
+fn walk(samples: usize, seed: u64) -> magfit_lab::sim::Simulated {
     let mut s = Simulation::new(Coverage::Walk, samples, seed);
     s.parts = random_distortion(&mut Random::new(seed + 40), 50.0);
     s.noise = 0.25;

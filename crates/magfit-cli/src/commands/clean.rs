@@ -22,7 +22,7 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
     let samples = input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
     let robust = fit_robust(
         &samples.points,
-        &FitOptions { field: args.field, ..FitOptions::default() },
+        &FitOptions { field: args.known.field, ..FitOptions::default() },
         &RobustOptions::default(),
     )
     .map_err(|e| CliError::input(&source, None, e.to_string()))?;

@@ -1,10 +1,10 @@
 use crate::args::{EvaluateArgs, Format, ResidualsArg};
 use crate::error::CliError;
-use magfit::judge::evaluate::{
-    calibration_table, evaluate, oracle, real_windows, score, simulated_windows_with, Residuals, Window,
-};
 use magfit::judge::JudgeOptions;
 use magfit::{fit, vector_error, Distortion, FitOptions};
+use magfit_lab::evaluate::{
+    calibration_table, evaluate, oracle, real_windows, score, simulated_windows_with, Residuals, Window,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::fmt::Write;
@@ -75,7 +75,7 @@ struct EvaluationJson {
     calibration: Vec<CalibrationJson>,
     /// Per fault kind: ε of the plain fit, Magneto's rule and the robust fit, and what
     /// the robust fit found (empty with --robustness 0).
-    robustness: Vec<magfit::judge::robustness::RobustnessRow>,
+    robustness: Vec<magfit_lab::robustness::RobustnessRow>,
 }
 
 /// Windows to evaluate, and what they came from.
@@ -129,8 +129,8 @@ fn real_set(dir: &Path, args: &EvaluateArgs, options: &JudgeOptions) -> Result<S
     for (k, path) in recordings_in(dir)?.iter().enumerate() {
         let name = path.display().to_string();
         let samples = crate::input::read(&name, None)?;
-        let robust =
-            magfit::fit::robust::fit_robust(&samples.points, &FitOptions::default(), &Default::default());
+        let options = magfit::Options { judge: *options, inlier_flags: true, ..magfit::Options::default() };
+        let calibrated = magfit::calibrate(samples.points.clone(), &options);
         let mut note = RecordingJson {
             path: name.clone(),
             samples: samples.points.len(),
@@ -140,14 +140,14 @@ fn real_set(dir: &Path, args: &EvaluateArgs, options: &JudgeOptions) -> Result<S
             windows: 0,
             halves: None,
         };
-        let Ok(robust) = robust else {
+        let (Ok(whole), Some(flags)) = (calibrated.fit(), &calibrated.inliers) else {
             note.note = "no calibration can be fitted".into();
             set.recordings.push(note);
             continue;
         };
-        let inliers = robust.inlier_samples(&samples.points);
-        let truth = robust.fit.calibration;
-        let j = magfit::judge::judge_robust(&samples.points, Ok(robust), options);
+        let inliers: Vec<_> = samples.points.iter().zip(flags).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
+        let truth = whole.calibration;
+        let j = &calibrated.judgement;
         note.coverage = j.coverage;
         if j.verdict != magfit::judge::Verdict::Accept {
             note.note = "its own verdict is reject".into();
@@ -198,9 +198,6 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     if args.windows < 10 {
         return Err(CliError::input("--windows", None, "must be at least 10".into()));
     }
-    if !(args.max_error.is_finite() && args.max_error > 0.0) {
-        return Err(CliError::input("--max-error", None, "must be a positive number".into()));
-    }
     let options = JudgeOptions { max_error: args.max_error, ..JudgeOptions::default() };
     let residuals = match args.residuals {
         ResidualsArg::White => Residuals::White,
@@ -235,13 +232,13 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     bar.finish_and_clear();
     let e = evaluate(&scored, args.max_error);
     let table = calibration_table(windows, &scored);
-    let kinds = magfit::judge::robustness::fault_kinds();
+    let kinds = magfit_lab::robustness::fault_kinds();
     let robustness: Vec<_> = if args.robustness == 0 || real {
         Vec::new()
     } else {
         kinds
             .par_iter()
-            .map(|(name, faults)| magfit::judge::robustness::row(name, faults, args.robustness, args.seed))
+            .map(|(name, faults)| magfit_lab::robustness::row(name, faults, args.robustness, args.seed))
             .collect()
     };
     let ceiling_name = if real { "half-log truths (ceiling)" } else { "oracle (ceiling)" };
@@ -354,7 +351,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
                 .into_iter()
                 .filter(|c| table.iter().any(|r| r.class == *c))
             {
-                let cells: Vec<String> = magfit::judge::evaluate::PREDICTED_BANDS
+                let cells: Vec<String> = magfit_lab::evaluate::PREDICTED_BANDS
                     .iter()
                     .map(|band| {
                         table
@@ -372,7 +369,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
                     s,
                     "\nrobustness: mean ε over {} simulated walks of 3000 samples per fault (Magneto's rule at {} σ)",
                     args.robustness,
-                    magfit::judge::robustness::MAGNETO_SIGMAS
+                    magfit_lab::robustness::MAGNETO_SIGMAS
                 );
                 let _ = writeln!(
                     s,

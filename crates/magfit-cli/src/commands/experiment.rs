@@ -2,7 +2,7 @@ use crate::args::ExperimentArgs;
 use crate::error::CliError;
 use crate::output::JudgementJson;
 use crate::plot::{per_group, Series};
-use magfit::judge::experiment::{experiment, MSE_LIMIT};
+use magfit_lab::experiment::{experiment, MSE_LIMIT};
 use plotters::style::RGBColor;
 use serde::Serialize;
 use std::fmt::Write;
@@ -33,7 +33,7 @@ fn opt(x: Option<f64>) -> String {
 }
 
 pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
-    let options = super::judge_options(&args.judge, None)?;
+    let options = args.judge.options(crate::args::KnownField { field: None });
     let spinner = crate::terminal::progress(1, "experiment");
     let e = experiment(args.seed, &options);
     spinner.finish_and_clear();
@@ -59,7 +59,7 @@ pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
         "The paper's experiment (seed {}): {} samples of a hand rotation, groups of {}; groups 1 and 9 narrow",
         args.seed,
         e.samples.len(),
-        magfit::judge::experiment::GROUP
+        magfit_lab::experiment::GROUP
     );
     let header = "group,start,end,x_norm,y_norm,z_norm,fit_residual,actual_mse,actual_error,fuzzy_error,predicted_error,label,verdict";
     let mut csv = format!("{header}\n");
@@ -123,7 +123,7 @@ pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
     let json = ExperimentJson {
         seed: args.seed,
         samples: e.samples.len(),
-        group_size: magfit::judge::experiment::GROUP,
+        group_size: magfit_lab::experiment::GROUP,
         mse_limit: MSE_LIMIT,
         groups,
     };

@@ -1,28 +1,6 @@
-use crate::args::{FitArgs, FitFormat, ModelArg};
+use crate::args::{FitArgs, FitFormat};
 use crate::error::CliError;
 use crate::output::FitReport;
-use magfit::fit::robust::{fit_robust, RobustOptions};
-use magfit::judge::{judge_fit, judge_robust_owned};
-use magfit::{FitOptions, Model};
-
-/// What `magfit fit` computes of samples, and the Python binding with it: the robust fit
-/// (the plain one with `keep_outliers`) and its judgement.
-pub fn fit_samples(
-    points: Vec<magfit::nalgebra::Vector3<f64>>,
-    options: &FitOptions,
-    judge_options: &magfit::judge::JudgeOptions,
-    keep_outliers: bool,
-) -> Result<(magfit::FitResult, magfit::judge::Judgement), magfit::Error> {
-    if keep_outliers {
-        let fit = magfit::fit(&points, options)?;
-        let judgement = judge_fit(&points, Ok(fit.clone()), judge_options);
-        Ok((fit, judgement))
-    } else {
-        let robust = fit_robust(&points, options, &RobustOptions::default())?;
-        let fit = robust.fit.clone();
-        Ok((fit, judge_robust_owned(points, Ok(robust), judge_options)))
-    }
-}
 
 /// `magfit fit FILE [MORE…]`: the output and the exit code (0, or 2 when a file of many
 /// failed; one file's failure is the error).
@@ -37,32 +15,24 @@ pub fn run(args: &FitArgs) -> Result<(String, u8), CliError> {
     if args.output.is_some() || args.truth.is_some() {
         return Err(CliError::input("-o", None, "-o and --truth take one input file".into()));
     }
-    super::judge_options(&args.judge, args.field)?;
     Ok(super::many_files(&args.input, &args.more, format == FitFormat::JsonLines, |input| {
         run_one(args, input)
     }))
 }
 
 fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, CliError> {
-    let judge_options = super::judge_options(&args.judge, args.field)?;
     let mut samples = super::read_input(input)?;
-    let options = FitOptions {
-        model: match args.model {
-            ModelArg::Sphere => Model::Sphere,
-            ModelArg::Axis => Model::Axis,
-            ModelArg::Ellipsoid => Model::Ellipsoid,
-            ModelArg::Auto => Model::Auto,
-        },
+    let options = magfit::Options {
+        model: args.model,
         refine: !args.no_refine,
-        field: args.field,
+        ..args.judge.pipeline(args.known, None)
     };
     // The readings are not needed after the fit: handed over, so that the judgement can
     // gather the inliers in place.
-    let points = std::mem::take(&mut samples.points);
-    let (fit, judgement) = fit_samples(points, &options, &judge_options, args.judge.keep_outliers)
-        .map_err(|e| super::fit_error(&samples, e))?;
+    let calibrated = magfit::calibrate(std::mem::take(&mut samples.points), &options);
+    let fit = calibrated.fit().map_err(|e| super::fit_error(&samples, e.clone()))?;
     let mut report =
-        FitReport::new(&samples.source, &samples.columns, &samples.column_note, &fit, &judgement);
+        FitReport::new(&samples.source, &samples.columns, &samples.column_note, fit, &calibrated.judgement);
     report.outliers = super::with_times(&samples, &input.file, report.outliers.take());
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let units = args.field_flags.units;

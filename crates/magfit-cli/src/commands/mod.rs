@@ -12,33 +12,10 @@ pub mod simulate;
 pub mod stopping;
 pub mod tune;
 
-use crate::args::{FieldFlags, InputArgs, JudgeFlags, Units};
+use crate::args::{FieldFlags, InputArgs, Units};
 use crate::error::CliError;
 use crate::input::{self, Column};
-use magfit::judge::JudgeOptions;
 use std::path::Path;
-
-/// Judge the windows of `size` samples on every core, in order; the results equal the
-/// library's single-threaded `judge_windows`. With `inliers`, each window is judged on the
-/// samples a robust fit kept.
-pub fn judge_windows_parallel(
-    points: &[magfit::nalgebra::Vector3<f64>],
-    inliers: Option<&[bool]>,
-    size: usize,
-    reference: Option<&magfit::Calibration>,
-    options: &JudgeOptions,
-) -> Vec<magfit::judge::Judgement> {
-    use rayon::prelude::*;
-    magfit::judge::window_ranges(points.len(), size)
-        .par_iter()
-        .map(|&(start, end)| match inliers {
-            Some(keep) => {
-                magfit::judge::judge_window_of_inliers(points, keep, start, end, reference, options)
-            }
-            None => magfit::judge::judge_window(points, start, end, reference, options),
-        })
-        .collect()
-}
 
 /// Read the input the flags name, saying on standard error what was skipped.
 pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
@@ -109,35 +86,6 @@ pub fn columns(args: &InputArgs) -> Result<Option<[Column; 3]>, CliError> {
         .map(input::parse_columns)
         .transpose()
         .map_err(|m| CliError::input("--columns", None, m))
-}
-
-/// Judgement options from the flags, checked.
-pub fn judge_options(flags: &JudgeFlags, field: Option<f64>) -> Result<JudgeOptions, CliError> {
-    if let Some(f) = field {
-        if !(f.is_finite() && f > 0.0) {
-            return Err(CliError::input("--field", None, format!("must be a positive number, got {f}")));
-        }
-    }
-    if !(flags.max_error.is_finite() && flags.max_error > 0.0) {
-        return Err(CliError::input(
-            "--max-error",
-            None,
-            format!("must be a positive number, got {}", flags.max_error),
-        ));
-    }
-    if flags.max_error >= 1.0 {
-        return Err(CliError::input(
-            "--max-error",
-            None,
-            format!(
-                "is a fraction (0.01 = 1 %), got {} = {} %: did you mean {}?",
-                flags.max_error,
-                flags.max_error * 100.0,
-                flags.max_error / 100.0
-            ),
-        ));
-    }
-    Ok(JudgeOptions { field, max_error: flags.max_error, paper_constants: flags.paper_constants })
 }
 
 /// A fit that cannot be made, naming the columns it was made from (the commonest cause of

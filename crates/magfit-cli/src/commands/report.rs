@@ -4,12 +4,11 @@ use crate::output::{pct, verdict_word, JudgementJson};
 use crate::plot::{self, Mark, Panel, Series};
 use crate::report::{escape, Html};
 use magfit::faults::FaultKind;
-use magfit::fit::robust::{fit_robust, RobustOptions};
 use magfit::judge::coverage::axis_label;
 use magfit::judge::indices::{occupancy, spherical};
 use magfit::judge::rules::{self, LEVELS, PAPER_RULES};
-use magfit::judge::{judge_fit, judge_robust, Verdict};
-use magfit::{vector_error, Calibration, Distortion, FitOptions};
+use magfit::judge::Verdict;
+use magfit::{vector_error, Calibration, Distortion};
 use plotters::style::RGBColor;
 use std::fmt::Write;
 
@@ -29,36 +28,21 @@ fn streaming_spread(values: impl Iterator<Item = f64>) -> f64 {
 }
 
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
-    let options = super::judge_options(&args.judge, args.field)?;
     let inclination = super::inclination(&args.field_flags)?;
-    if args.window == Some(0) {
-        return Err(CliError::input("--window", None, "must be at least 1".into()));
-    }
     let samples = super::read_input(&args.input)?;
     let points = &samples.points;
-    let fit_options = FitOptions { field: args.field, ..FitOptions::default() };
-    let fitted = if args.judge.keep_outliers {
-        magfit::fit(points, &fit_options).map(|f| (f, None))
-    } else {
-        fit_robust(points, &fit_options, &RobustOptions::default()).map(|r| (r.fit.clone(), Some(r)))
-    };
+    let options =
+        magfit::Options { inlier_flags: true, ..args.judge.pipeline(args.known, args.window.window) };
+    // The plots draw every sample, so the pipeline gets a copy.
+    let calibrated = magfit::calibrate(points.clone(), &options);
     // Data that cannot be fitted are the data a user most needs to look at.
-    let (fitted, robust) = match fitted {
-        Ok(f) => f,
-        Err(e) => return unfittable(args, &samples, e, &options),
+    let fitted = match calibrated.fit() {
+        Ok(f) => f.clone(),
+        Err(e) => return unfittable(args, &samples, e, &calibrated.judgement),
     };
-    let (overall, kept) = match robust {
-        None => (judge_fit(points, Ok(fitted.clone()), &options), vec![true; points.len()]),
-        Some(r) => {
-            let kept = r.inliers.clone();
-            (judge_robust(points, Ok(r), &options), kept)
-        }
-    };
+    let kept = calibrated.inliers.clone().unwrap_or_else(|| vec![true; points.len()]);
+    let (overall, windows) = (calibrated.judgement, calibrated.windows);
     let cal = fitted.calibration;
-    let windows = match args.window {
-        Some(n) => super::judge_windows_parallel(points, Some(&kept), n, Some(&cal), &options),
-        None => Vec::new(),
-    };
 
     let mut html = Html::new(&format!("magfit report: {}", samples.source));
     let mut svgs: Vec<(&str, String)> = Vec::new();
@@ -317,7 +301,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
                 },
             ],
             &labels,
-            &[("max error", options.max_error)],
+            &[("max error", options.judge.max_error)],
         );
         html.figure("fig-windows", &svg, "As the paper's Fig. 5. With real data the true error is unknown; each window's calibration is compared with the whole file's instead. Labels: A accept, R reject.");
         svgs.push(("windows", svg));
@@ -386,12 +370,11 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
 fn unfittable(
     args: &ReportArgs,
     samples: &crate::input::Samples,
-    error: magfit::Error,
-    options: &magfit::judge::JudgeOptions,
+    error: &magfit::Error,
+    overall: &magfit::judge::Judgement,
 ) -> Result<String, CliError> {
     let points = &samples.points;
-    let overall = judge_fit(points, Err(error.clone()), options);
-    let j = JudgementJson::new(&overall);
+    let j = JudgementJson::new(overall);
     let mut html = Html::new(&format!("magfit report: {}", samples.source));
     html.raw(&verdict_block(overall.verdict, &j.reasons, points.len(), &samples.source));
     html.section("calibration", "No calibration");

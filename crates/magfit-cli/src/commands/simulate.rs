@@ -1,10 +1,10 @@
 use crate::args::{GlitchArg, SimulateArgs};
 use crate::error::CliError;
 use magfit::nalgebra::{Matrix3, Vector3};
-use magfit::sim::{
+use magfit::{Calibration, Distortion};
+use magfit_lab::sim::{
     non_orthogonality, random_distortion, Coverage, DistortionParts, Faults, Glitch, Random, Simulation,
 };
-use magfit::{Calibration, Distortion};
 use serde::Serialize;
 
 /// The `--truth` document.
@@ -179,7 +179,7 @@ fn stream_lines(args: &SimulateArgs, samples: &[Vector3<f64>]) -> Result<(), Cli
 }
 
 /// The realistic-residual flags, checked.
-fn realism(args: &SimulateArgs) -> Result<magfit::sim::Realism, CliError> {
+fn realism(args: &SimulateArgs) -> Result<magfit_lab::sim::Realism, CliError> {
     let bad = |flag: &str, m: &str| CliError::input(flag, None, m.to_string());
     if !(0.0..1.0).contains(&args.correlation) {
         return Err(bad("--correlation", "must be at least 0 and below 1"));
@@ -196,7 +196,7 @@ fn realism(args: &SimulateArgs) -> Result<magfit::sim::Realism, CliError> {
     if !(args.quantum.is_finite() && args.quantum >= 0.0) {
         return Err(bad("--quantum", "must be zero or positive"));
     }
-    Ok(magfit::sim::Realism {
+    Ok(magfit_lab::sim::Realism {
         correlation: args.correlation,
         wander: args.wander,
         wander_time: args.wander_time,

@@ -1,12 +1,12 @@
 //! `magfit evaluate --stream`: when live calibration stops, magfit's rule against
 //! stopping at the first accept and against MotionCal's rule, on the same simulated
-//! hand-held streams (`magfit::judge::stopping`).
+//! hand-held streams (`magfit_lab::stopping`).
 
 use crate::args::{EvaluateArgs, Format};
 use crate::error::CliError;
 use crate::output::pct;
-use magfit::judge::stopping::{median_speedup, run_stream, stream_cases, summarise, RuleSummary, StreamRun};
 use magfit::stream::{Settle, StreamOptions};
+use magfit_lab::stopping::{median_speedup, run_stream, stream_cases, summarise, RuleSummary, StreamRun};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::fmt::Write;
@@ -76,7 +76,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     ];
     let speedup = median_speedup(&runs);
     if args.format == Format::Json {
-        let pair = |s: Option<magfit::judge::stopping::Stop>| s.map(|s| [s.samples as f64, s.error]);
+        let pair = |s: Option<magfit_lab::stopping::Stop>| s.map(|s| [s.samples as f64, s.error]);
         let json = StoppingJson {
             streams: runs.len(),
             max_error: args.max_error,
@@ -124,7 +124,7 @@ fn text(
         "{} simulated hand-held streams of {} samples (field 500 counts, noise 3; {} seeds of each coverage); \
          stopping rule: {} refits in a row accept with a prediction ≤ {} × {}, a refit every {} samples",
         runs.len(),
-        magfit::judge::stopping::STREAM_SAMPLES,
+        magfit_lab::stopping::STREAM_SAMPLES,
         args.seeds,
         args.settle_refits,
         args.settle_margin,
@@ -160,7 +160,7 @@ fn text(
         t,
         "\nper coverage: stopped (magfit live / MotionCal), median ε at the stop, median ε at the end"
     );
-    for c in magfit::judge::stopping::STREAM_COVERAGES {
+    for c in magfit_lab::stopping::STREAM_COVERAGES {
         let these: Vec<&StreamRun> = runs.iter().filter(|r| r.coverage == c).collect();
         let median = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
@@ -170,7 +170,7 @@ fn text(
                 pct(v[v.len() / 2])
             }
         };
-        let stopped = |f: &dyn Fn(&StreamRun) -> Option<magfit::judge::stopping::Stop>| {
+        let stopped = |f: &dyn Fn(&StreamRun) -> Option<magfit_lab::stopping::Stop>| {
             these.iter().filter(|r| f(r).is_some()).count()
         };
         let _ = writeln!(

@@ -1,7 +1,7 @@
 use crate::args::TuneArgs;
 use crate::error::CliError;
-use magfit::judge::evaluate::{score, simulated_windows, tune};
 use magfit::judge::JudgeOptions;
+use magfit_lab::evaluate::{score, simulated_windows, tune};
 use rayon::prelude::*;
 use std::fmt::Write;
 

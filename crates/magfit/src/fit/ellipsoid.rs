@@ -174,7 +174,7 @@ fn general_route(reduced: &M6, c: &M6) -> Result<Vector6<f64>, Error> {
 mod tests {
     use super::*;
     use crate::fit::moments::{scatter, Frame};
-    use crate::sim::{random_distortion, Coverage, Random, Simulation};
+    use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 
     fn reduced_scatter(samples: &[nalgebra::Vector3<f64>]) -> M6 {
         let s = scatter(Frame::normalised(samples).unwrap().points());

@@ -14,6 +14,7 @@
 
 mod axis;
 mod ellipsoid;
+pub mod information;
 pub(crate) mod moments;
 pub(crate) mod refine;
 pub mod robust;
@@ -42,6 +43,9 @@ pub enum Model {
 }
 
 impl Model {
+    /// Every model, in order of their parameter counts (`Auto` last).
+    pub const ALL: [Model; 4] = [Model::Sphere, Model::Axis, Model::Ellipsoid, Model::Auto];
+
     /// Samples the model needs at least.
     pub fn min_samples(self) -> usize {
         refine::parameter_count(self)
@@ -56,7 +60,45 @@ impl Model {
             Model::Auto => "auto",
         }
     }
+
+    /// What the model is, for a person: its parameter count and where it comes from.
+    pub fn description(self) -> &'static str {
+        match self {
+            Model::Sphere => "offset and radius, 4 parameters",
+            Model::Axis => "per-axis scale and offset, 6 parameters (the paper's eq. 4)",
+            Model::Ellipsoid => "offset and symmetric matrix, 9 parameters (Li–Griffiths)",
+            Model::Auto => "the model the data support, by the Bayesian information criterion",
+        }
+    }
 }
+
+/// A model's [`Model::name`] read back.
+///
+/// ```
+/// use magfit::Model;
+/// assert_eq!("axis".parse::<Model>(), Ok(Model::Axis));
+/// assert!("cube".parse::<Model>().unwrap_err().to_string().contains("sphere, axis, ellipsoid or auto"));
+/// ```
+impl core::str::FromStr for Model {
+    type Err = UnknownModel;
+
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        Model::ALL.into_iter().find(|m| m.name() == name).ok_or(UnknownModel)
+    }
+}
+
+/// A name that is no [`Model`]'s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownModel;
+
+impl fmt::Display for UnknownModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("unknown model: sphere, axis, ellipsoid or auto")
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for UnknownModel {}
 
 /// How to fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -161,7 +203,7 @@ pub struct FitResult {
     /// The information matrix of the refinement's last pass, mapped to the calibration,
     /// when this fit has one (the nine-parameter model, refined on every sample): the
     /// judgement's error prediction then costs no pass of its own.
-    pub(crate) information: Option<crate::judge::fisher::Information>,
+    pub information: Option<information::Information>,
 }
 
 /// Thinnest extent of the data, as a fraction of its RMS radius, below which the
@@ -313,7 +355,7 @@ pub(crate) fn fit_kept(
         warnings: fitted.warnings,
         sphere_field,
         information: fitted.last_pass.and_then(|pass| {
-            crate::judge::fisher::Information::from_refinement(&pass, &e.shape, reference, data.len())
+            information::Information::from_refinement(&pass, &e.shape, reference, data.len())
         }),
     })
 }
@@ -474,10 +516,10 @@ fn runaway(start: &Ellipsoid, end: &Ellipsoid) -> Option<RunawayReason> {
     None
 }
 
-#[cfg(all(test, feature = "sim"))]
+#[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::{random_distortion, Coverage, Random, Simulation};
+    use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 
     /// A simulated recording at 1 % noise.
     fn recording(coverage: Coverage, n: usize, seed: u64) -> Vec<Vector3<f64>> {

@@ -63,11 +63,14 @@ const SMOOTH: usize = 16;
 pub struct RobustOptions {
     /// Departure in robust scales beyond which a sample is rejected (default [`CUTOFF`]).
     pub cutoff: f64,
+    /// Return each sample's biweight at the final calibration ([`RobustFit::weights`];
+    /// default `false`: 8 bytes a sample nobody reads).
+    pub weights: bool,
 }
 
 impl Default for RobustOptions {
     fn default() -> Self {
-        RobustOptions { cutoff: CUTOFF }
+        RobustOptions { cutoff: CUTOFF, weights: false }
     }
 }
 
@@ -78,8 +81,9 @@ pub struct RobustFit {
     pub fit: FitResult,
     /// Per sample, whether the fit used it.
     pub inliers: Vec<bool>,
-    /// Per sample, Tukey's biweight at the final calibration (0 for samples left out).
-    pub weights: Vec<f64>,
+    /// Per sample, Tukey's biweight at the final calibration (0 for samples left out),
+    /// when [`RobustOptions::weights`] asked for it.
+    pub weights: Option<Vec<f64>>,
     /// The robust scale `s` of the radial residual, as a fraction of the field.
     pub scale: f64,
     /// What was found, in the order of [`FaultKind`].
@@ -180,22 +184,14 @@ pub fn fit_robust(
         c = classify(samples, &kept, &guess, robust.cutoff);
     }
     let result = guess;
-    let biweight = |u: f64| {
-        let t = u / BIWEIGHT;
-        if t.abs() < 1.0 {
-            (1.0 - t * t) * (1.0 - t * t)
-        } else {
-            0.0
-        }
-    };
     // The weights take the place of the residuals they are made of when both count every
     // sample (no glitch left out): on a million samples a second array was 8 MB.
     let scaled = core::mem::take(&mut c.scaled);
-    let weights = match &kept.list {
+    let weights = robust.weights.then(|| match &kept.list {
         None => {
             let mut w = scaled;
             for (x, &keep) in w.iter_mut().zip(&inliers) {
-                *x = if keep { biweight(*x) } else { 0.0 };
+                *x = if keep { biweight(*x / BIWEIGHT) } else { 0.0 };
             }
             w
         }
@@ -203,18 +199,28 @@ pub fn fit_robust(
             let mut w = alloc::vec![0.0; n];
             for (&i, &u) in list.iter().zip(&scaled) {
                 if inliers[i] {
-                    w[i] = biweight(u);
+                    w[i] = biweight(u / BIWEIGHT);
                 }
             }
             w
         }
-    };
+    });
     // Findings from the grouping that chose the inliers.
     let final_c = classify_for_report(samples, &kept, &result, &c, &inliers);
     found.extend(final_c);
     found.extend(faults::drift(samples, &inliers, &result.calibration));
     found.sort_by_key(|f| f.kind);
     Ok(RobustFit { fit: result, inliers, weights, scale: c.scale, faults: found })
+}
+
+/// Tukey's biweight `(1 − t²)²` for `|t| < 1`, else 0, of a residual `t` in units of the
+/// biweight's constant times the robust scale.
+fn biweight(t: f64) -> f64 {
+    if t.abs() < 1.0 {
+        (1.0 - t * t) * (1.0 - t * t)
+    } else {
+        0.0
+    }
 }
 
 /// The samples the glitch detectors left in, by index: every one (no list held, the
@@ -494,8 +500,7 @@ fn robust_estimate(kept: &[Vector3<f64>], model: Model) -> Result<FitResult, Err
         let s =
             (1.4826 * median(&mut r.iter().map(|x| (x - med).abs()).collect::<Vec<_>>())).max(SCALE_FLOOR);
         for (w, x) in weights.iter_mut().zip(&r) {
-            let t = (x - med) / (BIWEIGHT * s);
-            *w = if t.abs() < 1.0 { (1.0 - t * t) * (1.0 - t * t) } else { 0.0 };
+            *w = biweight((x - med) / (BIWEIGHT * s));
         }
         let step = refine::refine_weighted(
             model,
@@ -608,21 +613,4 @@ impl SplitMix {
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
     }
-}
-
-/// Magneto's outlier rule, for comparison: fit every sample, leave out those whose
-/// calibrated magnitude departs from the field by more than `d` standard deviations of
-/// that departure, and fit the rest once more. Returns the refit and the samples it used.
-pub fn sigma_rejection(
-    samples: &[Vector3<f64>],
-    options: &FitOptions,
-    d: f64,
-) -> Result<(FitResult, Vec<bool>), Error> {
-    let first = fit(samples, options)?;
-    let r: Vec<f64> = samples.iter().map(|h| radial(&first, h)).collect();
-    let mean = r.iter().sum::<f64>() / r.len() as f64;
-    let sd = sqrt(r.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / r.len() as f64);
-    let keep: Vec<bool> = r.iter().map(|x| (x - mean).abs() <= d * sd).collect();
-    let kept: Vec<Vector3<f64>> = samples.iter().zip(&keep).filter(|(_, &k)| k).map(|(s, _)| *s).collect();
-    Ok((fit(&kept, options)?, keep))
 }

@@ -40,17 +40,14 @@
 //! holds, so drift across a recording is the recording-level check's to find
 //! ([`crate::faults`]).
 
+pub use crate::fit::information::{ClusterScores, Information, Prediction};
 use crate::fit::moments::{Ellipsoid, Frame};
-use crate::fit::refine::{ellipsoid_normal_equations, NormalEquations};
-use crate::math::{cbrt, sqrt};
+use crate::fit::refine::ellipsoid_normal_equations;
+use crate::math::cbrt;
 use crate::Calibration;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 type M9 = SMatrix<f64, 9, 9>;
-
-/// Points of the quadrature rule for the mean over the sphere (exact here: see
-/// [`crate::sphere_rule`]).
-const GRID: usize = 6;
 
 /// The predicted full-sphere vector error ε of `calibration` fitted to `samples`, or
 /// `None` when the data do not determine the nine parameters at all.
@@ -88,19 +85,11 @@ pub fn predict(samples: &[Vector3<f64>], calibration: &Calibration) -> Option<Pr
     let pass = ellipsoid_normal_equations(&points, &Ellipsoid { centre: Vector3::zeros(), shape: a });
     let directions: alloc::vec::Vec<Vector3<f64>> = samples.iter().map(|h| calibration.apply(h)).collect();
     let cells = super::coverage::cell_of_each(&directions);
-    let directional = Directional::new(samples, calibration, &cells);
+    let directional = ClusterScores::new(samples, calibration, &cells);
     Information::from_refinement(&pass, &a, 1.0, samples.len())?.predict(directional.as_ref())
 }
 
-/// The directional sandwich's scores: per coverage cell, `Σ Jᵢᵀ(rᵢ − r̄)` in this module's
-/// units, and their outer products.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Directional {
-    meat: M9,
-    groups: usize,
-}
-
-impl Directional {
+impl ClusterScores {
     /// From a pass over `samples` at `calibration`, each sample in the cell
     /// `cells[i]` ([`super::coverage::cell_of_each`] of its calibrated direction). `None`
     /// when fewer than two cells hold samples.
@@ -108,7 +97,7 @@ impl Directional {
         Self::of_groups(samples, calibration, cells, super::coverage::COVERAGE_CELLS)
     }
 
-    /// [`Directional::new`] with each sample's cell found in the same pass, by `cell`:
+    /// [`ClusterScores::new`] with each sample's cell found in the same pass, by `cell`:
     /// also which cells hold a sample (every sample counted, scored or not), so that the
     /// coverage needs no pass and no list of cells of its own.
     pub fn with_cells(
@@ -183,7 +172,7 @@ impl GroupScores {
 
     /// The directional part's meat, about the mean residual. `None` when fewer than two
     /// groups hold scored samples.
-    fn directional(&self) -> Option<Directional> {
+    fn directional(&self) -> Option<ClusterScores> {
         let GroupScores { scores, sums, seen, total, counted, .. } = self;
         let (total, counted) = (*total, *counted);
         let groups = seen.iter().filter(|&&s| s).count();
@@ -196,7 +185,7 @@ impl GroupScores {
             let c = s - t * mean;
             m + c * c.transpose()
         });
-        Some(Directional { meat, groups })
+        Some(ClusterScores { meat, groups })
     }
 }
 
@@ -244,7 +233,7 @@ pub fn predict_grouped(samples: &[Vector3<f64>], calibration: &Calibration, grou
     let points = Frame::new(samples, calibration.offset, radius);
     let pass = ellipsoid_normal_equations(&points, &Ellipsoid { centre: Vector3::zeros(), shape: a });
     let groups = group.iter().copied().max()? + 1;
-    let scores = Directional::of_groups(samples, calibration, group, groups)?;
+    let scores = ClusterScores::of_groups(samples, calibration, group, groups)?;
     Information::from_refinement(&pass, &a, 1.0, samples.len())?.predict(Some(&scores)).map(|p| p.directional)
 }
 
@@ -269,206 +258,4 @@ fn row(a: &Matrix3<f64>, x: &Vector3<f64>) -> Option<(SMatrix<f64, 9, 1>, f64)> 
     row[7] = yh[0] * x[2] + yh[2] * x[0];
     row[8] = yh[0] * x[1] + yh[1] * x[0];
     Some((row, norm - 1.0))
-}
-
-/// The predicted ε and its parts (fractions of the field; see the module's notes).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Prediction {
-    /// What is predicted: the largest of the three.
-    pub error: f64,
-    /// From `σ̂² (JᵀJ)⁻¹`: independent residuals.
-    pub independent: f64,
-    /// From the cluster-robust covariance over runs of consecutive samples.
-    pub consecutive: f64,
-    /// From the cluster-robust covariance over coverage cells (0 when under two cells).
-    pub directional: f64,
-}
-
-/// What the prediction needs of a fit, in this module's units (offset in units of the
-/// radius, `Ã` of determinant 1), at the fitted calibration: `JᵀJ`, the residual sum of
-/// squares and the consecutive clusters' scores' outer products about the mean residual.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Information {
-    jtj: M9,
-    rss: f64,
-    meat: M9,
-    clusters: usize,
-    samples: usize,
-    shape: Matrix3<f64>,
-}
-
-impl Information {
-    /// The information the refinement's last pass already holds, so that judging a fit
-    /// costs no pass of its own. That pass worked in the fit's frame: samples
-    /// `x = (h − m)/s`, residual `r = |A(x − c)| − 1`. With `g = ∛det A` and `κ` the mean
-    /// `|A(x − c)|` that fixed the field (1 when the field was given), this module's
-    /// residual is `r' = (r + 1)/κ − 1`, its parameters are `c' = (c − c₀)·g` and
-    /// `Ã = A/g` up to the factor `κ`, so `J' = J·diag(1/g ×3, g/κ ×6)`,
-    /// `Σr'² = (Σr² + 2(1 − κ)Σr + N(1 − κ)²)/κ²` and, about the mean, `r' − r̄' = (r − r̄)/κ`
-    /// exactly. The pass was made at the last iterate evaluated, at most a step of 1e-7 of
-    /// the field from the result, which changes the prediction by about as much.
-    pub(crate) fn from_refinement(
-        pass: &NormalEquations<9>,
-        shape: &Matrix3<f64>,
-        kappa: f64,
-        samples: usize,
-    ) -> Option<Self> {
-        let g = cbrt(shape.determinant());
-        if !(g > 0.0 && kappa > 0.0) || samples == 0 {
-            return None;
-        }
-        let d = SMatrix::<f64, 9, 1>::from_fn(|i, _| if i < 3 { 1.0 / g } else { g / kappa });
-        let scale = |m: &M9| M9::from_fn(|i, j| m[(i, j)] * d[i] * d[j]);
-        let n = samples as f64;
-        let rss = (pass.cost + 2.0 * (1.0 - kappa) * pass.sum + n * (1.0 - kappa) * (1.0 - kappa))
-            / (kappa * kappa);
-        let mean = pass.sum / n;
-        // Scores of the centred residual, D·Σ_g Jᵢᵀ(rᵢ − r̄)/κ: Σ (s − r̄t)(s − r̄t)ᵀ in new units.
-        let s = &pass.scores;
-        let meat = scale(&(s.ss - s.st * mean + s.tt * (mean * mean))) / (kappa * kappa);
-        Some(Information {
-            jtj: scale(&pass.jtj),
-            rss,
-            meat,
-            clusters: samples.div_ceil(crate::fit::refine::CLUSTER),
-            samples,
-            shape: shape / g,
-        })
-    }
-
-    /// The predicted ε, or `None` when the data do not determine the nine parameters;
-    /// `directional` holds the cell scores of the same samples at the same calibration.
-    pub fn predict(&self, directional: Option<&Directional>) -> Option<Prediction> {
-        if self.samples <= 9 {
-            return None;
-        }
-        let n = self.samples as f64;
-        let inverse = self.jtj.try_inverse()?;
-        let sensitivity = projected_sensitivity(&self.shape) / GRID as f64;
-        let spread = |covariance: &M9| {
-            let e = sqrt(sensitivity.component_mul(covariance).sum().max(0.0));
-            e.is_finite().then_some(e)
-        };
-        let sandwich = |meat: &M9, groups: usize| {
-            let g = groups as f64;
-            if groups < 2 {
-                return Some(0.0);
-            }
-            spread(&(inverse * meat * inverse * (g / (g - 1.0) * (n - 1.0) / (n - 9.0))))
-        };
-        let independent = spread(&(inverse * (self.rss / (n - 9.0))))?;
-        let consecutive = sandwich(&self.meat, self.clusters)?;
-        let directional = match directional {
-            Some(d) => sandwich(&d.meat, d.groups)?,
-            None => 0.0,
-        };
-        let error = independent.max(consecutive).max(directional);
-        error.is_finite().then_some(Prediction { error, independent, consecutive, directional })
-    }
-}
-
-/// `Dᵀ P D` over the grid: how parameter errors turn into ε² (summed over the grid).
-fn projected_sensitivity(a: &Matrix3<f64>) -> M9 {
-    let a_inv = a.try_inverse().unwrap_or_else(Matrix3::identity);
-    let mut btb = SMatrix::<f64, 4, 4>::zeros();
-    let mut btd = SMatrix::<f64, 4, 9>::zeros();
-    let mut dtd = M9::zeros();
-    for u in crate::sphere_rule() {
-        let x = a_inv * u;
-        // ∂δc/∂θ, θ = (b, a11, a22, a33, a23, a13, a12), in the order of the refinement.
-        let mut d = SMatrix::<f64, 3, 9>::zeros();
-        for k in 0..3 {
-            d.set_column(k, &(-a.column(k)));
-            let mut e = Vector3::zeros();
-            e[k] = x[k];
-            d.set_column(3 + k, &e);
-        }
-        for (col, (i, j)) in [(6, (1, 2)), (7, (0, 2)), (8, (0, 1))] {
-            let mut e = Vector3::zeros();
-            e[i] = x[j];
-            e[j] = x[i];
-            d.set_column(col, &e);
-        }
-        let mut b = SMatrix::<f64, 3, 4>::zeros();
-        b.set_column(0, &u);
-        for k in 0..3 {
-            let mut axis = Vector3::zeros();
-            axis[k] = 1.0;
-            b.set_column(1 + k, &axis.cross(&u));
-        }
-        btb += b.transpose() * b;
-        btd += b.transpose() * d;
-        dtd += d.transpose() * d;
-    }
-    let btb_inv = btb.try_inverse().unwrap_or_else(SMatrix::zeros);
-    dtd - btd.transpose() * btb_inv * btd
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::fit::{fit, FitOptions};
-    use crate::sim::{random_distortion, Coverage, Random, Simulation};
-    use crate::vector_error;
-
-    #[test]
-    fn the_refinements_information_gives_the_same_prediction() {
-        let mut checked = 0;
-        for seed in 0..30 {
-            let coverage = [Coverage::Full, Coverage::Walk, Coverage::Cap(120.0)][seed as usize % 3];
-            let mut s = Simulation::new(coverage, 150 + 30 * seed as usize, seed);
-            s.parts = random_distortion(&mut Random::new(seed + 300), 50.0);
-            s.noise = 0.5;
-            let out = s.run();
-            for field in [None, Some(47.0)] {
-                let f = fit(&out.samples, &FitOptions { field, ..FitOptions::default() }).unwrap();
-                let Some(information) = f.information else { continue };
-                let own_pass = predict(&out.samples, &f.calibration).unwrap();
-                let directions: alloc::vec::Vec<_> =
-                    out.samples.iter().map(|h| f.calibration.apply(h)).collect();
-                let cells = crate::judge::coverage::cell_of_each(&directions);
-                let directional = Directional::new(&out.samples, &f.calibration, &cells);
-                let reused = information.predict(directional.as_ref()).unwrap();
-                // Equal but for the last, unevaluated step of at most 1e-7 of the field (the
-                // cluster scores, sums of few terms, move by up to 1e-6 of themselves with it).
-                for (a, b) in [
-                    (reused.error, own_pass.error),
-                    (reused.independent, own_pass.independent),
-                    (reused.consecutive, own_pass.consecutive),
-                    (reused.directional, own_pass.directional),
-                ] {
-                    assert!((a / b - 1.0).abs() < 1e-5, "seed {seed}: {reused:?} vs {own_pass:?}");
-                }
-                checked += 1;
-            }
-        }
-        assert!(checked > 40, "{checked} fits carried their information");
-    }
-
-    #[test]
-    fn predicts_the_error_of_full_and_partial_coverage() {
-        // Over many full-coverage fits, the prediction matches the RMS actual error.
-        let (mut predicted, mut actual) = (0.0, 0.0);
-        for seed in 0..40 {
-            let mut s = Simulation::new(Coverage::Full, 300, seed);
-            s.parts = random_distortion(&mut Random::new(seed + 100), 50.0);
-            s.noise = 0.5;
-            let out = s.run();
-            let f = fit(&out.samples, &FitOptions::default()).unwrap();
-            predicted += predicted_error(&out.samples, &f.calibration).unwrap().powi(2);
-            actual += vector_error(&f.calibration, &out.distortion).powi(2);
-        }
-        let ratio = sqrt(predicted / actual);
-        assert!(ratio > 0.8 && ratio < 1.25, "predicted / actual = {ratio}");
-
-        // On a 60° cap the residual stays at the noise floor; the prediction does not.
-        let mut s = Simulation::new(Coverage::Cap(60.0), 300, 7);
-        s.noise = 0.5;
-        let out = s.run();
-        let f = fit(&out.samples, &FitOptions::default()).unwrap();
-        assert!(f.residual_rms < 0.015);
-        let p = predicted_error(&out.samples, &f.calibration).unwrap();
-        assert!(p > 0.02, "cap prediction {p}");
-    }
 }

@@ -74,7 +74,7 @@ mod tests {
 
     #[test]
     fn quickhull_agrees_with_parry() {
-        let mut rng = crate::sim::Random::new(4);
+        let mut rng = magfit_lab::sim::Random::new(4);
         for case in 0..400 {
             let n = if case % 50 == 7 { 5000 } else { 4 + case % 300 };
             let pts: Vec<Vector3<f64>> = (0..n)

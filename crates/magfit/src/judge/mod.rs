@@ -10,20 +10,12 @@
 //! * [`verdict`] — accept or reject, with reasons.
 
 pub mod coverage;
-#[cfg(feature = "sim")]
-pub mod evaluate;
-#[cfg(feature = "sim")]
-pub mod experiment;
 pub mod fisher;
 pub mod fuzzy;
 pub mod hull;
 pub mod indices;
 mod quickhull;
-#[cfg(feature = "sim")]
-pub mod robustness;
 pub mod rules;
-#[cfg(feature = "sim")]
-pub mod stopping;
 pub mod verdict;
 
 use crate::fit::{fit, FitOptions, FitResult, Model};
@@ -102,197 +94,37 @@ impl Outliers {
     }
 }
 
-/// Judge `samples` with a robust fit of them (see [`crate::fit::robust`]): the judgement
-/// is made on the inliers, and what was left out is among its reasons.
-///
-/// ```
-/// use magfit::fit::robust::{fit_robust, RobustOptions};
-/// use magfit::judge::{judge_robust, JudgeOptions, Verdict};
-/// use magfit::FitOptions;
-/// use nalgebra::Vector3;
-///
-/// let mut samples: Vec<_> = magfit::sphere_grid(600).iter().map(|u| u * 50.0).collect();
-/// samples[100] = Vector3::zeros();
-/// let robust = fit_robust(&samples, &FitOptions::default(), &RobustOptions::default());
-/// let j = judge_robust(&samples, robust, &JudgeOptions::default());
-/// assert_eq!(j.verdict, Verdict::Accept);
-/// assert_eq!(j.outliers.unwrap().dropped, 1);
-/// ```
-pub fn judge_robust(
-    samples: &[Vector3<f64>],
-    fitted: Result<crate::fit::robust::RobustFit, Error>,
-    options: &JudgeOptions,
-) -> Judgement {
-    match fitted {
-        Ok(robust) if robust.dropped() > 0 => {
-            let inliers = robust.inlier_samples(samples);
-            judge_inliers(&inliers, samples.len(), robust, options)
-        }
-        Ok(robust) => judge_inliers(samples, samples.len(), robust, options),
-        Err(e) => assess(samples, 0, samples.len(), Err(e), None, options, None),
-    }
-}
-
-/// [`judge_robust`] of samples the caller no longer needs: the inliers are gathered in
-/// place, where the borrowing form copies them (24 MB of a million samples). The
-/// judgement is the same.
-///
-/// ```
-/// use magfit::fit::robust::{fit_robust, RobustOptions};
-/// use magfit::judge::{judge_robust, judge_robust_owned, JudgeOptions};
-/// use nalgebra::Vector3;
-///
-/// let mut samples: Vec<_> = magfit::sphere_grid(600).iter().map(|u| u * 50.0).collect();
-/// samples[100] = Vector3::new(400.0, 0.0, 0.0);
-/// samples[300] = Vector3::new(0.0, -300.0, 9.0);
-/// let fit = || fit_robust(&samples, &Default::default(), &RobustOptions::default());
-/// let borrowed = judge_robust(&samples, fit(), &JudgeOptions::default());
-/// let owned = judge_robust_owned(samples.clone(), fit(), &JudgeOptions::default());
-/// assert_eq!(owned.outliers.as_ref().unwrap().dropped, 2);
-/// assert_eq!(owned, borrowed);
-/// ```
-pub fn judge_robust_owned(
-    mut samples: Vec<Vector3<f64>>,
-    fitted: Result<crate::fit::robust::RobustFit, Error>,
-    options: &JudgeOptions,
-) -> Judgement {
-    let n = samples.len();
-    match fitted {
-        Ok(robust) => {
-            let mut keep = robust.inliers.iter();
-            samples.retain(|_| keep.next().copied().unwrap_or(true));
-            judge_inliers(&samples, n, robust, options)
-        }
-        Err(e) => assess(&samples, 0, n, Err(e), None, options, None),
-    }
-}
-
-/// The judgement of a robust fit's `inliers`, of `n` samples in all.
-fn judge_inliers(
-    inliers: &[Vector3<f64>],
-    n: usize,
-    robust: crate::fit::robust::RobustFit,
-    options: &JudgeOptions,
-) -> Judgement {
-    let outliers = Outliers { samples: n, dropped: robust.dropped(), faults: robust.faults };
-    // The per-sample weights and flags are not needed here: gone before the passes.
-    let fit = robust.fit;
-    drop(robust.weights);
-    drop(robust.inliers);
-    let mut j = assess(inliers, 0, n, Ok(fit), None, options, Some(&outliers));
-    j.outliers = Some(outliers);
-    j
-}
-
-/// Judge `samples` as a whole: fit them, then judge the fit and the spread of the data.
+/// Judge `samples` with a fit already made of them (with whatever model and options the
+/// caller chose); [`crate::calibrate`] fits and judges in one call.
 ///
 /// ```
 /// use magfit::judge::{judge, JudgeOptions, Verdict};
-/// use nalgebra::Vector3;
-///
-/// let full: Vec<_> = magfit::sphere_grid(600).iter().enumerate()
-///     .map(|(i, u)| u * 50.0 + Vector3::new(3.0, 1.0, -2.0) + Vector3::repeat(0.2 * ((i * 7919 % 13) as f64 - 6.0) / 6.0))
-///     .collect();
-/// assert_eq!(judge(&full, &JudgeOptions::default()).verdict, Verdict::Accept);
-///
-/// let cap: Vec<_> = full.iter().copied().filter(|h| h.z > 20.0).collect();
-/// let j = judge(&cap, &JudgeOptions::default());
-/// assert_eq!(j.verdict, Verdict::Reject);
-/// assert!(j.missing_directions[0].direction.z < -0.5);
-/// ```
-pub fn judge(samples: &[Vector3<f64>], options: &JudgeOptions) -> Judgement {
-    judge_window(samples, 0, samples.len(), None, options)
-}
-
-/// Judge the windows `[k·size, (k+1)·size)` of `samples` (a shorter last window is
-/// dropped when it has fewer than half `size` samples). Each window's angles and
-/// normalisation use `reference`, the whole file's calibration, when there is one.
-///
-/// ```
-/// use magfit::judge::{judge_windows, JudgeOptions};
-/// use nalgebra::Vector3;
-///
-/// // 600 samples: three windows of 200, each a full turn of the sensor.
-/// let one_turn = magfit::sphere_grid(200);
-/// let samples: Vec<Vector3<f64>> = (0..3).flat_map(|_| one_turn.iter().map(|u| u * 50.0)).collect();
-/// let windows = judge_windows(&samples, 200, None, &JudgeOptions::default());
-/// assert_eq!(windows.iter().map(|w| (w.start, w.end)).collect::<Vec<_>>(), [(0, 200), (200, 400), (400, 600)]);
-/// ```
-pub fn judge_windows(
-    samples: &[Vector3<f64>],
-    size: usize,
-    reference: Option<&Calibration>,
-    options: &JudgeOptions,
-) -> Vec<Judgement> {
-    window_ranges(samples.len(), size)
-        .into_iter()
-        .map(|(start, end)| judge_window(samples, start, end, reference, options))
-        .collect()
-}
-
-/// The windows `[start, end)` of [`judge_windows`]; each can be judged on its own (in
-/// parallel, say) by [`judge_window`] with identical results.
-pub fn window_ranges(len: usize, size: usize) -> Vec<(usize, usize)> {
-    let size = size.max(1);
-    (0..len)
-        .step_by(size)
-        .map(|start| (start, (start + size).min(len)))
-        .filter(|(s, e)| e - s >= size.div_ceil(2))
-        .collect()
-}
-
-/// Judge `samples[start..end]` as one window (see [`judge_windows`]).
-pub fn judge_window(
-    samples: &[Vector3<f64>],
-    start: usize,
-    end: usize,
-    reference: Option<&Calibration>,
-    options: &JudgeOptions,
-) -> Judgement {
-    let window = &samples[start..end];
-    let fitted = fit(window, &FitOptions { field: options.field, ..FitOptions::default() });
-    assess(window, start, end, fitted, reference, options, None)
-}
-
-/// [`judge_window`] of the samples of `[start, end)` that `inliers` keeps (a robust fit's
-/// inliers): the window's bounds stay those of the whole recording.
-pub fn judge_window_of_inliers(
-    samples: &[Vector3<f64>],
-    inliers: &[bool],
-    start: usize,
-    end: usize,
-    reference: Option<&Calibration>,
-    options: &JudgeOptions,
-) -> Judgement {
-    let window: Vec<Vector3<f64>> =
-        (start..end).filter(|&i| inliers.get(i).copied().unwrap_or(true)).map(|i| samples[i]).collect();
-    let fitted = fit(&window, &FitOptions { field: options.field, ..FitOptions::default() });
-    assess(&window, start, end, fitted, reference, options, None)
-}
-
-/// Judge `samples` with a fit already made of them (as `magfit fit` does, with whatever
-/// model and options the user chose).
-///
-/// ```
-/// use magfit::judge::{judge_fit, JudgeOptions, Verdict};
 /// use magfit::{fit, FitOptions, Model};
 ///
 /// let samples: Vec<_> = magfit::sphere_grid(400).iter().map(|u| u * 30.0).collect();
 /// let sphere = fit(&samples, &FitOptions { model: Model::Sphere, ..FitOptions::default() });
-/// assert_eq!(judge_fit(&samples, sphere, &JudgeOptions::default()).verdict, Verdict::Accept);
+/// assert_eq!(judge(&samples, sphere, &JudgeOptions::default()).verdict, Verdict::Accept);
+///
+/// let cap: Vec<_> = samples.iter().copied().filter(|h| h.z > 12.0).collect();
+/// let j = judge(&cap, fit(&cap, &FitOptions::default()), &JudgeOptions::default());
+/// assert_eq!(j.verdict, Verdict::Reject);
+/// assert!(j.missing_directions[0].direction.z < -0.5);
 /// ```
-pub fn judge_fit(
+pub fn judge(
     samples: &[Vector3<f64>],
     fitted: Result<FitResult, Error>,
     options: &JudgeOptions,
 ) -> Judgement {
-    assess(samples, 0, samples.len(), fitted, None, options, None)
+    assess(samples, (0, samples.len()), fitted, None, options, None)
 }
 
-fn assess(
+/// The judgement of `samples`, the part `range` of a recording (the bounds are only
+/// reported), fitted by `fitted`; `reference`, the whole recording's calibration, gives
+/// the angles and the normalisation when there is one; `outliers` is what a robust fit
+/// left out of the recording.
+pub(crate) fn assess(
     samples: &[Vector3<f64>],
-    start: usize,
-    end: usize,
+    (start, end): (usize, usize),
     fitted: Result<FitResult, Error>,
     reference: Option<&Calibration>,
     options: &JudgeOptions,
@@ -343,7 +175,7 @@ fn assess(
     let (statistical, occupied) = match (information, own) {
         (Some(information), Some(c)) => {
             let (directional, occupied) =
-                fisher::Directional::with_cells(samples, &c, |h| coverage::cell_of(&direction(h)));
+                fisher::ClusterScores::with_cells(samples, &c, |h| coverage::cell_of(&direction(h)));
             (information.predict(directional.as_ref()), occupied)
         }
         (_, c) => {

@@ -199,7 +199,7 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
     let options = StreamOptions {
         capacity: args.capacity,
         refit_every: args.refit_every,
-        judge: super::judge_options(&args.judge, args.field)?,
+        judge: args.judge.options(args.known),
         settle: Default::default(),
     };
     if args.capacity < 100 || args.refit_every == 0 {

@@ -8,10 +8,10 @@
 //!
 //! Deterministic for a seed (ChaCha8, whose output is fixed by its specification).
 
-use crate::math::{cos, sin, sqrt};
-use crate::{Calibration, Distortion};
 use alloc::vec::Vec;
 use core::f64::consts::PI;
+use libm::{cos, sin, sqrt};
+use magfit::{Calibration, Distortion};
 use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
@@ -268,7 +268,7 @@ impl Simulation {
     }
 
     /// ```
-    /// use magfit::sim::{Coverage, Simulation};
+    /// use magfit_lab::sim::{Coverage, Simulation};
     ///
     /// let out = Simulation::new(Coverage::Cap(40.0), 500, 1).run();
     /// assert_eq!(out.samples.len(), 500);
@@ -535,7 +535,7 @@ impl Faults {
     /// whether it is bad (drift marks none: it moves every sample a little).
     ///
     /// ```
-    /// use magfit::sim::{Coverage, Faults, Glitch, Random, Simulation};
+    /// use magfit_lab::sim::{Coverage, Faults, Glitch, Random, Simulation};
     ///
     /// let mut out = Simulation::new(Coverage::Full, 1000, 1).run();
     /// let faults = Faults { glitch: Some((Glitch::Zeros, 0.01)), ..Faults::default() };

@@ -8,11 +8,11 @@
 //! prediction and the actual ε. Windows the fit refuses outright (planes, mostly) are
 //! counted apart: every judge rejects those, and including them would flatter them all.
 
-use super::{judge, JudgeOptions};
 use crate::sim::{random_distortion, Coverage, Random, Realism, Simulation};
-use crate::{vector_error, Distortion};
 use alloc::string::String;
 use alloc::vec::Vec;
+use magfit::judge::{JudgeOptions, Verdict};
+use magfit::{vector_error, Distortion};
 use nalgebra::Vector3;
 
 /// One simulated window.
@@ -110,7 +110,7 @@ pub fn simulated_windows_with(count: usize, seed: u64, residuals: Residuals) -> 
 /// Deterministic for a seed; fewer than `count` when the recording is too short to carve.
 pub fn real_windows(
     samples: &[Vector3<f64>],
-    truth: &crate::Calibration,
+    truth: &magfit::Calibration,
     count: usize,
     seed: u64,
 ) -> Vec<Window> {
@@ -118,7 +118,7 @@ pub fn real_windows(
     const MAX: usize = 1000;
     let mut rng = Random::new(seed);
     let directions: Vec<Vector3<f64>> = samples.iter().map(|h| truth.apply(h).normalize()).collect();
-    let residual = crate::math::sqrt(
+    let residual = libm::sqrt(
         samples.iter().map(|h| truth.apply(h).norm() / truth.field - 1.0).map(|r| r * r).sum::<f64>()
             / samples.len() as f64,
     );
@@ -150,14 +150,14 @@ pub fn real_windows(
         let axis = rng.direction();
         let (inside, coverage): (Vec<usize>, String) = if pick < 0.75 {
             let half_angle = libm::round(rng.range(30.0, 150.0));
-            let zmin = crate::math::cos(half_angle.to_radians());
+            let zmin = libm::cos(half_angle.to_radians());
             (
                 (0..samples.len()).filter(|&i| directions[i].dot(&axis) >= zmin).collect(),
                 alloc::format!("cap:{half_angle}"),
             )
         } else {
             let width = libm::round(rng.range(20.0, 120.0));
-            let h = crate::math::sin((width / 2.0).to_radians());
+            let h = libm::sin((width / 2.0).to_radians());
             (
                 (0..samples.len()).filter(|&i| directions[i].dot(&axis).abs() <= h).collect(),
                 alloc::format!("band:{width}"),
@@ -226,13 +226,14 @@ pub struct Scored {
 
 /// Judge one window and measure its actual error.
 pub fn score(window: &Window, options: &JudgeOptions) -> Scored {
-    let j = judge(&window.samples, options);
+    let options = magfit::Options { judge: *options, robust: false, ..magfit::Options::default() };
+    let j = magfit::calibrate(window.samples.clone(), &options).judgement;
     let (actual, residual) = match &j.fit {
         Ok(f) => (Some(vector_error(&f.calibration, &window.distortion)), f.residual_rms),
         Err(_) => (None, f64::INFINITY),
     };
     let runaway = j.fit.as_ref().is_ok_and(|f| {
-        f.warnings.iter().any(|w| matches!(w, crate::fit::Warning::RefinementRejected { .. }))
+        f.warnings.iter().any(|w| matches!(w, magfit::fit::Warning::RefinementRejected { .. }))
     });
     Scored {
         actual,
@@ -244,7 +245,7 @@ pub fn score(window: &Window, options: &JudgeOptions) -> Scored {
         runaway,
         residual,
         indices: [j.indices.x_norm, j.indices.y_norm, j.indices.z_norm],
-        accepted: j.verdict == super::Verdict::Accept,
+        accepted: j.verdict == Verdict::Accept,
     }
 }
 
@@ -260,7 +261,7 @@ pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f6
         .filter(|_| {
             // Fresh noise and wander (correlated as the window's were) on the same clean readings.
             let samples = window.realism.noisy(&mut rng, &window.clean, &window.distortion, sigma);
-            crate::fit(&samples, &crate::FitOptions::default())
+            magfit::fit(&samples, &magfit::FitOptions::default())
                 .map_or(true, |f| vector_error(&f.calibration, &window.distortion) > max_error)
         })
         .count();
@@ -271,7 +272,7 @@ pub fn oracle(window: &Window, replicas: usize, max_error: f64, seed: u64) -> f6
 /// ties counted half (the Mann–Whitney statistic). `NaN` when a class is empty.
 ///
 /// ```
-/// use magfit::judge::evaluate::roc_auc;
+/// use magfit_lab::evaluate::roc_auc;
 /// assert_eq!(roc_auc(&[0.1, 0.9, 0.2, 0.8], &[false, true, false, true]), 1.0);
 /// ```
 pub fn roc_auc(score: &[f64], bad: &[bool]) -> f64 {
@@ -293,7 +294,7 @@ pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
         saa += (x - mean) * (x - mean);
         sbb += (y - mean) * (y - mean);
     }
-    sab / crate::math::sqrt(saa * sbb)
+    sab / libm::sqrt(saa * sbb)
 }
 
 /// 1-based ranks, ties given their average rank.
@@ -389,7 +390,7 @@ type Prediction = fn(&Scored) -> f64;
 /// Score the judges over scored windows.
 ///
 /// ```
-/// use magfit::judge::evaluate::{evaluate, score, simulated_windows};
+/// use magfit_lab::evaluate::{evaluate, score, simulated_windows};
 /// use magfit::judge::JudgeOptions;
 ///
 /// let scored: Vec<_> = simulated_windows(60, 3).iter().map(|w| score(w, &JudgeOptions::default())).collect();
@@ -460,7 +461,7 @@ pub struct Tuned {
 /// those come from least squares; the breakpoints are chosen by coordinate descent over
 /// the quantiles of each index (keeping `lo < mid < hi`).
 pub fn tune(scored: &[Scored]) -> Tuned {
-    use super::rules::{system_with, OUTPUTS};
+    use magfit::judge::rules::{system_with, OUTPUTS};
     let fitted: Vec<&Scored> = scored.iter().filter(|s| s.actual.is_some()).collect();
     let target: Vec<f64> =
         fitted.iter().map(|s| libm::log10(s.actual.unwrap_or(1.0).clamp(1e-4, 1.0))).collect();
@@ -496,7 +497,7 @@ pub fn tune(scored: &[Scored]) -> Tuned {
         }
         let o = ata.try_inverse().map_or(nalgebra::Vector3::from(OUTPUTS), |inv| inv * atb);
         let sse: f64 = features.iter().zip(&target).map(|(f, t)| (f.dot(&o) - t) * (f.dot(&o) - t)).sum();
-        ([o[0], o[1], o[2]], crate::math::sqrt(sse / target.len() as f64))
+        ([o[0], o[1], o[2]], libm::sqrt(sse / target.len() as f64))
     };
     let mut best = [[0.0; 3]; 3];
     for k in 0..3 {
@@ -537,8 +538,8 @@ mod quality {
         let scored: Vec<Scored> = simulated_windows(3000, 1).iter().map(|w| score(w, &options)).collect();
         let t = tune(&scored);
         let round = |x: f64| libm::round(x * 1e4) / 1e4;
-        assert_eq!(t.breakpoints.map(|b| b.map(round)), super::super::rules::BREAKPOINTS);
-        assert_eq!(t.outputs.map(round), super::super::rules::OUTPUTS);
+        assert_eq!(t.breakpoints.map(|b| b.map(round)), magfit::judge::rules::BREAKPOINTS);
+        assert_eq!(t.outputs.map(round), magfit::judge::rules::OUTPUTS);
     }
 
     /// On windows the fuzzy system was not tuned on, the information-based judge ranks

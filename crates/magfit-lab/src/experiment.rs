@@ -5,11 +5,11 @@
 //! Groups 1 and 9 (1-based) are narrow, as in the paper: the hand nearly stops, so their
 //! data span a small patch of the sphere.
 
-use super::{judge_windows, JudgeOptions, Judgement};
-use crate::fit::{fit, FitOptions};
 use crate::sim::{random_distortion, walk, Random, Simulation};
-use crate::{vector_error, Distortion};
 use alloc::vec::Vec;
+use magfit::fit::{fit, FitOptions};
+use magfit::judge::{JudgeOptions, Judgement};
+use magfit::{vector_error, Distortion};
 use nalgebra::Vector3;
 
 /// Samples in the experiment.
@@ -57,7 +57,8 @@ pub struct Experiment {
 /// Run the experiment for a seed.
 ///
 /// ```
-/// use magfit::judge::{experiment::experiment, JudgeOptions};
+/// use magfit::judge::JudgeOptions;
+/// use magfit_lab::experiment::experiment;
 ///
 /// let e = experiment(1, &JudgeOptions::default());
 /// let unreasonable: Vec<usize> = e.groups.iter().filter(|g| !g.label).map(|g| g.number).collect();
@@ -76,9 +77,14 @@ pub fn experiment(seed: u64, options: &JudgeOptions) -> Experiment {
     // The paper judges each group on its own: no whole-file reference, but the known
     // field strength is what normalises Y and Z for every group alike.
     let options = JudgeOptions { field: options.field.or(Some(sim.field)), ..*options };
-    let windows = judge_windows(&out.samples, GROUP, None, &options);
+    let judge_alone = magfit::Options { judge: options, robust: false, ..magfit::Options::default() };
+    let windows =
+        magfit::pipeline::window_ranges(out.samples.len(), GROUP).into_iter().map(|(start, end)| {
+            let mut j = magfit::calibrate(out.samples[start..end].to_vec(), &judge_alone).judgement;
+            (j.start, j.end) = (start, end);
+            j
+        });
     let groups = windows
-        .into_iter()
         .enumerate()
         .map(|(k, judgement)| {
             let own = fit(&out.samples[judgement.start..judgement.end], &FitOptions::default()).ok();
@@ -98,7 +104,7 @@ pub fn experiment(seed: u64, options: &JudgeOptions) -> Experiment {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::judge::Verdict;
+    use magfit::judge::Verdict;
 
     #[test]
     fn the_narrow_groups_are_the_unreasonable_ones_and_are_flagged() {

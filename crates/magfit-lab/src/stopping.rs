@@ -1,5 +1,5 @@
 //! When a live calibration stops, measured on simulated hand-held streams: magfit's
-//! stopping rule ([`crate::stream::Settle`]), stopping at its first accept, and MotionCal's
+//! stopping rule ([`magfit::stream::Settle`]), stopping at its first accept, and MotionCal's
 //! rule ([`crate::motioncal`]), fed the same samples.
 //!
 //! Each stream is 3000 samples of one coverage (a hand's walk, full turns, caps of 60°,
@@ -10,9 +10,9 @@
 
 use crate::motioncal::MotionCal;
 use crate::sim::{random_distortion, Coverage, Random, Simulation};
-use crate::stream::{Pushed, Stream, StreamOptions};
-use crate::{vector_error, Calibration, Distortion};
 use alloc::vec::Vec;
+use magfit::stream::{Pushed, Stream, StreamOptions};
+use magfit::{vector_error, Calibration, Distortion};
 
 /// The coverages of [`stream_cases`].
 pub const STREAM_COVERAGES: [Coverage; 9] = [

@@ -1,18 +1,18 @@
 //! How the robust fit fares against faults with a known truth, beside the plain fit and
 //! Magneto's d·σ rule: the table `magfit evaluate` prints.
 
-use crate::fit::robust::{fit_robust, sigma_rejection, RobustOptions};
-use crate::fit::{fit, FitOptions};
+use crate::magneto::sigma_rejection;
 use crate::sim::{random_distortion, Coverage, Faults, Glitch, Random, Simulation};
-use crate::vector_error;
 use alloc::vec::Vec;
+use magfit::fit::robust::{fit_robust, RobustOptions};
+use magfit::fit::{fit, FitOptions};
+use magfit::vector_error;
 
 /// Magneto's threshold in standard deviations used for the comparison.
 pub const MAGNETO_SIGMAS: f64 = 3.0;
 
 /// One fault kind's row.
-#[derive(Debug, Clone, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RobustnessRow {
     /// The fault, as `magfit simulate` spells it.
     pub fault: &'static str,

@@ -1,0 +1,26 @@
+//! # magfit-lab — the simulator and the harnesses that measure magfit
+//!
+//! Research tools, kept apart from the product so that the core's API is the
+//! calibration only:
+//!
+//! * [`sim`] — the paper's error model (eq. 1) simulated: distortions, coverage patterns,
+//!   realistic residuals, faults; `magfit simulate`.
+//! * [`evaluate`] — how well each judge predicts the actual error on simulated windows,
+//!   and the fuzzy system's tuning; `magfit evaluate`, `magfit tune-fuzzy`.
+//! * [`experiment`] — the paper's section-4 experiment rerun; `magfit experiment`.
+//! * [`robustness`] — the robust fit against faults, beside Magneto's rule ([`magneto`]).
+//! * [`stopping`] — live stopping against MotionCal's rule ([`motioncal`]);
+//!   `magfit evaluate --stream`.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+extern crate alloc;
+
+pub mod evaluate;
+pub mod experiment;
+pub mod magneto;
+pub mod motioncal;
+pub mod robustness;
+pub mod sim;
+pub mod stopping;

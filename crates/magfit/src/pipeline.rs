@@ -1,0 +1,181 @@
+//! The calibration pipeline, top to bottom: fit (robustly unless told otherwise), judge
+//! the fit and the spread of the data, and, when asked, judge windows of the recording
+//! against the whole's calibration. The command line, the streaming calibrator and the
+//! Python binding all calibrate through [`calibrate`].
+//!
+//! 1. **Fit** — [`crate::fit::robust::fit_robust`] leaves out glitches, spikes and
+//!    disturbed stretches and fits the rest; with `robust: false`, [`crate::fit()`] of every
+//!    sample with the model chosen.
+//! 2. **Judge** — [`crate::judge`] of the samples fitted: the paper's indices and fuzzy
+//!    judge, the error predicted from the fit's information, the coverage, the verdict.
+//! 3. **Windows** — each window of `window` samples fitted on its own (the samples the
+//!    whole's fit kept) and judged with the whole's calibration for its angles, on every
+//!    core with the `parallel` feature; the results do not depend on the cores.
+
+use crate::fit::robust::{fit_robust, RobustOptions};
+use crate::fit::{fit, FitOptions, FitResult, Model};
+use crate::judge::{self, JudgeOptions, Judgement, Outliers};
+use crate::{Calibration, Error};
+use alloc::vec::Vec;
+use nalgebra::Vector3;
+
+/// What to compute.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// The model of the whole's fit (default [`Model::Ellipsoid`]; windows are always
+    /// judged with the ellipsoid).
+    pub model: Model,
+    /// Refine the closed-form fit geometrically (default `true`).
+    pub refine: bool,
+    /// The judgement's options; its `field` is the known field strength of every fit.
+    pub judge: JudgeOptions,
+    /// Leave out glitches, spikes and disturbed stretches (default `true`).
+    pub robust: bool,
+    /// Judge consecutive windows of this many samples as well (see [`window_ranges`]).
+    pub window: Option<usize>,
+    /// Return which samples the fit used ([`Calibrated::inliers`]); one byte a sample.
+    pub inlier_flags: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            model: Model::Ellipsoid,
+            refine: true,
+            judge: JudgeOptions::default(),
+            robust: true,
+            window: None,
+            inlier_flags: false,
+        }
+    }
+}
+
+impl Options {
+    /// The options of the whole's fit.
+    pub fn fit_options(&self) -> FitOptions {
+        FitOptions { model: self.model, refine: self.refine, field: self.judge.field }
+    }
+}
+
+/// What [`calibrate`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibrated {
+    /// The judgement of the whole: its `fit` is the calibration (or why there is none),
+    /// its `outliers` what a robust fit left out.
+    pub judgement: Judgement,
+    /// The judgements of the windows, in order (empty unless asked for).
+    pub windows: Vec<Judgement>,
+    /// Per sample, whether the fit used it (only with [`Options::inlier_flags`]).
+    pub inliers: Option<Vec<bool>>,
+}
+
+impl Calibrated {
+    /// The whole's fit, or why none could be made.
+    pub fn fit(&self) -> Result<&FitResult, &Error> {
+        self.judgement.fit.as_ref()
+    }
+
+    /// The whole's calibration, when one could be fitted.
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.fit().ok().map(|f| &f.calibration)
+    }
+}
+
+/// Calibrate `samples` (in time order) and judge the result. The samples are taken so
+/// that the judgement can gather the inliers in place (on a million samples a copy is
+/// 24 MB).
+///
+/// ```
+/// use magfit::pipeline::{calibrate, Options};
+/// use magfit::judge::Verdict;
+/// use nalgebra::Vector3;
+///
+/// let offset = Vector3::new(3.0, -1.0, 2.0);
+/// let mut samples: Vec<_> = magfit::sphere_grid(600).iter().map(|u| u * 50.0 + offset).collect();
+/// samples[100] = Vector3::new(400.0, 0.0, 0.0); // a spike
+/// let out = calibrate(samples, &Options { window: Some(200), ..Options::default() });
+/// assert_eq!(out.judgement.verdict, Verdict::Accept);
+/// assert!((out.calibration().unwrap().offset - offset).norm() < 1e-6);
+/// assert_eq!(out.judgement.outliers.as_ref().unwrap().dropped, 1);
+/// assert_eq!(out.windows.len(), 3);
+/// ```
+pub fn calibrate(samples: Vec<Vector3<f64>>, options: &Options) -> Calibrated {
+    let n = samples.len();
+    let judge_options = &options.judge;
+    if !options.robust {
+        let fitted = fit(&samples, &options.fit_options());
+        let reference = fitted.as_ref().ok().map(|f| f.calibration);
+        let windows = windows_of(&samples, None, options.window, reference.as_ref(), judge_options);
+        let judgement = judge::assess(&samples, (0, n), fitted, None, judge_options, None);
+        let inliers = options.inlier_flags.then(|| alloc::vec![true; n]);
+        return Calibrated { judgement, windows, inliers };
+    }
+    match fit_robust(&samples, &options.fit_options(), &RobustOptions::default()) {
+        Err(e) => {
+            let windows = windows_of(&samples, None, options.window, None, judge_options);
+            let judgement = judge::assess(&samples, (0, n), Err(e), None, judge_options, None);
+            Calibrated { judgement, windows, inliers: None }
+        }
+        Ok(robust) => {
+            let windows = windows_of(
+                &samples,
+                Some(&robust.inliers),
+                options.window,
+                Some(&robust.fit.calibration),
+                judge_options,
+            );
+            let outliers = Outliers { samples: n, dropped: robust.dropped(), faults: robust.faults };
+            let mut inliers = robust.inliers;
+            let mut samples = samples;
+            let mut keep = inliers.iter();
+            samples.retain(|_| keep.next().copied().unwrap_or(true));
+            // The flags are not needed by the judgement: gone before its passes unless asked for.
+            if !options.inlier_flags {
+                inliers = Vec::new();
+            }
+            let mut judgement =
+                judge::assess(&samples, (0, n), Ok(robust.fit), None, judge_options, Some(&outliers));
+            judgement.outliers = Some(outliers);
+            Calibrated { judgement, windows, inliers: options.inlier_flags.then_some(inliers) }
+        }
+    }
+}
+
+/// The windows `[k·size, (k+1)·size)` of `len` samples; a shorter last window is dropped
+/// when it has fewer than half `size` samples.
+///
+/// ```
+/// assert_eq!(magfit::pipeline::window_ranges(500, 200), [(0, 200), (200, 400), (400, 500)]);
+/// assert_eq!(magfit::pipeline::window_ranges(450, 200), [(0, 200), (200, 400)]);
+/// ```
+pub fn window_ranges(len: usize, size: usize) -> Vec<(usize, usize)> {
+    let size = size.max(1);
+    (0..len)
+        .step_by(size)
+        .map(|start| (start, (start + size).min(len)))
+        .filter(|(s, e)| e - s >= size.div_ceil(2))
+        .collect()
+}
+
+/// Each window of `size` samples judged on its own: fitted (the samples `inliers` keeps,
+/// when given) and judged with `reference` for its angles and normalisation.
+fn windows_of(
+    samples: &[Vector3<f64>],
+    inliers: Option<&[bool]>,
+    size: Option<usize>,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+) -> Vec<Judgement> {
+    let Some(size) = size else { return Vec::new() };
+    let one = |&(start, end): &(usize, usize)| {
+        let window: alloc::borrow::Cow<'_, [Vector3<f64>]> = match inliers {
+            Some(keep) => alloc::borrow::Cow::Owned(
+                (start..end).filter(|&i| keep.get(i).copied().unwrap_or(true)).map(|i| samples[i]).collect(),
+            ),
+            None => alloc::borrow::Cow::Borrowed(&samples[start..end]),
+        };
+        let fitted = fit(&window, &FitOptions { field: options.field, ..FitOptions::default() });
+        judge::assess(&window, (start, end), fitted, reference, options, None)
+    };
+    crate::par::map_each(&window_ranges(samples.len(), size), one)
+}
