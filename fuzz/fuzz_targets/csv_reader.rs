@@ -3,13 +3,13 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(s) = magfit_cli::input::parse(data, "fuzz.csv".into(), None) {
+    if let Ok(s) = magfit_io::input::parse(data, "fuzz.csv".into(), None) {
         assert!(!s.points.is_empty());
         assert!(s.points.iter().all(|p| p.iter().all(|v| v.is_finite() && v.abs() <= 1e15)));
     }
-    let _ = magfit_cli::input::parse(
+    let _ = magfit_io::input::parse(
         data,
         "fuzz.csv".into(),
-        Some(&magfit_cli::input::parse_columns("2,3,4").unwrap()),
+        Some(&magfit_io::input::parse_columns("2,3,4").unwrap()),
     );
 });

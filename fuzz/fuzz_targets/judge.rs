@@ -1,8 +1,6 @@
-//! The judgement, whole and by windows, on arbitrary finite samples.
+//! The pipeline, whole and by windows, robust and not, on arbitrary finite samples.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use magfit::fit::robust::{fit_robust, RobustOptions};
-use magfit::judge::{judge, judge_robust, judge_windows, JudgeOptions};
 use magfit::nalgebra::Vector3;
 
 fuzz_target!(|data: &[u8]| {
@@ -14,10 +12,8 @@ fuzz_target!(|data: &[u8]| {
     if points.is_empty() {
         return;
     }
-    let options = JudgeOptions::default();
-    let j = judge(&points, &options);
-    assert!((0.0..=1.0).contains(&j.coverage));
-    let robust = fit_robust(&points, &Default::default(), &RobustOptions::default());
-    let _ = judge_robust(&points, robust, &options);
-    let _ = judge_windows(&points, 16, None, &options);
+    let windows = magfit::Options { robust: false, window: Some(16), ..magfit::Options::default() };
+    let j = magfit::calibrate(points.clone(), &windows);
+    assert!((0.0..=1.0).contains(&j.judgement.coverage));
+    let _ = magfit::calibrate(points, &magfit::Options::default());
 });

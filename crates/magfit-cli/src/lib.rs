@@ -7,8 +7,8 @@
 pub mod args;
 pub mod commands;
 pub mod error;
-pub mod input;
-pub mod output;
+// The files' crate's modules, under the names the commands use.
+use magfit_io::{input, output};
 pub mod plot;
 pub mod report;
 pub mod terminal;

@@ -500,31 +500,19 @@ fn large_files_parse_in_blocks_with_exact_line_numbers() {
 }
 
 #[test]
-fn parallel_windows_match_the_sequential_library() {
+fn windows_judged_on_every_core_equal_those_judged_on_one() {
     let file = real("hamagure_set1/data-set_1.csv");
     let out = magfit(&["judge", &file, "--window", "200", "--format", "json"]);
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    let samples = magfit_cli::input::read(&file, None).unwrap().points;
-    let robust = magfit::fit::robust::fit_robust(&samples, &Default::default(), &Default::default()).unwrap();
-    let seq: Vec<_> = magfit::judge::window_ranges(samples.len(), 200)
-        .into_iter()
-        .map(|(a, b)| {
-            let reference = Some(&robust.fit.calibration);
-            magfit::judge::judge_window_of_inliers(
-                &samples,
-                &robust.inliers,
-                a,
-                b,
-                reference,
-                &Default::default(),
-            )
-        })
-        .collect();
+    let samples = magfit_io::input::read(&file, None).unwrap().points;
+    let options = magfit::Options { window: Some(200), ..magfit::Options::default() };
+    let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let alone = one_core.install(|| magfit::calibrate(samples, &options));
     let windows = v["windows"].as_array().unwrap();
-    assert_eq!(windows.len(), seq.len());
     assert_eq!(windows.len(), 15);
-    for (w, j) in windows.iter().zip(&seq) {
-        let expected = serde_json::to_value(magfit_cli::output::JudgementJson::new(j)).unwrap();
+    assert_eq!(windows.len(), alone.windows.len());
+    for (w, j) in windows.iter().zip(&alone.windows) {
+        let expected = serde_json::to_value(magfit_io::output::JudgementJson::new(j)).unwrap();
         assert_eq!(w, &expected);
     }
 }

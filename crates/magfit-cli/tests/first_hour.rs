@@ -375,7 +375,7 @@ fn ardupilot_px4_and_ros_parameters_calibrate_as_magfit_does() {
     ]));
     let data = data.to_str().unwrap();
     let cal: magfit::Calibration = serde_json::from_value(fit_json(data, &[])).unwrap();
-    let samples = magfit_cli::input::read(data, None).unwrap().points;
+    let samples = magfit_io::input::read(data, None).unwrap().points;
     let params = |format: &str| -> std::collections::HashMap<String, f64> {
         stdout(&magfit(&["fit", data, "--format", format, "--units", "uT"]))
             .lines()

@@ -13,7 +13,7 @@ fn real_sets() -> Vec<(String, Vec<magfit::nalgebra::Vector3<f64>>)> {
         for file in std::fs::read_dir(entry.path()).expect("a recording's directory") {
             let path = file.expect("an entry").path();
             if path.extension().is_some_and(|e| e == "csv") {
-                let samples = magfit_cli::input::read(path.to_str().expect("a UTF-8 path"), None)
+                let samples = magfit_io::input::read(path.to_str().expect("a UTF-8 path"), None)
                     .expect("a bundled recording reads");
                 sets.push((entry.file_name().to_string_lossy().into_owned(), samples.points));
             }
@@ -33,8 +33,10 @@ fn empty(o: &[bool; 648]) -> usize {
 #[test]
 fn occupancy_is_exact_on_real_and_large_simulated_sets() {
     let mut worst_subset = 0;
-    for (name, samples) in real_sets() {
-        let Ok(fit) = magfit::fit(&samples, &Default::default()) else { continue };
+    let sets = real_sets();
+    assert!(sets.len() >= 7, "{} sets", sets.len());
+    for (name, samples) in sets {
+        let fit = magfit::fit(&samples, &Default::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
         let c = fit.calibration.offset;
         let all = occupancy_of_each(&samples, &c);
         assert_eq!(occupancy(&samples, &c), all, "{name}");
@@ -98,9 +100,13 @@ fn a_large_fit_does_not_depend_on_the_number_of_cores() {
 fn coverage_from_the_judgements_pass_is_exact() {
     let mut sets = real_sets();
     sets.push(("cap:90, 200 000".into(), Simulation::new(Coverage::Cap(90.0), 200_000, 4).run().samples));
+    let count = sets.len();
+    assert!(count >= 8, "{count} sets");
     for (name, samples) in sets {
-        let j = magfit::judge::judge(&samples, &Default::default());
-        let Ok(fit) = &j.fit else { continue };
+        let j =
+            magfit::judge::judge(&samples, magfit::fit(&samples, &Default::default()), &Default::default());
+        // Every bundled set and the simulated one can be fitted: none is skipped unchecked.
+        let fit = j.fit.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
         let directions: Vec<_> = samples.iter().map(|h| fit.calibration.apply(h)).collect();
         let (coverage, missing) = magfit::judge::coverage::coverage(&directions);
         assert_eq!(j.coverage, coverage, "{name}");

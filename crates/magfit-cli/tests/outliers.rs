@@ -59,7 +59,7 @@ fn faults_put_into_a_clean_real_recording_are_named() {
     let file = real("hamagure_set1/data-set_1.csv");
     let clean_json = fit_json(&file, &[]);
     let clean = calibration(&clean_json);
-    let samples = magfit_cli::input::read(&file, None).unwrap().points;
+    let samples = magfit_io::input::read(&file, None).unwrap().points;
     let field = clean.field;
     let mut rng = magfit_lab::sim::Random::new(9);
     let mut zeros = samples.clone();
@@ -117,7 +117,7 @@ fn broad_30_disturbed_samples_are_found_and_left_out() {
     let v = fit_json(&file, &[]);
     assert_eq!(v["columns"], serde_json::json!(["mx_uT", "my_uT", "mz_uT"]));
     assert_eq!(v["verdict"], "accept");
-    let samples = magfit_cli::input::read(&file, None).unwrap().points;
+    let samples = magfit_io::input::read(&file, None).unwrap().points;
     // As the data set's provenance counts them: |m − c| more than 10 % from 43.9 µT.
     let centre = Vector3::new(0.1192, -0.0991, 0.2388);
     let disturbed: Vec<usize> =

@@ -1,21 +1,21 @@
 //! magfit for Python: numpy in, numpy out, the numbers of the `magfit` command line.
 //!
-//! A thin layer: samples become a slice of the core's vectors (without a copy when they
-//! are a C-contiguous float64 array), the work runs with the interpreter released, and
-//! the results are the command line's own JSON documents (`magfit_cli::output`), so that
-//! Python and the CLI cannot drift apart. Arrays in those documents come back as numpy
-//! arrays.
+//! A thin layer over the core's pipeline (`magfit::calibrate`): samples become a slice of
+//! the core's vectors (without a copy when they are a C-contiguous float64 array), the
+//! work runs with the interpreter released, and the results are the documents of
+//! `magfit-io` that the command line prints, held as typed values, so that Python and the
+//! CLI cannot drift apart. Arrays of numbers come back as numpy arrays.
 
-use magfit::fit::Model;
 use magfit::judge::JudgeOptions;
 use magfit::nalgebra::{Matrix3, Vector3};
-use magfit::FitOptions;
-use magfit_cli::output::{FitReport, JudgementJson};
+use magfit::Model;
+use magfit_io::output::{FitReport, JudgementJson};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 create_exception!(
@@ -92,15 +92,9 @@ impl<'py> Samples<'py> {
 }
 
 fn model(name: &str) -> PyResult<Model> {
-    match name {
-        "sphere" => Ok(Model::Sphere),
-        "axis" => Ok(Model::Axis),
-        "ellipsoid" => Ok(Model::Ellipsoid),
-        "auto" => Ok(Model::Auto),
-        other => {
-            Err(MagfitError::new_err(format!("model must be sphere, axis, ellipsoid or auto, got {other:?}")))
-        }
-    }
+    name.parse().map_err(|_| {
+        MagfitError::new_err(format!("model must be sphere, axis, ellipsoid or auto, got {name:?}"))
+    })
 }
 
 fn judge_options(field: Option<f64>, max_error: f64) -> PyResult<JudgeOptions> {
@@ -177,16 +171,66 @@ fn to_plain<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (v.to_string(),))
 }
 
+/// What a calibration document says of its fit (every part optional: a document may
+/// hold only `offset`, `matrix` and `field`).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+struct Summary {
+    residual_rms: Option<f64>,
+    model: Option<String>,
+    refined: Option<bool>,
+    #[serde(default)]
+    warnings: Vec<String>,
+    samples: Option<u64>,
+    verdict: Option<String>,
+    predicted_error: Option<f64>,
+}
+
+/// The document behind a calibration: the one `magfit fit -o` writes, of a fit made
+/// here, or a document read back as it was.
+#[derive(Debug)]
+enum Document {
+    Fitted(Box<FitReport>),
+    Read(Value),
+}
+
 /// A calibration: `calibrated = matrix · (raw − offset)`, and what was found fitting it.
 ///
 /// Made by `magfit.fit`, or read with `Calibration.from_json` from what `magfit fit -o`
 /// writes. Pickles (through its JSON) and compares equal to its own round trip.
-#[pyclass(module = "magfit", frozen, eq)]
-#[derive(PartialEq)]
+#[pyclass(module = "magfit", frozen)]
 struct Calibration {
     calibration: magfit::Calibration,
-    /// The document `magfit fit -o` writes.
-    doc: Value,
+    summary: Summary,
+    document: Document,
+}
+
+impl Calibration {
+    fn fitted(report: FitReport) -> Self {
+        let r = &report;
+        let summary = Summary {
+            residual_rms: Some(r.residual_rms),
+            model: Some(r.model.to_string()),
+            refined: Some(r.refined),
+            warnings: r.warnings.clone(),
+            samples: Some(r.samples as u64),
+            verdict: Some(r.verdict.name().to_string()),
+            predicted_error: r.predicted_error,
+        };
+        let calibration = magfit::Calibration {
+            offset: Vector3::from(r.offset),
+            matrix: Matrix3::from_fn(|i, k| r.matrix[i][k]),
+            field: r.field,
+        };
+        Calibration { calibration, summary, document: Document::Fitted(Box::new(report)) }
+    }
+
+    /// The document as JSON values (for equality and dicts).
+    fn value(&self) -> Value {
+        match &self.document {
+            Document::Fitted(r) => serde_json::to_value(r).expect("plain data serialises"),
+            Document::Read(v) => v.clone(),
+        }
+    }
 }
 
 #[pymethods]
@@ -215,45 +259,43 @@ impl Calibration {
     /// document without it).
     #[getter]
     fn residual_rms(&self) -> Option<f64> {
-        self.doc["residual_rms"].as_f64()
+        self.summary.residual_rms
     }
 
     /// The model fitted: sphere, axis or ellipsoid.
     #[getter]
     fn model(&self) -> Option<String> {
-        self.doc["model"].as_str().map(String::from)
+        self.summary.model.clone()
     }
 
     /// Whether the geometric refinement's result was kept.
     #[getter]
     fn refined(&self) -> Option<bool> {
-        self.doc["refined"].as_bool()
+        self.summary.refined
     }
 
     /// What the user should know about this fit.
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        self.doc["warnings"]
-            .as_array()
-            .map_or_else(Vec::new, |w| w.iter().filter_map(|s| s.as_str().map(String::from)).collect())
+        self.summary.warnings.clone()
     }
 
     /// Samples fitted.
     #[getter]
     fn samples(&self) -> Option<u64> {
-        self.doc["samples"].as_u64()
+        self.summary.samples
     }
 
     /// "accept" or "reject": the judgement of the samples fitted.
     #[getter]
     fn verdict(&self) -> Option<String> {
-        self.doc["verdict"].as_str().map(String::from)
+        self.summary.verdict.clone()
     }
 
     /// The full-sphere vector error ε predicted for this calibration.
     #[getter]
     fn predicted_error(&self) -> Option<f64> {
-        self.doc["predicted_error"].as_f64()
+        self.summary.predicted_error
     }
 
     /// Calibrate samples: an (N, 3) array in, an (N, 3) array out.
@@ -271,12 +313,15 @@ impl Calibration {
 
     /// The document `magfit fit -o` writes, which `magfit apply` and `from_json` read.
     fn to_json(&self) -> String {
-        serde_json::to_string_pretty(&self.doc).expect("plain data serialises") + "\n"
+        match &self.document {
+            Document::Fitted(r) => r.json(),
+            Document::Read(v) => serde_json::to_string_pretty(v).expect("plain data serialises") + "\n",
+        }
     }
 
     /// Everything `to_json` holds, as a dict.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_plain(py, &self.doc)
+        to_plain(py, &self.value())
     }
 
     /// Read a calibration document (`magfit fit -o`, or `to_json`).
@@ -285,7 +330,13 @@ impl Calibration {
         let calibration: magfit::Calibration = serde_json::from_str(text)
             .map_err(|e| CalibrationError::new_err(format!("not a calibration: {e}")))?;
         let doc: Value = serde_json::from_str(text).map_err(|e| CalibrationError::new_err(e.to_string()))?;
-        Ok(Calibration { calibration, doc })
+        let summary: Summary = serde_json::from_value(doc.clone())
+            .map_err(|e| CalibrationError::new_err(format!("not a calibration document: {e}")))?;
+        Ok(Calibration { calibration, summary, document: Document::Read(doc) })
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.calibration == other.calibration && self.value() == other.value()
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
@@ -301,9 +352,14 @@ impl Calibration {
             c.offset.y,
             c.offset.z,
             c.field,
-            self.doc["verdict"].as_str().unwrap_or("unknown")
+            self.summary.verdict.as_deref().unwrap_or("unknown")
         )
     }
+}
+
+/// A serialisable part of a document as Python (numpy arrays for arrays of numbers).
+fn part<'py, T: Serialize>(py: Python<'py>, value: &T) -> PyResult<Bound<'py, PyAny>> {
+    to_python(py, &serde_json::to_value(value).expect("plain data serialises"))
 }
 
 /// The judgement of samples: every field of `magfit judge --format json` as an attribute
@@ -312,31 +368,115 @@ impl Calibration {
 #[pyclass(module = "magfit", frozen, eq)]
 #[derive(PartialEq)]
 struct Judgement {
-    doc: Value,
-    windows: Vec<Value>,
+    overall: JudgementJson,
+    windows: Vec<JudgementJson>,
+}
+
+/// `magfit judge --format json`'s document.
+#[derive(Serialize, Deserialize)]
+struct JudgeDocument {
+    overall: JudgementJson,
+    #[serde(default)]
+    windows: Vec<JudgementJson>,
 }
 
 #[pymethods]
 impl Judgement {
-    fn __getattr__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-        match self.doc.get(name) {
-            Some(v) => to_python(py, v),
-            None => Err(pyo3::exceptions::PyAttributeError::new_err(format!(
-                "Judgement has no attribute {name:?}"
-            ))),
-        }
+    /// First sample judged, 0-based.
+    #[getter]
+    fn start(&self) -> usize {
+        self.overall.start
+    }
+    /// One past the last sample judged.
+    #[getter]
+    fn end(&self) -> usize {
+        self.overall.end
+    }
+    /// Samples judged.
+    #[getter]
+    fn samples(&self) -> usize {
+        self.overall.samples
+    }
+    /// The paper's X: empty bins of the azimuth–elevation grid.
+    #[getter]
+    fn x_empty_bins(&self) -> usize {
+        self.overall.x_empty_bins
+    }
+    /// X normalised.
+    #[getter]
+    fn x_norm(&self) -> f64 {
+        self.overall.x_norm
+    }
+    /// The paper's Y: the span of the samples.
+    #[getter]
+    fn y_span(&self) -> f64 {
+        self.overall.y_span
+    }
+    /// Y normalised.
+    #[getter]
+    fn y_norm(&self) -> f64 {
+        self.overall.y_norm
+    }
+    /// The paper's Z: the volume of the samples' convex hull.
+    #[getter]
+    fn z_hull_volume(&self) -> f64 {
+        self.overall.z_hull_volume
+    }
+    /// Z normalised.
+    #[getter]
+    fn z_norm(&self) -> f64 {
+        self.overall.z_norm
+    }
+    /// The paper's fuzzy system's prediction of ε.
+    #[getter]
+    fn fuzzy_error(&self) -> f64 {
+        self.overall.fuzzy_error
+    }
+    /// ε predicted from the fit's information (None: undetermined).
+    #[getter]
+    fn predicted_error(&self) -> Option<f64> {
+        self.overall.predicted_error
+    }
+    /// The prediction's three parts, a dict (None with `predicted_error`).
+    #[getter]
+    fn prediction<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        part(py, &self.overall.prediction)
+    }
+    /// Share of the sphere's equal-area cells holding a calibrated direction.
+    #[getter]
+    fn coverage(&self) -> f64 {
+        self.overall.coverage
+    }
+    /// The largest empty regions: dicts of `direction` (an array), `fraction`, `advice`.
+    #[getter]
+    fn missing_directions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        part(py, &self.overall.missing_directions)
+    }
+    /// "accept" or "reject".
+    #[getter]
+    fn verdict(&self) -> &'static str {
+        self.overall.verdict.name()
+    }
+    /// Why, for a person.
+    #[getter]
+    fn reasons(&self) -> Vec<String> {
+        self.overall.reasons.clone()
+    }
+    /// What a robust fit left out, a dict (None for a window, or with `robust=False`).
+    #[getter]
+    fn outliers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        part(py, &self.overall.outliers)
     }
 
     /// The judgements of the windows (`window=N`), each with the fields of this one.
     #[getter]
     fn windows(&self) -> Vec<Judgement> {
-        self.windows.iter().map(|w| Judgement { doc: w.clone(), windows: Vec::new() }).collect()
+        self.windows.iter().map(|w| Judgement { overall: w.clone(), windows: Vec::new() }).collect()
     }
 
-    /// The document, as `magfit judge --format json` prints it: `{"overall": …, "windows": […]}`
-    /// for a whole judgement.
+    /// The document, as `magfit judge --format json` prints it: `{"overall": …, "windows": […]}`.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_plain(py, &self.document())
+        to_plain(py, &serde_json::to_value(self.document()).expect("plain data serialises"))
     }
 
     fn to_json(&self) -> String {
@@ -345,11 +485,9 @@ impl Judgement {
 
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
-        let v: Value =
+        let d: JudgeDocument =
             serde_json::from_str(text).map_err(|e| MagfitError::new_err(format!("not a judgement: {e}")))?;
-        let windows = v["windows"].as_array().cloned().unwrap_or_default();
-        let doc = v.get("overall").cloned().unwrap_or(v);
-        Ok(Judgement { doc, windows })
+        Ok(Judgement { overall: d.overall, windows: d.windows })
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
@@ -358,19 +496,20 @@ impl Judgement {
     }
 
     fn __repr__(&self) -> String {
+        let o = &self.overall;
+        let predicted = o.predicted_error.map_or("None".to_string(), |p| p.to_string());
         format!(
-            "Judgement(verdict={}, predicted_error={}, coverage={}, samples={})",
-            self.doc["verdict"].as_str().unwrap_or("?"),
-            self.doc["predicted_error"],
-            self.doc["coverage"],
-            self.doc["samples"]
+            "Judgement(verdict={}, predicted_error={predicted}, coverage={}, samples={})",
+            o.verdict.name(),
+            o.coverage,
+            o.samples
         )
     }
 }
 
 impl Judgement {
-    fn document(&self) -> Value {
-        serde_json::json!({"overall": self.doc, "windows": self.windows})
+    fn document(&self) -> JudgeDocument {
+        JudgeDocument { overall: self.overall.clone(), windows: self.windows.clone() }
     }
 }
 
@@ -398,18 +537,20 @@ fn fit(
     robust: bool,
     max_error: f64,
 ) -> PyResult<Calibration> {
-    let options = FitOptions { model: self::model(model)?, refine, field };
-    let judge_options = judge_options(field, max_error)?;
+    let options = magfit::Options {
+        model: self::model(model)?,
+        refine,
+        judge: judge_options(field, max_error)?,
+        robust,
+        ..magfit::Options::default()
+    };
     let s = Samples::new(samples)?;
-    let points = s.vectors();
-    let (f, j) = py
-        .detach(|| {
-            magfit_cli::commands::fit::fit_samples(points.into_owned(), &options, &judge_options, !robust)
-        })
-        .map_err(error)?;
-    let report = FitReport::new("<python>", &["x", "y", "z"].map(String::from), "an (N, 3) array", &f, &j);
-    let doc = serde_json::to_value(&report).expect("plain data serialises");
-    Ok(Calibration { calibration: f.calibration, doc })
+    let points = s.vectors().into_owned();
+    let calibrated = py.detach(|| magfit::calibrate(points, &options));
+    let f = calibrated.fit().map_err(|e| error(e.clone()))?;
+    let columns = ["x", "y", "z"].map(String::from);
+    let report = FitReport::new("<python>", &columns, "an (N, 3) array", f, &calibrated.judgement);
+    Ok(Calibration::fitted(report))
 }
 
 /// Judge whether samples are good enough to calibrate from, and where to rotate next.
@@ -433,20 +574,25 @@ fn judge(
     max_error: f64,
     robust: bool,
 ) -> PyResult<Judgement> {
-    let options = judge_options(field, max_error)?;
     if window == Some(0) {
         return Err(MagfitError::new_err("window must be at least 1"));
     }
+    let options = magfit::Options {
+        judge: judge_options(field, max_error)?,
+        robust,
+        window,
+        ..magfit::Options::default()
+    };
     let s = Samples::new(samples)?;
-    let points = s.vectors();
+    let points = s.vectors().into_owned();
     if let Some(i) = points.iter().position(|h| !(h.x.is_finite() && h.y.is_finite() && h.z.is_finite())) {
         return Err(error(magfit::Error::NonFinite { index: i }));
     }
-    let (overall, windows) =
-        py.detach(|| magfit_cli::commands::judge::judge_samples(&points, window, &options, !robust));
-    let json =
-        |j: &magfit::judge::Judgement| serde_json::to_value(JudgementJson::new(j)).expect("plain data");
-    Ok(Judgement { doc: json(&overall), windows: windows.iter().map(json).collect() })
+    let calibrated = py.detach(|| magfit::calibrate(points, &options));
+    Ok(Judgement {
+        overall: JudgementJson::new(&calibrated.judgement),
+        windows: calibrated.windows.iter().map(JudgementJson::new).collect(),
+    })
 }
 
 /// Simulate a rotating, distorted sensor: returns ``(samples, truth)``, samples an (N, 3)
@@ -518,7 +664,9 @@ fn simulate<'py>(
         "matrix": (0..3).map(|r| (0..3).map(|c| exact.matrix[(r, c)]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
         "field": exact.field,
     });
-    truth.set_item("calibration", Calibration { calibration: exact, doc })?;
+    let calibration =
+        Calibration { calibration: exact, summary: Summary::default(), document: Document::Read(doc) };
+    truth.set_item("calibration", calibration)?;
     Ok((array, truth))
 }
 

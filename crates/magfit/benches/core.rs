@@ -5,7 +5,7 @@
 //! Run with `cargo bench -p magfit` (or `cargo bench` for everything).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use magfit::judge::{coverage, fisher, hull, indices, judge, judge_windows, rules, JudgeOptions};
+use magfit::judge::{coverage, fisher, hull, indices, judge, rules, JudgeOptions};
 use magfit::nalgebra::{Matrix3, Vector3};
 use magfit::{fit, FitOptions, Model};
 use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
@@ -96,14 +96,15 @@ fn judgement(c: &mut Criterion) {
     let directions: Vec<_> = data.iter().map(|h| cal.apply(h)).collect();
     group.bench_function("coverage", |b| b.iter(|| coverage::coverage(black_box(&directions))));
     group.bench_function("fit_refine_and_judge", |b| {
-        b.iter(|| judge(black_box(&data), &JudgeOptions::default()))
+        b.iter(|| judge(black_box(&data), fit(&data, &FitOptions::default()), &JudgeOptions::default()))
     });
     group.finish();
 
     let long = samples(3000, Coverage::Walk);
-    let reference = fit(&long, &FitOptions::default()).unwrap().calibration;
-    c.bench_function("judge_windows/200_of_3000", |b| {
-        b.iter(|| judge_windows(black_box(&long), 200, Some(&reference), &JudgeOptions::default()))
+    // As `magfit judge --window 200 --keep-outliers` computes it: the whole, then each window.
+    let options = magfit::Options { robust: false, window: Some(200), ..magfit::Options::default() };
+    c.bench_function("calibrate/windows_200_of_3000", |b| {
+        b.iter(|| magfit::calibrate(black_box(long.clone()), &options))
     });
 }
 
@@ -130,7 +131,7 @@ fn streaming(c: &mut Criterion) {
         b.iter(|| black_box(stream.refit().is_some()))
     });
     group.bench_function(BenchmarkId::new("batch_judge", kept.len()), |b| {
-        b.iter(|| judge(black_box(&kept), &JudgeOptions::default()))
+        b.iter(|| judge(black_box(&kept), fit(&kept, &FitOptions::default()), &JudgeOptions::default()))
     });
     group.finish();
 }

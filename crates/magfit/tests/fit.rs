@@ -220,7 +220,7 @@ proptest! {
                 }
             }
         }
-        let j = magfit::judge::judge(&samples, &Default::default());
+        let j = magfit::judge::judge(&samples, magfit::fit(&samples, &Default::default()), &Default::default());
         prop_assert!(j.fuzzy_error.is_finite());
     }
 }

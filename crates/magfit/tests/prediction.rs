@@ -1,9 +1,9 @@
 //! The error prediction on residuals that are not white noise, the realistic simulator it
 //! is measured with, and the windows carved from a recording.
 
-use magfit::judge::evaluate::{real_windows, simulated_windows, simulated_windows_with, Residuals};
 use magfit::judge::fisher::{predict, predict_grouped};
 use magfit::{fit, vector_error, FitOptions};
+use magfit_lab::evaluate::{real_windows, simulated_windows, simulated_windows_with, Residuals};
 use magfit_lab::sim::{random_distortion, Coverage, Random, Realism, Simulation};
 
 /// RMS over seeds of (independent part, prediction) / actual ε, on walks of 1500 samples
@@ -149,7 +149,7 @@ fn too_few_samples_are_never_accepted_however_small_the_prediction() {
         s.field = 500.0;
         s.noise = 3.0;
         let out = s.run();
-        let j = judge(&out.samples, &JudgeOptions::default());
+        let j = judge(&out.samples, fit(&out.samples, &FitOptions::default()), &JudgeOptions::default());
         assert_eq!(j.verdict, Verdict::Reject, "seed {seed}");
         assert!(j.reasons.iter().any(|r| r.contains("only 20 samples")), "{:?}", j.reasons);
         let f = j.fit.as_ref().unwrap();
@@ -163,5 +163,7 @@ fn too_few_samples_are_never_accepted_however_small_the_prediction() {
     s.parts = random_distortion(&mut Random::new(73), 500.0);
     s.field = 500.0;
     s.noise = 1.0;
-    assert_eq!(judge(&s.run().samples, &JudgeOptions::default()).verdict, Verdict::Accept);
+    let samples = s.run().samples;
+    let j = judge(&samples, fit(&samples, &FitOptions::default()), &JudgeOptions::default());
+    assert_eq!(j.verdict, Verdict::Accept);
 }

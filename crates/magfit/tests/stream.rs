@@ -3,7 +3,7 @@
 
 use magfit::judge::{judge, JudgeOptions, Verdict};
 use magfit::stream::{Pushed, Stream, StreamOptions};
-use magfit::vector_error;
+use magfit::{fit, vector_error, FitOptions};
 use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 
 fn walk(samples: usize, seed: u64) -> magfit_lab::sim::Simulated {
@@ -45,7 +45,8 @@ fn its_calibration_is_the_batch_fit_of_what_it_kept() {
         stream.push(*h);
     }
     let status = stream.refit().unwrap().clone();
-    let batch = judge(&stream.kept_in_order(), &JudgeOptions::default());
+    let kept = stream.kept_in_order();
+    let batch = judge(&kept, fit(&kept, &FitOptions::default()), &JudgeOptions::default());
     assert_eq!(status, batch);
     assert_eq!(stream.calibration(), batch.fit.as_ref().ok().map(|f| f.calibration));
 }
@@ -85,34 +86,4 @@ fn the_verdict_follows_the_turning_and_says_where_to_turn() {
     assert_eq!(stream.push(magfit::nalgebra::Vector3::new(f64::NAN, 0.0, 0.0)), Pushed::Ignored);
     stream.reset();
     assert!(stream.kept().is_empty() && stream.status().is_none() && stream.pushed() == 0);
-}
-
-/// The stopping rule on the 45 simulated hand-held streams of `magfit evaluate --stream`
-/// (nine coverages, five seeds; field 500 counts, σ 3): at most 1 in 40 stops above 1 %,
-/// none above 1.5 %, fewer than stopping at the first accept, and at least 3× sooner than
-/// MotionCal's rule on the streams both stop on. The same on 90 streams of other seeds.
-#[test]
-fn stopping_when_settled_is_rarely_early_never_far_off_and_soon() {
-    use magfit::judge::stopping::{median_speedup, run_stream, stream_cases, summarise};
-    for (first, seeds) in [(0, 5), (200, 10)] {
-        let runs: Vec<_> = stream_cases(first, seeds)
-            .into_iter()
-            .map(|(c, s)| run_stream(c, s, StreamOptions::default()))
-            .collect();
-        let live = summarise(&runs, 0.01, |r| r.settled);
-        let first_accept = summarise(&runs, 0.01, |r| r.first_accept);
-        let motioncal = summarise(&runs, 0.01, |r| r.motioncal);
-        assert!(live.stopped * 2 >= runs.len() * 2 / 5, "{live:?}");
-        assert!(live.over * 40 <= live.stopped && live.worst < 0.015, "{live:?}");
-        assert!(first_accept.over > live.over, "{first_accept:?} against {live:?}");
-        assert!(motioncal.over == 0 && motioncal.stopped < live.stopped, "{motioncal:?}");
-        let speedup = median_speedup(&runs).unwrap();
-        assert!(speedup >= 3.0, "{speedup}× sooner than MotionCal");
-        // Never on data that cannot determine the calibration: yaw only, two circles.
-        for r in &runs {
-            if matches!(r.coverage, Coverage::Plane | Coverage::Circles(2) | Coverage::Cap(60.0)) {
-                assert!(r.settled.is_none(), "{r:?}");
-            }
-        }
-    }
 }

@@ -20,11 +20,12 @@ use std::path::Path;
 /// Read the input the flags name, saying on standard error what was skipped.
 pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
     let samples =
-        input::read_with(&args.file, columns(args)?.as_ref(), args.skip_bad_lines).map_err(|e| {
-            match e.line() {
-                Some(_) if !args.skip_bad_lines => e.with_hint("--skip-bad-lines reads past such lines"),
-                _ => e,
-            }
+        input::read_showing(&args.file, columns(args)?.as_ref(), args.skip_bad_lines, &|file, size| {
+            Box::new(crate::terminal::byte_progress(size, "reading").wrap_read(file))
+        })
+        .map_err(|e| match e.line() {
+            Some(_) if !args.skip_bad_lines => e.with_hint("--skip-bad-lines reads past such lines"),
+            _ => e,
         })?;
     if let Some(note) = samples.skipped_note() {
         eprintln!("magfit: warning: {note}");

@@ -23,6 +23,16 @@ pub enum Verdict {
     Reject,
 }
 
+impl Verdict {
+    /// `accept` or `reject`, as in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Accept => "accept",
+            Verdict::Reject => "reject",
+        }
+    }
+}
+
 /// What the verdict is made from.
 pub(crate) struct Evidence<'a> {
     pub fit: &'a Result<FitResult, Error>,

@@ -1,11 +1,11 @@
 //! Times the robust fit's parts on one file, for profiling: `cargo run --release -p
-//! magfit-cli --example robust_phases -- FILE`.
+//! magfit-lab --example robust_phases -- FILE`.
 use std::time::Instant;
 
 fn main() {
     let file = std::env::args().nth(1).expect("a file");
     let t = Instant::now();
-    let samples = magfit_cli::input::read(&file, None).expect("readable").points;
+    let samples = magfit_io::input::read(&file, None).expect("readable").points;
     eprintln!("read      {:.3} s", t.elapsed().as_secs_f64());
     let t = Instant::now();
     let (found, _) = magfit::faults::glitches(&samples);
@@ -18,9 +18,13 @@ fn main() {
         magfit::fit::robust::fit_robust(&samples, &Default::default(), &Default::default()).expect("fits");
     eprintln!("robust    {:.3} s ({} dropped)", t.elapsed().as_secs_f64(), robust.dropped());
     let t = Instant::now();
-    let j = magfit::judge::judge_fit(&samples, Ok(plain), &Default::default());
+    let j = magfit::judge::judge(&samples, Ok(plain), &Default::default());
     eprintln!("judge     {:.3} s {:?}", t.elapsed().as_secs_f64(), j.verdict);
     let t = Instant::now();
-    let j = magfit::judge::judge_robust(&samples, Ok(robust), &Default::default());
-    eprintln!("judge_r   {:.3} s {:?}", t.elapsed().as_secs_f64(), j.verdict);
+    let j = magfit::calibrate(samples, &Default::default()).judgement;
+    eprintln!(
+        "calibrate {:.3} s {:?} (the robust fit again, and its judgement)",
+        t.elapsed().as_secs_f64(),
+        j.verdict
+    );
 }

@@ -5,7 +5,7 @@
 //! comments; CRLF; a UTF-8 byte-order mark; `-` for standard input. Lines are parsed as
 //! they are read, so no copy of the text is held.
 
-use crate::error::CliError;
+use crate::Error as CliError;
 use magfit::nalgebra::Vector3;
 use rayon::prelude::*;
 use std::fs::File;
@@ -144,6 +144,19 @@ pub fn read_with(
     columns: Option<&[Column; 3]>,
     skip_bad_lines: bool,
 ) -> Result<Samples, CliError> {
+    read_showing(path, columns, skip_bad_lines, &|file, _| Box::new(file))
+}
+
+/// A reader of a file of `size` bytes that may show its progress.
+pub type Progress<'a> = &'a dyn Fn(File, u64) -> Box<dyn Read>;
+
+/// [`read_with`], a large file read through `progress` (a progress bar on a terminal).
+pub fn read_showing(
+    path: &str,
+    columns: Option<&[Column; 3]>,
+    skip_bad_lines: bool,
+    progress: Progress<'_>,
+) -> Result<Samples, CliError> {
     let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
     let reader: Box<dyn Read> = if path == "-" {
         Box::new(std::io::stdin().lock())
@@ -152,8 +165,7 @@ pub fn read_with(
         let size = file.metadata().map(|m| m.len()).unwrap_or(0);
         // A progress bar only where reading takes a noticeable time (about 1 s per 100 MB).
         if size >= LARGE_FILE {
-            let bar = crate::terminal::byte_progress(size, "reading");
-            Box::new(bar.wrap_read(file))
+            progress(file, size)
         } else {
             Box::new(file)
         }

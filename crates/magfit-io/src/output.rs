@@ -2,10 +2,10 @@
 //!
 //! JSON field names are snake_case and stable; README.md documents each one.
 
-use crate::terminal::{stdout_paint, Colour};
+use crate::colour::{stdout_paint, Colour};
 use magfit::judge::{Judgement, Verdict};
 use magfit::FitResult;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 
 /// The JSON document of `magfit fit` (also what `-o` writes and `apply` reads).
@@ -57,7 +57,7 @@ pub struct FitReport {
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
-#[derive(Serialize, Debug, Clone)]
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct OutliersJson {
     /// Samples left out.
     pub count: usize,
@@ -67,10 +67,10 @@ pub struct OutliersJson {
     pub kinds: Vec<FaultJson>,
 }
 
-#[derive(Serialize, Debug, Clone)]
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct FaultJson {
     /// zeros, stuck, stuck_axis, saturated, spike, disturbance, calibration_change, drift.
-    pub kind: &'static str,
+    pub kind: String,
     /// Samples concerned.
     pub count: usize,
     /// `[start, end)` sample ranges, 0-based.
@@ -79,7 +79,7 @@ pub struct FaultJson {
     /// calibration_change, drift: how far the offset moved), else null.
     pub size: Option<f64>,
     /// Axis (x, y, z) for stuck_axis and a clipped axis, else null.
-    pub axis: Option<&'static str>,
+    pub axis: Option<String>,
     /// The line the text output prints.
     pub description: String,
     /// The ranges in the file's time column, `[first, last]` of each range, when it has
@@ -97,11 +97,11 @@ impl OutliersJson {
                 .faults
                 .iter()
                 .map(|f| FaultJson {
-                    kind: f.kind.name(),
+                    kind: f.kind.name().to_string(),
                     count: f.count,
                     ranges: f.ranges.iter().map(|&(a, b)| [a, b]).collect(),
                     size: f.size,
-                    axis: f.axis.map(|a| ["x", "y", "z"][a]),
+                    axis: f.axis.map(|a| ["x", "y", "z"][a].to_string()),
                     description: f.to_string(),
                     times: None,
                 })
@@ -412,7 +412,7 @@ fn row(r: &[f64; 3]) -> String {
 }
 
 /// One judgement in JSON (`J` in README).
-#[derive(Serialize, Debug)]
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct JudgementJson {
     pub start: usize,
     pub end: usize,
@@ -437,7 +437,7 @@ pub struct JudgementJson {
     pub outliers: Option<OutliersJson>,
 }
 
-#[derive(Serialize, Debug)]
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct MissingJson {
     /// Unit vector, sensor frame.
     pub direction: [f64; 3],

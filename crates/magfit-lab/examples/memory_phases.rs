@@ -1,5 +1,5 @@
 //! Peak memory after each part of `magfit fit`'s work on one file, for profiling:
-//! `cargo run --release -p magfit-cli --example memory_phases -- FILE` (Linux: VmHWM).
+//! `cargo run --release -p magfit-lab --example memory_phases -- FILE` (Linux: VmHWM).
 fn peak() -> String {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -14,12 +14,9 @@ fn peak() -> String {
 fn main() {
     let file = std::env::args().nth(1).expect("a file");
     eprintln!("start     {} kB", peak());
-    let samples = magfit_cli::input::read(&file, None).expect("readable").points;
+    let samples = magfit_io::input::read(&file, None).expect("readable").points;
     eprintln!("read      {} kB", peak());
-    let robust =
-        magfit::fit::robust::fit_robust(&samples, &Default::default(), &Default::default()).expect("fits");
-    eprintln!("robust    {} kB", peak());
     // As `magfit fit` does: the readings handed over, the inliers gathered in place.
-    let j = magfit::judge::judge_robust_owned(samples, Ok(robust), &Default::default());
-    eprintln!("judge     {} kB ({:?})", peak(), j.verdict);
+    let j = magfit::calibrate(samples, &Default::default()).judgement;
+    eprintln!("calibrate {} kB ({:?})", peak(), j.verdict);
 }

@@ -1,9 +1,9 @@
 //! Judge one file REPS times, for a profiler to watch (the README's profile of a
 //! 200-sample window came from `perf record -g` on this).
 //!
-//! `cargo run --release -p magfit-cli --example judge_loop -- FILE REPS`
+//! `cargo run --release -p magfit-lab --example judge_loop -- FILE REPS`
 
-use magfit::judge::{judge, JudgeOptions};
+use magfit::Options;
 use std::hint::black_box;
 
 fn main() {
@@ -12,15 +12,16 @@ fn main() {
         eprintln!("usage: judge_loop FILE REPS");
         std::process::exit(2);
     };
-    let samples = match magfit_cli::input::read(path, None) {
+    let samples = match magfit_io::input::read(path, None) {
         Ok(input) => input.points,
         Err(e) => {
             eprintln!("{e}");
             std::process::exit(2);
         }
     };
-    let options = JudgeOptions::default();
+    // The judgement of every sample, as `magfit judge --keep-outliers` makes it.
+    let options = Options { robust: false, ..Options::default() };
     for _ in 0..reps {
-        black_box(judge(black_box(&samples), &options));
+        black_box(magfit::calibrate(black_box(samples.clone()), &options));
     }
 }

@@ -4,7 +4,7 @@
 //! machine it is the figure least disturbed by other load). Not a criterion benchmark:
 //! its job is one comparable number per kernel.
 //!
-//! `cargo run --release -p magfit-cli --example kernel_times -- FILE REPS`
+//! `cargo run --release -p magfit-lab --example kernel_times -- FILE REPS`
 
 use magfit::judge::{fisher, hull, judge, JudgeOptions};
 use magfit::{fit, FitOptions};
@@ -27,7 +27,7 @@ fn time(reps: usize, mut f: impl FnMut()) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (path, reps) = (&args[1], args[2].parse::<usize>().expect("REPS"));
-    let samples = magfit_cli::input::read(path, None).expect("readable input").points;
+    let samples = magfit_io::input::read(path, None).expect("readable input").points;
     let cal = fit(&samples, &FitOptions::default()).expect("fittable input").calibration;
     let closed = FitOptions { refine: false, ..FitOptions::default() };
     let options = JudgeOptions::default();
@@ -59,7 +59,8 @@ fn main() {
         (
             "fit_refine_and_judge",
             time(reps, || {
-                let _ = black_box(judge(black_box(&samples), &options));
+                let _ =
+                    black_box(judge(black_box(&samples), fit(&samples, &FitOptions::default()), &options));
             }),
         ),
     ];

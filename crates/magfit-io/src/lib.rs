@@ -1,0 +1,19 @@
+//! # magfit-io — magfit's files
+//!
+//! The one place that reads sample files and the one place that writes results, shared
+//! by the command line and the Python binding:
+//!
+//! * [`input`] — CSV, TSV, semicolon or space separated text, MotionCal's `Raw:`/`Uni:`
+//!   lines; the magnetometer's columns chosen by name, by `--columns`, or guessed; every
+//!   problem named with its file and line ([`Error`]).
+//! * [`output`] — the documents of `magfit fit` and `magfit judge` (text and JSON) and the
+//!   firmware formats: C, Rust, ArduPilot, PX4, ROS.
+//! * [`colour`] — the verdict's colour on a terminal, never in a file or a pipe.
+#![forbid(unsafe_code)]
+
+pub mod colour;
+mod error;
+pub mod input;
+pub mod output;
+
+pub use error::Error;
