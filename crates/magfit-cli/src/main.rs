@@ -19,7 +19,10 @@ fn main() -> ExitCode {
             let first = lines.next().unwrap_or("bad arguments").trim_start_matches("error: ");
             let label = terminal::stderr_paint("magfit: error:", terminal::Colour::Red);
             eprintln!("{label} {first}");
-            for line in lines.filter(|l| !l.trim().is_empty()) {
+            // A value refused by its check is the one line; other mistakes show the usage.
+            let value = e.kind() == clap::error::ErrorKind::ValueValidation;
+            let usage = lines.filter(|l| !l.trim().is_empty() && !l.starts_with("For more information"));
+            for line in usage.filter(|_| !value) {
                 eprintln!("{line}");
             }
             return ExitCode::from(EXIT_ERROR);

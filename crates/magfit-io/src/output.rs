@@ -3,6 +3,7 @@
 //! JSON field names are snake_case and stable; README.md documents each one.
 
 use crate::colour::{stdout_paint, Colour};
+use magfit::judge::coverage::MissingDirection;
 use magfit::judge::{Judgement, Verdict};
 use magfit::FitResult;
 use serde::{Deserialize, Serialize};
@@ -46,7 +47,7 @@ pub struct FitReport {
     /// Why, for a person.
     pub reasons: Vec<String>,
     /// The largest empty regions of the sphere.
-    pub missing_directions: Vec<MissingJson>,
+    pub missing_directions: Vec<MissingDirection>,
     /// What was left out of the fit (`null` with --keep-outliers).
     pub outliers: Option<OutliersJson>,
     /// The prediction's three parts (see `magfit judge`).
@@ -411,25 +412,23 @@ fn row(r: &[f64; 3]) -> String {
     r.iter().map(|&x| num(x)).collect::<Vec<_>>().join(" ")
 }
 
-/// One judgement in JSON (`J` in README).
+/// One judgement in JSON (`J` in README): the core's judgement with the sample count of
+/// its range, its indices flattened into it, and what was left out described.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct JudgementJson {
     pub start: usize,
     pub end: usize,
     pub samples: usize,
-    pub x_empty_bins: usize,
-    pub x_norm: f64,
-    pub y_span: f64,
-    pub y_norm: f64,
-    pub z_hull_volume: f64,
-    pub z_norm: f64,
+    /// The paper's X, Y, Z and their normalisation, as the core computes them.
+    #[serde(flatten)]
+    pub indices: magfit::judge::indices::Indices,
     pub fuzzy_error: f64,
     /// `null` when the data do not determine the calibration at all.
     pub predicted_error: Option<f64>,
     /// The statistical prediction's three parts (`null` with `predicted_error`).
     pub prediction: Option<magfit::judge::fisher::Prediction>,
     pub coverage: f64,
-    pub missing_directions: Vec<MissingJson>,
+    pub missing_directions: Vec<MissingDirection>,
     pub verdict: Verdict,
     pub reasons: Vec<String>,
     /// What a robust fit left out (overall judgement only; absent otherwise).
@@ -437,41 +436,18 @@ pub struct JudgementJson {
     pub outliers: Option<OutliersJson>,
 }
 
-#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
-pub struct MissingJson {
-    /// Unit vector, sensor frame.
-    pub direction: [f64; 3],
-    /// Share of the sphere.
-    pub fraction: f64,
-    pub advice: String,
-}
-
 impl JudgementJson {
     pub fn new(j: &Judgement) -> Self {
-        let i = &j.indices;
         JudgementJson {
             start: j.start,
             end: j.end,
             samples: j.end - j.start,
-            x_empty_bins: i.x_empty_bins,
-            x_norm: i.x_norm,
-            y_span: i.y_span,
-            y_norm: i.y_norm,
-            z_hull_volume: i.z_hull_volume,
-            z_norm: i.z_norm,
+            indices: j.indices,
             fuzzy_error: j.fuzzy_error,
             predicted_error: j.predicted_error,
             prediction: j.prediction,
             coverage: j.coverage,
-            missing_directions: j
-                .missing_directions
-                .iter()
-                .map(|m| MissingJson {
-                    direction: [m.direction.x, m.direction.y, m.direction.z],
-                    fraction: m.fraction,
-                    advice: m.advice.clone(),
-                })
-                .collect(),
+            missing_directions: j.missing_directions.clone(),
             verdict: j.verdict,
             reasons: j.reasons.clone(),
             outliers: j.outliers.as_ref().map(OutliersJson::new),
@@ -544,7 +520,7 @@ fn judgement_text(
     error: &str,
     verdict: Verdict,
     reasons: &[String],
-    missing: &[MissingJson],
+    missing: &[MissingDirection],
 ) {
     let _ = writeln!(s, "{error}");
     let _ = writeln!(s, "verdict   {}", coloured_verdict(verdict));
@@ -566,12 +542,12 @@ impl JudgeReport {
         let _ = writeln!(
             s,
             "indices   X {} empty bins of 648 ({:.3})   Y span {} ({:.3})   Z hull {} ({:.3})",
-            o.x_empty_bins,
-            o.x_norm,
-            sig(o.y_span),
-            o.y_norm,
-            sig(o.z_hull_volume),
-            o.z_norm
+            o.indices.x_empty_bins,
+            o.indices.x_norm,
+            sig(o.indices.y_span),
+            o.indices.y_norm,
+            sig(o.indices.z_hull_volume),
+            o.indices.z_norm
         );
         if let Some(out) = &o.outliers {
             out.text(&mut s, o.samples);
@@ -596,9 +572,9 @@ impl JudgeReport {
                     "{:>7} {:>7} {:>6.3} {:>6.3} {:>6.3} {:>10} {:>12} {:>8.0}%  {}",
                     w.start,
                     w.end,
-                    w.x_norm,
-                    w.y_norm,
-                    w.z_norm,
+                    w.indices.x_norm,
+                    w.indices.y_norm,
+                    w.indices.z_norm,
                     pct(w.fuzzy_error),
                     w.predicted_error.map_or("undetermined".to_string(), pct),
                     w.coverage * 100.0,

@@ -16,9 +16,25 @@ pub fn calibrate(samples: &[Vector3<f64>], reading: &Vector3<f64>) -> Option<(Ca
     Some((result.calibration, result.calibration.apply(reading)))
 }
 
+/// The whole pipeline without `std`: the robust fit, its judgement, the verdict.
+pub fn accepts(samples: &[Vector3<f64>]) -> bool {
+    let judged = magfit::calibrate(samples.to_vec(), &magfit::Options::default());
+    judged.judgement.verdict == magfit::judge::Verdict::Accept
+}
+
 /// A test set of readings, built without `std`.
 pub fn demo_samples() -> Vec<Vector3<f64>> {
     magfit::sphere_grid(300).iter().map(|u| u * 40.0 + Vector3::new(12.0, -7.0, 3.0)).collect()
+}
+
+/// The same with a little deterministic noise, as a real sensor reads.
+pub fn noisy_samples() -> Vec<Vector3<f64>> {
+    let noise = |i: usize| 0.15 * ((i * 7919 % 13) as f64 - 6.0) / 6.0;
+    demo_samples()
+        .iter()
+        .enumerate()
+        .map(|(i, h)| h + Vector3::new(noise(i), noise(i + 5), noise(i + 9)))
+        .collect()
 }
 
 #[cfg(test)]
@@ -31,5 +47,9 @@ mod tests {
         let (cal, c) = calibrate(&samples, &Vector3::new(52.0, -7.0, 3.0)).unwrap();
         assert!((cal.offset - Vector3::new(12.0, -7.0, 3.0)).norm() < 1e-9);
         assert!((c - Vector3::new(40.0, 0.0, 0.0)).norm() < 1e-9);
+        let noisy = noisy_samples();
+        assert!(accepts(&noisy));
+        let cap: Vec<_> = noisy.iter().copied().filter(|h| h.z > 23.0).collect();
+        assert!(!accepts(&cap));
     }
 }

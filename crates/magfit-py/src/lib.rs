@@ -400,32 +400,32 @@ impl Judgement {
     /// The paper's X: empty bins of the azimuth–elevation grid.
     #[getter]
     fn x_empty_bins(&self) -> usize {
-        self.overall.x_empty_bins
+        self.overall.indices.x_empty_bins
     }
     /// X normalised.
     #[getter]
     fn x_norm(&self) -> f64 {
-        self.overall.x_norm
+        self.overall.indices.x_norm
     }
     /// The paper's Y: the span of the samples.
     #[getter]
     fn y_span(&self) -> f64 {
-        self.overall.y_span
+        self.overall.indices.y_span
     }
     /// Y normalised.
     #[getter]
     fn y_norm(&self) -> f64 {
-        self.overall.y_norm
+        self.overall.indices.y_norm
     }
     /// The paper's Z: the volume of the samples' convex hull.
     #[getter]
     fn z_hull_volume(&self) -> f64 {
-        self.overall.z_hull_volume
+        self.overall.indices.z_hull_volume
     }
     /// Z normalised.
     #[getter]
     fn z_norm(&self) -> f64 {
-        self.overall.z_norm
+        self.overall.indices.z_norm
     }
     /// The paper's fuzzy system's prediction of ε.
     #[getter]

@@ -73,7 +73,7 @@ pub fn run(args: &ExperimentArgs) -> Result<String, CliError> {
         let residual = g.judgement.fit.as_ref().ok().map(|f| f.residual_rms);
         let verdict = format!("{:?}", jj.verdict).to_lowercase();
         // One row of values, written twice: aligned for people, plain for the CSV.
-        let indices = [jj.x_norm, jj.y_norm, jj.z_norm];
+        let indices = [jj.indices.x_norm, jj.indices.y_norm, jj.indices.z_norm];
         let errors = [residual, g.mse, g.epsilon, Some(jj.fuzzy_error), jj.predicted_error];
         let _ = writeln!(
             table,

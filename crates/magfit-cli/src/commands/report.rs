@@ -234,7 +234,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         &svg,
         &format!(
             "X = {} of 648 bins empty. Equal-area coverage: {:.0} % of 100 cells hold a calibrated direction. Red crosses: centres of the largest empty regions.",
-            j.x_empty_bins,
+            j.indices.x_empty_bins,
             j.coverage * 100.0
         ),
     );
@@ -310,7 +310,11 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     // The fuzzy system: inputs, memberships, and which rules fired.
     html.section("fuzzy", "The paper's fuzzy system");
     let system = rules::paper_system();
-    let inputs = [("X (empty bins)", j.x_norm), ("Y (axis span)", j.y_norm), ("Z (hull volume)", j.z_norm)];
+    let inputs = [
+        ("X (empty bins)", j.indices.x_norm),
+        ("Y (axis span)", j.indices.y_norm),
+        ("Z (hull volume)", j.indices.z_norm),
+    ];
     let rows: Vec<Vec<String>> = inputs
         .iter()
         .zip(&system.inputs)

@@ -42,6 +42,7 @@ fn cells() -> &'static Cells {
 
 /// A region of the sphere with no sample.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MissingDirection {
     /// Centre of the empty region: a unit vector in the sensor frame.
     pub direction: Vector3<f64>,

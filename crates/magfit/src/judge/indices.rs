@@ -41,6 +41,7 @@ pub enum Normalisation {
 
 /// The three indices, raw and normalised.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Indices {
     /// X: empty φ–θ bins (of 648).
     pub x_empty_bins: usize,

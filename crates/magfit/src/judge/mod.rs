@@ -100,12 +100,17 @@ impl Outliers {
 /// ```
 /// use magfit::judge::{judge, JudgeOptions, Verdict};
 /// use magfit::{fit, FitOptions, Model};
+/// use nalgebra::Vector3;
 ///
 /// let samples: Vec<_> = magfit::sphere_grid(400).iter().map(|u| u * 30.0).collect();
 /// let sphere = fit(&samples, &FitOptions { model: Model::Sphere, ..FitOptions::default() });
 /// assert_eq!(judge(&samples, sphere, &JudgeOptions::default()).verdict, Verdict::Accept);
 ///
-/// let cap: Vec<_> = samples.iter().copied().filter(|h| h.z > 12.0).collect();
+/// // A little deterministic noise, then only a cap of the sphere.
+/// let full: Vec<_> = magfit::sphere_grid(600).iter().enumerate()
+///     .map(|(i, u)| u * 50.0 + Vector3::new(3.0, 1.0, -2.0) + Vector3::repeat(0.2 * ((i * 7919 % 13) as f64 - 6.0) / 6.0))
+///     .collect();
+/// let cap: Vec<_> = full.iter().copied().filter(|h| h.z > 20.0).collect();
 /// let j = judge(&cap, fit(&cap, &FitOptions::default()), &JudgeOptions::default());
 /// assert_eq!(j.verdict, Verdict::Reject);
 /// assert!(j.missing_directions[0].direction.z < -0.5);
