@@ -116,7 +116,7 @@ pub struct Stream {
 /// When to stop: this many consecutive refits accept, each with a prediction at most
 /// [`SETTLE_MARGIN`] of the limit. Checking after every refit and stopping at the first
 /// accept picks the lucky draws. Measured by `magfit evaluate --stream --seeds 40` (360
-/// simulated hand-held streams, [`crate::judge::stopping`]; docs/live.md has the rules
+/// simulated hand-held streams, the lab's `magfit_lab::stopping`; docs/live.md has the rules
 /// tried): stopping at the first accept hands over 37 of 200 calibrations above 1 %
 /// (worst 2.0 %); this rule 0 of 166 (worst 0.86 %), 3.7× sooner than MotionCal's rule on
 /// the streams both stop on. Two refits in a row add little over one (most kept samples
