@@ -8,12 +8,14 @@
 //!   problem named with its file and line ([`Error`]).
 //! * [`output`] — the documents of `magfit fit` and `magfit judge` (text and JSON) and the
 //!   firmware formats: C, Rust, ArduPilot, PX4, ROS.
+//! * [`motioncal`] — MotionCal's calibration packet, which the boards' sketches store.
 //! * [`colour`] — the verdict's colour on a terminal, never in a file or a pipe.
 #![forbid(unsafe_code)]
 
 pub mod colour;
 mod error;
 pub mod input;
+pub mod motioncal;
 pub mod output;
 
 pub use error::Error;

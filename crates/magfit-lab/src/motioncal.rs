@@ -2,7 +2,7 @@
 //! enough", written from its published definitions (PJRC's MotionCal: `quality.c`,
 //! `rawdata.c`, `magcal.c`, `gui.cpp`), so that magfit's stopping can be measured side by
 //! side with the tool people use today. (Its calibration packet is the core's:
-//! `magfit::motioncal::packet`.)
+//! `magfit_io::motioncal::packet`.)
 //!
 //! MotionCal keeps a buffer of [`BUFFER`] raw samples; when it is full a new sample takes
 //! the place of one of the closest pair (or, every `10 × gaps` samples while the gap error

@@ -47,7 +47,6 @@ pub mod judge;
 mod math;
 mod metric;
 mod model;
-pub mod motioncal;
 mod par;
 pub mod pipeline;
 pub mod stream;

@@ -6,7 +6,7 @@
 //! the calibrated vector of each direction, less what a rotation or a scale absorbs,
 //! `E[ε²] = tr(Dᵀ P D Σ) / M` for a parameter covariance `Σ`: `σ̂² (JᵀJ)⁻¹` for independent
 //! residuals, and cluster-robust sandwiches for residuals correlated in time or in
-//! direction. [`crate::judge::fisher`] states the model and makes the directional scores.
+//! direction. The judgement (`judge::fisher`) states the model and makes the directional scores.
 
 use super::refine::NormalEquations;
 use crate::math::{cbrt, sqrt};
@@ -20,7 +20,7 @@ const GRID: usize = 6;
 
 /// A cluster-robust sandwich's scores: per cluster of samples (a coverage cell, for the
 /// directional part), the outer products of `Σ Jᵢᵀ(rᵢ − r̄)` in this module's units, summed,
-/// and the number of clusters holding samples ([`crate::judge::fisher`] makes them).
+/// and the number of clusters holding samples (the judgement makes them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClusterScores {
     pub(crate) meat: M9,

@@ -16,6 +16,7 @@ mod axis;
 mod ellipsoid;
 pub mod information;
 pub(crate) mod moments;
+pub mod oriented;
 pub(crate) mod refine;
 pub mod robust;
 mod sphere;

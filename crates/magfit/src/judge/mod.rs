@@ -95,7 +95,7 @@ impl Outliers {
 }
 
 /// Judge `samples` with a fit already made of them (with whatever model and options the
-/// caller chose); [`crate::calibrate`] fits and judges in one call.
+/// caller chose); the pipeline (`magfit::calibrate`) fits and judges in one call.
 ///
 /// ```
 /// use magfit::judge::{judge, JudgeOptions, Verdict};

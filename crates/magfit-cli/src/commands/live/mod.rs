@@ -260,7 +260,7 @@ pub fn run(args: &LiveArgs) -> Result<(String, u8), CliError> {
             ));
         }
         if !gone {
-            let packet = magfit::motioncal::packet(&fit.calibration);
+            let packet = magfit_io::motioncal::packet(&fit.calibration);
             port.write_all(&packet)
                 .and_then(|_| port.flush())
                 .map_err(|e| CliError::input(&name, None, format!("cannot send the calibration: {e}")))?;

@@ -3,7 +3,7 @@
 //! --send motioncal`). MotionCal's rule for "good enough", which magfit's stopping is
 //! measured against, is the lab's (`magfit_lab::motioncal`).
 
-use crate::Calibration;
+use magfit::Calibration;
 
 /// The length of MotionCal's calibration packet.
 pub const PACKET: usize = 68;
@@ -67,7 +67,7 @@ pub fn packet(cal: &Calibration) -> [u8; PACKET] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Matrix3, Vector3};
+    use magfit::nalgebra::{Matrix3, Vector3};
 
     #[test]
     fn the_packet_carries_the_calibration_and_its_crc() {
