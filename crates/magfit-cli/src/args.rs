@@ -234,6 +234,29 @@ pub struct FitArgs {
     pub truth: Option<PathBuf>,
     #[command(flatten)]
     pub judge: JudgeFlags,
+    #[command(flatten)]
+    pub reference: ReferenceFlags,
+}
+
+/// A reference orientation per row, for a calibration that needs no sphere.
+#[derive(Args, Debug, Clone)]
+pub struct ReferenceFlags {
+    /// Calibrate against a reference orientation in these columns: a unit quaternion
+    /// W,X,Y,Z turning the sensor's frame into the world's (motion capture, a turntable, a
+    /// trusted AHRS). Needs a time column; empty cells are rows without a reference.
+    #[arg(long, value_name = "W,X,Y,Z")]
+    pub orientation: Option<String>,
+    /// With --orientation: the sensor's position X,Y,Z in metres, to fit the field's
+    /// gradient as well (a lab's field is not uniform).
+    #[arg(long, value_name = "X,Y,Z", requires = "orientation")]
+    pub position: Option<String>,
+    /// With --orientation: the readings' lag behind the reference, milliseconds (default:
+    /// found, within −10 to 50 ms).
+    #[arg(long, value_name = "MS", requires = "orientation", allow_hyphen_values = true)]
+    pub lag: Option<f64>,
+    /// With --orientation: use only the rows where this column is not 0 (a movement flag).
+    #[arg(long, value_name = "COLUMN", requires = "orientation")]
+    pub rows_where: Option<String>,
 }
 
 /// The models `--model` takes, by the names the core gives them.

@@ -27,6 +27,24 @@ pub enum Column {
     Name(String),
 }
 
+/// Parse a list of `count` columns (names or 1-based indices), e.g. `qw,qx,qy,qz`.
+pub fn parse_column_list(spec: &str, count: usize) -> Result<Vec<Column>, String> {
+    let parts: Vec<&str> = spec.split(',').map(str::trim).collect();
+    if parts.len() != count || parts.iter().any(|p| p.is_empty()) {
+        return Err(format!(
+            "expected {count} comma-separated columns (names or 1-based indices), got '{spec}'"
+        ));
+    }
+    parts
+        .iter()
+        .map(|p| match p.parse::<usize>() {
+            Ok(0) => Err("column indices start at 1".to_string()),
+            Ok(i) => Ok(Column::Index(i)),
+            Err(_) => Ok(Column::Name(p.to_string())),
+        })
+        .collect()
+}
+
 /// Parse `A,B,C` (names or 1-based indices).
 pub fn parse_columns(spec: &str) -> Result<[Column; 3], String> {
     let parts: Vec<&str> = spec.split(',').map(str::trim).collect();
@@ -113,6 +131,14 @@ pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
 /// The data rows of a text the reader accepted, in order, without comments and
 /// surrounding blanks: one per sample it read (the `skipped` lines left out).
 pub fn data_rows<'a>(text: &'a [u8], skipped: &'a [(usize, String)]) -> impl Iterator<Item = &'a str> + 'a {
+    data_lines(text, skipped).map(|(_, line)| line)
+}
+
+/// [`data_rows`] with each row's line number (1-based).
+pub fn data_lines<'a>(
+    text: &'a [u8],
+    skipped: &'a [(usize, String)],
+) -> impl Iterator<Item = (usize, &'a str)> + 'a {
     let mut header = true;
     let mut skip = skipped.iter().map(|(l, _)| *l).peekable();
     text.split(|&b| b == b'\n').enumerate().filter_map(move |(k, raw)| {
@@ -129,8 +155,57 @@ pub fn data_rows<'a>(text: &'a [u8], skipped: &'a [(usize, String)]) -> impl Ite
             return None;
         }
         header = false;
-        Some(line)
+        Some((k + 1, line))
     })
+}
+
+/// More columns of the file `samples` were read from, by header name or 1-based index,
+/// one value per sample: `None` where the field is empty or `NaN` (a reference lost for a
+/// moment). Anything else that is not a number is an error naming its line.
+pub fn read_columns(
+    samples: &Samples,
+    path: &str,
+    columns: &[Column],
+) -> Result<Vec<Vec<Option<f64>>>, CliError> {
+    let index = |c: &Column| -> Result<usize, CliError> {
+        match c {
+            Column::Index(i) => Ok(i - 1),
+            Column::Name(name) => samples
+                .layout
+                .header
+                .as_ref()
+                .and_then(|h| h.iter().position(|n| n.trim_matches('"').eq_ignore_ascii_case(name)))
+                .ok_or_else(|| {
+                    CliError::input(&samples.source, None, format!("no column named {name:?} in the header"))
+                }),
+        }
+    };
+    let wanted: Vec<usize> = columns.iter().map(index).collect::<Result<_, _>>()?;
+    let (_, bytes) = read_text(path)?;
+    let mut out: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(samples.points.len()); wanted.len()];
+    for (line, row) in data_lines(&bytes, &samples.skipped) {
+        let fields = samples.layout.split(row);
+        for (k, &c) in wanted.iter().enumerate() {
+            let text = fields.get(c).map_or("", |f| f.trim().trim_matches('"'));
+            let value = if text.is_empty() || text.eq_ignore_ascii_case("nan") {
+                None
+            } else {
+                let v = as_number(text).ok_or_else(|| {
+                    CliError::input(
+                        &samples.source,
+                        Some(line),
+                        format!("column {}: {text:?} is not a number", c + 1),
+                    )
+                })?;
+                v.is_finite().then_some(v)
+            };
+            out[k].push(value);
+        }
+    }
+    if out.first().is_some_and(|c| c.len() != samples.points.len()) {
+        return Err(CliError::input(&samples.source, None, "the file changed while it was read".into()));
+    }
+    Ok(out)
 }
 
 /// Read the samples of `path` (`-` is standard input).

@@ -585,3 +585,140 @@ impl JudgeReport {
         s
     }
 }
+
+/// The JSON document of `magfit fit --orientation`: the orientation-aided calibration
+/// (what `magfit apply` reads: `offset`, `matrix`, `field`), the mounting, the world's
+/// field and its gradient, and how far the blind fit of the same file is from it.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct OrientedReport {
+    /// Input file.
+    pub source: String,
+    /// The magnetometer's columns.
+    pub columns: [String; 3],
+    /// The reference orientation's columns (W, X, Y, Z).
+    pub orientation_columns: Vec<String>,
+    /// Rows read.
+    pub rows: usize,
+    /// Fresh readings paired with a reference and fitted.
+    pub samples: usize,
+    /// The readings' lag behind the reference, seconds.
+    pub lag_s: f64,
+    /// Whether the lag was found (else given).
+    pub lag_found: bool,
+    /// Hard-iron offset, input units.
+    pub offset: [f64; 3],
+    /// Correction matrix, rows: symmetric positive definite, determinant 1.
+    pub matrix: [[f64; 3]; 3],
+    /// Calibrated field magnitude, input units.
+    pub field: f64,
+    /// The rotation from the magnetometer's calibrated axes to the reference's sensor
+    /// frame, as a unit quaternion W, X, Y, Z.
+    pub alignment: [f64; 4],
+    /// Its angle, degrees.
+    pub alignment_deg: f64,
+    /// The world's field at the mean position, input units, in the reference's world frame.
+    pub field_world: [f64; 3],
+    /// The gradient, input units per metre, rows (`null` without positions).
+    pub gradient: Option<[[f64; 3]; 3]>,
+    /// RMS of the vector residual, input units.
+    pub residual_rms_units: f64,
+    /// The full-sphere vector error ε of `magfit fit` of the whole file (no reference)
+    /// against this calibration, its own prediction and verdict.
+    pub blind: Option<BlindJson>,
+}
+
+/// The blind fit of the same file, against the reference's calibration.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct BlindJson {
+    /// Its ε against the orientation-aided calibration.
+    pub vector_error: f64,
+    /// What it predicted of itself.
+    pub predicted_error: Option<f64>,
+    /// Its verdict.
+    pub verdict: Verdict,
+}
+
+impl OrientedReport {
+    /// The document, pretty-printed.
+    pub fn json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("plain data serialises") + "\n"
+    }
+
+    /// For people.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{}: {} rows, {} fresh readings of columns {} paired with the orientation in {} (lag {:.2} ms, {})",
+            self.source,
+            self.rows,
+            self.samples,
+            self.columns.join(", "),
+            self.orientation_columns.join(", "),
+            self.lag_s * 1e3,
+            if self.lag_found { "found" } else { "given" }
+        );
+        let parts = if self.gradient.is_some() { "with the field's gradient" } else { "uniform field" };
+        let _ = writeln!(s, "model     orientation-aided ({parts}): no sphere needed");
+        let _ = writeln!(s, "offset    {}", row(&self.offset));
+        for (k, r) in self.matrix.iter().enumerate() {
+            let _ = writeln!(s, "{}{}", if k == 0 { "matrix    " } else { "          " }, row(r));
+        }
+        let _ = writeln!(s, "field     {}", num(self.field).trim_start());
+        let a = self.alignment;
+        let axis = Vector3Like([a[1], a[2], a[3]]).unit();
+        let _ = writeln!(
+            s,
+            "mounting  {:.2}° about ({:+.2}, {:+.2}, {:+.2}): the magnetometer's axes in the reference's sensor frame",
+            self.alignment_deg, axis[0], axis[1], axis[2]
+        );
+        let w = self.field_world;
+        let _ = writeln!(
+            s,
+            "world     field ({}, {}, {}) in the reference's world frame",
+            sig(w[0]),
+            sig(w[1]),
+            sig(w[2])
+        );
+        if let Some(g) = &self.gradient {
+            let norm = g.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+            let _ = writeln!(
+                s,
+                "gradient  {} input units per metre ({} of the field per metre)",
+                sig(norm),
+                pct(norm / self.field)
+            );
+        }
+        let _ = writeln!(
+            s,
+            "residual  {} input units RMS ({} of the field)",
+            sig(self.residual_rms_units),
+            pct(self.residual_rms_units / self.field)
+        );
+        let _ = writeln!(s, "apply as  calibrated = matrix · (raw − offset)");
+        if let Some(b) = &self.blind {
+            let _ = writeln!(
+                s,
+                "blind fit magfit fit of the whole file is {} off this calibration; it predicted {} and says {}",
+                pct(b.vector_error),
+                b.predicted_error.map_or("nothing".to_string(), pct),
+                verdict_word(b.verdict)
+            );
+        }
+        s
+    }
+}
+
+/// Three numbers as a direction.
+struct Vector3Like([f64; 3]);
+
+impl Vector3Like {
+    fn unit(&self) -> [f64; 3] {
+        let n = self.0.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if n > 0.0 {
+            self.0.map(|x| x / n)
+        } else {
+            [0.0, 0.0, 1.0]
+        }
+    }
+}

@@ -21,6 +21,9 @@ pub fn run(args: &FitArgs) -> Result<(String, u8), CliError> {
 }
 
 fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, CliError> {
+    if args.reference.orientation.is_some() {
+        return super::oriented::run(args, input);
+    }
     let mut samples = super::read_input(input)?;
     let options = magfit::Options {
         model: args.model,

@@ -7,6 +7,7 @@ pub mod experiment;
 pub mod fit;
 pub mod judge;
 pub mod live;
+pub mod oriented;
 pub mod report;
 pub mod simulate;
 pub mod stopping;

@@ -456,3 +456,60 @@ pub fn find_lag(
     let shift = if curvature > 0.0 { 0.5 * (y0 - y2) / curvature } else { 0.0 };
     Some(scores[best].0 + shift.clamp(-1.0, 1.0) * step)
 }
+
+/// A recording with a reference orientation: the time of each row (seconds), the raw
+/// readings, the orientation (sensor → world; `None` where the reference was lost), the
+/// positions (metres) when known, and which rows to use.
+pub struct Recording<'a> {
+    /// Seconds, ascending.
+    pub times: &'a [f64],
+    /// Raw readings, one per row.
+    pub readings: &'a [Vector3<f64>],
+    /// Sensor frame → world frame, one per row.
+    pub rotations: &'a [Option<UnitQuaternion<f64>>],
+    /// Metres, one per row.
+    pub positions: Option<&'a [Option<Vector3<f64>>]>,
+    /// Whether row `i` is to be used (the movement phase, say).
+    pub keep: &'a dyn Fn(usize) -> bool,
+}
+
+/// An orientation-aided calibration of a recording, and how the rows were paired.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrientedRecording {
+    /// The calibration.
+    pub fit: OrientedFit,
+    /// The readings' lag behind the reference, seconds.
+    pub lag: f64,
+    /// Whether the lag was found (else given).
+    pub lag_found: bool,
+    /// The rows fitted (fresh readings with a reference).
+    pub rows: Vec<usize>,
+}
+
+/// The lags searched when none is given: readings up to 50 ms behind the reference, or
+/// 10 ms ahead of it.
+pub const LAG_RANGE: (f64, f64) = (-0.010, 0.050);
+
+/// Calibrate `recording` against its reference orientation: the lag found (within
+/// [`LAG_RANGE`]) unless given, fresh readings paired with the reference at `t − lag`, then
+/// [`fit_oriented`].
+pub fn fit_recording(
+    recording: &Recording<'_>,
+    lag: Option<f64>,
+    options: &OrientedOptions,
+) -> Result<OrientedRecording, Error> {
+    let (lag, lag_found) = match lag {
+        Some(l) => (l, false),
+        None => {
+            let found =
+                find_lag(recording.times, recording.readings, recording.rotations, recording.keep, LAG_RANGE)
+                    .ok_or(Error::TooFewSamples { needed: 15, got: 0 })?;
+            (found, true)
+        }
+    };
+    let positions = if options.gradient { recording.positions } else { None };
+    let (samples, references, rows) =
+        pair(recording.times, recording.readings, recording.rotations, positions, recording.keep, lag);
+    let fit = fit_oriented(&samples, &references, options)?;
+    Ok(OrientedRecording { fit, lag, lag_found, rows })
+}

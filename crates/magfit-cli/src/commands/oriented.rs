@@ -1,0 +1,116 @@
+//! `magfit fit FILE --orientation W,X,Y,Z`: the calibration from a reference orientation
+//! (core: `magfit::fit::oriented`), beside the blind fit of the same file.
+
+use crate::args::{FitArgs, InputArgs};
+use crate::error::CliError;
+use crate::input;
+use crate::output::{BlindJson, OrientedReport};
+use magfit::fit::oriented::{fit_recording, OrientedOptions, Recording};
+use magfit::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// The columns of `spec` (`what` names the flag in errors).
+fn columns(spec: &str, count: usize, what: &str) -> Result<Vec<input::Column>, CliError> {
+    input::parse_column_list(spec, count).map_err(|m| CliError::input(what, None, m))
+}
+
+pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
+    let reference = &args.reference;
+    let spec = reference.orientation.as_deref().unwrap_or_default();
+    let samples = super::read_input(file)?;
+    let source = samples.source.clone();
+    let time = samples.layout.time.ok_or_else(|| {
+        CliError::input(
+            &source,
+            None,
+            "--orientation needs a time column (named t, time, …, or only increasing)".into(),
+        )
+    })?;
+    let quaternion = columns(spec, 4, "--orientation")?;
+    let mut wanted = vec![input::Column::Index(time + 1)];
+    wanted.extend(quaternion);
+    if let Some(p) = &reference.position {
+        wanted.extend(columns(p, 3, "--position")?);
+    }
+    if let Some(c) = &reference.rows_where {
+        wanted.extend(columns(c, 1, "--rows-where")?);
+    }
+    let table = input::read_columns(&samples, &file.file, &wanted)?;
+    let times: Vec<f64> = table[0].iter().map(|t| t.unwrap_or(f64::NAN)).collect();
+    if let Some(k) = times.windows(2).position(|w| !(w[1] >= w[0])) {
+        return Err(CliError::input(
+            &source,
+            None,
+            format!("the time column does not increase at sample {}", k + 1),
+        ));
+    }
+    let rotations: Vec<Option<UnitQuaternion<f64>>> = (0..times.len())
+        .map(|i| {
+            let [w, x, y, z] = [1, 2, 3, 4].map(|c| table[c][i]);
+            let q = Quaternion::new(w?, x?, y?, z?);
+            // Not a rotation: a reference that was lost, or not a quaternion at all.
+            (q.norm() > 0.5 && q.norm() < 2.0).then(|| UnitQuaternion::from_quaternion(q))
+        })
+        .collect();
+    if rotations.iter().all(Option::is_none) {
+        return Err(CliError::input(&source, None, format!("no row has a unit quaternion in {spec}")));
+    }
+    let positions: Option<Vec<Option<Vector3<f64>>>> = reference.position.as_ref().map(|_| {
+        (0..times.len()).map(|i| Some(Vector3::new(table[5][i]?, table[6][i]?, table[7][i]?))).collect()
+    });
+    let flag = reference.rows_where.as_ref().map(|_| &table[table.len() - 1]);
+    let keep = |i: usize| flag.is_none_or(|f| f[i].is_some_and(|v| v != 0.0));
+    if let Some(lag) = reference.lag {
+        if !(lag.is_finite() && lag.abs() < 1000.0) {
+            return Err(CliError::input("--lag", None, format!("milliseconds within ±1000, got {lag}")));
+        }
+    }
+    let recording = Recording {
+        times: &times,
+        readings: &samples.points,
+        rotations: &rotations,
+        positions: positions.as_deref(),
+        keep: &keep,
+    };
+    let options = OrientedOptions { gradient: positions.is_some(), ..OrientedOptions::default() };
+    let oriented = fit_recording(&recording, reference.lag.map(|ms| ms / 1e3), &options)
+        .map_err(|e| super::fit_error(&samples, e))?;
+    let fit = &oriented.fit;
+    // The blind fit of the whole file as recorded, as `magfit fit` makes it.
+    let blind = magfit::calibrate(samples.points.clone(), &args.judge.pipeline(args.known, None));
+    let truth = magfit::Distortion::undone_by(&fit.calibration);
+    let blind = blind.fit().ok().map(|f| BlindJson {
+        vector_error: magfit::vector_error(&f.calibration, &truth),
+        predicted_error: blind.judgement.predicted_error,
+        verdict: blind.judgement.verdict,
+    });
+    let c = &fit.calibration;
+    let q = fit.alignment.quaternion();
+    let report = OrientedReport {
+        source: source.clone(),
+        columns: samples.columns.clone(),
+        orientation_columns: spec.split(',').map(|s| s.trim().to_string()).collect(),
+        rows: samples.points.len(),
+        samples: fit.samples,
+        lag_s: oriented.lag,
+        lag_found: oriented.lag_found,
+        offset: [c.offset.x, c.offset.y, c.offset.z],
+        matrix: std::array::from_fn(|r| std::array::from_fn(|k| c.matrix[(r, k)])),
+        field: c.field,
+        alignment: [q.w, q.i, q.j, q.k],
+        alignment_deg: fit.alignment.angle().to_degrees(),
+        field_world: [fit.field_world.x, fit.field_world.y, fit.field_world.z],
+        gradient: fit.gradient.map(|g| std::array::from_fn(|r| std::array::from_fn(|k| g[(r, k)]))),
+        residual_rms_units: fit.residual_rms,
+        blind,
+    };
+    if let Some(path) = &args.output {
+        super::write_file(path, &report.json())?;
+    }
+    Ok(match args.format {
+        Some(crate::args::FitFormat::Json) => report.json(),
+        Some(crate::args::FitFormat::Text) | None => report.text(),
+        Some(_) => {
+            return Err(CliError::input("--format", None, "with --orientation: text or json".into()));
+        }
+    })
+}
