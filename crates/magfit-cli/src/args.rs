@@ -402,6 +402,19 @@ pub struct EvaluateArgs {
     /// Windows carved from each real recording (with --real).
     #[arg(long, value_name = "N", default_value_t = 160)]
     pub per_recording: usize,
+    /// Evaluate against an independent truth instead: each recording in DIR with a
+    /// reference orientation (columns quat_w..quat_z, pos_x_m..pos_z_m, movement, as
+    /// BROAD's converter writes them) scored against its own orientation-aided calibration:
+    /// the whole file, its movement phase, and windows of it.
+    #[arg(long, value_name = "DIR", conflicts_with = "real")]
+    pub reference: Option<PathBuf>,
+    /// Window sizes (with --reference), samples of every --thin-th row of the movement.
+    #[arg(long, value_name = "N,N,…", default_value = "200,400,1000", value_delimiter = ',')]
+    pub sizes: Vec<usize>,
+    /// Use every this many rows for the windows (with --reference): 5 turns BROAD's
+    /// 285.7 Hz into 57 Hz.
+    #[arg(long, value_name = "K", default_value_t = 5)]
+    pub thin: usize,
     /// Evaluate live stopping instead: simulated hand-held streams through `magfit live`'s
     /// stopping rule, its first accept and MotionCal's rule, side by side.
     #[arg(long)]

@@ -9,6 +9,8 @@
 //!   and the fuzzy system's tuning; `magfit evaluate`, `magfit tune-fuzzy`.
 //! * [`experiment`] — the paper's section-4 experiment rerun; `magfit experiment`.
 //! * [`robustness`] — the robust fit against faults, beside Magneto's rule ([`magneto`]).
+//! * [`reference`] — the blind judgement scored against an optical truth (BROAD);
+//!   `magfit evaluate --reference`.
 //! * [`stopping`] — live stopping against MotionCal's rule ([`motioncal`]);
 //!   `magfit evaluate --stream`.
 #![forbid(unsafe_code)]
@@ -21,6 +23,7 @@ pub mod evaluate;
 pub mod experiment;
 pub mod magneto;
 pub mod motioncal;
+pub mod reference;
 pub mod robustness;
 pub mod sim;
 pub mod stopping;

@@ -94,7 +94,7 @@ const TRUTH_COVERAGE: f64 = 0.7;
 
 /// The data file of each recording in `dir`: one per subdirectory (its first file that is
 /// not a licence, provenance or read-me), or the files in `dir` itself.
-fn recordings_in(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
+pub(crate) fn recordings_in(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
     let unreadable = |e: std::io::Error| CliError::input(&dir.display().to_string(), None, e.to_string());
     let mut entries: Vec<PathBuf> =
         std::fs::read_dir(dir).map_err(unreadable)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
@@ -194,6 +194,9 @@ fn real_set(dir: &Path, args: &EvaluateArgs, options: &JudgeOptions) -> Result<S
 pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
     if args.stream {
         return super::stopping::run(args);
+    }
+    if let Some(dir) = &args.reference {
+        return super::reference::run(args, dir);
     }
     if args.windows < 10 {
         return Err(CliError::input("--windows", None, "must be at least 10".into()));

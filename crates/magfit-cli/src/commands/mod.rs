@@ -8,6 +8,7 @@ pub mod fit;
 pub mod judge;
 pub mod live;
 pub mod oriented;
+pub mod reference;
 pub mod report;
 pub mod simulate;
 pub mod stopping;
