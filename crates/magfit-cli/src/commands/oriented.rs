@@ -36,7 +36,8 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
     }
     let table = input::read_columns(&samples, &file.file, &wanted)?;
     let times: Vec<f64> = table[0].iter().map(|t| t.unwrap_or(f64::NAN)).collect();
-    if let Some(k) = times.windows(2).position(|w| !(w[1] >= w[0])) {
+    // NaN (an empty time) counts as not increasing.
+    if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
         return Err(CliError::input(
             &source,
             None,

@@ -188,13 +188,13 @@ pub fn fit_oriented(
     })
 }
 
+/// The offset, `M` and `h` the refinement starts from.
+type Start = (Vector3<f64>, Matrix3<f64>, Vector3<f64>);
+
 /// The linear least-squares fit of `mᵢ = b + C·vec(Rᵢᵀ)`, and `C`'s rank-one factor
 /// `vec(M)·hᵀ` with `|h| = 1` and `det M > 0`. Also the cheap residual the lag search
 /// minimises ([`linear_residual`]).
-fn linear_start(
-    samples: &[Vector3<f64>],
-    references: &[Reference],
-) -> Result<(Vector3<f64>, Matrix3<f64>, Vector3<f64>), Error> {
+fn linear_start(samples: &[Vector3<f64>], references: &[Reference]) -> Result<Start, Error> {
     let (coefficients, _) = linear_solve(samples, references).ok_or(Error::NotEllipsoid)?;
     // Q[(a, j), k] = M[a, j]·h[k]: C's row a holds the 9 regressors of vec(Rᵀ) in row-major
     // order (j, k).
