@@ -9,7 +9,7 @@
 //!   and the fuzzy system's tuning; `magfit evaluate`, `magfit tune-fuzzy`.
 //! * [`experiment`] — the paper's section-4 experiment rerun; `magfit experiment`.
 //! * [`robustness`] — the robust fit against faults, beside Magneto's rule ([`magneto`]).
-//! * [`reference`] — the blind judgement scored against an optical truth (BROAD);
+//! * [`reference`](mod@reference) — the blind judgement scored against an optical truth (BROAD);
 //!   `magfit evaluate --reference`.
 //! * [`stopping`] — live stopping against MotionCal's rule ([`motioncal`]);
 //!   `magfit evaluate --stream`.
