@@ -439,7 +439,7 @@ pub fn find_lag(
     range: (f64, f64),
 ) -> Option<f64> {
     let step = 0.0005;
-    let count = ((range.1 - range.0) / step).round().max(0.0) as usize + 1;
+    let count = libm::round((range.1 - range.0) / step).max(0.0) as usize + 1;
     let residual = |lag: f64| {
         let (m, r, _) = pair(times, readings, rotations, None, keep, lag);
         linear_residual(&m, &r)
