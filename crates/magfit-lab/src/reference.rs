@@ -29,6 +29,9 @@ pub struct Scored {
     pub predicted: Option<f64>,
     /// The verdict.
     pub accepted: bool,
+    /// ε against the truth of the same samples' fit with every direction counting once
+    /// (`magfit::fit::balanced`, from the pipeline's calibration of its inliers).
+    pub balanced: Option<f64>,
 }
 
 /// A recording scored.
@@ -70,13 +73,18 @@ pub struct Columns<'a> {
 
 fn score(samples: Vec<Vector3<f64>>, start: usize, truth: &Distortion, options: &Options) -> Scored {
     let n = samples.len();
-    let out = magfit::calibrate(samples, options);
+    let out = magfit::calibrate(samples.clone(), &Options { inlier_flags: true, ..*options });
+    let balanced = out.calibration().zip(out.inliers.as_ref()).and_then(|(c, keep)| {
+        let kept: Vec<Vector3<f64>> = samples.iter().zip(keep).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
+        magfit::fit::balanced::fit_balanced(&kept, c, magfit::fit::balanced::BALANCE_CELLS).ok()
+    });
     Scored {
         start,
         samples: n,
         actual: out.calibration().map(|c| magfit::vector_error(c, truth)),
         predicted: out.judgement.predicted_error,
         accepted: out.judgement.verdict == Verdict::Accept,
+        balanced: balanced.map(|c| magfit::vector_error(&c, truth)),
     }
 }
 

@@ -95,10 +95,11 @@ pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
 
 fn scored(s: &Scored) -> String {
     format!(
-        "{:>7} {:>7} {}",
+        "{:>7} {:>7} {} {:>7}",
         s.actual.map_or("-".into(), pct),
         s.predicted.map_or("-".into(), pct),
-        if s.accepted { "ACCEPT" } else { "reject" }
+        if s.accepted { "ACCEPT" } else { "reject" },
+        s.balanced.map_or("-".into(), pct)
     )
 }
 
@@ -111,8 +112,15 @@ fn text(doc: &Document) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<36} {:>6} {:>6} {:>7} {:>6} {:>13} | {:^24} | {:^24}",
-        "recording", "lag ms", "res", "field", "|G|/m", "halves ε", "whole file", "movement only"
+        "{:<36} {:>6} {:>6} {:>7} {:>6} {:>13} | {:^32} | {:^32}",
+        "recording",
+        "lag ms",
+        "res",
+        "field",
+        "|G|/m",
+        "halves ε",
+        "whole file (ε pred verdict bal.)",
+        "movement only"
     );
     for t in &doc.trials {
         let _ = writeln!(

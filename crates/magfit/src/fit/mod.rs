@@ -13,6 +13,7 @@
 //! runaway that partial coverage invites.
 
 mod axis;
+pub mod balanced;
 mod ellipsoid;
 pub mod information;
 pub(crate) mod moments;
