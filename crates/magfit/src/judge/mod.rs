@@ -204,6 +204,9 @@ pub(crate) fn assess(
         (Some(p), Some((_, l))) => Some(crate::math::sqrt(p.error * p.error + l * l)),
         (p, _) => p.map(|p| p.error),
     };
+    // Only for samples that make no shell: the pass is not spent on the common case.
+    let no_shell = fitted.as_ref().map_or(true, |f| f.residual_rms > verdict::NOT_A_SHELL);
+    let raw_spread_deg = no_shell.then(|| raw_spread_deg(samples)).flatten();
     let (verdict, reasons) = verdict::verdict(&verdict::Evidence {
         fit: &fitted,
         predicted_error,
@@ -214,6 +217,7 @@ pub(crate) fn assess(
         outliers,
         lack_of_fit,
         prediction: statistical,
+        raw_spread_deg,
     });
     Judgement {
         start,
@@ -230,4 +234,21 @@ pub(crate) fn assess(
         fit: fitted,
         outliers: None,
     }
+}
+
+/// The RMS angle, degrees, of the raw readings' directions about their mean direction
+/// (`None` without a mean direction).
+fn raw_spread_deg(samples: &[Vector3<f64>]) -> Option<f64> {
+    let unit = |h: &Vector3<f64>| {
+        let n = h.norm();
+        (n > 0.0).then(|| h / n)
+    };
+    let sum = samples.iter().filter_map(unit).fold(Vector3::zeros(), |a, u| a + u);
+    let mean = unit(&sum)?;
+    let (total, count) = samples
+        .iter()
+        .filter_map(unit)
+        .map(|u| libm::acos(u.dot(&mean).clamp(-1.0, 1.0)))
+        .fold((0.0, 0usize), |(t, c), a| (t + a * a, c + 1));
+    (count > 0).then(|| crate::math::sqrt(total / count as f64).to_degrees())
 }

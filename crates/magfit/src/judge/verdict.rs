@@ -47,7 +47,20 @@ pub(crate) struct Evidence<'a> {
     pub lack_of_fit: Option<(crate::fit::Model, f64)>,
     /// The statistical prediction's parts.
     pub prediction: Option<super::fisher::Prediction>,
+    /// When the samples are no shell at all (no fit, or one whose residual is above
+    /// [`NOT_A_SHELL`]): the RMS angle of the raw readings about their mean direction,
+    /// degrees.
+    pub raw_spread_deg: Option<f64>,
 }
+
+/// A fit whose residual is above this share of its field describes no shell: the samples
+/// are a cloud (a sensor that was hardly turned) or a field that changed throughout.
+pub const NOT_A_SHELL: f64 = 0.2;
+
+/// Raw readings within this RMS angle of one direction, and no shell: the sensor was
+/// hardly turned. (A turned sensor with an offset six times its field still spreads its
+/// raw readings by 7–8°; a hand-carried, unturned one by 5–6°, BROAD trials 10 and 11.)
+pub const NOT_TURNED_DEG: f64 = 15.0;
 
 /// Fewer samples than this are never accepted: the prediction scales with the noise
 /// estimated from the residual, which with N − 9 degrees of freedom can be far below the
@@ -75,8 +88,18 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     // What to do about a large predicted error: turn the sensor where samples are missing;
     // where none are, the cause is not coverage, and the advice says what it is.
     let residual = e.fit.as_ref().map_or(0.0, |f| f.residual_rms);
+    let unturned = e.raw_spread_deg.filter(|&d| d < NOT_TURNED_DEG);
+    if let Some(d) = unturned {
+        reject = true;
+        reasons.push(format!(
+            "the sensor was hardly turned: its raw readings all point within {d:.1}° (RMS) of one direction \
+             and describe no shell, so they cannot show its calibration; turn it through every orientation \
+             (roll it over, point each axis up and down)"
+        ));
+    }
     let where_to = || {
         match (e.missing.first(), e.lack_of_fit) {
+        _ if unturned.is_some() => String::from("; turn the sensor through every orientation"),
         (_, Some((model, lof))) if lof > 0.5 * e.max_error => format!(
             "; the {} model cannot represent this sensor's soft iron (it alone leaves {}): fit --model ellipsoid",
             model.name(),
@@ -159,7 +182,13 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     }
     let fuzzy = if e.fuzzy_error > e.max_error { "above" } else { "within" };
     reasons.push(format!("the paper's fuzzy judge predicts {} ({fuzzy} the limit)", percent(e.fuzzy_error)));
-    reasons.push(format!("{:.0} % of the sphere's directions are covered", e.coverage * 100.0));
+    match unturned {
+        Some(_) => reasons.push(format!(
+            "the coverage of {:.0} % is that of a fit to a cloud of readings, not of the sensor's turning",
+            e.coverage * 100.0
+        )),
+        None => reasons.push(format!("{:.0} % of the sphere's directions are covered", e.coverage * 100.0)),
+    }
     (if reject { Verdict::Reject } else { Verdict::Accept }, reasons)
 }
 
