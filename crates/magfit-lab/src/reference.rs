@@ -32,6 +32,9 @@ pub struct Scored {
     /// ε against the truth of the same samples' fit with every direction counting once
     /// (`magfit::fit::balanced`, from the pipeline's calibration of its inliers).
     pub balanced: Option<f64>,
+    /// The pipeline on the inliers thinned by direction (no cell fuller than the median):
+    /// ε against the truth, the prediction, the verdict.
+    pub thinned: Option<(f64, Option<f64>, bool)>,
 }
 
 /// A recording scored.
@@ -78,6 +81,14 @@ fn score(samples: Vec<Vector3<f64>>, start: usize, truth: &Distortion, options: 
         let kept: Vec<Vector3<f64>> = samples.iter().zip(keep).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
         magfit::fit::balanced::fit_balanced(&kept, c, magfit::fit::balanced::BALANCE_CELLS).ok()
     });
+    let thinned = out.calibration().zip(out.inliers.as_ref()).and_then(|(c, keep)| {
+        let kept: Vec<Vector3<f64>> = samples.iter().zip(keep).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
+        let thin = magfit::fit::balanced::thin_by_direction(&kept, c, magfit::fit::balanced::BALANCE_CELLS);
+        let few: Vec<Vector3<f64>> = kept.iter().zip(&thin).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
+        let j = magfit::calibrate(few, &Options { robust: false, ..*options }).judgement;
+        let e = magfit::vector_error(&j.fit.as_ref().ok()?.calibration, truth);
+        Some((e, j.predicted_error, j.verdict == Verdict::Accept))
+    });
     Scored {
         start,
         samples: n,
@@ -85,6 +96,7 @@ fn score(samples: Vec<Vector3<f64>>, start: usize, truth: &Distortion, options: 
         predicted: out.judgement.predicted_error,
         accepted: out.judgement.verdict == Verdict::Accept,
         balanced: balanced.map(|c| magfit::vector_error(&c, truth)),
+        thinned,
     }
 }
 

@@ -95,11 +95,17 @@ pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
 
 fn scored(s: &Scored) -> String {
     format!(
-        "{:>7} {:>7} {} {:>7}",
+        "{:>7} {:>7} {} {:>7} {}",
         s.actual.map_or("-".into(), pct),
         s.predicted.map_or("-".into(), pct),
         if s.accepted { "ACCEPT" } else { "reject" },
-        s.balanced.map_or("-".into(), pct)
+        s.balanced.map_or("-".into(), pct),
+        s.thinned.map_or("-".into(), |(e, p, a)| format!(
+            "{:>7} {:>7} {}",
+            pct(e),
+            p.map_or("-".into(), pct),
+            if a { "ACCEPT" } else { "reject" }
+        ))
     )
 }
 

@@ -91,3 +91,39 @@ pub fn fit_balanced(
     Calibration::new(frame.raw_point(&e.centre), e.shape / k, start.field / k)
         .map_err(|_| Error::NotEllipsoid)
 }
+
+/// The samples thinned so that no cell of `start`'s calibrated directions (a grid of
+/// `cells`) holds more than the median occupied cell does: a rest, or a direction the hand
+/// lingered in, keeps as many samples as a direction passed once. Which are kept is spread
+/// evenly over each cell's samples, in time order. Returns the flags of the samples kept.
+pub fn thin_by_direction(samples: &[Vector3<f64>], start: &Calibration, cells: usize) -> Vec<bool> {
+    let grid = EqualAreaGrid::new(cells);
+    let cell: Vec<usize> = samples
+        .iter()
+        .map(|h| {
+            let c = start.apply(h);
+            let n = c.norm();
+            if n > 0.0 {
+                grid.cell(&(c / n))
+            } else {
+                0
+            }
+        })
+        .collect();
+    let mut count = alloc::vec![0usize; grid.len()];
+    for &c in &cell {
+        count[c] += 1;
+    }
+    let mut occupied: Vec<usize> = count.iter().copied().filter(|&c| c > 0).collect();
+    occupied.sort_unstable();
+    let cap = occupied.get(occupied.len() / 2).copied().unwrap_or(0).max(1);
+    // Keep sample k of a cell of n when ⌊k·cap/n⌋ steps up: cap of them, evenly spread.
+    let mut seen = alloc::vec![0usize; grid.len()];
+    cell.iter()
+        .map(|&c| {
+            let (k, n) = (seen[c], count[c]);
+            seen[c] += 1;
+            n <= cap || (k * cap) / n != ((k + 1) * cap) / n
+        })
+        .collect()
+}
