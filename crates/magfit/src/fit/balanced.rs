@@ -20,9 +20,9 @@ use nalgebra::Vector3;
 /// Cells of the grid the weights are counted in.
 pub const BALANCE_CELLS: usize = 200;
 
-/// Each sample's weight: `N / (occupied cells · samples in its cell)` (mean 1), the cells
-/// those of `start`'s calibrated directions in a grid of `cells`.
-pub fn cell_weights(samples: &[Vector3<f64>], start: &Calibration, cells: usize) -> Vec<f64> {
+/// Each sample's cell (of `start`'s calibrated direction, in a grid of `cells`) and each
+/// cell's count.
+fn cells_of(samples: &[Vector3<f64>], start: &Calibration, cells: usize) -> (Vec<usize>, Vec<usize>) {
     let grid = EqualAreaGrid::new(cells);
     let cell: Vec<usize> = samples
         .iter()
@@ -40,6 +40,13 @@ pub fn cell_weights(samples: &[Vector3<f64>], start: &Calibration, cells: usize)
     for &c in &cell {
         count[c] += 1;
     }
+    (cell, count)
+}
+
+/// Each sample's weight: `N / (occupied cells · samples in its cell)` (mean 1), the cells
+/// those of `start`'s calibrated directions in a grid of `cells`.
+pub fn cell_weights(samples: &[Vector3<f64>], start: &Calibration, cells: usize) -> Vec<f64> {
+    let (cell, count) = cells_of(samples, start, cells);
     let occupied = count.iter().filter(|&&c| c > 0).count().max(1) as f64;
     let n = samples.len() as f64;
     cell.iter().map(|&c| n / (occupied * count[c] as f64)).collect()
@@ -97,28 +104,12 @@ pub fn fit_balanced(
 /// lingered in, keeps as many samples as a direction passed once. Which are kept is spread
 /// evenly over each cell's samples, in time order. Returns the flags of the samples kept.
 pub fn thin_by_direction(samples: &[Vector3<f64>], start: &Calibration, cells: usize) -> Vec<bool> {
-    let grid = EqualAreaGrid::new(cells);
-    let cell: Vec<usize> = samples
-        .iter()
-        .map(|h| {
-            let c = start.apply(h);
-            let n = c.norm();
-            if n > 0.0 {
-                grid.cell(&(c / n))
-            } else {
-                0
-            }
-        })
-        .collect();
-    let mut count = alloc::vec![0usize; grid.len()];
-    for &c in &cell {
-        count[c] += 1;
-    }
+    let (cell, count) = cells_of(samples, start, cells);
     let mut occupied: Vec<usize> = count.iter().copied().filter(|&c| c > 0).collect();
     occupied.sort_unstable();
     let cap = occupied.get(occupied.len() / 2).copied().unwrap_or(0).max(1);
     // Keep sample k of a cell of n when ⌊k·cap/n⌋ steps up: cap of them, evenly spread.
-    let mut seen = alloc::vec![0usize; grid.len()];
+    let mut seen = alloc::vec![0usize; count.len()];
     cell.iter()
         .map(|&c| {
             let (k, n) = (seen[c], count[c]);
