@@ -408,7 +408,7 @@ pub struct EvaluateArgs {
     /// the whole file, its movement phase, and windows of it.
     #[arg(long, value_name = "DIR", conflicts_with = "real")]
     pub reference: Option<PathBuf>,
-    /// Window sizes (with --reference), samples of every --thin-th row of the movement.
+    /// Window sizes (with --reference), in samples of the movement rows that --thin keeps.
     #[arg(long, value_name = "N,N,…", default_value = "200,400,1000", value_delimiter = ',')]
     pub sizes: Vec<usize>,
     /// Use every this many rows for the windows (with --reference): 5 turns BROAD's

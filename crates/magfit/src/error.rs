@@ -29,6 +29,15 @@ pub enum Error {
         /// Ratio of the longest to the shortest semi-axis found.
         axis_ratio: f64,
     },
+    /// Too few readings could be paired with a reference orientation (an orientation-aided
+    /// calibration).
+    Unreferenced {
+        /// Readings that had a reference at their time.
+        paired: usize,
+    },
+    /// The reference orientations do not determine an orientation-aided calibration: the
+    /// sensor was hardly turned while the reference watched, or the lag is far off.
+    ReferenceUndetermined,
     /// A calibration read back is not usable (matrix not symmetric positive definite, …).
     InvalidCalibration(&'static str),
 }
@@ -58,6 +67,16 @@ impl fmt::Display for Error {
                 f,
                 "the fitted ellipsoid has axis ratio {axis_ratio:.2}, more than soft iron \
                  produces: check the sensor and its surroundings"
+            ),
+            Error::Unreferenced { paired } => write!(
+                f,
+                "only {paired} readings have a reference orientation at their time: check the reference's \
+                 columns, the rows chosen and the time column"
+            ),
+            Error::ReferenceUndetermined => write!(
+                f,
+                "the reference orientations do not determine the calibration: turn the sensor through more \
+                 orientations while the reference watches, or check the lag"
             ),
             Error::InvalidCalibration(why) => write!(f, "invalid calibration: {why}"),
         }

@@ -119,7 +119,7 @@ pub fn fit_oriented(
     let n = samples.len().min(references.len());
     let needed = if options.gradient { P } else { 15 };
     if n < needed {
-        return Err(Error::TooFewSamples { needed, got: n });
+        return Err(Error::Unreferenced { paired: n });
     }
     if let Some(index) = samples[..n].iter().position(|s| !s.iter().all(|v| v.is_finite())) {
         return Err(Error::NonFinite { index });
@@ -168,11 +168,11 @@ pub fn fit_oriented(
         }
     }
     let (b, m, h, g) = unpack(&theta);
-    let m_inv = m.try_inverse().ok_or(Error::NotEllipsoid)?;
-    let (rotation, symmetric) = polar(&m_inv).ok_or(Error::NotEllipsoid)?;
+    let m_inv = m.try_inverse().ok_or(Error::ReferenceUndetermined)?;
+    let (rotation, symmetric) = polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
     let det = symmetric.determinant();
     if !(det > 0.0) {
-        return Err(Error::NotEllipsoid);
+        return Err(Error::ReferenceUndetermined);
     }
     let k = cbrt(det);
     let field = 1.0 / k;
@@ -195,12 +195,12 @@ type Start = (Vector3<f64>, Matrix3<f64>, Vector3<f64>);
 /// `vec(M)·hᵀ` with `|h| = 1` and `det M > 0`. Also the cheap residual the lag search
 /// minimises ([`linear_residual`]).
 fn linear_start(samples: &[Vector3<f64>], references: &[Reference]) -> Result<Start, Error> {
-    let (coefficients, _) = linear_solve(samples, references).ok_or(Error::NotEllipsoid)?;
+    let (coefficients, _) = linear_solve(samples, references).ok_or(Error::ReferenceUndetermined)?;
     // Q[(a, j), k] = M[a, j]·h[k]: C's row a holds the 9 regressors of vec(Rᵀ) in row-major
     // order (j, k).
     let q = SMatrix::<f64, 9, 3>::from_fn(|r, k| coefficients[(1 + 3 * (r % 3) + k, r / 3)]);
     let svd = q.svd(true, true);
-    let (u, v) = (svd.u.ok_or(Error::NotEllipsoid)?, svd.v_t.ok_or(Error::NotEllipsoid)?);
+    let (u, v) = (svd.u.ok_or(Error::ReferenceUndetermined)?, svd.v_t.ok_or(Error::ReferenceUndetermined)?);
     let i = svd.singular_values.imax();
     let sigma = svd.singular_values[i];
     let mut h: Vector3<f64> = v.row(i).transpose();
@@ -503,7 +503,7 @@ pub fn fit_recording(
         None => {
             let found =
                 find_lag(recording.times, recording.readings, recording.rotations, recording.keep, LAG_RANGE)
-                    .ok_or(Error::TooFewSamples { needed: 15, got: 0 })?;
+                    .ok_or(Error::Unreferenced { paired: 0 })?;
             (found, true)
         }
     };
