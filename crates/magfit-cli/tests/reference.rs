@@ -54,6 +54,9 @@ fn the_optical_reference_gives_a_calibration_at_the_sensors_noise() {
     assert!((4000..=4700).contains(&samples), "{samples}");
     assert!((44.0..45.0).contains(&v["field"].as_f64().unwrap()));
     assert!(v["gradient"].is_array() && v["alignment_deg"].as_f64().unwrap() < 3.0);
+    // Each half in time agrees with the whole within a few per cent (22 s of slow turning).
+    let halves: Vec<f64> = v["halves"].as_array().unwrap().iter().map(|h| h.as_f64().unwrap()).collect();
+    assert!(halves.iter().all(|&h| h > 0.0 && h < 0.05), "{halves:?}");
     // The blind fit of the same file (its rests included, 700 rows at one orientation)
     // is far off the truth, and says so: it does not accept.
     let blind = &v["blind"];

@@ -622,6 +622,9 @@ pub struct OrientedReport {
     pub gradient: Option<[[f64; 3]; 3]>,
     /// RMS of the vector residual, input units.
     pub residual_rms_units: f64,
+    /// ε of the same fit of each half in time of the rows fitted against this one: how
+    /// well the reference's turning determines it (`null` in JSON where a half cannot be fitted).
+    pub halves: [f64; 2],
     /// The full-sphere vector error ε of `magfit fit` of the whole file (no reference)
     /// against this calibration, its own prediction and verdict.
     pub blind: Option<BlindJson>,
@@ -694,6 +697,17 @@ impl OrientedReport {
             "residual  {} input units RMS ({} of the field)",
             sig(self.residual_rms_units),
             pct(self.residual_rms_units / self.field)
+        );
+        let _ = writeln!(
+            s,
+            "halves    the two halves in time, fitted alike, are {} and {} off this calibration{}",
+            pct(self.halves[0]),
+            pct(self.halves[1]),
+            if self.halves.iter().any(|&h| !(h < 0.05)) {
+                ": the reference's turning does not determine this calibration"
+            } else {
+                ""
+            }
         );
         let _ = writeln!(s, "apply as  calibrated = matrix · (raw − offset)");
         if let Some(b) = &self.blind {

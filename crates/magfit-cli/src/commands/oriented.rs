@@ -76,9 +76,18 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
     let oriented = fit_recording(&recording, reference.lag.map(|ms| ms / 1e3), &options)
         .map_err(|e| super::fit_error(&samples, e))?;
     let fit = &oriented.fit;
+    // How stable this truth is: each half in time of the rows fitted, against the whole.
+    let truth = magfit::Distortion::undone_by(&fit.calibration);
+    let middle = oriented.rows[oriented.rows.len() / 2];
+    let half = |first: bool| {
+        let keep = |i: usize| keep(i) && ((i < middle) == first);
+        let part = Recording { keep: &keep, ..recording };
+        fit_recording(&part, Some(oriented.lag), &options)
+            .map_or(f64::INFINITY, |h| magfit::vector_error(&h.fit.calibration, &truth))
+    };
+    let halves = [half(true), half(false)];
     // The blind fit of the whole file as recorded, as `magfit fit` makes it.
     let blind = magfit::calibrate(samples.points.clone(), &args.judge.pipeline(args.known, None));
-    let truth = magfit::Distortion::undone_by(&fit.calibration);
     let blind = blind.fit().ok().map(|f| BlindJson {
         vector_error: magfit::vector_error(&f.calibration, &truth),
         predicted_error: blind.judgement.predicted_error,
@@ -102,6 +111,7 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
         field_world: [fit.field_world.x, fit.field_world.y, fit.field_world.z],
         gradient: fit.gradient.map(|g| std::array::from_fn(|r| std::array::from_fn(|k| g[(r, k)]))),
         residual_rms_units: fit.residual_rms,
+        halves,
         blind,
     };
     if let Some(path) = &args.output {
