@@ -703,7 +703,7 @@ impl OrientedReport {
             "halves    the two halves in time, fitted alike, are {} and {} off this calibration{}",
             pct(self.halves[0]),
             pct(self.halves[1]),
-            if self.halves.iter().any(|&h| !(h < 0.05)) {
+            if self.halves.iter().any(|&h| h.is_nan() || h >= 0.05) {
                 ": the reference's turning does not determine this calibration"
             } else {
                 ""
