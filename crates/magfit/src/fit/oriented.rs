@@ -87,6 +87,11 @@ fn gradient_basis() -> [Matrix3<f64>; 5] {
     ]
 }
 
+/// The gradient of the five coordinates `g` in [`gradient_basis`].
+fn gradient_of(g: &[f64; 5]) -> Matrix3<f64> {
+    gradient_basis().iter().zip(g).fold(Matrix3::zeros(), |a, (b, x)| a + b * *x)
+}
+
 /// Fit `samples[i]` (raw readings) to `references[i]`.
 ///
 /// ```
@@ -176,8 +181,7 @@ pub fn fit_oriented(
     }
     let k = cbrt(det);
     let field = 1.0 / k;
-    let basis = gradient_basis();
-    let gradient_matrix = gradient.then(|| (0..5).fold(Matrix3::zeros(), |a, l| a + basis[l] * g[l]) * field);
+    let gradient_matrix = gradient.then(|| gradient_of(&g) * field);
     Ok(OrientedFit {
         calibration: Calibration { offset: b, matrix: symmetric / k, field },
         alignment: UnitQuaternion::from_matrix(&rotation),
@@ -308,8 +312,7 @@ fn cost_of(
     gradient: bool,
 ) -> f64 {
     let (b, m, h, g) = unpack(t);
-    let basis = gradient_basis();
-    let gm = (0..5).fold(Matrix3::zeros(), |a, l| a + basis[l] * g[l]);
+    let gm = gradient_of(&g);
     samples
         .iter()
         .zip(references)
@@ -327,7 +330,7 @@ fn normal_equations(
 ) -> (SMatrix<f64, P, P>, SVector<f64, P>) {
     let (b, m, h, g) = unpack(t);
     let basis = gradient_basis();
-    let gm = (0..5).fold(Matrix3::zeros(), |a, l| a + basis[l] * g[l]);
+    let gm = gradient_of(&g);
     let mut jtj = SMatrix::<f64, P, P>::zeros();
     let mut jtr = SVector::<f64, P>::zeros();
     for (x, r) in samples.iter().zip(references) {
