@@ -77,13 +77,16 @@ pub struct Columns<'a> {
 fn score(samples: Vec<Vector3<f64>>, start: usize, truth: &Distortion, options: &Options) -> Scored {
     let n = samples.len();
     let out = magfit::calibrate(samples.clone(), &Options { inlier_flags: true, ..*options });
-    let balanced = out.calibration().zip(out.inliers.as_ref()).and_then(|(c, keep)| {
-        let kept: Vec<Vector3<f64>> = samples.iter().zip(keep).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
-        magfit::fit::balanced::fit_balanced(&kept, c, magfit::fit::balanced::BALANCE_CELLS).ok()
-    });
-    let thinned = out.calibration().zip(out.inliers.as_ref()).and_then(|(c, keep)| {
-        let kept: Vec<Vector3<f64>> = samples.iter().zip(keep).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
-        let thin = magfit::fit::balanced::thin_by_direction(&kept, c, magfit::fit::balanced::BALANCE_CELLS);
+    // Both candidates start from the pipeline's calibration of the samples it kept.
+    let kept: Option<(&magfit::Calibration, Vec<Vector3<f64>>)> = out
+        .calibration()
+        .zip(out.inliers.as_ref())
+        .map(|(c, keep)| (c, samples.iter().zip(keep).filter(|(_, &k)| k).map(|(h, _)| *h).collect()));
+    let cells = magfit::fit::balanced::BALANCE_CELLS;
+    let balanced =
+        kept.as_ref().and_then(|(c, kept)| magfit::fit::balanced::fit_balanced(kept, c, cells).ok());
+    let thinned = kept.as_ref().and_then(|(c, kept)| {
+        let thin = magfit::fit::balanced::thin_by_direction(kept, c, cells);
         let few: Vec<Vector3<f64>> = kept.iter().zip(&thin).filter(|(_, &k)| k).map(|(h, _)| *h).collect();
         let j = magfit::calibrate(few, &Options { robust: false, ..*options }).judgement;
         let e = magfit::vector_error(&j.fit.as_ref().ok()?.calibration, truth);

@@ -251,3 +251,15 @@ pub fn many_files(
     }
     (out, code)
 }
+
+/// A reference orientation from a row's W, X, Y, Z: `None` where a cell is empty or the four
+/// are no rotation (a reference that was lost, or not a quaternion at all).
+pub fn rotation(
+    w: Option<f64>,
+    x: Option<f64>,
+    y: Option<f64>,
+    z: Option<f64>,
+) -> Option<magfit::nalgebra::UnitQuaternion<f64>> {
+    let q = magfit::nalgebra::Quaternion::new(w?, x?, y?, z?);
+    (q.norm() > 0.5 && q.norm() < 2.0).then(|| magfit::nalgebra::UnitQuaternion::from_quaternion(q))
+}

@@ -6,7 +6,7 @@ use crate::error::CliError;
 use crate::input;
 use crate::output::{BlindJson, OrientedReport};
 use magfit::fit::oriented::{fit_recording, OrientedOptions, Recording};
-use magfit::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use magfit::nalgebra::{UnitQuaternion, Vector3};
 
 /// The columns of `spec` (`what` names the flag in errors).
 fn columns(spec: &str, count: usize, what: &str) -> Result<Vec<input::Column>, CliError> {
@@ -45,12 +45,7 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
         ));
     }
     let rotations: Vec<Option<UnitQuaternion<f64>>> = (0..times.len())
-        .map(|i| {
-            let [w, x, y, z] = [1, 2, 3, 4].map(|c| table[c][i]);
-            let q = Quaternion::new(w?, x?, y?, z?);
-            // Not a rotation: a reference that was lost, or not a quaternion at all.
-            (q.norm() > 0.5 && q.norm() < 2.0).then(|| UnitQuaternion::from_quaternion(q))
-        })
+        .map(|i| super::rotation(table[1][i], table[2][i], table[3][i], table[4][i]))
         .collect();
     if rotations.iter().all(Option::is_none) {
         return Err(CliError::input(&source, None, format!("no row has a unit quaternion in {spec}")));

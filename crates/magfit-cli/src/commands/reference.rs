@@ -5,7 +5,7 @@ use crate::args::{EvaluateArgs, Format};
 use crate::error::CliError;
 use crate::input::{self, Column};
 use crate::output::pct;
-use magfit::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use magfit::nalgebra::{UnitQuaternion, Vector3};
 use magfit_lab::reference::{score_trial, summarise, Columns, Scored, Summary, Trial};
 use rayon::prelude::*;
 use std::fmt::Write;
@@ -27,12 +27,8 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
     ]));
     let t = input::read_columns(&samples, &file, &wanted)?;
     let times: Vec<f64> = t[0].iter().map(|v| v.unwrap_or(f64::NAN)).collect();
-    let rotations: Vec<Option<UnitQuaternion<f64>>> = (0..times.len())
-        .map(|i| {
-            let q = Quaternion::new(t[1][i]?, t[2][i]?, t[3][i]?, t[4][i]?);
-            (q.norm() > 0.5 && q.norm() < 2.0).then(|| UnitQuaternion::from_quaternion(q))
-        })
-        .collect();
+    let rotations: Vec<Option<UnitQuaternion<f64>>> =
+        (0..times.len()).map(|i| super::rotation(t[1][i], t[2][i], t[3][i], t[4][i])).collect();
     let positions: Vec<Option<Vector3<f64>>> =
         (0..times.len()).map(|i| Some(Vector3::new(t[5][i]?, t[6][i]?, t[7][i]?))).collect();
     let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
