@@ -35,6 +35,9 @@ pub struct Scored {
     /// The pipeline on the inliers thinned by direction (no cell fuller than the median):
     /// ε against the truth, the prediction, the verdict.
     pub thinned: Option<(f64, Option<f64>, bool)>,
+    /// With the recording's gyroscope (`magfit::pipeline::calibrate_gyro`): ε against the
+    /// truth, the prediction, the verdict, and the blind fit's difference from it.
+    pub gyro: Option<(f64, Option<f64>, bool)>,
 }
 
 /// A recording scored.
@@ -72,10 +75,24 @@ pub struct Columns<'a> {
     pub positions: Option<&'a [Option<Vector3<f64>>]>,
     /// The movement phase.
     pub movement: &'a [bool],
+    /// Angular rate, rad/s, when the recording has a gyroscope.
+    pub gyro: Option<&'a [Vector3<f64>]>,
 }
 
-fn score(samples: Vec<Vector3<f64>>, start: usize, truth: &Distortion, options: &Options) -> Scored {
+fn score(
+    samples: Vec<Vector3<f64>>,
+    motion: Option<(&[f64], &[Vector3<f64>])>,
+    start: usize,
+    truth: &Distortion,
+    options: &Options,
+) -> Scored {
     let n = samples.len();
+    let gyro = motion.map(|(times, rates)| {
+        let g = magfit::pipeline::Gyro { times, rates, options: Default::default() };
+        let j = magfit::pipeline::calibrate_gyro(samples.clone(), &g, options).judgement;
+        let e = j.fit.as_ref().map_or(f64::INFINITY, |f| magfit::vector_error(&f.calibration, truth));
+        (e, j.predicted_error, j.verdict == Verdict::Accept)
+    });
     let out = magfit::calibrate(samples.clone(), &Options { inlier_flags: true, ..*options });
     // Both candidates start from the pipeline's calibration of the samples it kept.
     let kept: Option<(&magfit::Calibration, Vec<Vector3<f64>>)> = out
@@ -100,6 +117,7 @@ fn score(samples: Vec<Vector3<f64>>, start: usize, truth: &Distortion, options: 
         accepted: out.judgement.verdict == Verdict::Accept,
         balanced: balanced.map(|c| magfit::vector_error(&c, truth)),
         thinned,
+        gyro,
     }
 }
 
@@ -134,18 +152,29 @@ pub fn score_trial(
     let first = truth(c, &|i| moving(i) && i < middle).map(|h| h.fit.calibration);
     let second = truth(c, &|i| moving(i) && i >= middle).map(|h| h.fit.calibration);
     let halves = [first, second].map(|h| h.map_or(f64::INFINITY, |h| magfit::vector_error(&h, &distortion)));
-    let whole = score(c.readings.to_vec(), 0, &distortion, options);
+    let whole = score(c.readings.to_vec(), c.gyro.map(|g| (c.times, g)), 0, &distortion, options);
     let moving_rows: Vec<usize> = (0..c.readings.len()).filter(|&i| moving(i)).collect();
-    let movement = score(moving_rows.iter().map(|&i| c.readings[i]).collect(), 0, &distortion, options);
-    let thinned: Vec<Vector3<f64>> =
-        moving_rows.iter().step_by(thin.max(1)).map(|&i| c.readings[i]).collect();
+    let pick = |rows: &[usize]| -> (Vec<Vector3<f64>>, Vec<f64>, Option<Vec<Vector3<f64>>>) {
+        (
+            rows.iter().map(|&i| c.readings[i]).collect(),
+            rows.iter().map(|&i| c.times[i]).collect(),
+            c.gyro.map(|g| rows.iter().map(|&i| g[i]).collect()),
+        )
+    };
+    let (readings, times, rates) = pick(&moving_rows);
+    let movement = score(readings, rates.as_deref().map(|g| (&times[..], g)), 0, &distortion, options);
+    let thin_rows: Vec<usize> = moving_rows.iter().step_by(thin.max(1)).copied().collect();
+    let (thinned, thin_times, thin_rates) = pick(&thin_rows);
     let windows = sizes
         .iter()
         .map(|&n| {
             let scored = magfit::pipeline::window_ranges(thinned.len(), n)
                 .into_iter()
                 .filter(|(s, e)| e - s == n)
-                .map(|(s, e)| score(thinned[s..e].to_vec(), s, &distortion, options))
+                .map(|(s, e)| {
+                    let motion = thin_rates.as_deref().map(|g| (&thin_times[s..e], &g[s..e]));
+                    score(thinned[s..e].to_vec(), motion, s, &distortion, options)
+                })
                 .collect();
             (n, scored)
         })

@@ -12,9 +12,10 @@
 //!    whole's fit kept) and judged with the whole's calibration for its angles, on every
 //!    core with the `parallel` feature; the results do not depend on the cores.
 
+use crate::fit::gyro::{fit_gyro, GyroFit, GyroOptions, Motion};
 use crate::fit::robust::{fit_robust, RobustOptions};
 use crate::fit::{fit, FitOptions, FitResult, Model};
-use crate::judge::{self, JudgeOptions, Judgement, Outliers};
+use crate::judge::{self, GyroCheck, JudgeOptions, Judgement, Outliers};
 use crate::{Calibration, Error};
 use alloc::vec::Vec;
 use nalgebra::Vector3;
@@ -178,4 +179,121 @@ fn windows_of(
         judge::assess(&window, (start, end), fitted, reference, options, None)
     };
     crate::par::map_each(&window_ranges(samples.len(), size), one)
+}
+
+/// A gyroscope beside the magnetometer: per sample given to [`calibrate_gyro`], its time
+/// (seconds, ascending) and the angular rate (rad/s, the sensor's frame).
+#[derive(Debug, Clone, Copy)]
+pub struct Gyro<'a> {
+    /// Seconds.
+    pub times: &'a [f64],
+    /// rad/s.
+    pub rates: &'a [Vector3<f64>],
+    /// How to fit.
+    pub options: GyroOptions,
+}
+
+/// [`calibrate`] with a gyroscope: the blind pipeline first (its robust fit says which
+/// samples to trust and starts the aided fit), then the gyroscope-aided calibration
+/// ([`crate::fit::gyro`]) of the samples it kept, judged with the error the aided fit
+/// predicts of itself and the blind fit's difference from it
+/// ([`Judgement::gyro`]). Windows are fitted and judged alike. When the gyroscope cannot
+/// be used (too few fresh readings, rotations that determine nothing), the blind
+/// judgement stands, with the reason.
+pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Options) -> Calibrated {
+    let n = samples.len();
+    let blind = calibrate(samples.clone(), &Options { window: None, inlier_flags: true, ..*options });
+    let keep = blind.inliers.clone().unwrap_or_else(|| alloc::vec![true; n]);
+    let start = blind.calibration().copied();
+    let judge_range = |range: (usize, usize), segment: f64, outliers: Option<&Outliers>| -> Option<Judgement> {
+        let (a, b) = range;
+        let keep_row = |i: usize| i >= a && i < b && keep.get(i).copied().unwrap_or(true);
+        let motion = Motion { times: gyro.times, readings: &samples, gyro: gyro.rates, keep: &keep_row };
+        let fallback = Calibration::new(Vector3::zeros(), nalgebra::Matrix3::identity(), 1.0).ok()?;
+        let aided = fit_gyro(&motion, start.as_ref().unwrap_or(&fallback), &GyroOptions { segment, ..gyro.options })
+            .ok()?;
+        let kept: Vec<Vector3<f64>> = (a..b).filter(|&i| keep_row(i)).map(|i| samples[i]).collect();
+        let blind_difference = if range == (0, n) {
+            start.map(|c| crate::vector_error(&c, &crate::Distortion::undone_by(&aided.calibration)))
+        } else {
+            None
+        };
+        Some(judge_aided(&kept, range, aided, blind_difference, options, outliers))
+    };
+    let outliers = blind.judgement.outliers.clone();
+    let whole = judge_range((0, n), gyro.options.segment, outliers.as_ref()).map(|mut j| {
+        j.outliers = outliers.clone();
+        j
+    });
+    let windows = match options.window {
+        None => Vec::new(),
+        Some(size) => {
+            let one = |&(a, b): &(usize, usize)| {
+                // A window holds fewer seconds: shorter segments, so that the jackknife has enough.
+                let seconds = gyro.times.get(b - 1).zip(gyro.times.get(a)).map_or(0.0, |(e, s)| e - s);
+                let segment = gyro.options.segment.min(seconds / WINDOW_SEGMENTS as f64);
+                judge_range((a, b), segment, None).unwrap_or_else(|| {
+                    let window: Vec<Vector3<f64>> = (a..b).filter(|&i| keep[i]).map(|i| samples[i]).collect();
+                    let fitted = fit(&window, &FitOptions { field: options.judge.field, ..FitOptions::default() });
+                    judge::assess(&window, (a, b), fitted, start.as_ref(), &options.judge, None)
+                })
+            };
+            crate::par::map_each(&window_ranges(n, size), one)
+        }
+    };
+    let judgement = match whole {
+        Some(j) => j,
+        None => {
+            let mut j = blind.judgement;
+            j.reasons.insert(
+                0,
+                alloc::string::String::from(
+                    "the gyroscope could not be used (too few fresh readings with a rate beside them, or \
+                     rotations that do not determine the calibration): judged from the magnetometer alone",
+                ),
+            );
+            j
+        }
+    };
+    let inliers = options.inlier_flags.then_some(keep);
+    Calibrated { judgement, windows, inliers }
+}
+
+/// Segments a window is cut into, at most [`GyroOptions::segment`] seconds each.
+pub const WINDOW_SEGMENTS: usize = 16;
+
+/// The judgement of a gyroscope-aided calibration of `kept` (the samples it fitted).
+fn judge_aided(
+    kept: &[Vector3<f64>],
+    range: (usize, usize),
+    aided: GyroFit,
+    blind_difference: Option<f64>,
+    options: &Options,
+    outliers: Option<&Outliers>,
+) -> Judgement {
+    let c = aided.calibration;
+    let residual = crate::math::sqrt(
+        kept.iter().map(|h| c.apply(h).norm() / c.field - 1.0).map(|r| r * r).sum::<f64>() / kept.len().max(1) as f64,
+    );
+    let fitted = FitResult {
+        calibration: c,
+        model: Model::Ellipsoid,
+        refined: true,
+        residual_rms: residual,
+        samples: aided.samples,
+        warnings: Vec::new(),
+        sphere_field: None,
+        information: None,
+    };
+    let check = GyroCheck {
+        samples: aided.samples,
+        segments: aided.segments,
+        lag: aided.lag,
+        residual_rms: aided.residual_rms,
+        gyro_bias: aided.gyro_bias,
+        field_spread: aided.field_spread,
+        alignment: aided.alignment,
+        blind_difference,
+    };
+    judge::assess_with(kept, range, Ok(fitted), None, &options.judge, outliers, Some((check, aided.predicted_error)))
 }

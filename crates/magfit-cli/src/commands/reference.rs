@@ -25,6 +25,7 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
     wanted.extend(names(&[
         "quat_w", "quat_x", "quat_y", "quat_z", "pos_x_m", "pos_y_m", "pos_z_m", "movement",
     ]));
+    let has_gyro = samples.layout.header.as_ref().is_some_and(|h| h.iter().any(|n| n == "gyr_x"));
     let t = input::read_columns(&samples, &file, &wanted)?;
     let times: Vec<f64> = t[0].iter().map(|v| v.unwrap_or(f64::NAN)).collect();
     let rotations: Vec<Option<UnitQuaternion<f64>>> =
@@ -32,12 +33,19 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
     let positions: Vec<Option<Vector3<f64>>> =
         (0..times.len()).map(|i| Some(Vector3::new(t[5][i]?, t[6][i]?, t[7][i]?))).collect();
     let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
+    let gyro: Option<Vec<Vector3<f64>>> = if has_gyro {
+        let g = input::read_columns(&samples, &file, &names(&["gyr_x", "gyr_y", "gyr_z"]))?;
+        Some((0..times.len()).map(|i| Vector3::new(g[0][i].unwrap_or(0.0), g[1][i].unwrap_or(0.0), g[2][i].unwrap_or(0.0))).collect())
+    } else {
+        None
+    };
     let columns = Columns {
         times: &times,
         readings: &samples.points,
         rotations: &rotations,
         positions: Some(&positions),
         movement: &movement,
+        gyro: gyro.as_deref(),
     };
     let options = magfit::Options {
         judge: magfit::judge::JudgeOptions { max_error: args.max_error, ..Default::default() },
@@ -55,6 +63,8 @@ struct Document {
     trials: Vec<Trial>,
     /// Per window size, over every trial.
     windows: Vec<(usize, Summary)>,
+    /// The same with the gyroscope, when the recordings have one.
+    gyro_windows: Vec<(usize, Summary)>,
 }
 
 pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
@@ -70,7 +80,8 @@ pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
         .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")))
         .collect();
     let trials: Vec<Trial> = files.par_iter().map(|p| trial(p, args)).collect::<Result<_, _>>()?;
-    let windows: Vec<(usize, Summary)> = args
+    type Summaries = (Vec<(usize, Summary)>, Vec<(usize, Summary)>);
+    let windows: Summaries = args
         .sizes
         .iter()
         .map(|&n| {
@@ -78,10 +89,17 @@ pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
                 .iter()
                 .flat_map(|t| t.windows.iter().filter(|(k, _)| *k == n).flat_map(|(_, w)| w.clone()))
                 .collect();
-            (n, summarise(&all, args.max_error))
+            (n, summarise(&all, args.max_error), summarise(&with_gyro(&all), args.max_error), !with_gyro(&all).is_empty())
         })
-        .collect();
-    let doc = Document { max_error: args.max_error, thin: args.thin, trials, windows };
+        .fold((Vec::new(), Vec::new()), |(mut w, mut g): Summaries, (n, blind, gyro, any)| {
+            w.push((n, blind));
+            if any {
+                g.push((n, gyro));
+            }
+            (w, g)
+        });
+    let (windows, gyro_windows) = windows;
+    let doc = Document { max_error: args.max_error, thin: args.thin, trials, windows, gyro_windows };
     Ok(match args.format {
         Format::Json => serde_json::to_string_pretty(&doc).expect("plain data serialises") + "\n",
         Format::JsonLines => serde_json::to_string(&doc).expect("plain data serialises") + "\n",
@@ -89,20 +107,30 @@ pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
     })
 }
 
-fn scored(s: &Scored) -> String {
+fn triple(e: Option<f64>, p: Option<f64>, accepted: bool) -> String {
     format!(
-        "{:>7} {:>7} {} {:>7} {}",
-        s.actual.map_or("-".into(), pct),
-        s.predicted.map_or("-".into(), pct),
-        if s.accepted { "ACCEPT" } else { "reject" },
-        s.balanced.map_or("-".into(), pct),
-        s.thinned.map_or("-".into(), |(e, p, a)| format!(
-            "{:>7} {:>7} {}",
-            pct(e),
-            p.map_or("-".into(), pct),
-            if a { "ACCEPT" } else { "reject" }
-        ))
+        "{:>7} {:>7} {}",
+        e.map_or("-".into(), pct),
+        p.map_or("-".into(), pct),
+        if accepted { "ACCEPT" } else { "reject" }
     )
+}
+
+/// The blind pipeline's ε, prediction and verdict; then with the gyroscope, when there is one.
+fn scored(s: &Scored) -> String {
+    let gyro = s.gyro.map_or(format!("{:>22}", "-"), |(e, p, a)| triple(Some(e), p, a));
+    format!("{} {}", triple(s.actual, s.predicted, s.accepted), gyro)
+}
+
+/// The windows as the gyroscope-aided pipeline judged them.
+fn with_gyro(scored: &[Scored]) -> Vec<Scored> {
+    scored
+        .iter()
+        .filter_map(|s| {
+            let (e, p, a) = s.gyro?;
+            Some(Scored { actual: e.is_finite().then_some(e), predicted: p, accepted: a, ..*s })
+        })
+        .collect()
 }
 
 fn text(doc: &Document) -> String {
@@ -114,15 +142,15 @@ fn text(doc: &Document) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<36} {:>6} {:>6} {:>7} {:>6} {:>13} | {:^32} | {:^32}",
+        "{:<36} {:>6} {:>6} {:>7} {:>6} {:>13} | {:^45} | {:^45}",
         "recording",
         "lag ms",
         "res",
         "field",
         "|G|/m",
         "halves ε",
-        "whole file (ε pred verdict bal.)",
-        "movement only"
+        "whole file: blind, with gyroscope",
+        "movement only: blind, with gyroscope"
     );
     for t in &doc.trials {
         let _ = writeln!(
@@ -142,8 +170,9 @@ fn text(doc: &Document) -> String {
     let _ = writeln!(s, "\nWindows of every {}th movement row, consecutive:", doc.thin);
     let _ = writeln!(
         s,
-        "{:>6} {:>7} {:>5} {:>6} {:>6} {:>6} {:>8} {:>16} {:>8} {:>10} {:>8}",
+        "{:>6} {:>5} {:>7} {:>5} {:>6} {:>6} {:>6} {:>8} {:>16} {:>8} {:>10} {:>8}",
         "N",
+        "",
         "windows",
         "bad",
         "AUC",
@@ -155,11 +184,12 @@ fn text(doc: &Document) -> String {
         "act>pred",
         "med a/p"
     );
-    for (n, w) in &doc.windows {
+    for (n, w, judged) in doc.windows.iter().map(|(n, w)| (n, w, "blind")).chain(doc.gyro_windows.iter().map(|(n, w)| (n, w, "gyro"))) {
         let _ = writeln!(
             s,
-            "{:>6} {:>7} {:>5} {:>6.3} {:>6.3} {:>7.3} {:>8} {:>16} {:>8} {:>10} {:>8.2}",
+            "{:>6} {:>5} {:>7} {:>5} {:>6.3} {:>6.3} {:>7.3} {:>8} {:>16} {:>8} {:>10} {:>8.2}",
             n,
+            judged,
             w.windows,
             w.bad,
             w.auc,

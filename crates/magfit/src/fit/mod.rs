@@ -14,6 +14,7 @@
 
 mod axis;
 pub mod balanced;
+pub mod gyro;
 mod ellipsoid;
 pub mod information;
 pub(crate) mod moments;

@@ -198,7 +198,7 @@ type Start = (Vector3<f64>, Matrix3<f64>, Vector3<f64>);
 /// The linear least-squares fit of `mᵢ = b + C·vec(Rᵢᵀ)`, and `C`'s rank-one factor
 /// `vec(M)·hᵀ` with `|h| = 1` and `det M > 0`. Also the cheap residual the lag search
 /// minimises ([`linear_residual`]).
-fn linear_start(samples: &[Vector3<f64>], references: &[Reference]) -> Result<Start, Error> {
+pub(super) fn linear_start(samples: &[Vector3<f64>], references: &[Reference]) -> Result<Start, Error> {
     let (coefficients, _) = linear_solve(samples, references).ok_or(Error::ReferenceUndetermined)?;
     // Q[(a, j), k] = M[a, j]·h[k]: C's row a holds the 9 regressors of vec(Rᵀ) in row-major
     // order (j, k).
@@ -357,7 +357,7 @@ fn normal_equations(
 }
 
 /// `A = U·P`: the rotation `U` and the symmetric positive definite `P`, by the SVD.
-fn polar(a: &Matrix3<f64>) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
+pub(super) fn polar(a: &Matrix3<f64>) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
     let svd = a.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
     let rotation = u * v_t;

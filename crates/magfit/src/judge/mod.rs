@@ -74,6 +74,31 @@ pub struct Judgement {
     pub fit: Result<FitResult, Error>,
     /// What a robust fit left out (`None`: every sample was fitted).
     pub outliers: Option<Outliers>,
+    /// What the gyroscope showed, when one was given ([`crate::pipeline::calibrate_gyro`]).
+    pub gyro: Option<GyroCheck>,
+}
+
+/// The gyroscope-aided calibration behind a judgement ([`crate::fit::gyro`]): the
+/// judgement's `fit` is its calibration and its prediction the jackknife's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroCheck {
+    /// Readings fitted.
+    pub samples: usize,
+    /// Segments, each with a field of its own.
+    pub segments: usize,
+    /// The readings' lag behind the gyroscope, seconds.
+    pub lag: f64,
+    /// RMS of the vector residual, input units.
+    pub residual_rms: f64,
+    /// The gyroscope's bias taken out, rad/s (`None`: never still, none taken out).
+    pub gyro_bias: Option<Vector3<f64>>,
+    /// The segments' field strengths' RMS spread about their mean, a fraction.
+    pub field_spread: f64,
+    /// The rotation from the magnetometer's calibrated axes to the gyroscope's.
+    pub alignment: nalgebra::UnitQuaternion<f64>,
+    /// ε of the magnitude-only fit of the same readings against this calibration (`None`:
+    /// there was none).
+    pub blind_difference: Option<f64>,
 }
 
 /// What a robust fit left out of the judged samples, and why.
@@ -123,17 +148,31 @@ pub fn judge(
     assess(samples, (0, samples.len()), fitted, None, options, None)
 }
 
+/// [`assess`] without an aided calibration.
+pub(crate) fn assess(
+    samples: &[Vector3<f64>],
+    range: (usize, usize),
+    fitted: Result<FitResult, Error>,
+    reference: Option<&Calibration>,
+    options: &JudgeOptions,
+    outliers: Option<&Outliers>,
+) -> Judgement {
+    assess_with(samples, range, fitted, reference, options, outliers, None)
+}
+
 /// The judgement of `samples`, the part `range` of a recording (the bounds are only
 /// reported), fitted by `fitted`; `reference`, the whole recording's calibration, gives
 /// the angles and the normalisation when there is one; `outliers` is what a robust fit
-/// left out of the recording.
-pub(crate) fn assess(
+/// left out of the recording; `gyro`, when `fitted` is a gyroscope-aided calibration,
+/// what it showed and the error it predicts of itself.
+pub(crate) fn assess_with(
     samples: &[Vector3<f64>],
     (start, end): (usize, usize),
     fitted: Result<FitResult, Error>,
     reference: Option<&Calibration>,
     options: &JudgeOptions,
     outliers: Option<&Outliers>,
+    gyro: Option<(GyroCheck, Option<f64>)>,
 ) -> Judgement {
     let own = fitted.as_ref().ok().map(|f| f.calibration);
     // The best calibration known for angles and directions: the whole file's, else this one's.
@@ -178,6 +217,8 @@ pub(crate) fn assess(
     };
     let information = fitted.as_ref().ok().and_then(|f| f.information);
     let (statistical, occupied) = match (information, own) {
+        // The aided fit predicts its own error: only the coverage is wanted here.
+        _ if gyro.is_some() => (None, coverage::occupied_cells(samples, direction)),
         (Some(information), Some(c)) => {
             let (directional, occupied) =
                 fisher::ClusterScores::with_cells(samples, &c, |h| coverage::cell_of(&direction(h)));
@@ -200,9 +241,10 @@ pub(crate) fn assess(
             let e = crate::vector_error(&f.calibration, &crate::Distortion::undone_by(&full.calibration));
             e.is_finite().then_some((f.model, e))
         });
-    let predicted_error = match (statistical, lack_of_fit) {
-        (Some(p), Some((_, l))) => Some(crate::math::sqrt(p.error * p.error + l * l)),
-        (p, _) => p.map(|p| p.error),
+    let predicted_error = match (&gyro, statistical, lack_of_fit) {
+        (Some((_, p)), _, _) => *p,
+        (None, Some(p), Some((_, l))) => Some(crate::math::sqrt(p.error * p.error + l * l)),
+        (None, p, _) => p.map(|p| p.error),
     };
     // Only for samples that make no shell: the pass is not spent on the common case.
     let no_shell = fitted.as_ref().map_or(true, |f| f.residual_rms > verdict::NOT_A_SHELL);
@@ -218,6 +260,7 @@ pub(crate) fn assess(
         lack_of_fit,
         prediction: statistical,
         raw_spread_deg,
+        gyro: gyro.as_ref().map(|(g, _)| g),
     });
     Judgement {
         start,
@@ -233,6 +276,7 @@ pub(crate) fn assess(
         reasons,
         fit: fitted,
         outliers: None,
+        gyro: gyro.map(|(g, _)| g),
     }
 }
 

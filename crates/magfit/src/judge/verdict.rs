@@ -51,7 +51,13 @@ pub(crate) struct Evidence<'a> {
     /// [`NOT_A_SHELL`]): the RMS angle of the raw readings about their mean direction,
     /// degrees.
     pub raw_spread_deg: Option<f64>,
+    /// The gyroscope-aided calibration's check, when the fit is one.
+    pub gyro: Option<&'a super::GyroCheck>,
 }
+
+/// The segments' field strengths spread by more than this: the field where the sensor
+/// was turned is not uniform.
+pub const FIELD_SPREAD: f64 = 0.01;
 
 /// A fit whose residual is above this share of its field describes no shell: the samples
 /// are a cloud (a sensor that was hardly turned) or a field that changed throughout.
@@ -180,6 +186,9 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     if let Some(out) = e.outliers {
         reject |= outlier_reasons(out, e.max_error, &mut reasons);
     }
+    if let Some(g) = e.gyro {
+        gyro_reasons(g, e.predicted_error, e.max_error, &mut reasons);
+    }
     let fuzzy = if e.fuzzy_error > e.max_error { "above" } else { "within" };
     reasons.push(format!("the paper's fuzzy judge predicts {} ({fuzzy} the limit)", percent(e.fuzzy_error)));
     match unturned {
@@ -190,6 +199,40 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
         None => reasons.push(format!("{:.0} % of the sphere's directions are covered", e.coverage * 100.0)),
     }
     (if reject { Verdict::Reject } else { Verdict::Accept }, reasons)
+}
+
+/// What the gyroscope-aided calibration showed, for a person.
+fn gyro_reasons(g: &super::GyroCheck, predicted: Option<f64>, max_error: f64, reasons: &mut Vec<String>) {
+    let bias = match g.gyro_bias {
+        Some(b) => format!("its bias ({:.4}, {:.4}, {:.4}) rad/s taken out from the still stretches", b.x, b.y, b.z),
+        None => String::from("no bias taken out: the sensor was never still for half a second"),
+    };
+    reasons.push(format!(
+        "calibrated with the gyroscope: {} readings in {} segments, lag {:.1} ms, residual {:.3}, {bias}",
+        g.samples,
+        g.segments,
+        g.lag * 1e3,
+        g.residual_rms
+    ));
+    let spread = g.field_spread > FIELD_SPREAD;
+    if spread {
+        reasons.push(format!(
+            "the field's strength differs by {} (RMS) from one stretch of the recording to another: it is not \
+             uniform where the sensor was turned (steel, a desk, a building's field gradient)",
+            percent(g.field_spread)
+        ));
+    }
+    if let Some(d) = g.blind_difference {
+        if d > max_error.max(2.0 * predicted.unwrap_or(0.0)) {
+            reasons.push(format!(
+                "a calibration from the magnetometer alone would be {} off this one{}: the sensor rested, or was \
+                 turned, in a field that differs from place to place; this calibration does not depend on \
+                 that, one without the gyroscope would: turn the sensor in place, away from steel and desks",
+                percent(d),
+                if spread { "" } else { " (the field's strength or the rests pull it)" }
+            ));
+        }
+    }
 }
 
 /// Reasons from what the robust fit left out; whether they reject.

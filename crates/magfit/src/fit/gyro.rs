@@ -1,0 +1,424 @@
+//! Gyroscope-aided calibration: the calibrated field must turn, from sample to sample,
+//! as the gyroscope says the sensor turned.
+//!
+//! The orientation-aided model ([`super::oriented`]) with the rotations integrated from
+//! the gyroscope, `Ṙ = R·[ω]×` (sensor frame → the frame of the first sample). Integrated
+//! rotations drift (a bias of 0.01 rad/s is 6° a minute), so the world's field is not one
+//! vector but one per segment of [`GyroOptions::segment`] seconds:
+//!
+//! `mᵢ = b + M·Rᵢᵀ·h_s(i)`
+//!
+//! Within a segment the drift is a fraction of a degree; across segments only `b` and `M`
+//! are shared. The free `h_s` also absorbs what a magnitude-only fit cannot tell from soft
+//! iron: a field that differs from place to place (a lab's gradient, a table the sensor
+//! rested on) changes `h_s` between segments, not `M`. A segment in which the sensor
+//! rests fits any `h_s` and so pulls nothing.
+//!
+//! Solved by alternating least squares from the linear orientation-aided start: each
+//! `h_s` given `b, M` (a 3 × 3 solve per segment), then `b, M` given every `h_s` (one
+//! linear regression). The readings' lag behind the gyroscope is found from the
+//! first-order change of the model with the lag, `∂(Rᵀ(t − lag)·h)/∂lag = ω × Rᵀh`.
+//!
+//! The error predicted is a delete-a-group jackknife over eight contiguous groups of
+//! segments: residuals correlated within a segment or a group count as what they are.
+//!
+//! On BROAD's nine rotation trials the result lies 0.25–0.81 % from the optical truth,
+//! where the magnitude-only fit of the same samples is 0.40–4.9 % off (docs/truth.md).
+
+use super::oriented::{self, Reference};
+use crate::math::{cbrt, sqrt};
+use crate::{Calibration, Distortion, Error};
+use alloc::vec::Vec;
+use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
+
+/// How to fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroOptions {
+    /// Seconds of each segment with a field of its own (default 2).
+    pub segment: f64,
+    /// The readings' lag behind the gyroscope, seconds (`None`: found).
+    pub lag: Option<f64>,
+    /// Alternating iterations at most, per lag.
+    pub iterations: usize,
+    /// Predict the error by the jackknife (eight more fits).
+    pub predict: bool,
+}
+
+impl Default for GyroOptions {
+    fn default() -> Self {
+        GyroOptions { segment: 2.0, lag: None, iterations: 200, predict: true }
+    }
+}
+
+/// A gyroscope-aided calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroFit {
+    /// `calibrated = matrix · (raw − offset)`, determinant 1; `field` the calibrated
+    /// magnitude (the segments' mean).
+    pub calibration: Calibration,
+    /// The rotation from the magnetometer's calibrated axes to the gyroscope's.
+    pub alignment: UnitQuaternion<f64>,
+    /// RMS of the vector residual, input units.
+    pub residual_rms: f64,
+    /// The readings' lag behind the gyroscope, seconds.
+    pub lag: f64,
+    /// The gyroscope's bias taken out (rad/s), from the still stretches; `None` when the
+    /// sensor was never still (none taken out).
+    pub gyro_bias: Option<Vector3<f64>>,
+    /// Segments fitted.
+    pub segments: usize,
+    /// Readings fitted.
+    pub samples: usize,
+    /// The jackknife's ε (when asked for and there are enough segments).
+    pub predicted_error: Option<f64>,
+    /// The spread of the segments' field strengths (RMS about their mean, a fraction): a
+    /// field that differs from place to place, seen without a sphere.
+    pub field_spread: f64,
+}
+
+/// A recording with a gyroscope: time (seconds, ascending), raw readings, angular rate
+/// (rad/s, the sensor's frame), one of each per row, and which rows to use.
+pub struct Motion<'a> {
+    /// Seconds, ascending.
+    pub times: &'a [f64],
+    /// Raw magnetometer readings.
+    pub readings: &'a [Vector3<f64>],
+    /// Angular rate, rad/s.
+    pub gyro: &'a [Vector3<f64>],
+    /// Whether row `i` is to be used.
+    pub keep: &'a dyn Fn(usize) -> bool,
+}
+
+/// Rows closer than this to one another in time are not integrated over (a repeated
+/// time stamp); a gap longer than [`MAX_STEP`] starts a new segment.
+const MAX_STEP: f64 = 0.25;
+/// A still stretch: this long, the rate's spread per axis below [`STILL_SPREAD`] and its
+/// mean below [`STILL_RATE`].
+const STILL_SECONDS: f64 = 0.5;
+const STILL_SPREAD: f64 = 0.02;
+const STILL_RATE: f64 = 0.1;
+/// Jackknife groups.
+const GROUPS: usize = 8;
+
+/// The gyroscope's bias: its mean rate over the still stretches (see [`STILL_SECONDS`]),
+/// or `None` when the sensor was never still.
+pub fn gyro_bias(times: &[f64], gyro: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+    let n = times.len().min(gyro.len());
+    let (mut sum, mut count) = (Vector3::zeros(), 0usize);
+    let mut start = 0;
+    while start < n {
+        let mut end = start;
+        while end < n && times[end] - times[start] < STILL_SECONDS {
+            end += 1;
+        }
+        if end >= n {
+            break;
+        }
+        let k = (end - start) as f64;
+        let mean = gyro[start..end].iter().fold(Vector3::zeros(), |a, w| a + w) / k;
+        let spread = gyro[start..end].iter().fold(Vector3::zeros(), |a, w| {
+            let d = w - mean;
+            a + d.component_mul(&d)
+        }) / k;
+        let still = spread.iter().all(|&v| sqrt(v) < STILL_SPREAD) && mean.norm() < STILL_RATE;
+        if still && end - start >= 3 {
+            sum += mean * k;
+            count += end - start;
+        }
+        start = end;
+    }
+    (count > 0).then(|| sum / count as f64)
+}
+
+/// The rotation of each row's sensor frame into the first row's, integrated from the rate
+/// (bias removed) by the midpoint rule.
+pub fn integrate(times: &[f64], gyro: &[Vector3<f64>], bias: &Vector3<f64>) -> Vec<UnitQuaternion<f64>> {
+    let n = times.len().min(gyro.len());
+    let mut out = Vec::with_capacity(n);
+    let mut q = UnitQuaternion::identity();
+    for i in 0..n {
+        if i > 0 {
+            let dt = times[i] - times[i - 1];
+            if dt > 0.0 && dt <= MAX_STEP {
+                let w = 0.5 * (gyro[i] + gyro[i - 1]) - bias;
+                q *= UnitQuaternion::from_scaled_axis(w * dt);
+            }
+        }
+        out.push(q);
+    }
+    out
+}
+
+/// One reading paired with the integrated rotation at its time less the lag.
+struct Paired {
+    reading: Vector3<f64>,
+    /// `Rᵀ` (world → sensor).
+    rt: Matrix3<f64>,
+    /// Angular rate at that time, bias removed.
+    rate: Vector3<f64>,
+    segment: usize,
+}
+
+/// Calibrate `motion` with the gyroscope, starting from `start` (a blind fit of the same
+/// readings, which only sets the scale when the linear start fails).
+///
+/// ```
+/// use magfit::fit::gyro::{fit_gyro, GyroOptions, Motion};
+/// use magfit::Calibration;
+/// use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+///
+/// // A sensor with soft iron turned about changing axes at 100 Hz; its gyroscope has a bias.
+/// let soft = Matrix3::new(1.08, 0.04, 0.0, 0.04, 0.94, 0.02, 0.0, 0.02, 1.0);
+/// let (b, h) = (Vector3::new(5.0, -3.0, 2.0), Vector3::new(20.0, 0.0, -40.0));
+/// let bias = Vector3::new(0.01, -0.02, 0.005);
+/// let times: Vec<f64> = (0..3000).map(|i| i as f64 * 0.01).collect();
+/// let rate = |t: f64| if t < 1.0 { Vector3::zeros() }
+///     else { Vector3::new((0.7 * t).sin(), (0.43 * t).cos(), 0.6 * (0.29 * t).sin()) * 2.0 };
+/// let gyro: Vec<Vector3<f64>> = times.iter().map(|&t| rate(t) + bias).collect();
+/// let truth = magfit::fit::gyro::integrate(&times, &times.iter().map(|&t| rate(t)).collect::<Vec<_>>(), &Vector3::zeros());
+/// let readings: Vec<Vector3<f64>> = truth.iter().map(|q| b + soft * (q.inverse() * h)).collect();
+/// let start = Calibration::new(Vector3::zeros(), Matrix3::identity(), 45.0).unwrap();
+/// let motion = Motion { times: &times, readings: &readings, gyro: &gyro, keep: &|_| true };
+/// let fitted = fit_gyro(&motion, &start, &GyroOptions { lag: Some(0.0), ..GyroOptions::default() })?;
+/// let distortion = magfit::Distortion::undone_by(&Calibration::new(b, soft.try_inverse().unwrap(), 1.0).unwrap());
+/// assert!(magfit::vector_error(&fitted.calibration, &distortion) < 2e-3);
+/// assert!((fitted.gyro_bias.unwrap() - bias).norm() < 1e-6);
+/// # Ok::<(), magfit::Error>(())
+/// ```
+pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions) -> Result<GyroFit, Error> {
+    let n = motion.times.len().min(motion.readings.len()).min(motion.gyro.len());
+    if let Some(index) = (0..n).find(|&i| !motion.readings[i].iter().all(|v| v.is_finite())) {
+        return Err(Error::NonFinite { index });
+    }
+    let bias = gyro_bias(&motion.times[..n], &motion.gyro[..n]);
+    let zero = Vector3::zeros();
+    let rotations = integrate(&motion.times[..n], &motion.gyro[..n], bias.as_ref().unwrap_or(&zero));
+    let rates: Vec<Vector3<f64>> = motion.gyro[..n].iter().map(|w| w - bias.unwrap_or(zero)).collect();
+    let mut lag = options.lag.unwrap_or(0.0);
+    let mut paired = pair(motion, &rotations, &rates, lag, options.segment);
+    if paired.len() < 15 {
+        return Err(Error::Unreferenced { paired: paired.len() });
+    }
+    let (mut b, mut m) = initial(&paired, start);
+    let mut rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
+    if options.lag.is_none() {
+        for _ in 0..6 {
+            let step = lag_step(&paired, &b, &m);
+            let next = (lag + step).clamp(oriented::LAG_RANGE.0, oriented::LAG_RANGE.1);
+            let moved = (next - lag).abs();
+            lag = next;
+            paired = pair(motion, &rotations, &rates, lag, options.segment);
+            rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
+            if moved < 1e-5 {
+                break;
+            }
+        }
+    }
+    let calibration_of = |b: &Vector3<f64>, m: &Matrix3<f64>| -> Result<(Calibration, Matrix3<f64>), Error> {
+        let m_inv = m.try_inverse().ok_or(Error::ReferenceUndetermined)?;
+        let (rotation, symmetric) = oriented::polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
+        let det = symmetric.determinant();
+        if !(det > 0.0) {
+            return Err(Error::ReferenceUndetermined);
+        }
+        let k = cbrt(det);
+        Ok((Calibration { offset: *b, matrix: symmetric / k, field: 1.0 / k }, rotation))
+    };
+    let (calibration, rotation) = calibration_of(&b, &m)?;
+    let segments = paired.last().map_or(0, |p| p.segment + 1);
+    let fields = segment_fields(&paired, &b, &m, segments);
+    let mean = fields.iter().sum::<f64>() / fields.len().max(1) as f64;
+    let spread =
+        sqrt(fields.iter().map(|f| (f / mean - 1.0) * (f / mean - 1.0)).sum::<f64>() / fields.len().max(1) as f64);
+    let predicted_error = (options.predict && segments >= 2 * GROUPS)
+        .then(|| {
+            let truth = Distortion::undone_by(&calibration);
+            let mut total = 0.0;
+            for g in 0..GROUPS {
+                let (mut bg, mut mg) = (b, m);
+                let left_out = |s: usize| s * GROUPS / segments == g;
+                alternate(&paired, &mut bg, &mut mg, options.iterations, Some(&left_out));
+                let (c, _) = calibration_of(&bg, &mg).ok()?;
+                let e = crate::vector_error(&c, &truth);
+                total += e * e;
+            }
+            Some(sqrt(total * (GROUPS - 1) as f64 / GROUPS as f64))
+        })
+        .flatten();
+    Ok(GyroFit {
+        calibration: Calibration { field: calibration.field * mean, ..calibration },
+        alignment: UnitQuaternion::from_matrix(&rotation),
+        residual_rms: sqrt(rss / paired.len() as f64),
+        lag,
+        gyro_bias: bias,
+        segments,
+        samples: paired.len(),
+        predicted_error,
+        field_spread: spread,
+    })
+}
+
+/// Fresh readings (not a repeat of the row before) of the rows `keep` allows, with the
+/// rotation at `t − lag`; segments numbered from 0 without gaps.
+fn pair(
+    motion: &Motion<'_>,
+    rotations: &[UnitQuaternion<f64>],
+    rates: &[Vector3<f64>],
+    lag: f64,
+    segment: f64,
+) -> Vec<Paired> {
+    let times = &motion.times[..rotations.len()];
+    let mut out: Vec<Paired> = Vec::new();
+    let (mut first, mut previous, mut number) = (f64::NAN, f64::NAN, 0usize);
+    for i in 0..rotations.len() {
+        let reading = motion.readings[i];
+        if (i > 0 && reading == motion.readings[i - 1]) || !(motion.keep)(i) {
+            continue;
+        }
+        let t = times[i] - lag;
+        let k = times.partition_point(|&s| s <= t);
+        if k == 0 || k >= times.len() {
+            continue;
+        }
+        let span = times[k] - times[k - 1];
+        let f = if span > 0.0 { (t - times[k - 1]) / span } else { 0.0 };
+        let q = rotations[k - 1].try_slerp(&rotations[k], f, 1e-12).unwrap_or(rotations[k - 1]);
+        if first.is_nan() {
+            first = times[i];
+        } else if times[i] - previous > MAX_STEP || times[i] - first >= segment {
+            // A new segment: at the length asked for, or after a gap.
+            if out.last().is_some_and(|p| p.segment == number) {
+                number += 1;
+            }
+            first = times[i];
+        }
+        previous = times[i];
+        let rt = q.to_rotation_matrix().into_inner().transpose();
+        out.push(Paired { reading, rt, rate: rates[k - 1], segment: number });
+    }
+    out
+}
+
+/// `b, M` to start from: the linear orientation-aided fit (good while the drift is small),
+/// else the blind calibration's inverse.
+fn initial(paired: &[Paired], start: &Calibration) -> (Vector3<f64>, Matrix3<f64>) {
+    let samples: Vec<Vector3<f64>> = paired.iter().map(|p| p.reading).collect();
+    let references: Vec<Reference> = paired
+        .iter()
+        .map(|p| Reference {
+            rotation: UnitQuaternion::from_matrix(&p.rt.transpose()),
+            position: None,
+        })
+        .collect();
+    match oriented::linear_start(&samples, &references) {
+        Ok((b, m, _)) => (b, m),
+        Err(_) => {
+            let m = start.matrix.try_inverse().unwrap_or_else(Matrix3::identity) * start.field;
+            (start.offset, m)
+        }
+    }
+}
+
+/// Each segment's field given `b, M`: `h_s = argmin Σ |mᵢ − b − M·Rᵢᵀ·h|²`.
+fn segment_field(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>) -> Option<Vector3<f64>> {
+    let (mut a, mut rhs) = (Matrix3::zeros(), Vector3::zeros());
+    for p in paired {
+        let mr = m * p.rt;
+        a += mr.transpose() * mr;
+        rhs += mr.transpose() * (p.reading - b);
+    }
+    a.cholesky().map(|c| c.solve(&rhs))
+}
+
+/// The runs of `paired` that make one segment each.
+fn segment_runs(paired: &[Paired]) -> impl Iterator<Item = &[Paired]> {
+    paired.chunk_by(|a, b| a.segment == b.segment)
+}
+
+/// Each segment's field strength given `b, M` (in units of `M`'s scale).
+fn segment_fields(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, segments: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(segments);
+    for run in segment_runs(paired) {
+        if let Some(h) = segment_field(run, b, m) {
+            out.push(h.norm());
+        }
+    }
+    out
+}
+
+/// Alternate between the segments' fields and `b, M` (the segments `left_out` allows
+/// excluded), from `b, m`; returns the residual sum of squares.
+fn alternate(
+    paired: &[Paired],
+    b: &mut Vector3<f64>,
+    m: &mut Matrix3<f64>,
+    iterations: usize,
+    left_out: Option<&dyn Fn(usize) -> bool>,
+) -> f64 {
+    let mut previous = f64::INFINITY;
+    let mut rss = f64::INFINITY;
+    let mut seen: Vec<Vector3<f64>> = Vec::with_capacity(paired.len());
+    for _ in 0..iterations.max(1) {
+        // h_s per segment, then r = Rᵀ·h_s scaled to a mean length of one.
+        seen.clear();
+        for run in segment_runs(paired) {
+            let skip = left_out.is_some_and(|f| f(run[0].segment));
+            let h = if skip { None } else { segment_field(run, b, m) };
+            for p in run {
+                seen.push(h.map_or(Vector3::zeros(), |h| p.rt * h));
+            }
+        }
+        let used = seen.iter().filter(|r| r.norm_squared() > 0.0).count();
+        if used < 15 {
+            return f64::INFINITY;
+        }
+        let scale = sqrt(seen.iter().map(|r| r.norm_squared()).sum::<f64>() / used as f64);
+        // m = b + M·r: one regression on [1, r].
+        let mut xtx = SMatrix::<f64, 4, 4>::zeros();
+        let mut xty = SMatrix::<f64, 4, 3>::zeros();
+        for (p, r) in paired.iter().zip(&seen) {
+            if r.norm_squared() == 0.0 {
+                continue;
+            }
+            let r = r / scale;
+            let x = nalgebra::Vector4::new(1.0, r.x, r.y, r.z);
+            xtx += x * x.transpose();
+            xty += x * p.reading.transpose();
+        }
+        let Some(solved) = xtx.cholesky().map(|c| c.solve(&xty)) else { return rss };
+        *b = Vector3::new(solved[(0, 0)], solved[(0, 1)], solved[(0, 2)]);
+        *m = Matrix3::from_fn(|a, j| solved[(1 + j, a)]);
+        rss = paired
+            .iter()
+            .zip(&seen)
+            .filter(|(_, r)| r.norm_squared() > 0.0)
+            .map(|(p, r)| (p.reading - *b - *m * (r / scale)).norm_squared())
+            .sum();
+        if previous - rss <= 1e-11 * rss.max(f64::MIN_POSITIVE) {
+            break;
+        }
+        previous = rss;
+    }
+    rss
+}
+
+/// The Gauss–Newton step of the lag at `b, M`: the residual regressed on the model's
+/// change with the lag, `∂(M·Rᵀ(t − lag)·h_s)/∂lag = M·(ω × Rᵀh_s)`.
+fn lag_step(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for run in segment_runs(paired) {
+        let Some(h) = segment_field(run, b, m) else { continue };
+        for p in run {
+            let r = p.rt * h;
+            let d = m * p.rate.cross(&r);
+            let residual = p.reading - b - m * r;
+            num += d.dot(&residual);
+            den += d.norm_squared();
+        }
+    }
+    if den > 0.0 {
+        (num / den).clamp(-0.01, 0.01)
+    } else {
+        0.0
+    }
+}
