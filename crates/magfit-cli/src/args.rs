@@ -236,6 +236,22 @@ pub struct FitArgs {
     pub judge: JudgeFlags,
     #[command(flatten)]
     pub reference: ReferenceFlags,
+    #[command(flatten)]
+    pub gyro: GyroFlags,
+}
+
+/// A gyroscope beside the magnetometer, for a calibration that needs no sphere and that
+/// rests or a field that differs from place to place do not pull.
+#[derive(Args, Debug, Clone, Default)]
+pub struct GyroFlags {
+    /// Calibrate with the gyroscope in these columns (X,Y,Z, the magnetometer's frame or
+    /// any fixed rotation of it): the calibrated field must turn as the gyroscope says.
+    /// Needs a time column; the readings' lag and the gyroscope's bias are found.
+    #[arg(long, value_name = "X,Y,Z")]
+    pub gyro: Option<String>,
+    /// With --gyro: the gyroscope's units.
+    #[arg(long, value_name = "UNITS", requires = "gyro", default_value = "rad/s", value_parser = ["rad/s", "deg/s"])]
+    pub gyro_units: String,
 }
 
 /// A reference orientation per row, for a calibration that needs no sphere.
@@ -367,6 +383,8 @@ pub struct JudgeArgs {
     pub field_flags: FieldFlags,
     #[command(flatten)]
     pub judge: JudgeFlags,
+    #[command(flatten)]
+    pub gyro: GyroFlags,
     /// Output format on standard output.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,

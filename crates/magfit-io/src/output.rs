@@ -55,6 +55,9 @@ pub struct FitReport {
     /// `--inclination`, for the heading error in the text.
     #[serde(skip)]
     pub inclination: Option<f64>,
+    /// The gyroscope-aided calibration's check (only with `--gyro`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro: Option<GyroJson>,
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -164,6 +167,7 @@ impl FitReport {
             outliers: j.outliers,
             prediction: j.prediction,
             inclination: None,
+            gyro: j.gyro,
         }
     }
 
@@ -434,6 +438,43 @@ pub struct JudgementJson {
     /// What a robust fit left out (overall judgement only; absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub outliers: Option<OutliersJson>,
+    /// The gyroscope-aided calibration's check (only with `--gyro`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gyro: Option<GyroJson>,
+}
+
+/// What the gyroscope showed (`magfit::judge::GyroCheck`).
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct GyroJson {
+    pub samples: usize,
+    pub segments: usize,
+    pub lag_s: f64,
+    /// RMS vector residual, input units.
+    pub residual_rms_units: f64,
+    /// rad/s; `null` when the sensor was never still.
+    pub gyro_bias: Option<[f64; 3]>,
+    /// The segments' field strengths' RMS spread, a fraction.
+    pub field_spread: f64,
+    /// The magnetometer's calibrated axes to the gyroscope's, w, x, y, z.
+    pub alignment: [f64; 4],
+    /// ε of the magnitude-only fit against this one.
+    pub blind_difference: Option<f64>,
+}
+
+impl GyroJson {
+    pub fn new(g: &magfit::judge::GyroCheck) -> Self {
+        let q = g.alignment.quaternion();
+        GyroJson {
+            samples: g.samples,
+            segments: g.segments,
+            lag_s: g.lag,
+            residual_rms_units: g.residual_rms,
+            gyro_bias: g.gyro_bias.map(|b| [b.x, b.y, b.z]),
+            field_spread: g.field_spread,
+            alignment: [q.w, q.i, q.j, q.k],
+            blind_difference: g.blind_difference,
+        }
+    }
 }
 
 impl JudgementJson {
@@ -451,6 +492,7 @@ impl JudgementJson {
             verdict: j.verdict,
             reasons: j.reasons.clone(),
             outliers: j.outliers.as_ref().map(OutliersJson::new),
+            gyro: j.gyro.as_ref().map(GyroJson::new),
         }
     }
 }

@@ -205,23 +205,31 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
     let blind = calibrate(samples.clone(), &Options { window: None, inlier_flags: true, ..*options });
     let keep = blind.inliers.clone().unwrap_or_else(|| alloc::vec![true; n]);
     let start = blind.calibration().copied();
-    let judge_range = |range: (usize, usize), segment: f64, outliers: Option<&Outliers>| -> Option<Judgement> {
+    let judge_range = |range: (usize, usize),
+                       segment: f64,
+                       outliers: Option<&Outliers>|
+     -> Result<Judgement, Error> {
         let (a, b) = range;
         let keep_row = |i: usize| i >= a && i < b && keep.get(i).copied().unwrap_or(true);
         let motion = Motion { times: gyro.times, readings: &samples, gyro: gyro.rates, keep: &keep_row };
-        let fallback = Calibration::new(Vector3::zeros(), nalgebra::Matrix3::identity(), 1.0).ok()?;
-        let aided = fit_gyro(&motion, start.as_ref().unwrap_or(&fallback), &GyroOptions { segment, ..gyro.options })
-            .ok()?;
+        let fallback = Calibration::new(Vector3::zeros(), nalgebra::Matrix3::identity(), 1.0)?;
+        let aided =
+            fit_gyro(&motion, start.as_ref().unwrap_or(&fallback), &GyroOptions { segment, ..gyro.options })?;
         let kept: Vec<Vector3<f64>> = (a..b).filter(|&i| keep_row(i)).map(|i| samples[i]).collect();
         let blind_difference = if range == (0, n) {
             start.map(|c| crate::vector_error(&c, &crate::Distortion::undone_by(&aided.calibration)))
         } else {
             None
         };
-        Some(judge_aided(&kept, range, aided, blind_difference, options, outliers))
+        Ok(judge_aided(&kept, range, aided, blind_difference, options, outliers))
     };
     let outliers = blind.judgement.outliers.clone();
-    let whole = judge_range((0, n), gyro.options.segment, outliers.as_ref()).map(|mut j| {
+    // A short recording is cut into shorter segments, so that the jackknife has enough.
+    let segment_of = |(a, b): (usize, usize)| {
+        let seconds = gyro.times.get(b.saturating_sub(1)).zip(gyro.times.get(a)).map_or(0.0, |(e, s)| e - s);
+        gyro.options.segment.min(seconds / MIN_SEGMENTS as f64)
+    };
+    let whole = judge_range((0, n), segment_of((0, n)), outliers.as_ref()).map(|mut j| {
         j.outliers = outliers.clone();
         j
     });
@@ -229,12 +237,10 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
         None => Vec::new(),
         Some(size) => {
             let one = |&(a, b): &(usize, usize)| {
-                // A window holds fewer seconds: shorter segments, so that the jackknife has enough.
-                let seconds = gyro.times.get(b - 1).zip(gyro.times.get(a)).map_or(0.0, |(e, s)| e - s);
-                let segment = gyro.options.segment.min(seconds / WINDOW_SEGMENTS as f64);
-                judge_range((a, b), segment, None).unwrap_or_else(|| {
+                judge_range((a, b), segment_of((a, b)), None).unwrap_or_else(|_| {
                     let window: Vec<Vector3<f64>> = (a..b).filter(|&i| keep[i]).map(|i| samples[i]).collect();
-                    let fitted = fit(&window, &FitOptions { field: options.judge.field, ..FitOptions::default() });
+                    let fitted =
+                        fit(&window, &FitOptions { field: options.judge.field, ..FitOptions::default() });
                     judge::assess(&window, (a, b), fitted, start.as_ref(), &options.judge, None)
                 })
             };
@@ -242,15 +248,12 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
         }
     };
     let judgement = match whole {
-        Some(j) => j,
-        None => {
+        Ok(j) => j,
+        Err(e) => {
             let mut j = blind.judgement;
             j.reasons.insert(
                 0,
-                alloc::string::String::from(
-                    "the gyroscope could not be used (too few fresh readings with a rate beside them, or \
-                     rotations that do not determine the calibration): judged from the magnetometer alone",
-                ),
+                alloc::format!("the gyroscope could not be used ({e}): judged from the magnetometer alone"),
             );
             j
         }
@@ -259,8 +262,9 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
     Calibrated { judgement, windows, inliers }
 }
 
-/// Segments a window is cut into, at most [`GyroOptions::segment`] seconds each.
-pub const WINDOW_SEGMENTS: usize = 16;
+/// Segments a recording (or a window) is cut into at least, each at most
+/// [`GyroOptions::segment`] seconds.
+pub const MIN_SEGMENTS: usize = 8;
 
 /// The judgement of a gyroscope-aided calibration of `kept` (the samples it fitted).
 fn judge_aided(
@@ -273,7 +277,8 @@ fn judge_aided(
 ) -> Judgement {
     let c = aided.calibration;
     let residual = crate::math::sqrt(
-        kept.iter().map(|h| c.apply(h).norm() / c.field - 1.0).map(|r| r * r).sum::<f64>() / kept.len().max(1) as f64,
+        kept.iter().map(|h| c.apply(h).norm() / c.field - 1.0).map(|r| r * r).sum::<f64>()
+            / kept.len().max(1) as f64,
     );
     let fitted = FitResult {
         calibration: c,
@@ -295,5 +300,13 @@ fn judge_aided(
         alignment: aided.alignment,
         blind_difference,
     };
-    judge::assess_with(kept, range, Ok(fitted), None, &options.judge, outliers, Some((check, aided.predicted_error)))
+    judge::assess_with(
+        kept,
+        range,
+        Ok(fitted),
+        None,
+        &options.judge,
+        outliers,
+        Some((check, aided.predicted_error)),
+    )
 }

@@ -32,7 +32,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     };
     // The readings are not needed after the fit: handed over, so that the judgement can
     // gather the inliers in place.
-    let calibrated = magfit::calibrate(std::mem::take(&mut samples.points), &options);
+    let calibrated = super::calibrate(&mut samples, &input.file, &args.gyro, &options)?;
     let fit = calibrated.fit().map_err(|e| super::fit_error(&samples, e.clone()))?;
     let mut report =
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, fit, &calibrated.judgement);

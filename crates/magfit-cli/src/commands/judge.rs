@@ -30,7 +30,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
     super::inclination(&args.field_flags)?;
     let mut samples = super::read_input(input)?;
     let options = args.judge.pipeline(args.known, args.window.window);
-    let calibrated = magfit::calibrate(std::mem::take(&mut samples.points), &options);
+    let calibrated = super::calibrate(&mut samples, &input.file, &args.gyro, &options)?;
     let (overall, windows) = (&calibrated.judgement, &calibrated.windows);
     let reference = calibrated.calibration().copied();
     let mut overall_json = JudgementJson::new(overall);

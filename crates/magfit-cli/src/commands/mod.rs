@@ -17,6 +17,7 @@ pub mod tune;
 use crate::args::{FieldFlags, InputArgs, Units};
 use crate::error::CliError;
 use crate::input::{self, Column};
+use magfit::nalgebra::Vector3;
 use std::path::Path;
 
 /// Read the input the flags name, saying on standard error what was skipped.
@@ -93,6 +94,56 @@ pub fn columns(args: &InputArgs) -> Result<Option<[Column; 3]>, CliError> {
 
 /// A fit that cannot be made, naming the columns it was made from (the commonest cause of
 /// a plane or of no ellipsoid is a wrong column).
+/// The pipeline, with the gyroscope when `gyro` names its columns (then a time column
+/// is needed). The readings are taken out of `samples`.
+pub fn calibrate(
+    samples: &mut input::Samples,
+    file: &str,
+    gyro: &crate::args::GyroFlags,
+    options: &magfit::Options,
+) -> Result<magfit::Calibrated, CliError> {
+    let Some(spec) = &gyro.gyro else {
+        return Ok(magfit::calibrate(std::mem::take(&mut samples.points), options));
+    };
+    let source = samples.source.clone();
+    let time = samples.layout.time.ok_or_else(|| {
+        CliError::input(
+            &source,
+            None,
+            "--gyro needs a time column (named t, time, …, or only increasing)".into(),
+        )
+    })?;
+    let mut wanted = vec![input::Column::Index(time + 1)];
+    wanted.extend(input::parse_column_list(spec, 3).map_err(|m| CliError::input("--gyro", None, m))?);
+    let table = input::read_columns(samples, file, &wanted)?;
+    let times: Vec<f64> = table[0].iter().map(|t| t.unwrap_or(f64::NAN)).collect();
+    if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
+        return Err(CliError::input(
+            &source,
+            None,
+            format!("the time column does not increase at sample {}", k + 1),
+        ));
+    }
+    let scale = if gyro.gyro_units == "deg/s" { std::f64::consts::PI / 180.0 } else { 1.0 };
+    let mut rates = Vec::with_capacity(times.len());
+    for i in 0..times.len() {
+        match (table[1][i], table[2][i], table[3][i]) {
+            (Some(x), Some(y), Some(z)) if x.is_finite() && y.is_finite() && z.is_finite() => {
+                rates.push(Vector3::new(x, y, z) * scale)
+            }
+            _ => {
+                return Err(CliError::input(
+                    &source,
+                    None,
+                    format!("sample {}: no angular rate in the --gyro columns {spec}", i + 1),
+                ))
+            }
+        }
+    }
+    let g = magfit::pipeline::Gyro { times: &times, rates: &rates, options: Default::default() };
+    Ok(magfit::pipeline::calibrate_gyro(std::mem::take(&mut samples.points), &g, options))
+}
+
 pub fn fit_error(samples: &input::Samples, e: magfit::Error) -> CliError {
     CliError::input(
         &samples.source,

@@ -35,7 +35,11 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
     let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
     let gyro: Option<Vec<Vector3<f64>>> = if has_gyro {
         let g = input::read_columns(&samples, &file, &names(&["gyr_x", "gyr_y", "gyr_z"]))?;
-        Some((0..times.len()).map(|i| Vector3::new(g[0][i].unwrap_or(0.0), g[1][i].unwrap_or(0.0), g[2][i].unwrap_or(0.0))).collect())
+        Some(
+            (0..times.len())
+                .map(|i| Vector3::new(g[0][i].unwrap_or(0.0), g[1][i].unwrap_or(0.0), g[2][i].unwrap_or(0.0)))
+                .collect(),
+        )
     } else {
         None
     };
@@ -89,7 +93,12 @@ pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
                 .iter()
                 .flat_map(|t| t.windows.iter().filter(|(k, _)| *k == n).flat_map(|(_, w)| w.clone()))
                 .collect();
-            (n, summarise(&all, args.max_error), summarise(&with_gyro(&all), args.max_error), !with_gyro(&all).is_empty())
+            (
+                n,
+                summarise(&all, args.max_error),
+                summarise(&with_gyro(&all), args.max_error),
+                !with_gyro(&all).is_empty(),
+            )
         })
         .fold((Vec::new(), Vec::new()), |(mut w, mut g): Summaries, (n, blind, gyro, any)| {
             w.push((n, blind));
@@ -184,7 +193,12 @@ fn text(doc: &Document) -> String {
         "act>pred",
         "med a/p"
     );
-    for (n, w, judged) in doc.windows.iter().map(|(n, w)| (n, w, "blind")).chain(doc.gyro_windows.iter().map(|(n, w)| (n, w, "gyro"))) {
+    for (n, w, judged) in doc
+        .windows
+        .iter()
+        .map(|(n, w)| (n, w, "blind"))
+        .chain(doc.gyro_windows.iter().map(|(n, w)| (n, w, "gyro")))
+    {
         let _ = writeln!(
             s,
             "{:>6} {:>5} {:>7} {:>5} {:>6.3} {:>6.3} {:>7.3} {:>8} {:>16} {:>8} {:>10} {:>8.2}",

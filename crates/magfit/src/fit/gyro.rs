@@ -19,8 +19,9 @@
 //! linear regression). The readings' lag behind the gyroscope is found from the
 //! first-order change of the model with the lag, `∂(Rᵀ(t − lag)·h)/∂lag = ω × Rᵀh`.
 //!
-//! The error predicted is a delete-a-group jackknife over eight contiguous groups of
-//! segments: residuals correlated within a segment or a group count as what they are.
+//! The error predicted is a delete-a-group jackknife over contiguous groups of segments
+//! (eight, or as many as there are pairs of segments, at least four): residuals
+//! correlated within a segment or a group count as what they are.
 //!
 //! On BROAD's nine rotation trials the result lies 0.25–0.81 % from the optical truth,
 //! where the magnitude-only fit of the same samples is 0.40–4.9 % off (docs/truth.md).
@@ -97,14 +98,15 @@ const MAX_STEP: f64 = 0.25;
 const STILL_SECONDS: f64 = 0.5;
 const STILL_SPREAD: f64 = 0.02;
 const STILL_RATE: f64 = 0.1;
-/// Jackknife groups.
+/// Jackknife groups at most, and at least (each of two segments or more).
 const GROUPS: usize = 8;
+const MIN_GROUPS: usize = 4;
 
-/// The gyroscope's bias: its mean rate over the still stretches (see [`STILL_SECONDS`]),
-/// or `None` when the sensor was never still.
-pub fn gyro_bias(times: &[f64], gyro: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+/// The rows of the still stretches (see [`STILL_SECONDS`]): each half second whose rate
+/// spreads by less than [`STILL_SPREAD`] per axis about a mean below [`STILL_RATE`].
+pub fn still_rows(times: &[f64], gyro: &[Vector3<f64>]) -> Vec<bool> {
     let n = times.len().min(gyro.len());
-    let (mut sum, mut count) = (Vector3::zeros(), 0usize);
+    let mut still = alloc::vec![false; n];
     let mut start = 0;
     while start < n {
         let mut end = start;
@@ -120,13 +122,23 @@ pub fn gyro_bias(times: &[f64], gyro: &[Vector3<f64>]) -> Option<Vector3<f64>> {
             let d = w - mean;
             a + d.component_mul(&d)
         }) / k;
-        let still = spread.iter().all(|&v| sqrt(v) < STILL_SPREAD) && mean.norm() < STILL_RATE;
-        if still && end - start >= 3 {
-            sum += mean * k;
-            count += end - start;
+        if end - start >= 3 && spread.iter().all(|&v| sqrt(v) < STILL_SPREAD) && mean.norm() < STILL_RATE {
+            still[start..end].iter_mut().for_each(|s| *s = true);
         }
         start = end;
     }
+    still
+}
+
+/// The gyroscope's bias: its mean rate over the still stretches ([`still_rows`]), or
+/// `None` when the sensor was never still.
+pub fn gyro_bias(times: &[f64], gyro: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+    let still = still_rows(times, gyro);
+    let (sum, count) = gyro
+        .iter()
+        .zip(&still)
+        .filter(|(_, &s)| s)
+        .fold((Vector3::zeros(), 0usize), |(a, c), (w, _)| (a + w, c + 1));
     (count > 0).then(|| sum / count as f64)
 }
 
@@ -190,7 +202,12 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     if let Some(index) = (0..n).find(|&i| !motion.readings[i].iter().all(|v| v.is_finite())) {
         return Err(Error::NonFinite { index });
     }
+    let still = still_rows(&motion.times[..n], &motion.gyro[..n]);
     let bias = gyro_bias(&motion.times[..n], &motion.gyro[..n]);
+    // A still stretch fits any field and so tells nothing; left in a segment that also
+    // turns, a rest in a different field would pull it.
+    let moving = |i: usize| !still[i] && (motion.keep)(i);
+    let motion = &Motion { keep: &moving, ..*motion };
     let zero = Vector3::zeros();
     let rotations = integrate(&motion.times[..n], &motion.gyro[..n], bias.as_ref().unwrap_or(&zero));
     let rates: Vec<Vector3<f64>> = motion.gyro[..n].iter().map(|w| w - bias.unwrap_or(zero)).collect();
@@ -199,10 +216,17 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     if paired.len() < 15 {
         return Err(Error::Unreferenced { paired: paired.len() });
     }
-    let (mut b, mut m) = initial(&paired, start);
-    let mut rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
+    // Two starts, the better kept: the ALS can settle far from the truth when segments
+    // turn little (the offset trades against each segment's field).
+    let (mut b, mut m, mut rss) = (Vector3::zeros(), Matrix3::identity(), f64::INFINITY);
+    for (mut b0, mut m0) in initial(&paired, start) {
+        let r = alternate(&paired, &mut b0, &mut m0, options.iterations, None);
+        if r < rss {
+            (b, m, rss) = (b0, m0, r);
+        }
+    }
     if options.lag.is_none() {
-        for _ in 0..6 {
+        for _ in 0..10 {
             let step = lag_step(&paired, &b, &m);
             let next = (lag + step).clamp(oriented::LAG_RANGE.0, oriented::LAG_RANGE.1);
             let moved = (next - lag).abs();
@@ -228,21 +252,23 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     let segments = paired.last().map_or(0, |p| p.segment + 1);
     let fields = segment_fields(&paired, &b, &m, segments);
     let mean = fields.iter().sum::<f64>() / fields.len().max(1) as f64;
-    let spread =
-        sqrt(fields.iter().map(|f| (f / mean - 1.0) * (f / mean - 1.0)).sum::<f64>() / fields.len().max(1) as f64);
-    let predicted_error = (options.predict && segments >= 2 * GROUPS)
+    let spread = sqrt(
+        fields.iter().map(|f| (f / mean - 1.0) * (f / mean - 1.0)).sum::<f64>() / fields.len().max(1) as f64,
+    );
+    let groups = (segments / 2).min(GROUPS);
+    let predicted_error = (options.predict && groups >= MIN_GROUPS)
         .then(|| {
             let truth = Distortion::undone_by(&calibration);
             let mut total = 0.0;
-            for g in 0..GROUPS {
+            for g in 0..groups {
                 let (mut bg, mut mg) = (b, m);
-                let left_out = |s: usize| s * GROUPS / segments == g;
+                let left_out = |s: usize| s * groups / segments == g;
                 alternate(&paired, &mut bg, &mut mg, options.iterations, Some(&left_out));
                 let (c, _) = calibration_of(&bg, &mg).ok()?;
                 let e = crate::vector_error(&c, &truth);
                 total += e * e;
             }
-            Some(sqrt(total * (GROUPS - 1) as f64 / GROUPS as f64))
+            Some(sqrt(total * (groups - 1) as f64 / groups as f64))
         })
         .flatten();
     Ok(GyroFit {
@@ -299,24 +325,31 @@ fn pair(
     out
 }
 
-/// `b, M` to start from: the linear orientation-aided fit (good while the drift is small),
-/// else the blind calibration's inverse.
-fn initial(paired: &[Paired], start: &Calibration) -> (Vector3<f64>, Matrix3<f64>) {
-    let samples: Vec<Vector3<f64>> = paired.iter().map(|p| p.reading).collect();
+/// Starts for `b, M`: the linear orientation-aided fit of the raw readings (good while
+/// the drift is small), and the same of the readings `start` calibrates, anchored at its
+/// offset (good when `start`, a blind fit, is; it finds the axes' rotation between the two
+/// sensors either way).
+fn initial(paired: &[Paired], start: &Calibration) -> Vec<(Vector3<f64>, Matrix3<f64>)> {
     let references: Vec<Reference> = paired
         .iter()
-        .map(|p| Reference {
-            rotation: UnitQuaternion::from_matrix(&p.rt.transpose()),
-            position: None,
-        })
+        .map(|p| Reference { rotation: UnitQuaternion::from_matrix(&p.rt.transpose()), position: None })
         .collect();
-    match oriented::linear_start(&samples, &references) {
-        Ok((b, m, _)) => (b, m),
-        Err(_) => {
-            let m = start.matrix.try_inverse().unwrap_or_else(Matrix3::identity) * start.field;
-            (start.offset, m)
-        }
+    let raw: Vec<Vector3<f64>> = paired.iter().map(|p| p.reading).collect();
+    let calibrated: Vec<Vector3<f64>> = raw.iter().map(|h| start.apply(h)).collect();
+    let mut out = Vec::new();
+    if let Ok((b, m, _)) = oriented::linear_start(&raw, &references) {
+        out.push((b, m));
     }
+    // c = A·(m − b) = Q·Rᵀ·h, so m = b + A⁻¹·Q·Rᵀ·h.
+    if let (Ok((_, q, _)), Some(a_inv)) =
+        (oriented::linear_start(&calibrated, &references), start.matrix.try_inverse())
+    {
+        out.push((start.offset, a_inv * q));
+    }
+    if out.is_empty() {
+        out.push((start.offset, start.matrix.try_inverse().unwrap_or_else(Matrix3::identity) * start.field));
+    }
+    out
 }
 
 /// Each segment's field given `b, M`: `h_s = argmin Σ |mᵢ − b − M·Rᵢᵀ·h|²`.

@@ -14,8 +14,8 @@
 
 mod axis;
 pub mod balanced;
-pub mod gyro;
 mod ellipsoid;
+pub mod gyro;
 pub mod information;
 pub(crate) mod moments;
 pub mod oriented;

@@ -204,7 +204,9 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
 /// What the gyroscope-aided calibration showed, for a person.
 fn gyro_reasons(g: &super::GyroCheck, predicted: Option<f64>, max_error: f64, reasons: &mut Vec<String>) {
     let bias = match g.gyro_bias {
-        Some(b) => format!("its bias ({:.4}, {:.4}, {:.4}) rad/s taken out from the still stretches", b.x, b.y, b.z),
+        Some(b) => {
+            format!("its bias ({:.4}, {:.4}, {:.4}) rad/s taken out from the still stretches", b.x, b.y, b.z)
+        }
         None => String::from("no bias taken out: the sensor was never still for half a second"),
     };
     reasons.push(format!(
