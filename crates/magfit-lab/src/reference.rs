@@ -134,6 +134,9 @@ fn truth(c: &Columns<'_>, keep: &dyn Fn(usize) -> bool) -> Result<OrientedRecord
     fit_recording(&recording, None, &options)
 }
 
+/// Rows picked out of a recording: readings, times, rates (when there is a gyroscope).
+type Picked = (Vec<Vector3<f64>>, Vec<f64>, Option<Vec<Vector3<f64>>>);
+
 /// Score one recording: its truth, then the blind pipeline on the whole, the movement
 /// phase and windows of `sizes` samples of every `thin`-th movement row.
 pub fn score_trial(
@@ -154,7 +157,7 @@ pub fn score_trial(
     let halves = [first, second].map(|h| h.map_or(f64::INFINITY, |h| magfit::vector_error(&h, &distortion)));
     let whole = score(c.readings.to_vec(), c.gyro.map(|g| (c.times, g)), 0, &distortion, options);
     let moving_rows: Vec<usize> = (0..c.readings.len()).filter(|&i| moving(i)).collect();
-    let pick = |rows: &[usize]| -> (Vec<Vector3<f64>>, Vec<f64>, Option<Vec<Vector3<f64>>>) {
+    let pick = |rows: &[usize]| -> Picked {
         (
             rows.iter().map(|&i| c.readings[i]).collect(),
             rows.iter().map(|&i| c.times[i]).collect(),

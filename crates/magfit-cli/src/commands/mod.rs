@@ -125,21 +125,16 @@ pub fn calibrate(
         ));
     }
     let scale = if gyro.gyro_units == "deg/s" { std::f64::consts::PI / 180.0 } else { 1.0 };
-    let mut rates = Vec::with_capacity(times.len());
-    for i in 0..times.len() {
-        match (table[1][i], table[2][i], table[3][i]) {
-            (Some(x), Some(y), Some(z)) if x.is_finite() && y.is_finite() && z.is_finite() => {
-                rates.push(Vector3::new(x, y, z) * scale)
-            }
-            _ => {
-                return Err(CliError::input(
-                    &source,
-                    None,
-                    format!("sample {}: no angular rate in the --gyro columns {spec}", i + 1),
-                ))
-            }
-        }
-    }
+    let rates = (0..times.len())
+        .map(|i| match (table[1][i], table[2][i], table[3][i]) {
+            (Some(x), Some(y), Some(z)) => Ok(Vector3::new(x, y, z) * scale),
+            _ => Err(CliError::input(
+                &source,
+                None,
+                format!("sample {}: no angular rate in the --gyro columns {spec}", i + 1),
+            )),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let g = magfit::pipeline::Gyro { times: &times, rates: &rates, options: Default::default() };
     Ok(magfit::pipeline::calibrate_gyro(std::mem::take(&mut samples.points), &g, options))
 }

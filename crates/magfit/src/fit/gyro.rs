@@ -16,8 +16,8 @@
 //!
 //! Solved by alternating least squares from the linear orientation-aided start: each
 //! `h_s` given `b, M` (a 3 × 3 solve per segment), then `b, M` given every `h_s` (one
-//! linear regression). The readings' lag behind the gyroscope is found from the
-//! first-order change of the model with the lag, `∂(Rᵀ(t − lag)·h)/∂lag = ω × Rᵀh`.
+//! linear regression). The readings' lag behind the gyroscope is the one whose fit leaves
+//! the least residual (a grid of 5 ms over −10…50 ms, then golden sections to 0.1 ms).
 //!
 //! The error predicted is a delete-a-group jackknife over contiguous groups of segments
 //! (eight, or as many as there are pairs of segments, at least four): residuals
@@ -98,6 +98,11 @@ const MAX_STEP: f64 = 0.25;
 const STILL_SECONDS: f64 = 0.5;
 const STILL_SPREAD: f64 = 0.02;
 const STILL_RATE: f64 = 0.1;
+/// The segments must turn through this much together, radians (90°).
+const MIN_TURNED: f64 = core::f64::consts::FRAC_PI_2;
+/// The lag search's grid, seconds, and the alternating iterations per lag tried.
+const LAG_GRID: f64 = 0.005;
+const LAG_ITERATIONS: usize = 40;
 /// Jackknife groups at most, and at least (each of two segments or more).
 const GROUPS: usize = 8;
 const MIN_GROUPS: usize = 4;
@@ -112,9 +117,6 @@ pub fn still_rows(times: &[f64], gyro: &[Vector3<f64>]) -> Vec<bool> {
         let mut end = start;
         while end < n && times[end] - times[start] < STILL_SECONDS {
             end += 1;
-        }
-        if end >= n {
-            break;
         }
         let k = (end - start) as f64;
         let mean = gyro[start..end].iter().fold(Vector3::zeros(), |a, w| a + w) / k;
@@ -166,8 +168,6 @@ struct Paired {
     reading: Vector3<f64>,
     /// `Rᵀ` (world → sensor).
     rt: Matrix3<f64>,
-    /// Angular rate at that time, bias removed.
-    rate: Vector3<f64>,
     segment: usize,
 }
 
@@ -192,7 +192,8 @@ struct Paired {
 /// let start = Calibration::new(Vector3::zeros(), Matrix3::identity(), 45.0).unwrap();
 /// let motion = Motion { times: &times, readings: &readings, gyro: &gyro, keep: &|_| true };
 /// let fitted = fit_gyro(&motion, &start, &GyroOptions { lag: Some(0.0), ..GyroOptions::default() })?;
-/// let distortion = magfit::Distortion::undone_by(&Calibration::new(b, soft.try_inverse().unwrap(), 1.0).unwrap());
+/// let k = soft.determinant().cbrt();
+/// let distortion = magfit::Distortion::undone_by(&Calibration::new(b, soft.try_inverse().unwrap() * k, h.norm() * k).unwrap());
 /// assert!(magfit::vector_error(&fitted.calibration, &distortion) < 2e-3);
 /// assert!((fitted.gyro_bias.unwrap() - bias).norm() < 1e-6);
 /// # Ok::<(), magfit::Error>(())
@@ -210,11 +211,18 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     let motion = &Motion { keep: &moving, ..*motion };
     let zero = Vector3::zeros();
     let rotations = integrate(&motion.times[..n], &motion.gyro[..n], bias.as_ref().unwrap_or(&zero));
-    let rates: Vec<Vector3<f64>> = motion.gyro[..n].iter().map(|w| w - bias.unwrap_or(zero)).collect();
     let mut lag = options.lag.unwrap_or(0.0);
-    let mut paired = pair(motion, &rotations, &rates, lag, options.segment);
+    let mut paired = pair(motion, &rotations, lag, options.segment);
     if paired.len() < 15 {
         return Err(Error::Unreferenced { paired: paired.len() });
+    }
+    // What the segments turned through, together: too little determines nothing.
+    let turned: f64 = segment_runs(&paired)
+        .map(|run| (run[0].rt * run[run.len() - 1].rt.transpose()).trace())
+        .map(|trace| libm::acos(((trace - 1.0) / 2.0).clamp(-1.0, 1.0)))
+        .sum();
+    if turned < MIN_TURNED {
+        return Err(Error::ReferenceUndetermined);
     }
     // Two starts, the better kept: the ALS can settle far from the truth when segments
     // turn little (the offset trades against each segment's field).
@@ -226,17 +234,51 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         }
     }
     if options.lag.is_none() {
-        for _ in 0..10 {
-            let step = lag_step(&paired, &b, &m);
-            let next = (lag + step).clamp(oriented::LAG_RANGE.0, oriented::LAG_RANGE.1);
-            let moved = (next - lag).abs();
-            lag = next;
-            paired = pair(motion, &rotations, &rates, lag, options.segment);
-            rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
-            if moved < 1e-5 {
-                break;
+        // The residual over the lags: a grid of 5 ms, then golden sections to 0.1 ms, each
+        // lag's fit started from the best so far. (A Gauss–Newton step in the lag alone
+        // crawls: a lag looks much like a rotation of M while the sensor turns one way.)
+        let at = |lag: f64, b: &mut Vector3<f64>, m: &mut Matrix3<f64>| {
+            let p = pair(motion, &rotations, lag, options.segment);
+            let r = alternate(&p, b, m, LAG_ITERATIONS, None);
+            if p.len() >= 15 {
+                r / p.len() as f64
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (lo, hi) = oriented::LAG_RANGE;
+        let mut best = (at(0.0, &mut b.clone(), &mut m.clone()), 0.0, b, m);
+        let steps = libm::round((hi - lo) / LAG_GRID) as usize;
+        for k in 0..=steps {
+            let l = lo + k as f64 * LAG_GRID;
+            let (mut bk, mut mk) = (best.2, best.3);
+            let r = at(l, &mut bk, &mut mk);
+            if r < best.0 {
+                best = (r, l, bk, mk);
             }
         }
+        let phi = 0.5 * (sqrt(5.0) - 1.0);
+        let (mut a0, mut a1) = ((best.1 - LAG_GRID).max(lo), (best.1 + LAG_GRID).min(hi));
+        while a1 - a0 > 1e-4 {
+            let (x1, x2) = (a1 - phi * (a1 - a0), a0 + phi * (a1 - a0));
+            let (mut b1, mut m1) = (best.2, best.3);
+            let (mut b2, mut m2) = (best.2, best.3);
+            let (r1, r2) = (at(x1, &mut b1, &mut m1), at(x2, &mut b2, &mut m2));
+            if r1 < r2 {
+                a1 = x2;
+                if r1 < best.0 {
+                    best = (r1, x1, b1, m1);
+                }
+            } else {
+                a0 = x1;
+                if r2 < best.0 {
+                    best = (r2, x2, b2, m2);
+                }
+            }
+        }
+        (lag, b, m) = (best.1, best.2, best.3);
+        paired = pair(motion, &rotations, lag, options.segment);
+        rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
     }
     let calibration_of = |b: &Vector3<f64>, m: &Matrix3<f64>| -> Result<(Calibration, Matrix3<f64>), Error> {
         let m_inv = m.try_inverse().ok_or(Error::ReferenceUndetermined)?;
@@ -286,13 +328,7 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
 
 /// Fresh readings (not a repeat of the row before) of the rows `keep` allows, with the
 /// rotation at `t − lag`; segments numbered from 0 without gaps.
-fn pair(
-    motion: &Motion<'_>,
-    rotations: &[UnitQuaternion<f64>],
-    rates: &[Vector3<f64>],
-    lag: f64,
-    segment: f64,
-) -> Vec<Paired> {
+fn pair(motion: &Motion<'_>, rotations: &[UnitQuaternion<f64>], lag: f64, segment: f64) -> Vec<Paired> {
     let times = &motion.times[..rotations.len()];
     let mut out: Vec<Paired> = Vec::new();
     let (mut first, mut previous, mut number) = (f64::NAN, f64::NAN, 0usize);
@@ -320,7 +356,7 @@ fn pair(
         }
         previous = times[i];
         let rt = q.to_rotation_matrix().into_inner().transpose();
-        out.push(Paired { reading, rt, rate: rates[k - 1], segment: number });
+        out.push(Paired { reading, rt, segment: number });
     }
     out
 }
@@ -433,25 +469,4 @@ fn alternate(
         previous = rss;
     }
     rss
-}
-
-/// The Gauss–Newton step of the lag at `b, M`: the residual regressed on the model's
-/// change with the lag, `∂(M·Rᵀ(t − lag)·h_s)/∂lag = M·(ω × Rᵀh_s)`.
-fn lag_step(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for run in segment_runs(paired) {
-        let Some(h) = segment_field(run, b, m) else { continue };
-        for p in run {
-            let r = p.rt * h;
-            let d = m * p.rate.cross(&r);
-            let residual = p.reading - b - m * r;
-            num += d.dot(&residual);
-            den += d.norm_squared();
-        }
-    }
-    if den > 0.0 {
-        (num / den).clamp(-0.01, 0.01)
-    } else {
-        0.0
-    }
 }
