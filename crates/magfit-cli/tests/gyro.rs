@@ -1,4 +1,4 @@
-//! `magfit fit|judge --gyro` on a recording as a logger writes it (tests/data/real/broad_21_gyro:
+//! `magfit fit|judge --gyro` on a recording as a logger writes it (tests/data/reference/broad_21_gyro:
 //! 24.5 s of BROAD trial 21, a rest on the table then fast turning), against the recording's
 //! own optical truth.
 
@@ -9,7 +9,7 @@ use std::process::Command;
 
 fn trial() -> String {
     let p: PathBuf =
-        [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real", "broad_21_gyro", "trial.csv"]
+        [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "reference", "broad_21_gyro", "trial.csv"]
             .iter()
             .collect();
     p.to_str().unwrap().to_string()
