@@ -93,11 +93,12 @@ pub struct Motion<'a> {
 /// Rows closer than this to one another in time are not integrated over (a repeated
 /// time stamp); a gap longer than [`MAX_STEP`] starts a new segment.
 const MAX_STEP: f64 = 0.25;
-/// A still stretch: this long, the rate's spread per axis below [`STILL_SPREAD`] and its
-/// mean below [`STILL_RATE`].
-const STILL_SECONDS: f64 = 0.5;
-const STILL_SPREAD: f64 = 0.02;
-const STILL_RATE: f64 = 0.1;
+/// A still stretch: this long (seconds), …
+pub const STILL_SECONDS: f64 = 0.5;
+/// … the rate's spread per axis below this (rad/s), …
+pub const STILL_SPREAD: f64 = 0.02;
+/// … and its mean below this (rad/s).
+pub const STILL_RATE: f64 = 0.1;
 /// The segments must turn through this much together, radians (90°).
 const MIN_TURNED: f64 = core::f64::consts::FRAC_PI_2;
 /// The lag search's grid, seconds, and the alternating iterations per lag tried.
