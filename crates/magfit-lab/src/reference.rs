@@ -38,6 +38,8 @@ pub struct Scored {
     /// With the recording's gyroscope (`magfit::pipeline::calibrate_gyro`): ε against the
     /// truth, the prediction, the verdict, and the blind fit's difference from it.
     pub gyro: Option<(f64, Option<f64>, bool)>,
+    /// ε of the blind calibration against the gyroscope-aided one.
+    pub gyro_difference: Option<f64>,
 }
 
 /// A recording scored.
@@ -87,9 +89,11 @@ fn score(
     options: &Options,
 ) -> Scored {
     let n = samples.len();
-    let gyro = motion.map(|(times, rates)| {
+    let aided = motion.map(|(times, rates)| {
         let g = magfit::pipeline::Gyro { times, rates, options: Default::default() };
-        let j = magfit::pipeline::calibrate_gyro(samples.clone(), &g, options).judgement;
+        magfit::pipeline::calibrate_gyro(samples.clone(), &g, options).judgement
+    });
+    let gyro = aided.as_ref().map(|j| {
         let e = j.fit.as_ref().map_or(f64::INFINITY, |f| magfit::vector_error(&f.calibration, truth));
         (e, j.predicted_error, j.verdict == Verdict::Accept)
     });
@@ -118,6 +122,10 @@ fn score(
         balanced: balanced.map(|c| magfit::vector_error(&c, truth)),
         thinned,
         gyro,
+        gyro_difference: aided.as_ref().and_then(|j| {
+            let a = &j.fit.as_ref().ok()?.calibration;
+            Some(magfit::vector_error(out.calibration()?, &Distortion::undone_by(a)))
+        }),
     }
 }
 

@@ -19,9 +19,10 @@
 //! linear regression). The readings' lag behind the gyroscope is the one whose fit leaves
 //! the least residual (a grid of 5 ms over −10…50 ms, then golden sections to 0.1 ms).
 //!
-//! The error predicted is a delete-a-group jackknife over contiguous groups of segments
-//! (eight, or as many as there are pairs of segments, at least four): residuals
-//! correlated within a segment or a group count as what they are.
+//! The alternating fit is finished by Levenberg–Marquardt on the cost with every `h_s`
+//! profiled out (variable projection), whose normal equations also give the error
+//! predicted: the covariance of `b, M` (independent noise, and sandwiches with segments and
+//! with groups of segments as clusters, the largest), mapped to ε.
 //!
 //! On BROAD's nine rotation trials the result lies 0.25–0.81 % from the optical truth,
 //! where the magnitude-only fit of the same samples is 0.40–4.9 % off (docs/truth.md).
@@ -30,7 +31,7 @@ use super::oriented::{self, Reference};
 use crate::math::{cbrt, sqrt};
 use crate::{Calibration, Distortion, Error};
 use alloc::vec::Vec;
-use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
 /// How to fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,9 +105,12 @@ const MIN_TURNED: f64 = core::f64::consts::FRAC_PI_2;
 /// The lag search's grid, seconds, and the alternating iterations per lag tried.
 const LAG_GRID: f64 = 0.005;
 const LAG_ITERATIONS: usize = 40;
-/// Jackknife groups at most, and at least (each of two segments or more).
+/// Contiguous groups of segments for the prediction's second sandwich, and the fewest
+/// segments a prediction is made from.
 const GROUPS: usize = 8;
-const MIN_GROUPS: usize = 4;
+const MIN_SEGMENTS: usize = 4;
+/// Gauss–Newton iterations after the alternating ones.
+const REFINE_ITERATIONS: usize = 20;
 
 /// The rows of the still stretches (see [`STILL_SECONDS`]): each half second whose rate
 /// spreads by less than [`STILL_SPREAD`] per axis about a mean below [`STILL_RATE`].
@@ -281,16 +285,7 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         paired = pair(motion, &rotations, lag, options.segment);
         rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
     }
-    let calibration_of = |b: &Vector3<f64>, m: &Matrix3<f64>| -> Result<(Calibration, Matrix3<f64>), Error> {
-        let m_inv = m.try_inverse().ok_or(Error::ReferenceUndetermined)?;
-        let (rotation, symmetric) = oriented::polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
-        let det = symmetric.determinant();
-        if !(det > 0.0) {
-            return Err(Error::ReferenceUndetermined);
-        }
-        let k = cbrt(det);
-        Ok((Calibration { offset: *b, matrix: symmetric / k, field: 1.0 / k }, rotation))
-    };
+    rss = refine(&paired, &mut b, &mut m, rss);
     let (calibration, rotation) = calibration_of(&b, &m)?;
     let segments = paired.last().map_or(0, |p| p.segment + 1);
     let fields = segment_fields(&paired, &b, &m, segments);
@@ -298,22 +293,7 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     let spread = sqrt(
         fields.iter().map(|f| (f / mean - 1.0) * (f / mean - 1.0)).sum::<f64>() / fields.len().max(1) as f64,
     );
-    let groups = (segments / 2).min(GROUPS);
-    let predicted_error = (options.predict && groups >= MIN_GROUPS)
-        .then(|| {
-            let truth = Distortion::undone_by(&calibration);
-            let mut total = 0.0;
-            for g in 0..groups {
-                let (mut bg, mut mg) = (b, m);
-                let left_out = |s: usize| s * groups / segments == g;
-                alternate(&paired, &mut bg, &mut mg, options.iterations, Some(&left_out));
-                let (c, _) = calibration_of(&bg, &mg).ok()?;
-                let e = crate::vector_error(&c, &truth);
-                total += e * e;
-            }
-            Some(sqrt(total * (groups - 1) as f64 / groups as f64))
-        })
-        .flatten();
+    let predicted_error = if options.predict { predict(&paired, &b, &m, &calibration) } else { None };
     Ok(GyroFit {
         calibration: Calibration { field: calibration.field * mean, ..calibration },
         alignment: UnitQuaternion::from_matrix(&rotation),
@@ -470,4 +450,156 @@ fn alternate(
         previous = rss;
     }
     rss
+}
+
+/// `calibrated = P·(raw − b)` from `M⁻¹ = U·P`, and the rotation `U`.
+fn calibration_of(b: &Vector3<f64>, m: &Matrix3<f64>) -> Result<(Calibration, Matrix3<f64>), Error> {
+    let m_inv = m.try_inverse().ok_or(Error::ReferenceUndetermined)?;
+    let (rotation, symmetric) = oriented::polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
+    let det = symmetric.determinant();
+    if !(det > 0.0) {
+        return Err(Error::ReferenceUndetermined);
+    }
+    let k = cbrt(det);
+    Ok((Calibration { offset: *b, matrix: symmetric / k, field: 1.0 / k }, rotation))
+}
+
+type M12 = SMatrix<f64, 12, 12>;
+type V12 = SVector<f64, 12>;
+
+/// The normal equations of `θ = (b, M row by row)` with every segment's field profiled
+/// out (variable projection: each `h_s` re-solved for the `b, M` given):
+/// `S = A − Σ_s B_s D_s⁻¹ B_sᵀ`, the gradient `g`, each segment's score `u_s` (its part of
+/// `g`), and the residual sum of squares.
+struct Profiled {
+    s: M12,
+    g: V12,
+    scores: Vec<V12>,
+    rss: f64,
+}
+
+fn profiled(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>) -> Option<Profiled> {
+    let mut out = Profiled { s: M12::zeros(), g: V12::zeros(), scores: Vec::new(), rss: 0.0 };
+    for run in segment_runs(paired) {
+        let h = segment_field(run, b, m)?;
+        let (mut a, mut bs, mut d) = (M12::zeros(), SMatrix::<f64, 12, 3>::zeros(), Matrix3::zeros());
+        let (mut g, mut gh) = (V12::zeros(), Vector3::zeros());
+        for p in run {
+            let r = p.rt * h;
+            let residual = p.reading - b - m * r;
+            // ∂f/∂b = I, ∂f_a/∂M_aj = r_j, ∂f/∂h = M·Rᵀ.
+            let mut j = SMatrix::<f64, 3, 12>::zeros();
+            for a in 0..3 {
+                j[(a, a)] = 1.0;
+                for k in 0..3 {
+                    j[(a, 3 + 3 * a + k)] = r[k];
+                }
+            }
+            let jh = m * p.rt;
+            a += j.transpose() * j;
+            bs += j.transpose() * jh;
+            d += jh.transpose() * jh;
+            g += j.transpose() * residual;
+            gh += jh.transpose() * residual;
+            out.rss += residual.norm_squared();
+        }
+        let d_inv = d.try_inverse()?;
+        out.s += a - bs * d_inv * bs.transpose();
+        let u = g - bs * d_inv * gh;
+        out.g += u;
+        out.scores.push(u);
+    }
+    Some(out)
+}
+
+fn unpack(theta: &V12) -> (Vector3<f64>, Matrix3<f64>) {
+    (Vector3::new(theta[0], theta[1], theta[2]), Matrix3::from_fn(|a, j| theta[3 + 3 * a + j]))
+}
+
+fn pack(b: &Vector3<f64>, m: &Matrix3<f64>) -> V12 {
+    V12::from_fn(|k, _| if k < 3 { b[k] } else { m[((k - 3) / 3, (k - 3) % 3)] })
+}
+
+/// `S` made invertible along the one direction the data cannot see: `M` scaled (and every
+/// `h_s` scaled back), which changes no calibration.
+fn gauge_fixed(s: &M12, m: &Matrix3<f64>) -> M12 {
+    let v = pack(&Vector3::zeros(), m).normalize();
+    s + v * v.transpose() * (s.trace() / 12.0)
+}
+
+/// Levenberg–Marquardt on the profiled cost from `b, M` (the alternating fit's); returns
+/// the residual sum of squares.
+fn refine(paired: &[Paired], b: &mut Vector3<f64>, m: &mut Matrix3<f64>, mut rss: f64) -> f64 {
+    let mut lambda = 1e-4;
+    for _ in 0..REFINE_ITERATIONS {
+        let Some(p) = profiled(paired, b, m) else { break };
+        rss = rss.min(p.rss);
+        let mut improved = false;
+        for _ in 0..8 {
+            let mut a = gauge_fixed(&p.s, m);
+            for k in 0..12 {
+                a[(k, k)] += lambda * p.s[(k, k)].max(1e-12);
+            }
+            let Some(step) = a.cholesky().map(|c| c.solve(&p.g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let (nb, nm) = unpack(&(pack(b, m) + step));
+            let cost = profiled(paired, &nb, &nm).map_or(f64::INFINITY, |q| q.rss);
+            if cost < p.rss {
+                let settled = p.rss - cost <= 1e-12 * p.rss;
+                (*b, *m, rss) = (nb, nm, cost);
+                lambda = (lambda / 10.0).max(1e-12);
+                improved = !settled;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    rss
+}
+
+/// ε predicted from the covariance of `b, M` at the solution: the largest of three — the
+/// independent-noise `σ̂²·S⁻¹`, and the sandwiches `S⁻¹(Σ u uᵀ)S⁻¹·G/(G − 1)` with each
+/// segment, then each of [`GROUPS`] contiguous groups of segments, as a cluster (residuals
+/// correlated within a segment, or over several: the gyroscope's drift, a field that changes
+/// along the path). A covariance `Σ = Σ_k λ_k v_k v_kᵀ` maps to `E[ε²] = Σ_k ε(√λ_k·v_k)²`.
+fn predict(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, base: &Calibration) -> Option<f64> {
+    let p = profiled(paired, b, m)?;
+    let segments = p.scores.len();
+    if segments < MIN_SEGMENTS {
+        return None;
+    }
+    let s_inv = gauge_fixed(&p.s, m).try_inverse()?;
+    let dof = (3 * paired.len()).saturating_sub(12 + 3 * segments).max(1) as f64;
+    let independent = s_inv * (p.rss / dof);
+    let sandwich = |scores: &[V12]| {
+        let k = scores.len() as f64;
+        let meat = scores.iter().fold(M12::zeros(), |a, u| a + u * u.transpose());
+        s_inv * meat * s_inv * (k / (k - 1.0).max(1.0))
+    };
+    let groups = GROUPS.min(segments);
+    let mut grouped = alloc::vec![V12::zeros(); groups];
+    for (k, u) in p.scores.iter().enumerate() {
+        grouped[k * groups / segments] += u;
+    }
+    let truth = Distortion::undone_by(base);
+    let theta = pack(b, m);
+    let error = |cov: M12| -> Option<f64> {
+        let eig = nalgebra::SymmetricEigen::new(cov);
+        let mut total = 0.0;
+        for k in 0..12 {
+            let lambda = eig.eigenvalues[k].max(0.0);
+            let (db, dm) = unpack(&(theta + eig.eigenvectors.column(k) * sqrt(lambda)));
+            let (c, _) = calibration_of(&db, &dm).ok()?;
+            let e = crate::vector_error(&c, &truth);
+            total += e * e;
+        }
+        Some(sqrt(total))
+    };
+    let parts = [error(independent), error(sandwich(&p.scores)), error(sandwich(&grouped))];
+    parts.iter().copied().collect::<Option<Vec<f64>>>().map(|v| v.into_iter().fold(0.0, f64::max))
 }
