@@ -40,6 +40,8 @@ pub struct Scored {
     pub gyro: Option<(f64, Option<f64>, bool)>,
     /// ε of the blind calibration against the gyroscope-aided one.
     pub gyro_difference: Option<f64>,
+    /// The lag the gyroscope-aided fit took, seconds.
+    pub gyro_lag: Option<f64>,
 }
 
 /// A recording scored.
@@ -81,16 +83,20 @@ pub struct Columns<'a> {
     pub gyro: Option<&'a [Vector3<f64>]>,
 }
 
+/// The rows' times and rates, and the lag to take (`None`: found).
+type Motion<'a> = Option<(&'a [f64], &'a [Vector3<f64>], Option<f64>)>;
+
 fn score(
     samples: Vec<Vector3<f64>>,
-    motion: Option<(&[f64], &[Vector3<f64>])>,
+    motion: Motion<'_>,
     start: usize,
     truth: &Distortion,
     options: &Options,
 ) -> Scored {
     let n = samples.len();
-    let aided = motion.map(|(times, rates)| {
-        let g = magfit::pipeline::Gyro { times, rates, options: Default::default() };
+    let aided = motion.map(|(times, rates, lag)| {
+        let options_gyro = magfit::fit::gyro::GyroOptions { lag, ..Default::default() };
+        let g = magfit::pipeline::Gyro { times, rates, options: options_gyro };
         magfit::pipeline::calibrate_gyro(samples.clone(), &g, options).judgement
     });
     let gyro = aided.as_ref().map(|j| {
@@ -122,6 +128,7 @@ fn score(
         balanced: balanced.map(|c| magfit::vector_error(&c, truth)),
         thinned,
         gyro,
+        gyro_lag: aided.as_ref().and_then(|j| j.gyro.as_ref()).map(|g| g.lag),
         gyro_difference: aided.as_ref().and_then(|j| {
             let a = &j.fit.as_ref().ok()?.calibration;
             Some(magfit::vector_error(out.calibration()?, &Distortion::undone_by(a)))
@@ -163,7 +170,7 @@ pub fn score_trial(
     let first = truth(c, &|i| moving(i) && i < middle).map(|h| h.fit.calibration);
     let second = truth(c, &|i| moving(i) && i >= middle).map(|h| h.fit.calibration);
     let halves = [first, second].map(|h| h.map_or(f64::INFINITY, |h| magfit::vector_error(&h, &distortion)));
-    let whole = score(c.readings.to_vec(), c.gyro.map(|g| (c.times, g)), 0, &distortion, options);
+    let whole = score(c.readings.to_vec(), c.gyro.map(|g| (c.times, g, None)), 0, &distortion, options);
     let moving_rows: Vec<usize> = (0..c.readings.len()).filter(|&i| moving(i)).collect();
     let pick = |rows: &[usize]| -> Picked {
         (
@@ -173,7 +180,9 @@ pub fn score_trial(
         )
     };
     let (readings, times, rates) = pick(&moving_rows);
-    let movement = score(readings, rates.as_deref().map(|g| (&times[..], g)), 0, &distortion, options);
+    let movement = score(readings, rates.as_deref().map(|g| (&times[..], g, None)), 0, &distortion, options);
+    // Windows take the movement phase's lag, as `judge --window --gyro` gives windows the whole's.
+    let lag = movement.gyro_lag;
     let thin_rows: Vec<usize> = moving_rows.iter().step_by(thin.max(1)).copied().collect();
     let (thinned, thin_times, thin_rates) = pick(&thin_rows);
     let windows = sizes
@@ -183,7 +192,7 @@ pub fn score_trial(
                 .into_iter()
                 .filter(|(s, e)| e - s == n)
                 .map(|(s, e)| {
-                    let motion = thin_rates.as_deref().map(|g| (&thin_times[s..e], &g[s..e]));
+                    let motion = thin_rates.as_deref().map(|g| (&thin_times[s..e], &g[s..e], lag));
                     score(thinned[s..e].to_vec(), motion, s, &distortion, options)
                 })
                 .collect();

@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the core: every fit, closed form and refined, at N = 200, 3000
 //! and 100 000; the robust fit beside the plain one at 200, 3000 and 1 000 000; each
-//! judgement piece at N = 200; a whole windowed judgement; the streaming calibrator.
+//! judgement piece at N = 200; a whole windowed judgement; the streaming calibrator; one
+//! 200-sample window judged blind and with its gyroscope.
 //!
 //! Run with `cargo bench -p magfit` (or `cargo bench` for everything).
 
@@ -136,9 +137,43 @@ fn streaming(c: &mut Criterion) {
     group.finish();
 }
 
+/// One 200-sample window (3.5 s at 57 Hz) of a sensor turned about changing axes, judged
+/// as the blind pipeline does (fit, information-matrix prediction) and with its gyroscope
+/// (the aided fit with its lag search, and its covariance prediction).
+fn gyro_window(c: &mut Criterion) {
+    use magfit::nalgebra::UnitQuaternion;
+    let dt = 1.0 / 57.0;
+    let times: Vec<f64> = (0..200).map(|i| i as f64 * dt).collect();
+    let rates: Vec<Vector3<f64>> = times
+        .iter()
+        .map(|&t| Vector3::new((1.3 * t).sin() + 0.4, (0.9 * t).cos(), 0.8 * (0.6 * t).sin()) * 2.0)
+        .collect();
+    let turned = magfit::fit::gyro::integrate(&times, &rates, &Vector3::zeros());
+    let (soft, offset, h) = (
+        Matrix3::new(1.08, 0.03, 0.0, 0.03, 0.95, 0.02, 0.0, 0.02, 1.0),
+        Vector3::new(4.0, -3.0, 6.0),
+        Vector3::new(18.0, 0.0, -42.0),
+    );
+    let readings: Vec<Vector3<f64>> = turned
+        .iter()
+        .enumerate()
+        .map(|(i, q): (usize, &UnitQuaternion<f64>)| {
+            offset + soft * (q.inverse() * h) + Vector3::repeat(0.3 * (((i * 7919) % 13) as f64 - 6.0) / 6.0)
+        })
+        .collect();
+    let options = magfit::Options { robust: false, ..magfit::Options::default() };
+    let mut group = c.benchmark_group("window_200");
+    group.bench_function("blind", |b| b.iter(|| magfit::calibrate(black_box(readings.clone()), &options)));
+    let gyro = magfit::pipeline::Gyro { times: &times, rates: &rates, options: Default::default() };
+    group.bench_function("with_gyroscope", |b| {
+        b.iter(|| magfit::pipeline::calibrate_gyro(black_box(readings.clone()), &gyro, &options))
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    targets = fits, robust, judgement, streaming
+    targets = fits, robust, judgement, streaming, gyro_window
 }
 criterion_main!(benches);

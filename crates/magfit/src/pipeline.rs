@@ -193,7 +193,7 @@ pub struct Gyro<'a> {
     pub options: GyroOptions,
 }
 
-/// [`calibrate`] with a gyroscope: the blind pipeline first (its robust fit says which
+/// [`calibrate`] with a gyroscope (windows with the whole's lag): the blind pipeline first (its robust fit says which
 /// samples to trust and starts the aided fit), then the gyroscope-aided calibration
 /// ([`crate::fit::gyro`]) of the samples it kept, judged with the error the aided fit
 /// predicts of itself and the blind fit's difference from it
@@ -207,14 +207,18 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
     let start = blind.calibration().copied();
     let judge_range = |range: (usize, usize),
                        segment: f64,
+                       lag: Option<f64>,
                        outliers: Option<&Outliers>|
      -> Result<Judgement, Error> {
         let (a, b) = range;
         let keep_row = |i: usize| i >= a && i < b && keep.get(i).copied().unwrap_or(true);
         let motion = Motion { times: gyro.times, readings: &samples, gyro: gyro.rates, keep: &keep_row };
         let fallback = Calibration::new(Vector3::zeros(), nalgebra::Matrix3::identity(), 1.0)?;
-        let aided =
-            fit_gyro(&motion, start.as_ref().unwrap_or(&fallback), &GyroOptions { segment, ..gyro.options })?;
+        let aided = fit_gyro(
+            &motion,
+            start.as_ref().unwrap_or(&fallback),
+            &GyroOptions { segment, lag: lag.or(gyro.options.lag), ..gyro.options },
+        )?;
         let kept: Vec<Vector3<f64>> = (a..b).filter(|&i| keep_row(i)).map(|i| samples[i]).collect();
         let blind_difference = if range == (0, n) {
             start.map(|c| crate::vector_error(&c, &crate::Distortion::undone_by(&aided.calibration)))
@@ -224,20 +228,23 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
         Ok(judge_aided(&kept, range, aided, blind_difference, options, outliers))
     };
     let outliers = blind.judgement.outliers.clone();
-    // A short recording is cut into shorter segments, so that the jackknife has enough.
+    // A short recording is cut into shorter segments, so that the prediction has enough.
     let segment_of = |(a, b): (usize, usize)| {
         let seconds = gyro.times.get(b.saturating_sub(1)).zip(gyro.times.get(a)).map_or(0.0, |(e, s)| e - s);
         gyro.options.segment.min(seconds / MIN_SEGMENTS as f64)
     };
-    let whole = judge_range((0, n), segment_of((0, n)), outliers.as_ref()).map(|mut j| {
+    let whole = judge_range((0, n), segment_of((0, n)), None, outliers.as_ref()).map(|mut j| {
         j.outliers = outliers.clone();
         j
     });
+    // Windows take the whole's lag: a window's own would be noisier, and it trades against
+    // the calibration (a lag looks like a rotation of M while the sensor turns one way).
+    let whole_lag = whole.as_ref().ok().and_then(|j| j.gyro.as_ref()).map(|g| g.lag);
     let windows = match options.window {
         None => Vec::new(),
         Some(size) => {
             let one = |&(a, b): &(usize, usize)| {
-                judge_range((a, b), segment_of((a, b)), None).unwrap_or_else(|_| {
+                judge_range((a, b), segment_of((a, b)), whole_lag, None).unwrap_or_else(|_| {
                     let window: Vec<Vector3<f64>> = (a..b).filter(|&i| keep[i]).map(|i| samples[i]).collect();
                     let fitted =
                         fit(&window, &FitOptions { field: options.judge.field, ..FitOptions::default() });

@@ -173,6 +173,8 @@ struct Paired {
     reading: Vector3<f64>,
     /// `Rᵀ` (world → sensor).
     rt: Matrix3<f64>,
+    /// Angular rate there, bias removed (for the model's change with the lag).
+    rate: Vector3<f64>,
     segment: usize,
 }
 
@@ -216,8 +218,9 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     let motion = &Motion { keep: &moving, ..*motion };
     let zero = Vector3::zeros();
     let rotations = integrate(&motion.times[..n], &motion.gyro[..n], bias.as_ref().unwrap_or(&zero));
+    let rates: Vec<Vector3<f64>> = motion.gyro[..n].iter().map(|w| w - bias.unwrap_or(zero)).collect();
     let mut lag = options.lag.unwrap_or(0.0);
-    let mut paired = pair(motion, &rotations, lag, options.segment);
+    let mut paired = pair(motion, &rotations, &rates, lag, options.segment);
     if paired.len() < 15 {
         return Err(Error::Unreferenced { paired: paired.len() });
     }
@@ -233,7 +236,7 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     // turn little (the offset trades against each segment's field).
     let (mut b, mut m, mut rss) = (Vector3::zeros(), Matrix3::identity(), f64::INFINITY);
     for (mut b0, mut m0) in initial(&paired, start) {
-        let r = alternate(&paired, &mut b0, &mut m0, options.iterations, None);
+        let r = alternate(&paired, &mut b0, &mut m0, options.iterations);
         if r < rss {
             (b, m, rss) = (b0, m0, r);
         }
@@ -243,8 +246,8 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         // lag's fit started from the best so far. (A Gauss–Newton step in the lag alone
         // crawls: a lag looks much like a rotation of M while the sensor turns one way.)
         let at = |lag: f64, b: &mut Vector3<f64>, m: &mut Matrix3<f64>| {
-            let p = pair(motion, &rotations, lag, options.segment);
-            let r = alternate(&p, b, m, LAG_ITERATIONS, None);
+            let p = pair(motion, &rotations, &rates, lag, options.segment);
+            let r = alternate(&p, b, m, LAG_ITERATIONS);
             if p.len() >= 15 {
                 r / p.len() as f64
             } else {
@@ -282,8 +285,8 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
             }
         }
         (lag, b, m) = (best.1, best.2, best.3);
-        paired = pair(motion, &rotations, lag, options.segment);
-        rss = alternate(&paired, &mut b, &mut m, options.iterations, None);
+        paired = pair(motion, &rotations, &rates, lag, options.segment);
+        rss = alternate(&paired, &mut b, &mut m, options.iterations);
     }
     rss = refine(&paired, &mut b, &mut m, rss);
     let (calibration, rotation) = calibration_of(&b, &m)?;
@@ -309,7 +312,13 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
 
 /// Fresh readings (not a repeat of the row before) of the rows `keep` allows, with the
 /// rotation at `t − lag`; segments numbered from 0 without gaps.
-fn pair(motion: &Motion<'_>, rotations: &[UnitQuaternion<f64>], lag: f64, segment: f64) -> Vec<Paired> {
+fn pair(
+    motion: &Motion<'_>,
+    rotations: &[UnitQuaternion<f64>],
+    rates: &[Vector3<f64>],
+    lag: f64,
+    segment: f64,
+) -> Vec<Paired> {
     let times = &motion.times[..rotations.len()];
     let mut out: Vec<Paired> = Vec::new();
     let (mut first, mut previous, mut number) = (f64::NAN, f64::NAN, 0usize);
@@ -337,7 +346,7 @@ fn pair(motion: &Motion<'_>, rotations: &[UnitQuaternion<f64>], lag: f64, segmen
         }
         previous = times[i];
         let rt = q.to_rotation_matrix().into_inner().transpose();
-        out.push(Paired { reading, rt, segment: number });
+        out.push(Paired { reading, rt, rate: rates[k - 1], segment: number });
     }
     out
 }
@@ -396,15 +405,9 @@ fn segment_fields(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, segment
     out
 }
 
-/// Alternate between the segments' fields and `b, M` (the segments `left_out` allows
-/// excluded), from `b, m`; returns the residual sum of squares.
-fn alternate(
-    paired: &[Paired],
-    b: &mut Vector3<f64>,
-    m: &mut Matrix3<f64>,
-    iterations: usize,
-    left_out: Option<&dyn Fn(usize) -> bool>,
-) -> f64 {
+/// Alternate between the segments' fields and `b, M`, from `b, m`; returns the residual
+/// sum of squares.
+fn alternate(paired: &[Paired], b: &mut Vector3<f64>, m: &mut Matrix3<f64>, iterations: usize) -> f64 {
     let mut previous = f64::INFINITY;
     let mut rss = f64::INFINITY;
     let mut seen: Vec<Vector3<f64>> = Vec::with_capacity(paired.len());
@@ -412,8 +415,7 @@ fn alternate(
         // h_s per segment, then r = Rᵀ·h_s scaled to a mean length of one.
         seen.clear();
         for run in segment_runs(paired) {
-            let skip = left_out.is_some_and(|f| f(run[0].segment));
-            let h = if skip { None } else { segment_field(run, b, m) };
+            let h = segment_field(run, b, m);
             for p in run {
                 seen.push(h.map_or(Vector3::zeros(), |h| p.rt * h));
             }
@@ -466,35 +468,46 @@ fn calibration_of(b: &Vector3<f64>, m: &Matrix3<f64>) -> Result<(Calibration, Ma
 
 type M12 = SMatrix<f64, 12, 12>;
 type V12 = SVector<f64, 12>;
+/// With the lag as a thirteenth parameter (for the covariance only).
+type M13 = SMatrix<f64, 13, 13>;
+type V13 = SVector<f64, 13>;
 
 /// The normal equations of `θ = (b, M row by row)` with every segment's field profiled
 /// out (variable projection: each `h_s` re-solved for the `b, M` given):
 /// `S = A − Σ_s B_s D_s⁻¹ B_sᵀ`, the gradient `g`, each segment's score `u_s` (its part of
 /// `g`), and the residual sum of squares.
 struct Profiled {
-    s: M12,
-    g: V12,
-    scores: Vec<V12>,
+    s: M13,
+    g: V13,
+    scores: Vec<V13>,
     rss: f64,
 }
 
+impl Profiled {
+    /// The normal equations of `b, M` alone (the lag held).
+    fn fixed_lag(&self) -> (M12, V12) {
+        (self.s.fixed_view::<12, 12>(0, 0).into_owned(), self.g.fixed_rows::<12>(0).into_owned())
+    }
+}
+
 fn profiled(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>) -> Option<Profiled> {
-    let mut out = Profiled { s: M12::zeros(), g: V12::zeros(), scores: Vec::new(), rss: 0.0 };
+    let mut out = Profiled { s: M13::zeros(), g: V13::zeros(), scores: Vec::new(), rss: 0.0 };
     for run in segment_runs(paired) {
         let h = segment_field(run, b, m)?;
-        let (mut a, mut bs, mut d) = (M12::zeros(), SMatrix::<f64, 12, 3>::zeros(), Matrix3::zeros());
-        let (mut g, mut gh) = (V12::zeros(), Vector3::zeros());
+        let (mut a, mut bs, mut d) = (M13::zeros(), SMatrix::<f64, 13, 3>::zeros(), Matrix3::zeros());
+        let (mut g, mut gh) = (V13::zeros(), Vector3::zeros());
         for p in run {
             let r = p.rt * h;
             let residual = p.reading - b - m * r;
-            // ∂f/∂b = I, ∂f_a/∂M_aj = r_j, ∂f/∂h = M·Rᵀ.
-            let mut j = SMatrix::<f64, 3, 12>::zeros();
+            // ∂f/∂b = I, ∂f_a/∂M_aj = r_j, ∂f/∂lag = M·(ω × r), ∂f/∂h = M·Rᵀ.
+            let mut j = SMatrix::<f64, 3, 13>::zeros();
             for a in 0..3 {
                 j[(a, a)] = 1.0;
                 for k in 0..3 {
                     j[(a, 3 + 3 * a + k)] = r[k];
                 }
             }
+            j.set_column(12, &(m * p.rate.cross(&r)));
             let jh = m * p.rt;
             a += j.transpose() * j;
             bs += j.transpose() * jh;
@@ -522,9 +535,10 @@ fn pack(b: &Vector3<f64>, m: &Matrix3<f64>) -> V12 {
 
 /// `S` made invertible along the one direction the data cannot see: `M` scaled (and every
 /// `h_s` scaled back), which changes no calibration.
-fn gauge_fixed(s: &M12, m: &Matrix3<f64>) -> M12 {
-    let v = pack(&Vector3::zeros(), m).normalize();
-    s + v * v.transpose() * (s.trace() / 12.0)
+fn gauge_fixed<const N: usize>(s: &SMatrix<f64, N, N>, m: &Matrix3<f64>) -> SMatrix<f64, N, N> {
+    let scale = pack(&Vector3::zeros(), m).normalize();
+    let v = SVector::<f64, N>::from_fn(|k, _| if k < 12 { scale[k] } else { 0.0 });
+    s + v * v.transpose() * (s.trace() / N as f64)
 }
 
 /// Levenberg–Marquardt on the profiled cost from `b, M` (the alternating fit's); returns
@@ -534,13 +548,14 @@ fn refine(paired: &[Paired], b: &mut Vector3<f64>, m: &mut Matrix3<f64>, mut rss
     for _ in 0..REFINE_ITERATIONS {
         let Some(p) = profiled(paired, b, m) else { break };
         rss = rss.min(p.rss);
+        let (s, g) = p.fixed_lag();
         let mut improved = false;
         for _ in 0..8 {
-            let mut a = gauge_fixed(&p.s, m);
+            let mut a = gauge_fixed(&s, m);
             for k in 0..12 {
-                a[(k, k)] += lambda * p.s[(k, k)].max(1e-12);
+                a[(k, k)] += lambda * s[(k, k)].max(1e-12);
             }
-            let Some(step) = a.cholesky().map(|c| c.solve(&p.g)) else {
+            let Some(step) = a.cholesky().map(|c| c.solve(&g)) else {
                 lambda *= 10.0;
                 continue;
             };
@@ -562,7 +577,8 @@ fn refine(paired: &[Paired], b: &mut Vector3<f64>, m: &mut Matrix3<f64>, mut rss
     rss
 }
 
-/// ε predicted from the covariance of `b, M` at the solution: the largest of three — the
+/// ε predicted from the covariance of `b, M` at the solution (the lag estimated with them:
+/// a lag looks like a rotation of `M` while the sensor turns one way): the largest of three — the
 /// independent-noise `σ̂²·S⁻¹`, and the sandwiches `S⁻¹(Σ u uᵀ)S⁻¹·G/(G − 1)` with each
 /// segment, then each of [`GROUPS`] contiguous groups of segments, as a cluster (residuals
 /// correlated within a segment, or over several: the gyroscope's drift, a field that changes
@@ -574,22 +590,23 @@ fn predict(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, base: &Calibra
         return None;
     }
     let s_inv = gauge_fixed(&p.s, m).try_inverse()?;
-    let dof = (3 * paired.len()).saturating_sub(12 + 3 * segments).max(1) as f64;
+    let dof = (3 * paired.len()).saturating_sub(13 + 3 * segments).max(1) as f64;
     let independent = s_inv * (p.rss / dof);
-    let sandwich = |scores: &[V12]| {
+    let sandwich = |scores: &[V13]| {
         let k = scores.len() as f64;
-        let meat = scores.iter().fold(M12::zeros(), |a, u| a + u * u.transpose());
+        let meat = scores.iter().fold(M13::zeros(), |a, u| a + u * u.transpose());
         s_inv * meat * s_inv * (k / (k - 1.0).max(1.0))
     };
     let groups = GROUPS.min(segments);
-    let mut grouped = alloc::vec![V12::zeros(); groups];
+    let mut grouped = alloc::vec![V13::zeros(); groups];
     for (k, u) in p.scores.iter().enumerate() {
         grouped[k * groups / segments] += u;
     }
     let truth = Distortion::undone_by(base);
     let theta = pack(b, m);
-    let error = |cov: M12| -> Option<f64> {
-        let eig = nalgebra::SymmetricEigen::new(cov);
+    // The lag is no part of the calibration: its block only widens that of b, M.
+    let error = |cov: M13| -> Option<f64> {
+        let eig = nalgebra::SymmetricEigen::new(cov.fixed_view::<12, 12>(0, 0).into_owned());
         let mut total = 0.0;
         for k in 0..12 {
             let lambda = eig.eigenvalues[k].max(0.0);
