@@ -168,6 +168,12 @@ fn gyro_window(c: &mut Criterion) {
     group.bench_function("with_gyroscope", |b| {
         b.iter(|| magfit::pipeline::calibrate_gyro(black_box(readings.clone()), &gyro, &options))
     });
+    // As a window of `judge --window --gyro` is judged: with the whole's lag.
+    let known = magfit::fit::gyro::GyroOptions { lag: Some(0.0), ..Default::default() };
+    let gyro = magfit::pipeline::Gyro { options: known, ..gyro };
+    group.bench_function("with_gyroscope_lag_given", |b| {
+        b.iter(|| magfit::pipeline::calibrate_gyro(black_box(readings.clone()), &gyro, &options))
+    });
     group.finish();
 }
 
