@@ -62,7 +62,8 @@ fn the_gyroscope_calibrates_where_the_rest_on_the_table_pulls_the_blind_fit() {
     let aided = json(&["fit", &file, MAG[0], MAG[1], GYRO[0], GYRO[1], "--format", "json"]);
     let blind_error = magfit::vector_error(&calibration(&blind), &truth);
     let aided_error = magfit::vector_error(&calibration(&aided), &truth);
-    // Measured: blind 1.88 % (and accepted, predicting 0.63 %), with the gyroscope 0.55 %.
+    // Measured: blind 1.88 % (and accepted, predicting 0.63 %), with the gyroscope 0.53 %
+    // (predicting 0.43 %).
     assert!(blind_error > 0.015, "blind {blind_error}");
     assert!(aided_error < 0.008, "aided {aided_error}");
     assert_eq!(aided["verdict"], "accept");
