@@ -120,3 +120,14 @@ fn bad_gyroscope_columns_are_one_line_errors() {
     assert!(err.contains("time column") && err.trim().lines().count() == 1, "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_file_with_gyroscope_columns_is_told_about_gyro() {
+    let file = trial();
+    let out = magfit(&["judge", &file, MAG[0], MAG[1]]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("`--gyro gyr_x,gyr_y,gyr_z`"), "{text}");
+    let out = magfit(&["judge", &file, MAG[0], MAG[1], GYRO[0], GYRO[1]]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!text.contains("look like a gyroscope") && text.contains("calibrated with the gyroscope"), "{text}");
+}

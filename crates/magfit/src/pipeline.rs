@@ -258,9 +258,17 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
         Ok(j) => j,
         Err(e) => {
             let mut j = blind.judgement;
+            let why = match e {
+                Error::ReferenceUndetermined => alloc::string::String::from(
+                    "its rotations do not determine the calibration: the sensor turned too little or about one \
+                     axis only, or the rate is not in the units given, rad/s unless --gyro-units deg/s",
+                ),
+                Error::Unreferenced { paired } => alloc::format!("only {paired} fresh readings with a rate beside them"),
+                other => alloc::format!("{other}"),
+            };
             j.reasons.insert(
                 0,
-                alloc::format!("the gyroscope could not be used ({e}): judged from the magnetometer alone"),
+                alloc::format!("the gyroscope could not be used ({why}): judged from the magnetometer alone"),
             );
             j
         }

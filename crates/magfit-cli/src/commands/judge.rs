@@ -48,6 +48,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
             if let Some(f) = reference {
                 text += &super::field_line(f.field, args.field_flags.units);
             }
+            text += &super::gyro_hint(&samples, &args.gyro);
             text
         }
         Format::Json => serde_json::to_string_pretty(&report).expect("plain data serialises") + "\n",

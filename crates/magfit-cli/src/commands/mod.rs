@@ -231,6 +231,29 @@ pub fn field_note(field: f64, units: Option<Units>) -> (&'static str, String) {
 }
 
 /// [`field_note`] as a line of the text output.
+/// A note, when the file has a time column and three columns named like a gyroscope's
+/// and `--gyro` was not given: how to calibrate with them.
+pub fn gyro_hint(samples: &input::Samples, gyro: &crate::args::GyroFlags) -> String {
+    let (Some(header), Some(_), None) = (&samples.layout.header, samples.layout.time, &gyro.gyro) else {
+        return String::new();
+    };
+    // "gyr_x", "GyroX", "gyro_y_deg_s", …: the axis letter after "gyr".
+    let axis_of = |name: &str| -> Option<char> {
+        let lower = name.to_ascii_lowercase();
+        let rest = &lower[lower.find("gyr")? + 3..];
+        let rest = rest.strip_prefix('o').unwrap_or(rest);
+        rest.trim_start_matches(|c: char| !c.is_ascii_alphabetic()).chars().next()
+    };
+    let pick = |axis: char| header.iter().find(|n| axis_of(n) == Some(axis));
+    let (Some(x), Some(y), Some(z)) = (pick('x'), pick('y'), pick('z')) else { return String::new() };
+    let degrees = [x, y, z].iter().any(|n| n.to_ascii_lowercase().contains("deg") || n.contains('°'));
+    format!(
+        "gyroscope {x}, {y}, {z} look like a gyroscope's columns: `--gyro {x},{y},{z}{}` calibrates with it, \
+         needing no sphere and not pulled by rests or a field that differs from place to place\n",
+        if degrees { " --gyro-units deg/s" } else { "" }
+    )
+}
+
 pub fn field_line(field: f64, units: Option<Units>) -> String {
     let (label, message) = field_note(field, units);
     format!("{label:<10}{message}\n")
