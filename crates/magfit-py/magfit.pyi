@@ -50,6 +50,8 @@ class Calibration:
     def verdict(self) -> Optional[str]: ...
     @property
     def predicted_error(self) -> Optional[float]: ...
+    @property
+    def gyro(self) -> Optional[dict[str, Any]]: ...
     def apply(self, samples: ArrayLike) -> npt.NDArray[np.float64]: ...
     def to_json(self) -> str: ...
     def to_dict(self) -> dict[str, Any]: ...
@@ -76,6 +78,7 @@ class Judgement:
     verdict: str
     reasons: list[str]
     outliers: Optional[dict[str, Any]]
+    gyro: Optional[dict[str, Any]]
     @property
     def windows(self) -> list["Judgement"]: ...
     def to_dict(self) -> dict[str, Any]: ...
@@ -90,6 +93,9 @@ def fit(
     field: Optional[float] = None,
     robust: bool = True,
     max_error: float = 0.01,
+    times: Optional[ArrayLike] = None,
+    gyro: Optional[ArrayLike] = None,
+    gyro_units: str = "rad/s",
 ) -> Calibration: ...
 def judge(
     samples: ArrayLike,
@@ -97,6 +103,9 @@ def judge(
     field: Optional[float] = None,
     max_error: float = 0.01,
     robust: bool = True,
+    times: Optional[ArrayLike] = None,
+    gyro: Optional[ArrayLike] = None,
+    gyro_units: str = "rad/s",
 ) -> Judgement: ...
 def simulate(
     samples: int = 1000,

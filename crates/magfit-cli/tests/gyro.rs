@@ -129,5 +129,8 @@ fn a_file_with_gyroscope_columns_is_told_about_gyro() {
     assert!(text.contains("`--gyro gyr_x,gyr_y,gyr_z`"), "{text}");
     let out = magfit(&["judge", &file, MAG[0], MAG[1], GYRO[0], GYRO[1]]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(!text.contains("look like a gyroscope") && text.contains("calibrated with the gyroscope"), "{text}");
+    assert!(
+        !text.contains("look like a gyroscope") && text.contains("calibrated with the gyroscope"),
+        "{text}"
+    );
 }

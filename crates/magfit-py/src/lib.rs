@@ -298,6 +298,16 @@ impl Calibration {
         self.summary.predicted_error
     }
 
+    /// What the gyroscope showed, a dict (`gyro=`; None without it, or when it could not
+    /// be used: then ``reasons`` says why).
+    #[getter]
+    fn gyro<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        match &self.document {
+            Document::Fitted(r) => part(py, &r.gyro),
+            Document::Read(v) => to_python(py, v.get("gyro").unwrap_or(&Value::Null)),
+        }
+    }
+
     /// Calibrate samples: an (N, 3) array in, an (N, 3) array out.
     fn apply<'py>(
         &self,
@@ -468,6 +478,12 @@ impl Judgement {
         part(py, &self.overall.outliers)
     }
 
+    /// What the gyroscope showed, a dict (`gyro=`; None without it).
+    #[getter]
+    fn gyro<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        part(py, &self.overall.gyro)
+    }
+
     /// The judgements of the windows (`window=N`), each with the fields of this one.
     #[getter]
     fn windows(&self) -> Vec<Judgement> {
@@ -513,11 +529,51 @@ impl Judgement {
     }
 }
 
+/// The pipeline, with the gyroscope when `gyro` (an (N, 3) array-like of rates) and
+/// `times` (seconds, ascending) are given.
+fn calibrate_with(
+    py: Python<'_>,
+    points: Vec<Vector3<f64>>,
+    times: Option<&Bound<'_, PyAny>>,
+    gyro: Option<&Bound<'_, PyAny>>,
+    gyro_units: &str,
+    options: &magfit::Options,
+) -> PyResult<magfit::Calibrated> {
+    let (times, gyro) = match (times, gyro) {
+        (None, None) => return Ok(py.detach(|| magfit::calibrate(points, options))),
+        (Some(t), Some(g)) => (t, g),
+        _ => return Err(MagfitError::new_err("gyro= and times= go together")),
+    };
+    let scale = match gyro_units {
+        "rad/s" => 1.0,
+        "deg/s" => std::f64::consts::PI / 180.0,
+        other => return Err(MagfitError::new_err(format!("gyro_units: rad/s or deg/s, got {other:?}"))),
+    };
+    let times: Vec<f64> =
+        times.extract().map_err(|_| MagfitError::new_err("times must be a sequence of seconds"))?;
+    let rates: Vec<Vector3<f64>> = Samples::new(gyro)?.vectors().iter().map(|w| w * scale).collect();
+    if times.len() != points.len() || rates.len() != points.len() {
+        return Err(MagfitError::new_err(format!(
+            "samples, times and gyro must have one row each: {}, {} and {}",
+            points.len(),
+            times.len(),
+            rates.len()
+        )));
+    }
+    if let Some(k) = times.windows(2).position(|w| !(w[1] >= w[0])) {
+        return Err(MagfitError::new_err(format!("times do not increase at sample {}", k + 1)));
+    }
+    let g = magfit::pipeline::Gyro { times: &times, rates: &rates, options: Default::default() };
+    Ok(py.detach(|| magfit::pipeline::calibrate_gyro(points, &g, options)))
+}
+
 /// Fit a calibration to samples, an (N, 3) array-like in any units.
 ///
 /// As `magfit fit`: a robust fit that leaves out glitches, spikes and disturbed stretches
 /// (``robust=False`` fits every sample), refined geometrically unless ``refine=False``,
-/// and judged. ``field`` scales the matrix so that |calibrated| equals it.
+/// and judged. ``field`` scales the matrix so that |calibrated| equals it. With ``gyro``
+/// (an (N, 3) array-like of angular rates, ``gyro_units`` rad/s or deg/s) and ``times``
+/// (seconds), as ``magfit fit --gyro``: calibrated with the gyroscope (`gyro` attribute).
 ///
 /// >>> import magfit, numpy as np
 /// >>> samples, truth = magfit.simulate(samples=500, coverage="full", seed=1)
@@ -527,7 +583,9 @@ impl Judgement {
 /// >>> bool(magfit.vector_error(cal, truth) < 0.01)
 /// True
 #[pyfunction]
-#[pyo3(signature = (samples, model="ellipsoid", refine=true, field=None, robust=true, max_error=0.01))]
+#[pyo3(signature = (samples, model="ellipsoid", refine=true, field=None, robust=true, max_error=0.01,
+                    times=None, gyro=None, gyro_units="rad/s"))]
+#[allow(clippy::too_many_arguments)]
 fn fit(
     py: Python<'_>,
     samples: &Bound<'_, PyAny>,
@@ -536,6 +594,9 @@ fn fit(
     field: Option<f64>,
     robust: bool,
     max_error: f64,
+    times: Option<&Bound<'_, PyAny>>,
+    gyro: Option<&Bound<'_, PyAny>>,
+    gyro_units: &str,
 ) -> PyResult<Calibration> {
     let options = magfit::Options {
         model: self::model(model)?,
@@ -546,7 +607,7 @@ fn fit(
     };
     let s = Samples::new(samples)?;
     let points = s.vectors().into_owned();
-    let calibrated = py.detach(|| magfit::calibrate(points, &options));
+    let calibrated = calibrate_with(py, points, times, gyro, gyro_units, &options)?;
     let f = calibrated.fit().map_err(|e| error(e.clone()))?;
     let columns = ["x", "y", "z"].map(String::from);
     let report = FitReport::new("<python>", &columns, "an (N, 3) array", f, &calibrated.judgement);
@@ -556,8 +617,9 @@ fn fit(
 /// Judge whether samples are good enough to calibrate from, and where to rotate next.
 ///
 /// As `magfit judge`: the whole (on a robust fit unless ``robust=False``) and, with
-/// ``window=N``, consecutive windows of N samples. Raises only for input that is not
-/// samples; data no calibration fits are judged "reject" with the reason.
+/// ``window=N``, consecutive windows of N samples; with ``gyro`` and ``times`` as in
+/// :func:`fit`. Raises only for input that is not samples; data no calibration fits are
+/// judged "reject" with the reason.
 ///
 /// >>> import magfit
 /// >>> samples, _ = magfit.simulate(samples=400, coverage="cap:60", seed=2)
@@ -565,7 +627,9 @@ fn fit(
 /// >>> j.verdict, j.missing_directions[0]["direction"].shape
 /// ('reject', (3,))
 #[pyfunction]
-#[pyo3(signature = (samples, window=None, field=None, max_error=0.01, robust=true))]
+#[pyo3(signature = (samples, window=None, field=None, max_error=0.01, robust=true, times=None, gyro=None,
+                    gyro_units="rad/s"))]
+#[allow(clippy::too_many_arguments)]
 fn judge(
     py: Python<'_>,
     samples: &Bound<'_, PyAny>,
@@ -573,6 +637,9 @@ fn judge(
     field: Option<f64>,
     max_error: f64,
     robust: bool,
+    times: Option<&Bound<'_, PyAny>>,
+    gyro: Option<&Bound<'_, PyAny>>,
+    gyro_units: &str,
 ) -> PyResult<Judgement> {
     if window == Some(0) {
         return Err(MagfitError::new_err("window must be at least 1"));
@@ -588,7 +655,7 @@ fn judge(
     if let Some(i) = points.iter().position(|h| !(h.x.is_finite() && h.y.is_finite() && h.z.is_finite())) {
         return Err(error(magfit::Error::NonFinite { index: i }));
     }
-    let calibrated = py.detach(|| magfit::calibrate(points, &options));
+    let calibrated = calibrate_with(py, points, times, gyro, gyro_units, &options)?;
     Ok(Judgement {
         overall: JudgementJson::new(&calibrated.judgement),
         windows: calibrated.windows.iter().map(JudgementJson::new).collect(),

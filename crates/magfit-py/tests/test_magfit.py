@@ -228,3 +228,24 @@ def test_the_docstring_examples_run() -> None:
         assert test.examples, f.__name__
         runner.run(test)
     assert runner.failures == 0
+
+
+def test_the_gyroscope_gives_the_command_lines_calibration() -> None:
+    path = ROOT / "tests" / "data" / "reference" / "broad_21_gyro" / "trial.csv"
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    mag = np.column_stack([table["mag_x_uT"], table["mag_y_uT"], table["mag_z_uT"]])
+    rate = np.column_stack([table["gyr_x"], table["gyr_y"], table["gyr_z"]])
+    want = json.loads(
+        cli("fit", str(path), "--columns", "mag_x_uT,mag_y_uT,mag_z_uT", "--gyro", "gyr_x,gyr_y,gyr_z",
+            "--format", "json").stdout
+    )
+    cal = magfit.fit(mag, times=table["t_s"], gyro=rate)
+    assert close(cal.offset, want["offset"], 1e-9) and close(cal.matrix, want["matrix"], 1e-9)
+    assert cal.gyro is not None and cal.gyro["segments"] == want["gyro"]["segments"]
+    assert magfit.fit(mag).gyro is None
+    j = magfit.judge(mag, times=table["t_s"], gyro=np.degrees(rate), gyro_units="deg/s")
+    assert j.verdict == want["verdict"] and j.gyro["samples"] == want["gyro"]["samples"]
+    with pytest.raises(magfit.MagfitError, match="go together"):
+        magfit.fit(mag, gyro=rate)
+    with pytest.raises(magfit.MagfitError, match="one row each"):
+        magfit.fit(mag, times=table["t_s"][:-1], gyro=rate)
