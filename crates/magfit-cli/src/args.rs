@@ -508,6 +508,8 @@ pub struct ReportArgs {
     pub field_flags: FieldFlags,
     #[command(flatten)]
     pub judge: JudgeFlags,
+    #[command(flatten)]
+    pub gyro: GyroFlags,
 }
 
 #[derive(Args, Debug)]

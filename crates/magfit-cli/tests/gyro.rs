@@ -134,3 +134,16 @@ fn a_file_with_gyroscope_columns_is_told_about_gyro() {
         "{text}"
     );
 }
+
+#[test]
+fn the_report_takes_the_gyroscope_too() {
+    let file = trial();
+    let dir = std::env::temp_dir().join(format!("magfit-gyro-report-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let html = dir.join("r.html");
+    let out = magfit(&["report", &file, MAG[0], MAG[1], GYRO[0], GYRO[1], "-o", html.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.contains("calibrated with the gyroscope"));
+    std::fs::remove_dir_all(&dir).ok();
+}

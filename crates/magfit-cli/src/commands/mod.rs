@@ -102,9 +102,25 @@ pub fn calibrate(
     gyro: &crate::args::GyroFlags,
     options: &magfit::Options,
 ) -> Result<magfit::Calibrated, CliError> {
-    let Some(spec) = &gyro.gyro else {
-        return Ok(magfit::calibrate(std::mem::take(&mut samples.points), options));
+    calibrate_keeping(samples, file, gyro, options, false)
+}
+
+/// [`calibrate`], the readings left in `samples` when `keep` (the pipeline gets a copy).
+pub fn calibrate_keeping(
+    samples: &mut input::Samples,
+    file: &str,
+    gyro: &crate::args::GyroFlags,
+    options: &magfit::Options,
+    keep: bool,
+) -> Result<magfit::Calibrated, CliError> {
+    let points = |samples: &mut input::Samples| {
+        if keep {
+            samples.points.clone()
+        } else {
+            std::mem::take(&mut samples.points)
+        }
     };
+    let Some(spec) = &gyro.gyro else { return Ok(magfit::calibrate(points(samples), options)) };
     let source = samples.source.clone();
     let time = samples.layout.time.ok_or_else(|| {
         CliError::input(
@@ -136,7 +152,7 @@ pub fn calibrate(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let g = magfit::pipeline::Gyro { times: &times, rates: &rates, options: Default::default() };
-    Ok(magfit::pipeline::calibrate_gyro(std::mem::take(&mut samples.points), &g, options))
+    Ok(magfit::pipeline::calibrate_gyro(points(samples), &g, options))
 }
 
 pub fn fit_error(samples: &input::Samples, e: magfit::Error) -> CliError {

@@ -29,12 +29,12 @@ fn streaming_spread(values: impl Iterator<Item = f64>) -> f64 {
 
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let inclination = super::inclination(&args.field_flags)?;
-    let samples = super::read_input(&args.input)?;
-    let points = &samples.points;
+    let mut samples = super::read_input(&args.input)?;
     let options =
         magfit::Options { inlier_flags: true, ..args.judge.pipeline(args.known, args.window.window) };
     // The plots draw every sample, so the pipeline gets a copy.
-    let calibrated = magfit::calibrate(points.clone(), &options);
+    let calibrated = super::calibrate_keeping(&mut samples, &args.input.file, &args.gyro, &options, true)?;
+    let points = &samples.points;
     // Data that cannot be fitted are the data a user most needs to look at.
     let fitted = match calibrated.fit() {
         Ok(f) => f.clone(),
