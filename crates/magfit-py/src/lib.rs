@@ -560,7 +560,7 @@ fn calibrate_with(
             rates.len()
         )));
     }
-    if let Some(k) = times.windows(2).position(|w| !(w[1] >= w[0])) {
+    if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
         return Err(MagfitError::new_err(format!("times do not increase at sample {}", k + 1)));
     }
     let g = magfit::pipeline::Gyro { times: &times, rates: &rates, options: Default::default() };
