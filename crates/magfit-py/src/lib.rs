@@ -560,6 +560,12 @@ fn calibrate_with(
             rates.len()
         )));
     }
+    if let Some(k) = times.iter().position(|t| !t.is_finite()) {
+        return Err(MagfitError::new_err(format!("times: sample {} is not a finite number", k + 1)));
+    }
+    if let Some(k) = rates.iter().position(|w| !w.iter().all(|v| v.is_finite())) {
+        return Err(MagfitError::new_err(format!("gyro: sample {} is not finite", k + 1)));
+    }
     if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
         return Err(MagfitError::new_err(format!("times do not increase at sample {}", k + 1)));
     }

@@ -249,3 +249,7 @@ def test_the_gyroscope_gives_the_command_lines_calibration() -> None:
         magfit.fit(mag, gyro=rate)
     with pytest.raises(magfit.MagfitError, match="one row each"):
         magfit.fit(mag, times=table["t_s"][:-1], gyro=rate)
+    bad = table["t_s"].copy()
+    bad[-1] = np.inf
+    with pytest.raises(magfit.MagfitError, match="not a finite number"):
+        magfit.fit(mag, times=bad, gyro=rate)

@@ -202,6 +202,19 @@ pub struct Gyro<'a> {
 /// judgement stands, with the reason.
 pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Options) -> Calibrated {
     let n = samples.len();
+    if gyro.times.len() != n || gyro.rates.len() != n {
+        let mut blind = calibrate(samples, options);
+        blind.judgement.reasons.insert(
+            0,
+            alloc::format!(
+                "the gyroscope could not be used ({} times and {} rates for {n} samples): judged from the \
+                 magnetometer alone",
+                gyro.times.len(),
+                gyro.rates.len()
+            ),
+        );
+        return blind;
+    }
     let blind = calibrate(samples.clone(), &Options { window: None, inlier_flags: true, ..*options });
     let keep = blind.inliers.clone().unwrap_or_else(|| alloc::vec![true; n]);
     let start = blind.calibration().copied();
@@ -237,8 +250,9 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
         j.outliers = outliers.clone();
         j
     });
-    // Windows take the whole's lag: a window's own would be noisier, and it trades against
-    // the calibration (a lag looks like a rotation of M while the sensor turns one way).
+    // Windows take the whole's lag (when the whole could be fitted): a window's own would be
+    // noisier, and it trades against the calibration (a lag looks like a rotation of M while
+    // the sensor turns one way).
     let whole_lag = whole.as_ref().ok().and_then(|j| j.gyro.as_ref()).map(|g| g.lag);
     let windows = match options.window {
         None => Vec::new(),

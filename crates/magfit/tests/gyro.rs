@@ -105,3 +105,28 @@ fn a_gyroscope_that_never_turns_falls_back_to_the_blind_judgement_with_the_reaso
         out.judgement.reasons
     );
 }
+
+#[test]
+fn a_rate_or_a_time_that_is_not_a_number_is_named() {
+    use magfit::fit::gyro::{fit_gyro, GyroOptions, Motion};
+    let r = recording(0.0);
+    let start = Calibration::new(Vector3::zeros(), Matrix3::identity(), 45.0).unwrap();
+    let mut rates = r.rates.clone();
+    rates[1234].y = f64::NAN;
+    let motion = Motion { times: &r.times, readings: &r.readings, gyro: &rates, keep: &|_| true };
+    assert_eq!(
+        fit_gyro(&motion, &start, &GyroOptions::default()),
+        Err(magfit::Error::NonFinite { index: 1234 })
+    );
+    let mut times = r.times.clone();
+    times[0] = f64::NEG_INFINITY;
+    let motion = Motion { times: &times, readings: &r.readings, gyro: &r.rates, keep: &|_| true };
+    assert_eq!(
+        fit_gyro(&motion, &start, &GyroOptions::default()),
+        Err(magfit::Error::NonFinite { index: 0 })
+    );
+    // Times and rates that do not match the samples: the blind judgement, saying so.
+    let gyro = Gyro { times: &r.times[1..], rates: &r.rates, options: Default::default() };
+    let out = calibrate_gyro(r.readings.clone(), &gyro, &Options::default());
+    assert!(out.judgement.gyro.is_none() && out.judgement.reasons[0].contains("5999 times"));
+}

@@ -42,7 +42,7 @@ pub struct GyroOptions {
     pub lag: Option<f64>,
     /// Alternating iterations at most, per lag.
     pub iterations: usize,
-    /// Predict the error by the jackknife (eight more fits).
+    /// Predict the error (from the covariance of the calibration and the lag).
     pub predict: bool,
 }
 
@@ -71,7 +71,7 @@ pub struct GyroFit {
     pub segments: usize,
     /// Readings fitted.
     pub samples: usize,
-    /// The jackknife's ε (when asked for and there are enough segments).
+    /// The ε predicted (when asked for and there are enough segments).
     pub predicted_error: Option<f64>,
     /// The spread of the segments' field strengths (RMS about their mean, a fraction): a
     /// field that differs from place to place, seen without a sphere.
@@ -109,7 +109,7 @@ const LAG_ITERATIONS: usize = 40;
 /// segments a prediction is made from.
 const GROUPS: usize = 8;
 const MIN_SEGMENTS: usize = 4;
-/// Gauss–Newton iterations after the alternating ones.
+/// Levenberg–Marquardt iterations after the alternating ones.
 const REFINE_ITERATIONS: usize = 20;
 
 /// The rows of the still stretches (see [`STILL_SECONDS`]): each half second whose rate
@@ -123,6 +123,8 @@ pub fn still_rows(times: &[f64], gyro: &[Vector3<f64>]) -> Vec<bool> {
         while end < n && times[end] - times[start] < STILL_SECONDS {
             end += 1;
         }
+        // Always on by one row (a time that is not a number ends no stretch).
+        let end = end.max(start + 1);
         let k = (end - start) as f64;
         let mean = gyro[start..end].iter().fold(Vector3::zeros(), |a, w| a + w) / k;
         let spread = gyro[start..end].iter().fold(Vector3::zeros(), |a, w| {
@@ -207,7 +209,12 @@ struct Paired {
 /// ```
 pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions) -> Result<GyroFit, Error> {
     let n = motion.times.len().min(motion.readings.len()).min(motion.gyro.len());
-    if let Some(index) = (0..n).find(|&i| !motion.readings[i].iter().all(|v| v.is_finite())) {
+    let finite = |i: usize| {
+        motion.readings[i].iter().all(|v| v.is_finite())
+            && motion.gyro[i].iter().all(|v| v.is_finite())
+            && motion.times[i].is_finite()
+    };
+    if let Some(index) = (0..n).find(|&i| !finite(i)) {
         return Err(Error::NonFinite { index });
     }
     let still = still_rows(&motion.times[..n], &motion.gyro[..n]);
@@ -229,7 +236,7 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         .map(|run| (run[0].rt * run[run.len() - 1].rt.transpose()).trace())
         .map(|trace| libm::acos(((trace - 1.0) / 2.0).clamp(-1.0, 1.0)))
         .sum();
-    if turned < MIN_TURNED {
+    if !(turned >= MIN_TURNED) {
         return Err(Error::ReferenceUndetermined);
     }
     // Two starts, the better kept: the ALS can settle far from the truth when segments
@@ -240,6 +247,9 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         if r < rss {
             (b, m, rss) = (b0, m0, r);
         }
+    }
+    if !rss.is_finite() {
+        return Err(Error::ReferenceUndetermined);
     }
     if options.lag.is_none() {
         // The residual over the lags: a grid of 5 ms, then golden sections to 0.1 ms, each
@@ -288,6 +298,9 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         paired = pair(motion, &rotations, &rates, lag, options.segment);
         rss = alternate(&paired, &mut b, &mut m, options.iterations);
     }
+    if !rss.is_finite() {
+        return Err(Error::ReferenceUndetermined);
+    }
     rss = refine(&paired, &mut b, &mut m, rss);
     let (calibration, rotation) = calibration_of(&b, &m)?;
     let segments = paired.last().map_or(0, |p| p.segment + 1);
@@ -296,10 +309,11 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
     let spread = sqrt(
         fields.iter().map(|f| (f / mean - 1.0) * (f / mean - 1.0)).sum::<f64>() / fields.len().max(1) as f64,
     );
+    let calibration = Calibration { field: calibration.field * mean, ..calibration };
     let predicted_error = if options.predict { predict(&paired, &b, &m, &calibration) } else { None };
     Ok(GyroFit {
-        calibration: Calibration { field: calibration.field * mean, ..calibration },
-        alignment: UnitQuaternion::from_matrix(&rotation),
+        calibration,
+        alignment: rotation_of(&rotation),
         residual_rms: sqrt(rss / paired.len() as f64),
         lag,
         gyro_bias: bias,
@@ -358,7 +372,7 @@ fn pair(
 fn initial(paired: &[Paired], start: &Calibration) -> Vec<(Vector3<f64>, Matrix3<f64>)> {
     let references: Vec<Reference> = paired
         .iter()
-        .map(|p| Reference { rotation: UnitQuaternion::from_matrix(&p.rt.transpose()), position: None })
+        .map(|p| Reference { rotation: rotation_of(&p.rt.transpose()), position: None })
         .collect();
     let raw: Vec<Vector3<f64>> = paired.iter().map(|p| p.reading).collect();
     let calibrated: Vec<Vector3<f64>> = raw.iter().map(|h| start.apply(h)).collect();
@@ -452,6 +466,12 @@ fn alternate(paired: &[Paired], b: &mut Vector3<f64>, m: &mut Matrix3<f64>, iter
         previous = rss;
     }
     rss
+}
+
+/// The unit quaternion of a rotation matrix, in closed form (no iteration to run away on
+/// a matrix that is not quite one).
+fn rotation_of(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r))
 }
 
 /// `calibrated = P·(raw − b)` from `M⁻¹ = U·P`, and the rotation `U`.
@@ -606,7 +626,11 @@ fn predict(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, base: &Calibra
     let theta = pack(b, m);
     // The lag is no part of the calibration: its block only widens that of b, M.
     let error = |cov: M13| -> Option<f64> {
-        let eig = nalgebra::SymmetricEigen::new(cov.fixed_view::<12, 12>(0, 0).into_owned());
+        let block = cov.fixed_view::<12, 12>(0, 0).into_owned();
+        if !block.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let eig = nalgebra::SymmetricEigen::try_new(block, f64::EPSILON, crate::math::MAX_ITERATIONS)?;
         let mut total = 0.0;
         for k in 0..12 {
             let lambda = eig.eigenvalues[k].max(0.0);
@@ -618,5 +642,6 @@ fn predict(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, base: &Calibra
         Some(sqrt(total))
     };
     let parts = [error(independent), error(sandwich(&p.scores)), error(sandwich(&grouped))];
-    parts.iter().copied().collect::<Option<Vec<f64>>>().map(|v| v.into_iter().fold(0.0, f64::max))
+    let parts = parts.iter().copied().collect::<Option<Vec<f64>>>()?;
+    parts.iter().all(|e| e.is_finite()).then(|| parts.into_iter().fold(0.0, f64::max))
 }
