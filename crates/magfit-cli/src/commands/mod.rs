@@ -94,6 +94,40 @@ pub fn columns(args: &InputArgs) -> Result<Option<[Column; 3]>, CliError> {
 
 /// A fit that cannot be made, naming the columns it was made from (the commonest cause of
 /// a plane or of no ellipsoid is a wrong column).
+/// Columns of a file, one value per row (`None`: empty).
+pub type Table = Vec<Vec<Option<f64>>>;
+
+/// The time column (checked to increase) and the columns `wanted` of `samples`' rows, for
+/// `flag` (`--gyro`, `--orientation`), which needs the time.
+pub fn timed_columns(
+    samples: &input::Samples,
+    file: &str,
+    flag: &str,
+    wanted: Vec<Column>,
+) -> Result<(Vec<f64>, Table), CliError> {
+    let source = &samples.source;
+    let time = samples.layout.time.ok_or_else(|| {
+        CliError::input(
+            source,
+            None,
+            format!("{flag} needs a time column (named t, time, …, or only increasing)"),
+        )
+    })?;
+    let mut columns = vec![Column::Index(time + 1)];
+    columns.extend(wanted);
+    let mut table = input::read_columns(samples, file, &columns)?;
+    let times: Vec<f64> = table.remove(0).into_iter().map(|t| t.unwrap_or(f64::NAN)).collect();
+    // NaN (an empty time) counts as not increasing.
+    if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
+        return Err(CliError::input(
+            source,
+            None,
+            format!("the time column does not increase at sample {}", k + 1),
+        ));
+    }
+    Ok((times, table))
+}
+
 /// The pipeline, with the gyroscope when `gyro` names its columns (then a time column
 /// is needed). The readings are taken out of `samples`.
 pub fn calibrate(
@@ -122,27 +156,11 @@ pub fn calibrate_keeping(
     };
     let Some(spec) = &gyro.gyro else { return Ok(magfit::calibrate(points(samples), options)) };
     let source = samples.source.clone();
-    let time = samples.layout.time.ok_or_else(|| {
-        CliError::input(
-            &source,
-            None,
-            "--gyro needs a time column (named t, time, …, or only increasing)".into(),
-        )
-    })?;
-    let mut wanted = vec![input::Column::Index(time + 1)];
-    wanted.extend(input::parse_column_list(spec, 3).map_err(|m| CliError::input("--gyro", None, m))?);
-    let table = input::read_columns(samples, file, &wanted)?;
-    let times: Vec<f64> = table[0].iter().map(|t| t.unwrap_or(f64::NAN)).collect();
-    if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
-        return Err(CliError::input(
-            &source,
-            None,
-            format!("the time column does not increase at sample {}", k + 1),
-        ));
-    }
+    let gyro_columns = input::parse_column_list(spec, 3).map_err(|m| CliError::input("--gyro", None, m))?;
+    let (times, table) = timed_columns(samples, file, "--gyro", gyro_columns)?;
     let scale = if gyro.gyro_units == "deg/s" { std::f64::consts::PI / 180.0 } else { 1.0 };
     let rates = (0..times.len())
-        .map(|i| match (table[1][i], table[2][i], table[3][i]) {
+        .map(|i| match (table[0][i], table[1][i], table[2][i]) {
             (Some(x), Some(y), Some(z)) => Ok(Vector3::new(x, y, z) * scale),
             _ => Err(CliError::input(
                 &source,

@@ -18,40 +18,22 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
     let spec = reference.orientation.as_deref().unwrap_or_default();
     let samples = super::read_input(file)?;
     let source = samples.source.clone();
-    let time = samples.layout.time.ok_or_else(|| {
-        CliError::input(
-            &source,
-            None,
-            "--orientation needs a time column (named t, time, …, or only increasing)".into(),
-        )
-    })?;
-    let quaternion = columns(spec, 4, "--orientation")?;
-    let mut wanted = vec![input::Column::Index(time + 1)];
-    wanted.extend(quaternion);
+    let mut wanted = columns(spec, 4, "--orientation")?;
     if let Some(p) = &reference.position {
         wanted.extend(columns(p, 3, "--position")?);
     }
     if let Some(c) = &reference.rows_where {
         wanted.extend(columns(c, 1, "--rows-where")?);
     }
-    let table = input::read_columns(&samples, &file.file, &wanted)?;
-    let times: Vec<f64> = table[0].iter().map(|t| t.unwrap_or(f64::NAN)).collect();
-    // NaN (an empty time) counts as not increasing.
-    if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
-        return Err(CliError::input(
-            &source,
-            None,
-            format!("the time column does not increase at sample {}", k + 1),
-        ));
-    }
+    let (times, table) = super::timed_columns(&samples, &file.file, "--orientation", wanted)?;
     let rotations: Vec<Option<UnitQuaternion<f64>>> = (0..times.len())
-        .map(|i| super::rotation(table[1][i], table[2][i], table[3][i], table[4][i]))
+        .map(|i| super::rotation(table[0][i], table[1][i], table[2][i], table[3][i]))
         .collect();
     if rotations.iter().all(Option::is_none) {
         return Err(CliError::input(&source, None, format!("no row has a unit quaternion in {spec}")));
     }
     let positions: Option<Vec<Option<Vector3<f64>>>> = reference.position.as_ref().map(|_| {
-        (0..times.len()).map(|i| Some(Vector3::new(table[5][i]?, table[6][i]?, table[7][i]?))).collect()
+        (0..times.len()).map(|i| Some(Vector3::new(table[4][i]?, table[5][i]?, table[6][i]?))).collect()
     });
     let flag = reference.rows_where.as_ref().map(|_| &table[table.len() - 1]);
     let keep = |i: usize| flag.is_none_or(|f| f[i].is_some_and(|v| v != 0.0));

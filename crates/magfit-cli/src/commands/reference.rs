@@ -35,11 +35,9 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
     let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
     let gyro: Option<Vec<Vector3<f64>>> = if has_gyro {
         let g = input::read_columns(&samples, &file, &names(&["gyr_x", "gyr_y", "gyr_z"]))?;
-        Some(
-            (0..times.len())
-                .map(|i| Vector3::new(g[0][i].unwrap_or(0.0), g[1][i].unwrap_or(0.0), g[2][i].unwrap_or(0.0)))
-                .collect(),
-        )
+        // A missing rate is not a rate of zero: the aided fit refuses it (and the blind stands).
+        let rate = |k: usize, i: usize| g[k][i].unwrap_or(f64::NAN);
+        Some((0..times.len()).map(|i| Vector3::new(rate(0, i), rate(1, i), rate(2, i))).collect())
     } else {
         None
     };

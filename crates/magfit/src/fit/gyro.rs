@@ -24,8 +24,10 @@
 //! predicted: the covariance of `b, M` (independent noise, and sandwiches with segments and
 //! with groups of segments as clusters, the largest), mapped to ε.
 //!
-//! On BROAD's nine rotation trials the result lies 0.25–0.81 % from the optical truth,
-//! where the magnitude-only fit of the same samples is 0.40–4.9 % off (docs/truth.md).
+//! On BROAD's nine rotation trials (`magfit evaluate --reference`) the movement phases
+//! calibrate 0.15–0.76 % from the optical truth, where the magnitude-only fit of the same
+//! samples is 0.40–4.82 % off; the whole files, rests included, 0.14–1.19 % against
+//! 1.44–16.3 % (docs/truth.md).
 
 use super::oriented::{self, Reference};
 use crate::math::{cbrt, sqrt};
@@ -108,7 +110,7 @@ const LAG_ITERATIONS: usize = 40;
 /// Contiguous groups of segments for the prediction's second sandwich, and the fewest
 /// segments a prediction is made from.
 const GROUPS: usize = 8;
-const MIN_SEGMENTS: usize = 4;
+const MIN_PREDICT_SEGMENTS: usize = 4;
 /// Levenberg–Marquardt iterations after the alternating ones.
 const REFINE_ITERATIONS: usize = 20;
 
@@ -142,10 +144,14 @@ pub fn still_rows(times: &[f64], gyro: &[Vector3<f64>]) -> Vec<bool> {
 /// The gyroscope's bias: its mean rate over the still stretches ([`still_rows`]), or
 /// `None` when the sensor was never still.
 pub fn gyro_bias(times: &[f64], gyro: &[Vector3<f64>]) -> Option<Vector3<f64>> {
-    let still = still_rows(times, gyro);
+    bias_over(gyro, &still_rows(times, gyro))
+}
+
+/// The mean rate over the rows `still` marks.
+fn bias_over(gyro: &[Vector3<f64>], still: &[bool]) -> Option<Vector3<f64>> {
     let (sum, count) = gyro
         .iter()
-        .zip(&still)
+        .zip(still)
         .filter(|(_, &s)| s)
         .fold((Vector3::zeros(), 0usize), |(a, c), (w, _)| (a + w, c + 1));
     (count > 0).then(|| sum / count as f64)
@@ -218,7 +224,7 @@ pub fn fit_gyro(motion: &Motion<'_>, start: &Calibration, options: &GyroOptions)
         return Err(Error::NonFinite { index });
     }
     let still = still_rows(&motion.times[..n], &motion.gyro[..n]);
-    let bias = gyro_bias(&motion.times[..n], &motion.gyro[..n]);
+    let bias = bias_over(&motion.gyro[..n], &still);
     // A still stretch fits any field and so tells nothing; left in a segment that also
     // turns, a rest in a different field would pull it.
     let moving = |i: usize| !still[i] && (motion.keep)(i);
@@ -606,7 +612,7 @@ fn refine(paired: &[Paired], b: &mut Vector3<f64>, m: &mut Matrix3<f64>, mut rss
 fn predict(paired: &[Paired], b: &Vector3<f64>, m: &Matrix3<f64>, base: &Calibration) -> Option<f64> {
     let p = profiled(paired, b, m)?;
     let segments = p.scores.len();
-    if segments < MIN_SEGMENTS {
+    if segments < MIN_PREDICT_SEGMENTS {
         return None;
     }
     let s_inv = gauge_fixed(&p.s, m).try_inverse()?;
