@@ -62,9 +62,13 @@ fn the_gyroscope_calibrates_where_the_rest_on_the_table_pulls_the_blind_fit() {
     let aided = json(&["fit", &file, MAG[0], MAG[1], GYRO[0], GYRO[1], "--format", "json"]);
     let blind_error = magfit::vector_error(&calibration(&blind), &truth);
     let aided_error = magfit::vector_error(&calibration(&aided), &truth);
-    // Measured: blind 1.88 % (and accepted, predicting 0.63 %), with the gyroscope 0.53 %
-    // (predicting 0.43 %).
-    assert!(blind_error > 0.015, "blind {blind_error}");
+    // Measured: blind 1.73 % (predicting 1.48 %, REJECT: the rest on the table read a field
+    // 1.66 % weaker, so the prediction is widened); with the gyroscope 0.53 % (predicting
+    // 0.43 %). Unthinned, the rest pulled the blind fit 1.88 % off, accepted predicting 0.63 %.
+    assert!(blind_error > 0.008, "blind {blind_error}");
+    assert_eq!(blind["verdict"], "reject");
+    assert!(blind["reasons"].to_string().contains("weaker than where it was turned"), "{}", blind["reasons"]);
+    assert!(blind["rests"]["margin"].as_f64().is_some(), "{}", blind["rests"]);
     assert!(aided_error < 0.008, "aided {aided_error}");
     assert_eq!(aided["verdict"], "accept");
     let predicted = aided["predicted_error"].as_f64().unwrap();
@@ -88,8 +92,12 @@ fn judge_with_the_gyroscope_reports_it_in_json() {
     let file = trial();
     let v = json(&["judge", &file, MAG[0], MAG[1], GYRO[0], GYRO[1], "--format", "json"]);
     assert!(v["overall"]["gyro"]["segments"].as_u64().unwrap() >= 8, "{}", v["overall"]["gyro"]);
-    let plain = json(&["judge", &file, MAG[0], MAG[1], "--format", "json"]);
+    // Without the gyroscope the cut is rejected (its rest read a weaker field): exit 1.
+    let out = magfit(&["judge", &file, MAG[0], MAG[1], "--format", "json"]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let plain: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(plain["overall"].get("gyro").is_none());
+    assert!(plain["overall"]["rests"]["margin"].as_f64().is_some(), "{}", plain["overall"]);
 }
 
 #[test]

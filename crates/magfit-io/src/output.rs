@@ -58,6 +58,10 @@ pub struct FitReport {
     /// The gyroscope-aided calibration's check (only with `--gyro`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gyro: Option<GyroJson>,
+    /// What the rests showed (only when the file has a time column and the sensor lay
+    /// still for a second or more; see docs/json.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rests: Option<magfit::rests::RestCheck>,
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -168,6 +172,7 @@ impl FitReport {
             prediction: j.prediction,
             inclination: None,
             gyro: j.gyro,
+            rests: j.rests,
         }
     }
 
@@ -441,6 +446,10 @@ pub struct JudgementJson {
     /// The gyroscope-aided calibration's check (only with `--gyro`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gyro: Option<GyroJson>,
+    /// What the rests showed (only when the file has a time column and the sensor lay
+    /// still for a second or more; see docs/json.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rests: Option<magfit::rests::RestCheck>,
 }
 
 /// What the gyroscope showed (`magfit::judge::GyroCheck`).
@@ -493,6 +502,7 @@ impl JudgementJson {
             reasons: j.reasons.clone(),
             outliers: j.outliers.as_ref().map(OutliersJson::new),
             gyro: j.gyro.as_ref().map(GyroJson::new),
+            rests: j.rests.clone(),
         }
     }
 }

@@ -42,6 +42,9 @@ pub struct Scored {
     pub gyro_difference: Option<f64>,
     /// The lag the gyroscope-aided fit took, seconds.
     pub gyro_lag: Option<f64>,
+    /// The factor the blind prediction was widened by for a field that is not uniform
+    /// (`magfit::rests`: the recording's rests read a different field).
+    pub site_margin: Option<f64>,
 }
 
 /// A recording scored.
@@ -86,13 +89,22 @@ pub struct Columns<'a> {
 /// The rows' times and rates, and the lag to take (`None`: found).
 type Motion<'a> = Option<(&'a [f64], &'a [Vector3<f64>], Option<f64>)>;
 
+/// How the blind pipeline is given the samples: with their times (the rests found), or
+/// as part of a recording whose rests showed a site.
+#[derive(Clone, Copy)]
+enum Blind<'a> {
+    Timed(&'a [f64]),
+    Within(Option<&'a magfit::rests::RestCheck>),
+}
+
 fn score(
     samples: Vec<Vector3<f64>>,
     motion: Motion<'_>,
+    blind: Blind<'_>,
     start: usize,
     truth: &Distortion,
     options: &Options,
-) -> Scored {
+) -> (Scored, Option<magfit::rests::RestCheck>) {
     let n = samples.len();
     let aided = motion.map(|(times, rates, lag)| {
         let options_gyro = magfit::fit::gyro::GyroOptions { lag, ..Default::default() };
@@ -103,7 +115,14 @@ fn score(
         let e = j.fit.as_ref().map_or(f64::INFINITY, |f| magfit::vector_error(&f.calibration, truth));
         (e, j.predicted_error, j.verdict == Verdict::Accept)
     });
-    let out = magfit::calibrate(samples.clone(), &Options { inlier_flags: true, ..*options });
+    let blind_options = Options { inlier_flags: true, ..*options };
+    let out = match blind {
+        Blind::Timed(times) => magfit::pipeline::calibrate_timed(samples.clone(), times, &blind_options),
+        Blind::Within(Some(site)) => {
+            magfit::pipeline::calibrate_within(samples.clone(), site, &blind_options)
+        }
+        Blind::Within(None) => magfit::calibrate(samples.clone(), &blind_options),
+    };
     // Both candidates start from the pipeline's calibration of the samples it kept.
     let kept: Option<(&magfit::Calibration, Vec<Vector3<f64>>)> = out
         .calibration()
@@ -119,7 +138,7 @@ fn score(
         let e = magfit::vector_error(&j.fit.as_ref().ok()?.calibration, truth);
         Some((e, j.predicted_error, j.verdict == Verdict::Accept))
     });
-    Scored {
+    let scored = Scored {
         start,
         samples: n,
         actual: out.calibration().map(|c| magfit::vector_error(c, truth)),
@@ -133,7 +152,9 @@ fn score(
             let a = &j.fit.as_ref().ok()?.calibration;
             Some(magfit::vector_error(out.calibration()?, &Distortion::undone_by(a)))
         }),
-    }
+        site_margin: out.judgement.rests.as_ref().and_then(|r| r.margin),
+    };
+    (scored, out.judgement.rests)
 }
 
 /// The truth of the rows `keep` allows.
@@ -170,7 +191,14 @@ pub fn score_trial(
     let first = truth(c, &|i| moving(i) && i < middle).map(|h| h.fit.calibration);
     let second = truth(c, &|i| moving(i) && i >= middle).map(|h| h.fit.calibration);
     let halves = [first, second].map(|h| h.map_or(f64::INFINITY, |h| magfit::vector_error(&h, &distortion)));
-    let whole = score(c.readings.to_vec(), c.gyro.map(|g| (c.times, g, None)), 0, &distortion, options);
+    let (whole, site) = score(
+        c.readings.to_vec(),
+        c.gyro.map(|g| (c.times, g, None)),
+        Blind::Timed(c.times),
+        0,
+        &distortion,
+        options,
+    );
     let moving_rows: Vec<usize> = (0..c.readings.len()).filter(|&i| moving(i)).collect();
     let pick = |rows: &[usize]| -> Picked {
         (
@@ -180,7 +208,15 @@ pub fn score_trial(
         )
     };
     let (readings, times, rates) = pick(&moving_rows);
-    let movement = score(readings, rates.as_deref().map(|g| (&times[..], g, None)), 0, &distortion, options);
+    let movement = score(
+        readings,
+        rates.as_deref().map(|g| (&times[..], g, None)),
+        Blind::Timed(&times),
+        0,
+        &distortion,
+        options,
+    )
+    .0;
     // Windows take the movement phase's lag, as `judge --window --gyro` gives windows the whole's.
     let lag = movement.gyro_lag;
     let thin_rows: Vec<usize> = moving_rows.iter().step_by(thin.max(1)).copied().collect();
@@ -193,7 +229,16 @@ pub fn score_trial(
                 .filter(|(s, e)| e - s == n)
                 .map(|(s, e)| {
                     let motion = thin_rates.as_deref().map(|g| (&thin_times[s..e], &g[s..e], lag));
-                    score(thinned[s..e].to_vec(), motion, s, &distortion, options)
+                    // A window is judged with what the recording's rests showed of the site.
+                    score(
+                        thinned[s..e].to_vec(),
+                        motion,
+                        Blind::Within(site.as_ref()),
+                        s,
+                        &distortion,
+                        options,
+                    )
+                    .0
                 })
                 .collect();
             (n, scored)

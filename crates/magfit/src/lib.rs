@@ -49,6 +49,7 @@ mod metric;
 mod model;
 mod par;
 pub mod pipeline;
+pub mod rests;
 pub mod stream;
 
 pub use error::Error;

@@ -101,45 +101,170 @@ impl Calibrated {
 /// assert_eq!(out.windows.len(), 3);
 /// ```
 pub fn calibrate(samples: Vec<Vector3<f64>>, options: &Options) -> Calibrated {
-    let n = samples.len();
-    let judge_options = &options.judge;
+    run(samples, None, None, options)
+}
+
+/// [`calibrate`] with each sample's time (seconds, ascending): the rests
+/// ([`crate::rests`]) are found, each thinned to one sample per half second before the
+/// fit, and the field they read compared with the turning's; a rest on a different field
+/// widens the prediction ([`crate::rests::SITE_MARGIN`]) and says so. Without rests (or
+/// with times that do not match the samples or do not increase) this is [`calibrate`].
+///
+/// ```
+/// use magfit::pipeline::{calibrate, calibrate_timed, Options};
+/// use nalgebra::Vector3;
+///
+/// // Turned through every direction for 10 s, then 30 s on a table.
+/// let mut samples: Vec<_> = magfit::sphere_grid(1000).iter().map(|u| u * 50.0).collect();
+/// let noise = |i: usize| Vector3::new(0.1, -0.2, 0.15) * (((i * 7919) % 11) as f64 - 5.0) / 5.0;
+/// samples.extend((0..3000).map(|i| Vector3::new(0.0, 20.0, -45.0) + noise(i)));
+/// let times: Vec<f64> = (0..samples.len()).map(|i| i as f64 * 0.01).collect();
+/// let out = calibrate_timed(samples.clone(), &times, &Options::default());
+/// let rests = out.judgement.rests.as_ref().unwrap();
+/// assert_eq!((rests.rests, rests.samples), (1, 3000));
+/// assert_eq!(rests.left_out, 3000 - 60); // one sample per half second fitted
+/// ```
+pub fn calibrate_timed(samples: Vec<Vector3<f64>>, times: &[f64], options: &Options) -> Calibrated {
+    let rests = crate::rests::find(times, &samples);
+    if rests.is_empty() {
+        return calibrate(samples, options);
+    }
+    run(samples, Some((times, &rests)), None, options)
+}
+
+/// [`calibrate`] of part of a recording (a stretch of its samples) whose rests, measured
+/// with the whole ([`calibrate_timed`]), showed `site`: a field that is not uniform
+/// widens this part's prediction as it did the whole's.
+pub fn calibrate_within(
+    samples: Vec<Vector3<f64>>,
+    site: &crate::rests::RestCheck,
+    options: &Options,
+) -> Calibrated {
+    run(samples, None, Some(site), options)
+}
+
+/// The whole's fit: the fit, per sample whether the robust fit kept it, and what it left
+/// out (both `None` when every sample was fitted or the robust fit failed).
+fn fit_whole(
+    samples: &[Vector3<f64>],
+    options: &Options,
+) -> (Result<FitResult, Error>, Option<Vec<bool>>, Option<Outliers>) {
     if !options.robust {
-        let fitted = fit(&samples, &options.fit_options());
-        let reference = fitted.as_ref().ok().map(|f| f.calibration);
-        let windows = windows_of(&samples, None, options.window, reference.as_ref(), judge_options);
-        let judgement = judge::assess(&samples, (0, n), fitted, None, judge_options, None);
-        let inliers = options.inlier_flags.then(|| alloc::vec![true; n]);
-        return Calibrated { judgement, windows, inliers };
+        return (fit(samples, &options.fit_options()), None, None);
     }
-    match fit_robust(&samples, &options.fit_options(), &RobustOptions::default()) {
-        Err(e) => {
-            let windows = windows_of(&samples, None, options.window, None, judge_options);
-            let judgement = judge::assess(&samples, (0, n), Err(e), None, judge_options, None);
-            Calibrated { judgement, windows, inliers: None }
-        }
+    match fit_robust(samples, &options.fit_options(), &RobustOptions::default()) {
+        Err(e) => (Err(e), None, None),
         Ok(robust) => {
-            let windows = windows_of(
-                &samples,
-                Some(&robust.inliers),
-                options.window,
-                Some(&robust.fit.calibration),
-                judge_options,
-            );
-            let outliers = Outliers { samples: n, dropped: robust.dropped(), faults: robust.faults };
-            let mut inliers = robust.inliers;
-            let mut samples = samples;
-            let mut keep = inliers.iter();
-            samples.retain(|_| keep.next().copied().unwrap_or(true));
-            // The flags are not needed by the judgement: gone before its passes unless asked for.
-            if !options.inlier_flags {
-                inliers = Vec::new();
-            }
-            let mut judgement =
-                judge::assess(&samples, (0, n), Ok(robust.fit), None, judge_options, Some(&outliers));
-            judgement.outliers = Some(outliers);
-            Calibrated { judgement, windows, inliers: options.inlier_flags.then_some(inliers) }
+            let outliers =
+                Outliers { samples: samples.len(), dropped: robust.dropped(), faults: robust.faults };
+            (Ok(robust.fit), Some(robust.inliers), Some(outliers))
         }
     }
+}
+
+fn run(
+    samples: Vec<Vector3<f64>>,
+    rests: Option<(&[f64], &[crate::rests::Rest])>,
+    site: Option<&crate::rests::RestCheck>,
+    options: &Options,
+) -> Calibrated {
+    let judge_options = &options.judge;
+    if let Some((times, rests)) = rests {
+        return with_rests(samples, times, rests, options);
+    }
+    let n = samples.len();
+    let context = || judge::Context { rests: site, ..Default::default() };
+    let (fitted, kept, outliers) = fit_whole(&samples, options);
+    let reference = fitted.as_ref().ok().map(|f| f.calibration);
+    let Some(mut inliers) = kept else {
+        let windows = windows_of(&samples, None, options.window, reference.as_ref(), judge_options, site);
+        let judgement = judge::assess(&samples, (0, n), fitted, judge_options, context());
+        // Every sample was fitted, or none could be.
+        let inliers = (options.inlier_flags && !options.robust).then(|| alloc::vec![true; n]);
+        return Calibrated { judgement, windows, inliers };
+    };
+    let windows =
+        windows_of(&samples, Some(&inliers), options.window, reference.as_ref(), judge_options, site);
+    let mut samples = samples;
+    let mut keep = inliers.iter();
+    samples.retain(|_| keep.next().copied().unwrap_or(true));
+    // The flags are not needed by the judgement: gone before its passes unless asked for.
+    if !options.inlier_flags {
+        inliers = Vec::new();
+    }
+    let mut judgement = judge::assess(
+        &samples,
+        (0, n),
+        fitted,
+        judge_options,
+        judge::Context { outliers: outliers.as_ref(), ..context() },
+    );
+    judgement.outliers = outliers;
+    Calibrated { judgement, windows, inliers: options.inlier_flags.then_some(inliers) }
+}
+
+/// [`run`] of a recording with rests: the fit of the rows [`crate::rests::fitted_rows`]
+/// keeps (robust unless told otherwise), the rests measured with its calibration, the
+/// whole judged with what they showed and then the windows (the rows fitted and kept)
+/// with the whole's finding. When that fit describes the samples it kept far worse than
+/// the fit of every sample does (a rest that was itself another calibration: a magnet
+/// that moved with the sensor and then lay still), the recording is calibrated as if
+/// it had no times.
+fn with_rests(
+    samples: Vec<Vector3<f64>>,
+    times: &[f64],
+    rests: &[crate::rests::Rest],
+    options: &Options,
+) -> Calibrated {
+    let n = samples.len();
+    let fitted_rows = crate::rests::fitted_rows(rests, times, n);
+    let index: Vec<usize> = (0..n).filter(|&i| fitted_rows[i]).collect();
+    let subset: Vec<Vector3<f64>> = index.iter().map(|&i| samples[i]).collect();
+    let (fitted, kept, outliers) = fit_whole(&subset, options);
+    let residual = |f: &Result<FitResult, Error>| f.as_ref().map_or(f64::INFINITY, |f| f.residual_rms);
+    if residual(&fitted) > 2.0 * residual(&fit_whole(&samples, options).0) {
+        return run(samples, None, None, options);
+    }
+    // Back to the recording's rows: a rest's rows that were not fitted are not outliers.
+    let not_outlier: Option<Vec<bool>> = kept.as_ref().map(|kept| {
+        let mut flags = alloc::vec![true; n];
+        index.iter().zip(kept).for_each(|(&i, &k)| flags[i] = k);
+        flags
+    });
+    let used: Vec<bool> = match &not_outlier {
+        Some(flags) => flags.iter().zip(&fitted_rows).map(|(&a, &b)| a && b).collect(),
+        None => fitted_rows.clone(),
+    };
+    let outliers = outliers.map(|mut o| {
+        for f in &mut o.faults {
+            for r in &mut f.ranges {
+                *r = (
+                    index.get(r.0).copied().unwrap_or(n),
+                    index.get(r.1.wrapping_sub(1)).map_or(n, |&i| i + 1),
+                );
+            }
+        }
+        o
+    });
+    let reference = fitted.as_ref().ok().map(|f| f.calibration);
+    let check = reference.map(|c| {
+        let valid = not_outlier.as_deref().unwrap_or(&[]);
+        crate::rests::RestCheck::measure(&samples, times, rests, &fitted_rows, valid, &c)
+    });
+    let judged: Vec<Vector3<f64>> = (0..n).filter(|&i| used[i]).map(|i| samples[i]).collect();
+    let context = judge::Context { outliers: outliers.as_ref(), rests: check.as_ref(), ..Default::default() };
+    let mut judgement = judge::assess(&judged, (0, n), fitted, &options.judge, context);
+    judgement.outliers = outliers;
+    let windows = windows_of(
+        &samples,
+        Some(&used),
+        options.window,
+        reference.as_ref(),
+        &options.judge,
+        judgement.rests.as_ref(),
+    );
+    let inliers = options.inlier_flags.then(|| not_outlier.unwrap_or_else(|| alloc::vec![true; n]));
+    Calibrated { judgement, windows, inliers }
 }
 
 /// The windows `[k·size, (k+1)·size)` of `len` samples; a shorter last window is dropped
@@ -166,6 +291,7 @@ fn windows_of(
     size: Option<usize>,
     reference: Option<&Calibration>,
     options: &JudgeOptions,
+    site: Option<&crate::rests::RestCheck>,
 ) -> Vec<Judgement> {
     let Some(size) = size else { return Vec::new() };
     let one = |&(start, end): &(usize, usize)| {
@@ -176,7 +302,13 @@ fn windows_of(
             None => alloc::borrow::Cow::Borrowed(&samples[start..end]),
         };
         let fitted = fit(&window, &FitOptions { field: options.field, ..FitOptions::default() });
-        judge::assess(&window, (start, end), fitted, reference, options, None)
+        judge::assess(
+            &window,
+            (start, end),
+            fitted,
+            options,
+            judge::Context { reference, rests: site, ..Default::default() },
+        )
     };
     crate::par::map_each(&window_ranges(samples.len(), size), one)
 }
@@ -215,7 +347,11 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
         );
         return blind;
     }
-    let blind = calibrate(samples.clone(), &Options { window: None, inlier_flags: true, ..*options });
+    let blind = calibrate_timed(
+        samples.clone(),
+        gyro.times,
+        &Options { window: None, inlier_flags: true, ..*options },
+    );
     let keep = blind.inliers.clone().unwrap_or_else(|| alloc::vec![true; n]);
     let start = blind.calibration().copied();
     let judge_range = |range: (usize, usize),
@@ -262,7 +398,8 @@ pub fn calibrate_gyro(samples: Vec<Vector3<f64>>, gyro: &Gyro<'_>, options: &Opt
                     let window: Vec<Vector3<f64>> = (a..b).filter(|&i| keep[i]).map(|i| samples[i]).collect();
                     let fitted =
                         fit(&window, &FitOptions { field: options.judge.field, ..FitOptions::default() });
-                    judge::assess(&window, (a, b), fitted, start.as_ref(), &options.judge, None)
+                    let context = judge::Context { reference: start.as_ref(), ..Default::default() };
+                    judge::assess(&window, (a, b), fitted, &options.judge, context)
                 })
             };
             crate::par::map_each(&window_ranges(n, size), one)
@@ -329,13 +466,7 @@ fn judge_aided(
         alignment: aided.alignment,
         blind_difference,
     };
-    judge::assess_with(
-        kept,
-        range,
-        Ok(fitted),
-        None,
-        &options.judge,
-        outliers,
-        Some((check, aided.predicted_error)),
-    )
+    let context =
+        judge::Context { outliers, gyro: Some((check, aided.predicted_error)), ..Default::default() };
+    judge::assess(kept, range, Ok(fitted), &options.judge, context)
 }

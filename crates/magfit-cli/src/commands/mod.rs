@@ -116,7 +116,9 @@ pub fn timed_columns(
     let mut columns = vec![Column::Index(time + 1)];
     columns.extend(wanted);
     let mut table = input::read_columns(samples, file, &columns)?;
-    let times: Vec<f64> = table.remove(0).into_iter().map(|t| t.unwrap_or(f64::NAN)).collect();
+    let name = samples.layout.header.as_ref().and_then(|h| h.get(time)).map_or("", |n| n.as_str());
+    let scale = seconds_per_unit(name);
+    let times: Vec<f64> = table.remove(0).into_iter().map(|t| t.map_or(f64::NAN, |t| t * scale)).collect();
     // NaN (an empty time) counts as not increasing.
     if let Some(k) = times.windows(2).position(|w| w[1].partial_cmp(&w[0]).is_none_or(|o| o.is_lt())) {
         return Err(CliError::input(
@@ -126,6 +128,27 @@ pub fn timed_columns(
         ));
     }
     Ok((times, table))
+}
+
+/// Seconds per unit of a time column, from its name: `…ms`, `…(ms)`, `…_us`, `…µs`,
+/// `…ns` (Android's and Sensor Logger's nanoseconds); otherwise seconds.
+pub fn seconds_per_unit(name: &str) -> f64 {
+    let lower = name.trim_matches('"').to_lowercase();
+    let unit = lower.trim_end_matches([')', ']', ' ']);
+    let ends = |u: &str| {
+        unit.strip_suffix(u).is_some_and(|rest| {
+            rest.is_empty() || rest.ends_with(|c: char| !c.is_ascii_alphabetic()) || rest.ends_with("time")
+        })
+    };
+    if ends("ms") || ends("millis") || ends("msec") {
+        1e-3
+    } else if ends("us") || ends("µs") || ends("micros") || ends("usec") {
+        1e-6
+    } else if ends("ns") || ends("nanos") {
+        1e-9
+    } else {
+        1.0
+    }
 }
 
 /// The pipeline, with the gyroscope when `gyro` names its columns (then a time column
@@ -154,7 +177,23 @@ pub fn calibrate_keeping(
             std::mem::take(&mut samples.points)
         }
     };
-    let Some(spec) = &gyro.gyro else { return Ok(magfit::calibrate(points(samples), options)) };
+    let Some(spec) = &gyro.gyro else {
+        // With a time column, the rests are found and thinned; a time that does not increase
+        // is no time to find them by (the samples are calibrated as they are).
+        if samples.layout.time.is_some() {
+            if let Ok((times, _)) = timed_columns(samples, file, "rests", Vec::new()) {
+                // Times in no unit known (a median step outside 0.1 ms – 1 s) find no rests.
+                let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+                let mid = steps.len() / 2;
+                let median =
+                    (!steps.is_empty()).then(|| *steps.select_nth_unstable_by(mid, f64::total_cmp).1);
+                if median.is_some_and(|m| (1e-4..=1.0).contains(&m)) {
+                    return Ok(magfit::pipeline::calibrate_timed(points(samples), &times, options));
+                }
+            }
+        }
+        return Ok(magfit::calibrate(points(samples), options));
+    };
     let source = samples.source.clone();
     let gyro_columns = input::parse_column_list(spec, 3).map_err(|m| CliError::input("--gyro", None, m))?;
     let (times, table) = timed_columns(samples, file, "--gyro", gyro_columns)?;

@@ -76,6 +76,23 @@ pub struct Judgement {
     pub outliers: Option<Outliers>,
     /// What the gyroscope showed, when one was given ([`crate::pipeline::calibrate_gyro`]).
     pub gyro: Option<GyroCheck>,
+    /// What the rests showed, when the recording had times and rests
+    /// ([`crate::pipeline::calibrate_timed`]); for a window, the whole recording's.
+    pub rests: Option<crate::rests::RestCheck>,
+}
+
+/// What else a judgement is made with, beside the samples and their fit.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Context<'a> {
+    /// The whole recording's calibration (for a window): the angles and the normalisation.
+    pub reference: Option<&'a Calibration>,
+    /// What a robust fit left out of the recording.
+    pub outliers: Option<&'a Outliers>,
+    /// When the fit is a gyroscope-aided calibration: what it showed and the error it
+    /// predicts of itself.
+    pub gyro: Option<(GyroCheck, Option<f64>)>,
+    /// What the recording's rests showed.
+    pub rests: Option<&'a crate::rests::RestCheck>,
 }
 
 /// The gyroscope-aided calibration behind a judgement ([`crate::fit::gyro`]): the
@@ -145,35 +162,19 @@ pub fn judge(
     fitted: Result<FitResult, Error>,
     options: &JudgeOptions,
 ) -> Judgement {
-    assess(samples, (0, samples.len()), fitted, None, options, None)
-}
-
-/// [`assess`] without an aided calibration.
-pub(crate) fn assess(
-    samples: &[Vector3<f64>],
-    range: (usize, usize),
-    fitted: Result<FitResult, Error>,
-    reference: Option<&Calibration>,
-    options: &JudgeOptions,
-    outliers: Option<&Outliers>,
-) -> Judgement {
-    assess_with(samples, range, fitted, reference, options, outliers, None)
+    assess(samples, (0, samples.len()), fitted, options, Context::default())
 }
 
 /// The judgement of `samples`, the part `range` of a recording (the bounds are only
-/// reported), fitted by `fitted`; `reference`, the whole recording's calibration, gives
-/// the angles and the normalisation when there is one; `outliers` is what a robust fit
-/// left out of the recording; `gyro`, when `fitted` is a gyroscope-aided calibration,
-/// what it showed and the error it predicts of itself.
-pub(crate) fn assess_with(
+/// reported), fitted by `fitted`, with what `context` adds.
+pub(crate) fn assess(
     samples: &[Vector3<f64>],
     (start, end): (usize, usize),
     fitted: Result<FitResult, Error>,
-    reference: Option<&Calibration>,
     options: &JudgeOptions,
-    outliers: Option<&Outliers>,
-    gyro: Option<(GyroCheck, Option<f64>)>,
+    context: Context<'_>,
 ) -> Judgement {
+    let Context { reference, outliers, gyro, rests } = context;
     let own = fitted.as_ref().ok().map(|f| f.calibration);
     // The best calibration known for angles and directions: the whole file's, else this one's.
     let calibration = reference.copied().or(own);
@@ -246,6 +247,16 @@ pub(crate) fn assess_with(
         (None, Some(p), Some((_, l))) => Some(crate::math::sqrt(p.error * p.error + l * l)),
         (None, p, _) => p.map(|p| p.error),
     };
+    // A rest on a different field: the field is not uniform, and the prediction, which
+    // knows only the noise, is widened (not for the gyroscope's fit, which the field's
+    // differences do not pull).
+    let rests = rests.cloned().map(|mut r| {
+        if gyro.is_none() && r.margin.is_none() && r.uneven(predicted_error) {
+            r.margin = Some(crate::rests::SITE_MARGIN);
+        }
+        r
+    });
+    let predicted_error = predicted_error.map(|p| p * rests.as_ref().and_then(|r| r.margin).unwrap_or(1.0));
     // Only for samples that make no shell: the pass is not spent on the common case.
     let no_shell = fitted.as_ref().map_or(true, |f| f.residual_rms > verdict::NOT_A_SHELL);
     let raw_spread_deg = no_shell.then(|| raw_spread_deg(samples)).flatten();
@@ -261,6 +272,7 @@ pub(crate) fn assess_with(
         prediction: statistical,
         raw_spread_deg,
         gyro: gyro.as_ref().map(|(g, _)| g),
+        rests: rests.as_ref(),
     });
     Judgement {
         start,
@@ -277,6 +289,7 @@ pub(crate) fn assess_with(
         fit: fitted,
         outliers: None,
         gyro: gyro.map(|(g, _)| g),
+        rests,
     }
 }
 

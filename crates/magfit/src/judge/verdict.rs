@@ -53,6 +53,8 @@ pub(crate) struct Evidence<'a> {
     pub raw_spread_deg: Option<f64>,
     /// The gyroscope-aided calibration's check, when the fit is one.
     pub gyro: Option<&'a super::GyroCheck>,
+    /// What the recording's rests showed.
+    pub rests: Option<&'a crate::rests::RestCheck>,
 }
 
 /// The segments' field strengths spread by more than this: the field where the sensor
@@ -189,6 +191,9 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     if let Some(g) = e.gyro {
         gyro_reasons(g, e.predicted_error, e.max_error, &mut reasons);
     }
+    if let Some(r) = e.rests {
+        rest_reasons(r, &mut reasons);
+    }
     let fuzzy = if e.fuzzy_error > e.max_error { "above" } else { "within" };
     reasons.push(format!("the paper's fuzzy judge predicts {} ({fuzzy} the limit)", percent(e.fuzzy_error)));
     match unturned {
@@ -234,6 +239,34 @@ fn gyro_reasons(g: &super::GyroCheck, predicted: Option<f64>, max_error: f64, re
                 if spread { "" } else { " (the field's strength or the rests pull it)" }
             ));
         }
+    }
+}
+
+/// What the rests showed, for a person.
+fn rest_reasons(r: &crate::rests::RestCheck, reasons: &mut Vec<String>) {
+    if r.left_out > 0 {
+        reasons.push(format!(
+            "the sensor lay still {} time{} ({:.1} s, {} samples): one sample per {} s of each rest was fitted, so \
+             that the directions it rested in do not outweigh the turning",
+            r.rests,
+            if r.rests == 1 { "" } else { "s" },
+            r.seconds,
+            r.samples,
+            crate::rests::BLOCK_SECONDS
+        ));
+    }
+    if let (Some(m), Some(s)) = (r.margin, r.largest) {
+        reasons.push(format!(
+            "where it rested (samples {}–{}, {:.1} s) the field is {} {} than where it was turned: the field is \
+             not uniform here (steel, a desk, a building's gradient), which can pull a calibration from the \
+             magnetometer alone by more than its noise shows, so the prediction is multiplied by {m}; turn the \
+             sensor in place, away from steel and desks, or calibrate with --gyro",
+            s.start,
+            s.end.saturating_sub(1),
+            s.seconds,
+            percent(s.field_step.abs()),
+            if s.field_step < 0.0 { "weaker" } else { "stronger" }
+        ));
     }
 }
 

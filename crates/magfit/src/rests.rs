@@ -1,0 +1,253 @@
+//! Rests: stretches in which the sensor lay still, found from the magnetometer's readings
+//! and their times alone, and the field they read against the field where it was turned.
+//!
+//! Why: a recording that starts and ends on a table gives one direction, and whatever
+//! field the table has, a third of the samples. A magnitude-only fit weighs them by
+//! count and is pulled towards them (BROAD's trials: blind fits of whole files 1.4–16 %
+//! off the optical truth, 0.4–3.9 % once each rest is thinned; docs/truth.md). So each
+//! rest is thinned to one reading per [`BLOCK_SECONDS`] before the fit, and the field
+//! each rest read is compared with the field of the turning: a rest on a field a few per
+//! cent weaker (a desk, steel, a building's gradient) says that the field is not uniform
+//! where the sensor was recorded, which a magnetometer alone cannot correct.
+//!
+//! Noise: σ per axis from the successive differences of fresh readings (a reading equal
+//! to the one before is a repeat, not a new sample), σ = median |Δ| / (0.6745 · √2). A
+//! window of [`BLOCK_SECONDS`] is still when every axis's RMS about its mean is below
+//! [`STILL_SPREAD`] · σ, from at least [`MIN_BLOCK_READINGS`] fresh readings; a rest is a
+//! run of rows in still windows lasting at least [`MIN_REST_SECONDS`].
+
+use crate::Calibration;
+use alloc::vec::Vec;
+use nalgebra::Vector3;
+
+/// Length of the blocks a recording is cut into, seconds; one reading of each block of a
+/// rest is fitted.
+pub const BLOCK_SECONDS: f64 = 0.5;
+
+/// A window is still when every axis's RMS about its mean is below this many σ of the
+/// readings' noise.
+pub const STILL_SPREAD: f64 = 2.0;
+
+/// A window with fewer fresh readings than this is never still (at a low rate a turning
+/// sensor's few readings can spread as little as noise).
+pub const MIN_BLOCK_READINGS: usize = 10;
+
+/// A rest lasts at least this long, seconds.
+pub const MIN_REST_SECONDS: f64 = 1.0;
+
+/// A rest whose field differs from the turning's by more than this fraction (and by more
+/// than twice the calibration's predicted error) shows a field that is not uniform.
+pub const FIELD_STEP: f64 = 0.01;
+
+/// When the field is not uniform, the prediction is multiplied by this before the verdict.
+/// Chosen on BROAD's nine rotation trials (docs/truth.md): with the rests thinned, their
+/// whole files are 1.3–2.8 times the error predicted; with this margin none is accepted
+/// above 1.2 % and every one more than 1 % off is rejected.
+pub const SITE_MARGIN: f64 = 2.5;
+
+/// Rows `[start, end)` in which the sensor lay still.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rest {
+    /// First row.
+    pub start: usize,
+    /// One past the last row.
+    pub end: usize,
+}
+
+/// The readings' noise per axis (input units), from the successive differences of fresh
+/// readings; `None` with fewer than 10 of them.
+pub fn noise(readings: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+    let steps: Vec<Vector3<f64>> =
+        readings.windows(2).map(|w| w[1] - w[0]).filter(|d| *d != Vector3::zeros()).collect();
+    if steps.len() < 10 {
+        return None;
+    }
+    let mut sigma = Vector3::zeros();
+    for axis in 0..3 {
+        let mut a: Vec<f64> = steps.iter().map(|d| d[axis].abs()).collect();
+        let mid = a.len() / 2;
+        a.select_nth_unstable_by(mid, f64::total_cmp);
+        sigma[axis] = a[mid] / (0.6745 * core::f64::consts::SQRT_2);
+    }
+    Some(sigma)
+}
+
+/// The rests of a recording: `times` in seconds, ascending, one per reading. None when
+/// the times do not match the readings or do not increase.
+///
+/// Every window of [`BLOCK_SECONDS`] (one starting at each row) that is still marks its
+/// rows; a rest is a run of marked rows lasting at least [`MIN_REST_SECONDS`]. Running
+/// sums make it one pass: the readings are taken about their mean first, so that the
+/// sums of squares keep their precision.
+pub fn find(times: &[f64], readings: &[Vector3<f64>]) -> Vec<Rest> {
+    let n = readings.len();
+    let increasing = times.windows(2).all(|w| w[1] >= w[0]) && times.iter().all(|t| t.is_finite());
+    if times.len() != n || !increasing || n < 2 {
+        return Vec::new();
+    }
+    let Some(sigma) = noise(readings) else { return Vec::new() };
+    let mean = readings.iter().fold(Vector3::zeros(), |a, h| a + h) / n as f64;
+    // Running sums: s[i] of readings 0..i (about the mean), q[i] of their squares, f[i] of
+    // fresh readings.
+    let mut s = Vec::with_capacity(n + 1);
+    let mut q = Vec::with_capacity(n + 1);
+    let mut f = Vec::with_capacity(n + 1);
+    let (mut sa, mut qa, mut fa) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+    s.push(sa);
+    q.push(qa);
+    f.push(fa);
+    for (i, h) in readings.iter().enumerate() {
+        let d = h - mean;
+        sa += d;
+        qa += d.component_mul(&d);
+        fa += usize::from(i == 0 || readings[i - 1] != *h);
+        s.push(sa);
+        q.push(qa);
+        f.push(fa);
+    }
+    let mut marked = alloc::vec![false; n];
+    let mut end = 0;
+    // Rows before this are marked already.
+    let mut marked_to = 0;
+    for start in 0..n {
+        while end < n && times[end] - times[start] < BLOCK_SECONDS {
+            end += 1;
+        }
+        if f[end] - f[start] < MIN_BLOCK_READINGS {
+            continue;
+        }
+        let k = (end - start) as f64;
+        let m = (s[end] - s[start]) / k;
+        let var = (q[end] - q[start]) / k - m.component_mul(&m);
+        if (0..3).all(|i| crate::math::sqrt(var[i].max(0.0)) < STILL_SPREAD * sigma[i]) {
+            marked[start.max(marked_to)..end].iter_mut().for_each(|x| *x = true);
+            marked_to = end;
+        }
+    }
+    let mut rests = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if !marked[i] {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && marked[i] {
+            i += 1;
+        }
+        if times[i - 1] - times[start] >= MIN_REST_SECONDS {
+            rests.push(Rest { start, end: i });
+        }
+    }
+    rests
+}
+
+/// Per row, whether it is fitted: every row outside the rests, and the first of each
+/// block of [`BLOCK_SECONDS`] inside them.
+pub fn fitted_rows(rests: &[Rest], times: &[f64], n: usize) -> Vec<bool> {
+    let mut keep = alloc::vec![true; n];
+    for r in rests {
+        let mut last = f64::NEG_INFINITY;
+        for (i, k) in keep.iter_mut().enumerate().take(r.end.min(n)).skip(r.start) {
+            let t = times.get(i).copied().unwrap_or(f64::NAN);
+            if t - last >= BLOCK_SECONDS {
+                last = t;
+            } else {
+                *k = false;
+            }
+        }
+    }
+    keep
+}
+
+/// The rest whose field differs most from the turning's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FieldStep {
+    /// First row of the rest.
+    pub start: usize,
+    /// One past its last row.
+    pub end: usize,
+    /// How long it lasted, seconds.
+    pub seconds: f64,
+    /// Its mean calibrated field over the turning's, less 1 (−0.05: 5 % weaker).
+    pub field_step: f64,
+}
+
+/// What the rests of a recording showed ([`crate::pipeline::calibrate_timed`]).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct RestCheck {
+    /// Rests found.
+    pub rests: usize,
+    /// Rows in them.
+    pub samples: usize,
+    /// Their rows left out of the fit (all but one per block).
+    pub left_out: usize,
+    /// Seconds in them.
+    pub seconds: f64,
+    /// The rest whose field differs most from the turning's (`None`: no rows were turned).
+    pub largest: Option<FieldStep>,
+    /// The factor the prediction was multiplied by because the field is not uniform
+    /// (`None`: it was not).
+    pub margin: Option<f64>,
+}
+
+impl RestCheck {
+    /// Measure `rests` with `calibration`: each rest's mean calibrated field (over the rows
+    /// `valid` allows) against the mean of the other valid rows.
+    pub fn measure(
+        readings: &[Vector3<f64>],
+        times: &[f64],
+        rests: &[Rest],
+        fitted: &[bool],
+        valid: &[bool],
+        calibration: &Calibration,
+    ) -> RestCheck {
+        let n = readings.len();
+        let ok = |i: usize| valid.get(i).copied().unwrap_or(true);
+        let mut in_rest = alloc::vec![false; n];
+        for r in rests {
+            in_rest[r.start.min(n)..r.end.min(n)].iter_mut().for_each(|x| *x = true);
+        }
+        let field = |range: &mut dyn Iterator<Item = usize>| {
+            let (sum, count) = range
+                .filter(|&i| ok(i))
+                .fold((0.0, 0usize), |(s, c), i| (s + calibration.apply(&readings[i]).norm(), c + 1));
+            (count > 0).then(|| sum / count as f64)
+        };
+        let turning = field(&mut (0..n).filter(|&i| !in_rest[i]));
+        let seconds_of = |r: &Rest| {
+            let t = |i: usize| times.get(i).copied().unwrap_or(0.0);
+            t(r.end.saturating_sub(1)) - t(r.start)
+        };
+        let largest = turning.and_then(|m0| {
+            rests
+                .iter()
+                .filter_map(|r| {
+                    let f = field(&mut (r.start..r.end.min(n)))?;
+                    Some(FieldStep {
+                        start: r.start,
+                        end: r.end,
+                        seconds: seconds_of(r),
+                        field_step: f / m0 - 1.0,
+                    })
+                })
+                .max_by(|a, b| a.field_step.abs().total_cmp(&b.field_step.abs()))
+        });
+        RestCheck {
+            rests: rests.len(),
+            samples: rests.iter().map(|r| r.end.min(n) - r.start.min(n)).sum(),
+            left_out: rests.iter().map(|r| (r.start..r.end.min(n)).filter(|&i| !fitted[i]).count()).sum(),
+            seconds: rests.iter().map(seconds_of).sum(),
+            largest,
+            margin: None,
+        }
+    }
+
+    /// Whether a rest shows a field that is not uniform: its step above [`FIELD_STEP`]
+    /// and above twice `predicted` (what the calibration's own error could explain).
+    pub fn uneven(&self, predicted: Option<f64>) -> bool {
+        self.largest.is_some_and(|s| s.field_step.abs() > FIELD_STEP.max(2.0 * predicted.unwrap_or(0.0)))
+    }
+}
