@@ -139,7 +139,13 @@ fn broad_30_disturbed_samples_are_found_and_left_out() {
         near[i.saturating_sub(100)..(i + 101).min(samples.len())].fill(true);
     }
     let undisturbed: Vec<_> = (0..samples.len()).filter(|&i| !near[i]).map(|i| samples[i]).collect();
-    let truth = magfit::fit(&undisturbed, &Default::default()).unwrap().calibration;
+    // Fitted as the pipeline fits a file with a time column: each rest thinned.
+    let text = std::fs::read_to_string(&file).unwrap();
+    let times: Vec<f64> =
+        text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    let times: Vec<f64> = (0..samples.len()).filter(|&i| !near[i]).map(|i| times[i]).collect();
+    let plain = magfit::Options { robust: false, ..Default::default() };
+    let truth = *magfit::pipeline::calibrate_timed(undisturbed, &times, &plain).calibration().unwrap();
     let got = calibration(&v);
     let moved = (got.offset - truth.offset).norm() / truth.field;
     assert!(moved < 0.002, "offset {moved:.5} of the field from the undisturbed samples' fit");

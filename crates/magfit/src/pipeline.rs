@@ -116,7 +116,8 @@ pub fn calibrate(samples: Vec<Vector3<f64>>, options: &Options) -> Calibrated {
 ///
 /// // Turned through every direction for 10 s, then 30 s on a table.
 /// let mut samples: Vec<_> = magfit::sphere_grid(1000).iter().map(|u| u * 50.0).collect();
-/// let noise = |i: usize| Vector3::new(0.1, -0.2, 0.15) * (((i * 7919) % 11) as f64 - 5.0) / 5.0;
+/// let hash = |i: usize, k: usize| ((i * 2654435761 + k * 40503) % 1000) as f64 / 1000.0 - 0.5;
+/// let noise = |i: usize| Vector3::new(hash(i, 1), hash(i, 2), hash(i, 3)) * 0.2;
 /// samples.extend((0..3000).map(|i| Vector3::new(0.0, 20.0, -45.0) + noise(i)));
 /// let times: Vec<f64> = (0..samples.len()).map(|i| i as f64 * 0.01).collect();
 /// let out = calibrate_timed(samples.clone(), &times, &Options::default());

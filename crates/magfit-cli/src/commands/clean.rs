@@ -1,8 +1,6 @@
 use crate::args::CleanArgs;
 use crate::error::CliError;
 use crate::input;
-use magfit::fit::robust::{fit_robust, RobustOptions};
-use magfit::FitOptions;
 use std::io::Read;
 
 /// Writes the inliers' rows as read (or every row with an `outlier` column); what was
@@ -19,24 +17,31 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
         std::fs::File::open(path).and_then(|mut f| f.read_to_end(&mut text))
     };
     read.map_err(|e| CliError::input(&source, None, format!("cannot read: {e}")))?;
-    let samples = input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
-    let robust = fit_robust(
-        &samples.points,
-        &FitOptions { field: args.known.field, ..FitOptions::default() },
-        &RobustOptions::default(),
-    )
-    .map_err(|e| CliError::input(&source, None, e.to_string()))?;
-    let mut kind = vec![""; samples.points.len()];
-    for f in &robust.faults {
+    let mut samples =
+        input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
+    // The pipeline's robust fit, as `fit` makes it (with a time column, its rests thinned).
+    let options = magfit::Options {
+        judge: magfit::judge::JudgeOptions { field: args.known.field, ..Default::default() },
+        inlier_flags: true,
+        ..Default::default()
+    };
+    let n = samples.points.len();
+    let calibrated = super::calibrate_keeping(&mut samples, path, &Default::default(), &options, true)?;
+    let (Some(outliers), Some(inliers)) = (&calibrated.judgement.outliers, &calibrated.inliers) else {
+        let why = calibrated.fit().err().map_or_else(|| "no robust fit".to_string(), |e| e.to_string());
+        return Err(CliError::input(&source, None, why));
+    };
+    let mut kind = vec![""; n];
+    for f in &outliers.faults {
         for &(a, b) in &f.ranges {
-            for k in &mut kind[a..b] {
+            for k in kind.iter_mut().take(b.min(n)).skip(a) {
                 if k.is_empty() {
                     *k = f.kind.name();
                 }
             }
         }
     }
-    for (k, &keep) in kind.iter_mut().zip(&robust.inliers) {
+    for (k, &keep) in kind.iter_mut().zip(inliers) {
         if !keep && k.is_empty() {
             *k = "outlier";
         }
@@ -44,10 +49,11 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
             *k = "";
         }
     }
-    for f in &robust.faults {
+    for f in &outliers.faults {
         eprintln!("{source}: {f}");
     }
-    eprintln!("{source}: {} of {} samples left out", robust.dropped(), samples.points.len());
+    let dropped = inliers.iter().filter(|&&k| !k).count();
+    eprintln!("{source}: {dropped} of {n} samples left out");
     let text = String::from_utf8_lossy(&text);
     super::stream(args.output.as_deref(), |out| {
         let mut row = 0;
