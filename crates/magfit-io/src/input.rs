@@ -8,8 +8,9 @@
 use crate::Error as CliError;
 use magfit::nalgebra::Vector3;
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader, Cursor, Read};
 
 /// Largest magnitude accepted for a reading: far beyond any sensor's range in any unit,
 /// yet small enough that squares and sums of squares stay finite.
@@ -72,15 +73,20 @@ pub struct Samples {
     pub column_note: String,
     /// The layout the rows were read with, to write them back (`apply`, `clean`).
     pub layout: Layout,
-    /// Lines left out with `--skip-bad-lines`: line number (1-based) and why.
+    /// Lines left out with `--skip-bad-lines` (and a partial last line): line number
+    /// (1-based) and why.
     pub skipped: Vec<(usize, String)>,
+    /// What the reader did that a person should know (lines before the table skipped, a
+    /// row of units, a partial last line dropped, the shape the lines were read as).
+    pub notes: Vec<String>,
 }
 
 impl Samples {
     /// One line for people about the lines skipped, if any.
     pub fn skipped_note(&self) -> Option<String> {
-        let (line, why) = self.skipped.first()?;
-        let n = self.skipped.len();
+        let bad: Vec<&(usize, String)> = self.skipped.iter().filter(|(_, why)| why != PARTIAL).collect();
+        let (line, why) = bad.first()?;
+        let n = bad.len();
         Some(format!(
             "{}: skipped {n} bad line{} (--skip-bad-lines), the first line {line}: {why}",
             self.source,
@@ -102,6 +108,10 @@ pub struct Layout {
     pub header: Option<Vec<String>>,
     /// A column that holds the time (named so, or only increasing over the first rows).
     pub time: Option<usize>,
+    /// How the lines were read (a table, or rewritten into one: [`crate::shapes`]).
+    pub shape: crate::shapes::Shape,
+    /// Lines (1-based) before the table that are not part of it: a banner, a row of units.
+    pub blanked: Vec<usize>,
 }
 
 impl Layout {
@@ -129,28 +139,40 @@ pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
 }
 
 /// The data rows of a text the reader accepted, in order, without comments and
-/// surrounding blanks: one per sample it read (the `skipped` lines left out).
-pub fn data_rows<'a>(text: &'a [u8], skipped: &'a [(usize, String)]) -> impl Iterator<Item = &'a str> + 'a {
-    data_lines(text, skipped).map(|(_, line)| line)
+/// surrounding blanks: one per sample it read (the `skipped` lines left out), rewritten
+/// as the reader read them when the file is not a plain table.
+pub fn data_rows<'a>(text: &'a [u8], samples: &'a Samples) -> impl Iterator<Item = Cow<'a, str>> + 'a {
+    data_lines(text, samples).map(|(_, line)| line)
 }
 
 /// [`data_rows`] with each row's line number (1-based).
 pub fn data_lines<'a>(
     text: &'a [u8],
-    skipped: &'a [(usize, String)],
-) -> impl Iterator<Item = (usize, &'a str)> + 'a {
+    samples: &'a Samples,
+) -> impl Iterator<Item = (usize, Cow<'a, str>)> + 'a {
     let mut header = true;
-    let mut skip = skipped.iter().map(|(l, _)| *l).peekable();
+    let layout = &samples.layout;
+    let mut skip = samples.skipped.iter().map(|(l, _)| *l).peekable();
+    let mut blanked = layout.blanked.iter().copied().peekable();
     text.split(|&b| b == b'\n').enumerate().filter_map(move |(k, raw)| {
-        if skip.peek() == Some(&(k + 1)) {
+        while skip.peek().is_some_and(|&l| l < k + 1) {
             skip.next();
+        }
+        while blanked.peek().is_some_and(|&l| l < k + 1) {
+            blanked.next();
+        }
+        if skip.peek() == Some(&(k + 1)) || blanked.peek() == Some(&(k + 1)) {
             return None;
         }
         let line = std::str::from_utf8(clean(raw, k == 0)).ok()?;
         if line.is_empty() {
             return None;
         }
-        let first = Delimiter::detect(line).fields(line).next()?;
+        let line: Cow<'a, str> = match &layout.shape {
+            crate::shapes::Shape::Table => Cow::Borrowed(line),
+            shape => Cow::Owned(shape.rewrite(line)?),
+        };
+        let first = Delimiter::detect(&line).fields(&line).next()?;
         if header && as_number(first).is_none() {
             return None;
         }
@@ -183,8 +205,8 @@ pub fn read_columns(
     let wanted: Vec<usize> = columns.iter().map(index).collect::<Result<_, _>>()?;
     let (_, bytes) = read_text(path)?;
     let mut out: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(samples.points.len()); wanted.len()];
-    for (line, row) in data_lines(&bytes, &samples.skipped) {
-        let fields = samples.layout.split(row);
+    for (line, row) in data_lines(&bytes, samples) {
+        let fields = samples.layout.split(&row);
         for (k, &c) in wanted.iter().enumerate() {
             let text = fields.get(c).map_or("", |f| f.trim().trim_matches('"'));
             let value = if text.is_empty() || text.eq_ignore_ascii_case("nan") {
@@ -616,20 +638,151 @@ pub fn parse<R: BufRead>(
     parse_with(reader, source, columns, false)
 }
 
+/// Lines read before the shape of a file is decided.
+const SNIFF_LINES: usize = 64;
+
+/// Why a partial last line was left out.
+pub const PARTIAL: &str = "a partial last line (the recording was cut off): left out";
+
+/// What the reader of a table is told besides the text.
+#[derive(Default)]
+struct Prepared {
+    /// The header, when the lines were rewritten (their own is gone).
+    header: Option<Vec<String>>,
+    shape: crate::shapes::Shape,
+    blanked: Vec<usize>,
+    notes: Vec<String>,
+}
+
 /// [`parse`], with `skip_bad_lines`: a data line that cannot be read is counted in
 /// [`Samples::skipped`] instead of ending the read.
+///
+/// The first lines tell the shape ([`crate::shapes::detect`]): a table is read as it
+/// comes (after its prelude: a banner blanked, names from a comment, a row of units
+/// read as units); any other shape is read whole and rewritten into a table, line for
+/// line.
 pub fn parse_with<R: BufRead>(
     mut reader: R,
     source: String,
     columns: Option<&[Column; 3]>,
     skip_bad_lines: bool,
 ) -> Result<Samples, CliError> {
+    use crate::shapes::{self, Shape};
+    let mut head = Vec::new();
+    for number in 1..=SNIFF_LINES {
+        let read = reader
+            .read_until(b'\n', &mut head)
+            .map_err(|e| CliError::input(&source, Some(number), format!("read failed: {e}")))?;
+        if read == 0 {
+            break;
+        }
+    }
+    // Text that is not UTF-8 is the table reader's to name.
+    let Ok(text) = std::str::from_utf8(&head) else {
+        return parse_table(
+            Cursor::new(head).chain(reader),
+            source,
+            columns,
+            skip_bad_lines,
+            Prepared::default(),
+        );
+    };
+    let raw: Vec<&str> = text.split('\n').collect();
+    let cleaned: Vec<&str> = raw
+        .iter()
+        .enumerate()
+        .map(|(k, l)| std::str::from_utf8(clean(l.as_bytes(), k == 0)).unwrap_or(""))
+        .collect();
+    let shape = shapes::detect(&cleaned);
+    if shape == Shape::Table {
+        let prelude = shapes::prelude(&raw, &cleaned);
+        if prelude == shapes::Prelude::default() {
+            return parse_table(
+                Cursor::new(head).chain(reader),
+                source,
+                columns,
+                skip_bad_lines,
+                Prepared::default(),
+            );
+        }
+        let mut lines: Vec<String> = raw.iter().map(|l| l.to_string()).collect();
+        let mut prepared = Prepared::default();
+        if let Some(&first) = prelude.banner.first() {
+            prepared.notes.push(format!(
+                "{} line{} before the table left out (line {}: {:?})",
+                prelude.banner.len(),
+                if prelude.banner.len() == 1 { "" } else { "s" },
+                first + 1,
+                cleaned[first]
+            ));
+        }
+        for &b in &prelude.banner {
+            lines[b].clear();
+            prepared.blanked.push(b + 1);
+        }
+        if let Some((u, units)) = &prelude.units {
+            prepared.notes.push(format!("line {} read as the columns' units: {}", u + 1, units.join(", ")));
+            lines[*u].clear();
+            prepared.blanked.push(u + 1);
+        }
+        if let Some((c, names)) = &prelude.comment_header {
+            let data = cleaned.iter().find(|l| !l.is_empty()).copied().unwrap_or("");
+            let delimiter = [',', ';', '\t'].into_iter().find(|&d| data.contains(d)).unwrap_or(' ');
+            prepared.notes.push(format!("the columns' names read from the comment on line {}", c + 1));
+            lines[*c] = names.join(&delimiter.to_string());
+        }
+        prepared.blanked.sort_unstable();
+        let head = lines.join("\n").into_bytes();
+        return parse_table(Cursor::new(head).chain(reader), source, columns, skip_bad_lines, prepared);
+    }
+    reader.read_to_end(&mut head).map_err(|e| CliError::input(&source, None, format!("read failed: {e}")))?;
+    let text = std::str::from_utf8(&head).map_err(|e| {
+        let line = head[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+        CliError::input(&source, Some(line), "not valid UTF-8 text".to_string())
+    })?;
+    let mut others = 0usize;
+    let rewritten: Vec<String> = text
+        .split('\n')
+        .enumerate()
+        .map(|(k, l)| {
+            let line = std::str::from_utf8(clean(l.as_bytes(), k == 0)).unwrap_or("");
+            match (line.is_empty(), shape.rewrite(line)) {
+                (true, _) => String::new(),
+                (false, Some(row)) => row,
+                (false, None) => {
+                    others += 1;
+                    String::new()
+                }
+            }
+        })
+        .collect();
+    let mut prepared = Prepared { header: shape.header(), ..Prepared::default() };
+    if others > 0 {
+        prepared.notes.push(format!(
+            "{others} line{} that {} not a reading of this shape left out",
+            if others == 1 { "" } else { "s" },
+            if others == 1 { "is" } else { "are" }
+        ));
+    }
+    prepared.shape = shape;
+    parse_table(Cursor::new(rewritten.join("\n").into_bytes()), source, columns, skip_bad_lines, prepared)
+}
+
+/// The table reader.
+fn parse_table<R: BufRead>(
+    mut reader: R,
+    source: String,
+    columns: Option<&[Column; 3]>,
+    skip_bad_lines: bool,
+    prepared: Prepared,
+) -> Result<Samples, CliError> {
+    let Prepared { header: preset, shape, blanked, mut notes } = prepared;
     let mut skipped: Vec<(usize, String)> = Vec::new();
     let err = |line: usize, msg: String| CliError::input(&source, Some(line), msg);
     let mut bytes = Vec::new();
     let mut number = 0usize;
     let mut delimiter = None;
-    let mut header: Option<(usize, Vec<String>)> = None;
+    let mut header: Option<(usize, Vec<String>)> = preset.map(|h| (0, h));
     let mut names: [String; 3] = Default::default();
     let mut points = Vec::new();
     // The header and the first data rows, line by line: the column choice looks at
@@ -686,11 +839,15 @@ pub fn parse_with<R: BufRead>(
             fields: rows[0].len(),
             header: header.as_ref().map(|(_, h)| h.clone()),
             time: time_column(header.as_ref().map(|(_, h)| h.as_slice()), &rows, &cols),
+            shape: shape.clone(),
+            blanked: blanked.clone(),
         };
         let row = RowParser { delimiter: delim, columns: cols };
-        for (line, text) in &first_rows {
+        let last = first_rows.len() - 1;
+        for (k, (line, text)) in first_rows.iter().enumerate() {
             match row.parse(text.as_bytes()) {
                 Ok(v) => points.push(Vector3::from(v)),
+                Err(_) if read == 0 && k == last && k > 0 => skipped.push((*line, PARTIAL.to_string())),
                 Err(m) if skip_bad_lines => skipped.push((*line, m)),
                 Err(m) => return Err(err(*line, m)),
             }
@@ -729,8 +886,17 @@ pub fn parse_with<R: BufRead>(
                 .par_iter()
                 .zip(blocks[..filled].par_iter_mut())
                 .for_each(|(b, block)| parse_block_into(b, &row, skip_bad_lines, block));
-            for block in &mut blocks[..filled] {
+            for (k, block) in blocks[..filled].iter_mut().enumerate() {
                 if let Some((line, message)) = block.error.take() {
+                    // The last line of the input, cut off: left out, with a note.
+                    let text = buffers[k].trim_ascii_end();
+                    let last_line = memchr::memchr_iter(b'\n', text).count() + 1;
+                    if done && k + 1 == filled && line == last_line && !points.is_empty() {
+                        skipped.push((number + line, PARTIAL.to_string()));
+                        number += block.lines;
+                        points.append(&mut block.points);
+                        continue;
+                    }
                     return Err(err(number + line, message));
                 }
                 skipped.extend(block.skipped.drain(..).map(|(l, m)| (number + l, m)));
@@ -745,7 +911,13 @@ pub fn parse_with<R: BufRead>(
     }
     // What the doubling growth left spare (up to a third on a million samples).
     points.shrink_to_fit();
-    Ok(Samples { source, points, columns: names, column_note: note, layout, skipped })
+    if let Some((line, _)) = skipped.iter().find(|(_, why)| why == PARTIAL) {
+        notes.push(format!("line {line}: {PARTIAL}"));
+    }
+    if let Some(d) = layout.shape.describe() {
+        note = format!("{note}; read as {d}");
+    }
+    Ok(Samples { source, points, columns: names, column_note: note, layout, skipped, notes })
 }
 
 /// The column holding the time, if any: the first named so (`t`, `t_s`, or with `time`
@@ -771,7 +943,65 @@ fn time_column(header: Option<&[String]>, rows: &[Vec<&str>], chosen: &[usize; 3
             return named;
         }
     }
-    (0..rows[0].len()).filter(free).find(|&i| rising(i, true))
+    let first = (0..rows[0].len()).find(|&i| rows[0].get(i).is_some_and(|f| as_number(f).is_some()));
+    (0..rows[0].len()).filter(free).find(|&i| time_like(rows, i, first == Some(i)))
+}
+
+/// What one g reads in the units of an accelerometer whose median magnitude is `m`.
+fn one_g(m: f64) -> Option<&'static str> {
+    const G: [(f64, &str); 9] = [
+        (9.80665, "9.81 m/s²"),
+        (1.0, "1 g"),
+        (1000.0, "1000 mg"),
+        (16384.0, "16384 counts"),
+        (8192.0, "8192 counts"),
+        (4096.0, "4096 counts"),
+        (2048.0, "2048 counts"),
+        (1024.0, "1024 counts"),
+        (256.0, "256 counts"),
+    ];
+    G.iter().find(|(g, _)| (m / g - 1.0).abs() < 0.05).map(|(_, name)| *name)
+}
+
+/// The magnitudes of `cols` over `rows`, sorted.
+fn magnitudes(rows: &[Vec<&str>], cols: &[usize]) -> Vec<f64> {
+    let mut m: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| {
+            let v: Option<Vec<f64>> = cols.iter().map(|&c| as_number(r.get(c)?)).collect();
+            v.map(|v| v.iter().map(|x| x * x).sum::<f64>().sqrt())
+        })
+        .collect();
+    m.sort_by(f64::total_cmp);
+    m
+}
+
+fn one_g_of(rows: &[Vec<&str>], cols: &[usize]) -> Option<&'static str> {
+    let m = magnitudes(rows, cols);
+    one_g(*m.get(m.len() / 2)?)
+}
+
+/// Whether `cols` read like an accelerometer: a median magnitude of one g in some unit,
+/// its middle half within 30 % (a hand turning the sensor adds to gravity now and then).
+fn accelerometer_like(rows: &[Vec<&str>], cols: &[usize]) -> bool {
+    let m = magnitudes(rows, cols);
+    let Some(&median) = m.get(m.len() / 2) else { return false };
+    m.len() >= 3 && one_g(median).is_some() && (m[3 * m.len() / 4] - m[m.len() / 4]) / median < 0.3
+}
+
+/// Whether column `i` reads as a time over `rows`: strictly increasing, or, for the
+/// `first` numeric column, never decreasing and not constant (a clock of whole seconds
+/// repeats its value; a reading that only rises over a few rows does not count unless it
+/// is first).
+fn time_like(rows: &[Vec<&str>], i: usize, first: bool) -> bool {
+    let v: Vec<f64> = rows.iter().filter_map(|r| as_number(r.get(i)?)).collect();
+    v.len() >= 3
+        && v.len() == rows.len()
+        && if first {
+            v.windows(2).all(|w| w[1] >= w[0]) && v[v.len() - 1] > v[0]
+        } else {
+            v.windows(2).all(|w| w[1] > w[0])
+        }
 }
 
 /// Data rows the column choice looks at.
@@ -880,11 +1110,9 @@ fn choose_columns(
         return Ok((cols, "chosen by their names".to_string()));
     }
     let numeric: Vec<usize> = (0..first_row.len()).filter(|&i| as_number(first_row[i]).is_some()).collect();
-    // A column that only increases over the first rows is a time or a sequence number.
-    let increasing = |i: usize| {
-        let v: Vec<f64> = rows.iter().filter_map(|r| as_number(r.get(i)?)).collect();
-        v.len() >= 3 && v.windows(2).all(|w| w[1] > w[0])
-    };
+    // A column that only increases over the first rows is a time or a sequence number; so
+    // is a first column that never decreases (whole seconds, several rows in each).
+    let increasing = |i: usize| time_like(rows, i, numeric.first() == Some(&i));
     let (skipped, readings): (Vec<usize>, Vec<usize>) = numeric.iter().partition(|&&i| increasing(i));
     let mut why = match &skipped[..] {
         [] => String::from("the first three numeric columns"),
@@ -893,7 +1121,26 @@ fn choose_columns(
             s.iter().map(|i| format!("column {}", i + 1)).collect::<Vec<_>>().join(", ")
         ),
     };
-    if readings.len() > 3 {
+    // A headerless IMU log: an accelerometer's columns first (|a| one g, steady), the
+    // magnetometer's last of three or two triples, or next after it.
+    let mut readings = readings;
+    if header.is_none() && readings.len() >= 6 && accelerometer_like(rows, &readings[..3]) {
+        let from = if readings.len() <= 9 && readings.len() % 3 == 0 { readings.len() - 3 } else { 3 };
+        why = format!(
+            "columns {}–{} look like an accelerometer's (|a| steady at {}): the magnetometer taken as columns \
+             {}–{}{}",
+            readings[0] + 1,
+            readings[2] + 1,
+            one_g_of(rows, &readings[..3]).unwrap_or_default(),
+            readings[from] + 1,
+            readings[from + 2] + 1,
+            if skipped.is_empty() { String::new() } else { format!(" ({})", why) }
+        );
+        if readings.len() - from > 3 || from > 3 {
+            why.push_str("; set --columns A,B,C to choose others");
+        }
+        readings.drain(..from);
+    } else if readings.len() > 3 {
         why.push_str(&format!(
             "; a guess among {} numeric columns: set --columns A,B,C to choose others",
             readings.len()

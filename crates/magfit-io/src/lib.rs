@@ -3,9 +3,12 @@
 //! The one place that reads sample files and the one place that writes results, shared
 //! by the command line and the Python binding:
 //!
-//! * [`input`] — CSV, TSV, semicolon or space separated text, MotionCal's `Raw:`/`Uni:`
-//!   lines; the magnetometer's columns chosen by name, by `--columns`, or guessed; every
-//!   problem named with its file and line ([`Error`]).
+//! * [`input`] — CSV, TSV, semicolon or space separated text; the magnetometer's columns
+//!   chosen by name, by `--columns`, or guessed; every problem named with its file and
+//!   line ([`Error`]).
+//! * [`shapes`] — the other shapes readings come in (MotionCal's `Raw:`/`Uni:` lines,
+//!   label–value lines, JSON lines, a serial monitor's time stamps) and a table's prelude
+//!   (a banner, names in a comment, a row of units).
 //! * [`output`] — the documents of `magfit fit` and `magfit judge` (text and JSON) and the
 //!   firmware formats: C, Rust, ArduPilot, PX4, ROS.
 //! * [`motioncal`] — MotionCal's calibration packet, which the boards' sketches store.
@@ -17,5 +20,6 @@ mod error;
 pub mod input;
 pub mod motioncal;
 pub mod output;
+pub mod shapes;
 
 pub use error::Error;

@@ -60,11 +60,11 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             .collect();
         head.extend(["x", "y", "z", "magnitude"].map(String::from));
         writeln!(out, "{}", head.join(","))?;
-        let rows = input::data_rows(&bytes, &samples.skipped);
+        let rows = input::data_rows(&bytes, &samples);
         for (p, row) in samples.points.iter().zip(rows) {
             let c = cal.apply(p);
             if !others.is_empty() {
-                let fields = layout.split(row);
+                let fields = layout.split(&row);
                 for &i in &others {
                     write!(out, "{},", fields.get(i).copied().unwrap_or(""))?;
                 }

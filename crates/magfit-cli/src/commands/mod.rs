@@ -33,6 +33,9 @@ pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
     if let Some(note) = samples.skipped_note() {
         eprintln!("magfit: warning: {note}");
     }
+    for note in &samples.notes {
+        eprintln!("magfit: note: {}: {note}", samples.source);
+    }
     Ok(samples)
 }
 
@@ -55,11 +58,11 @@ pub fn with_times(
     wanted.dedup();
     let mut value = std::collections::HashMap::new();
     let mut next = wanted.iter().peekable();
-    for (k, row) in input::data_rows(&bytes, &samples.skipped).enumerate() {
+    for (k, row) in input::data_rows(&bytes, samples).enumerate() {
         let Some(&&w) = next.peek() else { break };
         if k == w {
             let field =
-                samples.layout.split(row).get(column).and_then(|f| f.trim_matches('"').parse::<f64>().ok());
+                samples.layout.split(&row).get(column).and_then(|f| f.trim_matches('"').parse::<f64>().ok());
             if let Some(t) = field {
                 value.insert(k, t);
             }
