@@ -79,6 +79,8 @@ pub struct Samples {
     /// What the reader did that a person should know (lines before the table skipped, a
     /// row of units, a partial last line dropped, the shape the lines were read as).
     pub notes: Vec<String>,
+    /// Every reading a whole number (raw counts, most likely).
+    pub whole_numbers: bool,
 }
 
 impl Samples {
@@ -917,7 +919,8 @@ fn parse_table<R: BufRead>(
     if let Some(d) = layout.shape.describe() {
         note = format!("{note}; read as {d}");
     }
-    Ok(Samples { source, points, columns: names, column_note: note, layout, skipped, notes })
+    let whole_numbers = points.iter().all(|p| p.iter().all(|x| x.fract() == 0.0));
+    Ok(Samples { source, points, columns: names, column_note: note, layout, skipped, notes, whole_numbers })
 }
 
 /// The column holding the time, if any: the first named so (`t`, `t_s`, or with `time`

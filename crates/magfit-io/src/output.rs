@@ -234,7 +234,7 @@ impl FitReport {
         )
     }
 
-    /// An ArduPilot parameter file. ArduPilot corrects a reading `m` (milligauss) as
+    /// An ArduPilot parameter file (with a warning past [`COMPASS_OFFS_MAX`]). ArduPilot corrects a reading `m` (milligauss) as
     /// `m += COMPASS_OFS; m = M · m` with `M` symmetric, diagonal COMPASS_DIA and
     /// off-diagonal COMPASS_ODI = (xy, xz, yz) (`AP_Compass_Backend::correct_field`):
     /// so `OFS = −offset` in milligauss and `M` is magfit's matrix, which keeps the units.
@@ -251,6 +251,16 @@ impl FitReport {
         }
         for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
             let _ = writeln!(s, "COMPASS_ODI_{axis},{}", pfloat(m[i][j]));
+        }
+        let largest = self.offset.iter().fold(0.0_f64, |a, o| a.max((o * mg).abs()));
+        if largest > COMPASS_OFFS_MAX {
+            let _ = writeln!(
+                s,
+                "# warning: an offset of {} mG is past COMPASS_OFFS_MAX (1800 by default): ArduPilot refuses to \
+                 arm with \"compass offsets too high\" unless COMPASS_OFFS_MAX is raised; offsets this large \
+                 usually mean steel or a magnet close to the compass",
+                pfloat(largest.round())
+            );
         }
         s
     }
@@ -276,6 +286,11 @@ impl FitReport {
         for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
             param(format!("CAL_MAG0_{axis}ODIAG"), m[i][j]);
         }
+        s.push_str(
+            "# CAL_MAG0_ID is not written: PX4 applies these only to the compass whose device id it holds, and \
+             treats a compass without a matching id as uncalibrated; keep the vehicle's CAL_MAG0_ID (param show \
+             CAL_MAG0_ID; sensor_mag's device_id in a log) and CAL_MAG0_ROT\n",
+        );
         s
     }
 
@@ -451,6 +466,9 @@ pub struct JudgementJson {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rests: Option<magfit::rests::RestCheck>,
 }
+
+/// ArduPilot's default COMPASS_OFFS_MAX, milligauss: it will not arm with a larger offset.
+pub const COMPASS_OFFS_MAX: f64 = 1800.0;
 
 /// What the gyroscope showed (`magfit::judge::GyroCheck`).
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]

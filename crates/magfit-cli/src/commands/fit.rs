@@ -70,8 +70,10 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         FitFormat::Ros => report.ros_params(gauss),
     };
     // Whether the field is the Earth's in the units given, or which units it looks like.
-    let plausibility =
-        Some(super::field_line(fit.calibration.field, units) + &super::gyro_hint(&samples, &args.gyro));
+    let plausibility = Some(
+        super::field_line(fit.calibration.field, units, samples.whole_numbers)
+            + &super::gyro_hint(&samples, &args.gyro),
+    );
     let against = match &args.truth {
         Some(path) => Some(truth_line(path, &fit.calibration)?),
         None => None,

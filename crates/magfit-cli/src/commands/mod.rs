@@ -261,9 +261,18 @@ const EARTH_MICROTESLA: std::ops::RangeInclusive<f64> = 22.0..=67.0;
 /// For people, what the fitted `field` is in the given units, or, without units, which
 /// units it looks like (a field that is the Earth's in one of them): a label for the text
 /// output's left column, and the message.
-pub fn field_note(field: f64, units: Option<Units>) -> (&'static str, String) {
+/// What the fitted field says of the units; `whole` when every reading is a whole number.
+pub fn field_note(field: f64, units: Option<Units>, whole: bool) -> (&'static str, String) {
     let sig = crate::output::sig;
     match units.map(|u| (u, u.gauss())) {
+        None if whole && field >= 100.0 => (
+            "units",
+            format!(
+                "a field of {} in whole numbers: probably raw counts{}; say --units counts (or the unit) to be sure",
+                sig(field),
+                if (220.0..=670.0).contains(&field) { " (the Earth's if they are mG)" } else { "" }
+            ),
+        ),
         Some((_, Some(gauss))) => {
             let microtesla = field * gauss * 100.0;
             if EARTH_MICROTESLA.contains(&microtesla) {
@@ -330,8 +339,8 @@ pub fn gyro_hint(samples: &input::Samples, gyro: &crate::args::GyroFlags) -> Str
     )
 }
 
-pub fn field_line(field: f64, units: Option<Units>) -> String {
-    let (label, message) = field_note(field, units);
+pub fn field_line(field: f64, units: Option<Units>, whole: bool) -> String {
+    let (label, message) = field_note(field, units, whole);
     format!("{label:<10}{message}\n")
 }
 

@@ -122,7 +122,10 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
                 }),
             ],
             vec!["the paper's fuzzy prediction".into(), pct(j.fuzzy_error)],
-            vec!["units".into(), super::field_note(cal.field, args.field_flags.units).1],
+            vec![
+                "units".into(),
+                super::field_note(cal.field, args.field_flags.units, samples.whole_numbers).1,
+            ],
         ],
     );
     for w in &fitted.warnings {

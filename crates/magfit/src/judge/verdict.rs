@@ -82,6 +82,11 @@ pub const MIN_ACCEPT_SAMPLES: usize = 50;
 /// have found the one calibration the recording holds.
 pub const MAX_DROPPED: f64 = 0.25;
 
+/// A robust fit that leaves out more than this share kept a minority: the fit itself is
+/// in doubt, and no disturbance is blamed (x-io's steady, little-turned recording once
+/// lost 79 % of its samples as "disturbed" to a fit 80 % off in field).
+pub const MINORITY: f64 = 0.5;
+
 fn percent(x: f64) -> String {
     if x >= 10.0 {
         String::from("over 1000 %")
@@ -315,6 +320,8 @@ fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<Stri
                     if over { ", more than the limit" } else { "" }
                 ));
             }
+            // A fit that kept a minority blames no magnet: it is the fit that is in doubt.
+            FaultKind::Disturbance if out.fraction() > MINORITY => {}
             FaultKind::Disturbance => reasons.push(format!(
                 "{} disturbed samples were left out ({}): keep the sensor away from magnets, steel and \
                  electronics while recording",
@@ -332,7 +339,16 @@ fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<Stri
         }
     }
     let fraction = out.fraction();
-    if fraction > MAX_DROPPED {
+    if fraction > MINORITY {
+        reject = true;
+        reasons.push(format!(
+            "the robust fit kept only {:.0} % of the samples: a minority is not to be trusted as the sensor's \
+             calibration, and more likely the fit is wrong (the samples cover too little of the sphere to pin \
+             it down) than most of the recording disturbed; turn the sensor through more orientations \
+             (`--keep-outliers` shows the fit of every sample)",
+            (1.0 - fraction) * 100.0
+        ));
+    } else if fraction > MAX_DROPPED {
         reject = true;
         reasons.push(format!(
             "{:.0} % of the samples do not fit the calibration (more than {:.0} %): the recording holds \
@@ -349,4 +365,34 @@ fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<Stri
         ));
     }
     reject
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::faults::{Fault, FaultKind};
+
+    fn disturbed(dropped: usize) -> super::super::Outliers {
+        let fault = Fault {
+            kind: FaultKind::Disturbance,
+            count: dropped,
+            ranges: alloc::vec![(0, dropped)],
+            size: Some(0.8),
+            axis: None,
+        };
+        super::super::Outliers { samples: 100, dropped, faults: alloc::vec![fault] }
+    }
+
+    #[test]
+    fn a_robust_fit_that_kept_a_minority_doubts_itself_and_blames_no_magnet() {
+        let mut reasons = Vec::new();
+        assert!(outlier_reasons(&disturbed(79), 0.01, &mut reasons));
+        let all = reasons.join("\n");
+        assert!(all.contains("kept only 21 % of the samples"), "{all}");
+        assert!(!all.contains("magnets"), "{all}");
+        // A few disturbed samples are still blamed on what disturbed them.
+        let mut reasons = Vec::new();
+        assert!(!outlier_reasons(&disturbed(5), 0.01, &mut reasons));
+        assert!(reasons.join("\n").contains("keep the sensor away from magnets"));
+    }
 }

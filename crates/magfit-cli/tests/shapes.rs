@@ -1,0 +1,229 @@
+//! The shapes readings come in, written by the test from a real recording
+//! (hamagure_set1, as counts): each read to the calibration of the same readings as a
+//! plain table, and the first line or a note saying how it was read.
+
+use magfit::nalgebra::{Matrix3, Vector3};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn real(path: &str) -> PathBuf {
+    [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real", path].iter().collect()
+}
+
+/// hamagure_set1's readings as integer counts (× 1000).
+fn readings() -> Vec<[i64; 3]> {
+    let text = std::fs::read_to_string(real("hamagure_set1/data-set_1.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|f| f.trim().parse().unwrap()).collect();
+            [0, 1, 2].map(|i| (v[i] * 1000.0).round() as i64)
+        })
+        .collect()
+}
+
+/// `magfit fit FILE --format json`: the document and standard error.
+fn fit(file: &Path) -> (Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(["fit", file.to_str().unwrap(), "--format", "json"])
+        .output()
+        .expect("magfit runs");
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "{}: {stderr}", file.display());
+    (serde_json::from_slice(&out.stdout).unwrap(), stderr)
+}
+
+fn calibration(v: &Value) -> magfit::Calibration {
+    let f = |x: &Value| x.as_f64().unwrap();
+    let offset = Vector3::from_iterator(v["offset"].as_array().unwrap().iter().map(f));
+    let rows: Vec<f64> =
+        v["matrix"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().iter().map(f)).collect();
+    magfit::Calibration::new(offset, Matrix3::from_row_slice(&rows), f(&v["field"])).unwrap()
+}
+
+/// ε of what `file` reads to against the calibration of `reference`'s readings.
+fn error_against(file: &Path, reference: &Value) -> f64 {
+    let (v, _) = fit(file);
+    magfit::vector_error(&calibration(&v), &magfit::Distortion::undone_by(&calibration(reference)))
+}
+
+fn write(dir: &Path, name: &str, text: String) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn every_shape_reads_to_the_calibration_of_the_same_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let r = readings();
+    let rows = |f: &dyn Fn(usize, &[i64; 3]) -> String| {
+        r.iter().enumerate().map(|(i, v)| f(i, v)).collect::<String>()
+    };
+    let plain =
+        write(d, "plain.csv", format!("mx,my,mz\n{}", rows(&|_, v| format!("{},{},{}\n", v[0], v[1], v[2]))));
+    let (reference, _) = fit(&plain);
+    let shapes = [
+        ("labelled.txt", rows(&|_, v| format!("Mx {} My {} Mz {}\n", v[0], v[1], v[2])), "label–value lines"),
+        (
+            "colon.txt",
+            rows(&|_, v| format!("Mx: {} My: {} Mz: {}\r\n", v[0], v[1], v[2])),
+            "label–value lines",
+        ),
+        ("equals.txt", rows(&|_, v| format!("X={} Y={} Z={}\n", v[0], v[1], v[2])), "label–value lines"),
+        (
+            "mag.txt",
+            rows(&|_, v| format!("mag x: {}, y: {}, z: {}\n", v[0], v[1], v[2])),
+            "label–value lines",
+        ),
+        (
+            "sketch.txt",
+            rows(&|_, v| format!("Accel X: 0.1 Y: 0.2 Z: 9.8\nMag X: {} Y: {} Z: {}\n", v[0], v[1], v[2])),
+            "label–value lines (mag_x, mag_y, mag_z)",
+        ),
+        (
+            "json.txt",
+            rows(&|_, v| format!("{{\"mx\": {}, \"my\": {}, \"mz\": {}}}\n", v[0], v[1], v[2])),
+            "JSON lines",
+        ),
+        (
+            "array.txt",
+            rows(&|i, v| format!("{{\"t\": {i}, \"mag\": [{}, {}, {}]}}\n", v[0], v[1], v[2])),
+            "JSON lines",
+        ),
+        (
+            "monitor.txt",
+            rows(&|i, v| {
+                format!(
+                    "10:{:02}:{:02}.{:03} -> {},{},{}\n",
+                    i / 6000,
+                    (i / 100) % 60,
+                    (i % 100) * 10,
+                    v[0],
+                    v[1],
+                    v[2]
+                )
+            }),
+            "serial monitor",
+        ),
+    ];
+    for (name, text, says) in shapes {
+        let file = write(d, name, text);
+        let (v, _) = fit(&file);
+        assert!(v["column_note"].as_str().unwrap().contains(says), "{name}: {}", v["column_note"]);
+        assert_eq!(v["samples"], reference["samples"], "{name}");
+        let e = error_against(&file, &reference);
+        assert!(e < 1e-9, "{name}: ε {e} against the plain table");
+    }
+}
+
+#[test]
+fn magfits_own_motioncal_recording_is_read_in_microtesla() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = readings();
+    let raw: String =
+        r.iter().map(|v| format!("Raw:12,-40,8190,0,1,-1,{},{},{}\n", v[0], v[1], v[2])).collect();
+    // Uni: lines carry µT; Raw: counts of 0.1 µT.
+    let micro: String = r
+        .iter()
+        .map(|v| format!("{},{},{}\n", v[0] as f64 / 10.0, v[1] as f64 / 10.0, v[2] as f64 / 10.0))
+        .collect();
+    let file = write(dir.path(), "rec.txt", raw);
+    let plain = write(dir.path(), "plain.csv", format!("mx,my,mz\n{micro}"));
+    let (v, _) = fit(&file);
+    assert_eq!(v["columns"], serde_json::json!(["mag_x_uT", "mag_y_uT", "mag_z_uT"]));
+    let (reference, _) = fit(&plain);
+    let (a, b) = (calibration(&v), calibration(&reference));
+    assert!((a.offset - b.offset).norm() < 1e-9 * b.field && (a.field - b.field).abs() < 1e-9 * b.field);
+}
+
+#[test]
+fn a_tables_prelude_is_read_and_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let r = readings();
+    let body: String =
+        r.iter().enumerate().map(|(i, v)| format!("{},{},{},{}\n", i, v[0], v[1], v[2])).collect();
+    let plain = write(d, "plain.csv", format!("t,mx,my,mz\n{body}"));
+    let (reference, _) = fit(&plain);
+    for (name, text, note) in [
+        ("banner.csv", format!("HMC5883L found!\nStarting, please wait\nt,mx,my,mz\n{body}"), "2 lines before the table left out"),
+        ("units.csv", format!("t,mx,my,mz\ns,uT,uT,uT\n{body}"), "line 2 read as the columns' units: s, uT, uT, uT"),
+        (
+            "comment.txt",
+            format!("# Data format: \"%int(TimeMS),%float(RawCompassX),%float(RawCompassY),%float(RawCompassZ)\"\n{body}"),
+            "names read from the comment on line 1",
+        ),
+        ("partial.csv", format!("t,mx,my,mz\n{body}3000,12,-4"), "line 3002: a partial last line"),
+    ] {
+        let file = write(d, name, text);
+        let (v, stderr) = fit(&file);
+        assert!(stderr.contains(note), "{name}: {stderr}");
+        assert_eq!(v["samples"], reference["samples"], "{name}");
+        assert!(error_against(&file, &reference) < 1e-9, "{name}");
+    }
+    // The banner without a header, with a comma in it, is no header either.
+    let file = write(d, "banner2.csv", format!("QMC5883L ready, 50 Hz\n{body}"));
+    let (v, stderr) = fit(&file);
+    assert!(stderr.contains("1 line before the table left out"), "{stderr}");
+    assert_eq!(v["columns"], serde_json::json!(["column 2", "column 3", "column 4"]));
+}
+
+#[test]
+fn a_first_column_of_whole_seconds_is_time_not_a_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = readings();
+    let body: String = r
+        .iter()
+        .enumerate()
+        .map(|(i, v)| format!("{},{},{},{}\n", 1_700_000_000 + i / 10, v[0], v[1], v[2]))
+        .collect();
+    let file = write(dir.path(), "unix.csv", body);
+    let plain = write(
+        dir.path(),
+        "plain.csv",
+        format!(
+            "mx,my,mz\n{}",
+            r.iter().map(|v| format!("{},{},{}\n", v[0], v[1], v[2])).collect::<String>()
+        ),
+    );
+    let (v, _) = fit(&file);
+    assert_eq!(v["columns"], serde_json::json!(["column 2", "column 3", "column 4"]), "{}", v["column_note"]);
+    let (reference, _) = fit(&plain);
+    assert!(error_against(&file, &reference) < 1e-9);
+}
+
+#[test]
+fn a_headerless_imu_log_gives_the_magnetometer_not_the_accelerometer() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = readings();
+    // Gravity in m/s² with the hand's wobble, then a gyroscope, then the magnetometer.
+    let body: String = r
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let w = (i as f64 * 1.7).sin();
+            format!(
+                "{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{}\n",
+                0.3 * w,
+                -0.2,
+                9.78 + 0.1 * w,
+                0.01 * w,
+                -0.02,
+                0.0,
+                v[0],
+                v[1],
+                v[2]
+            )
+        })
+        .collect();
+    let file = write(dir.path(), "imu.csv", body);
+    let (v, _) = fit(&file);
+    assert_eq!(v["columns"], serde_json::json!(["column 7", "column 8", "column 9"]));
+    assert!(v["column_note"]
+        .as_str()
+        .unwrap()
+        .contains("look like an accelerometer's (|a| steady at 9.81 m/s²)"));
+}
