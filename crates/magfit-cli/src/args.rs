@@ -102,6 +102,10 @@ pub struct InputArgs {
     /// Skip data lines that cannot be read (counted and reported) instead of stopping.
     #[arg(long)]
     pub skip_bad_lines: bool,
+    /// Of a file with several magnetometers (mag0_x…, mag1_x… columns, or an instance
+    /// column I), the one numbered N. Default: `fit` calibrates each; others ask for one.
+    #[arg(long, value_name = "N")]
+    pub instance: Option<usize>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -200,7 +204,7 @@ pub struct FieldFlags {
     pub inclination: Option<f64>,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct FitArgs {
     #[command(flatten)]
     pub input: InputArgs,

@@ -227,3 +227,104 @@ fn a_headerless_imu_log_gives_the_magnetometer_not_the_accelerometer() {
         .unwrap()
         .contains("look like an accelerometer's (|a| steady at 9.81 m/s²)"));
 }
+
+/// Two magnetometers written from the real recording: as it is, and moved and scaled.
+fn two_compasses() -> (Vec<[i64; 3]>, Vec<[i64; 3]>) {
+    let a = readings();
+    let b = a.iter().map(|v| [v[0] * 9 / 10 + 300, v[1] * 11 / 10 - 120, v[2] + 50]).collect();
+    (a, b)
+}
+
+fn run(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs")
+}
+
+#[test]
+fn each_of_two_magnetometers_is_calibrated_on_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (a, b) = two_compasses();
+    let untimed = |v: &[[i64; 3]]| {
+        format!("mx,my,mz\n{}", v.iter().map(|p| format!("{},{},{}\n", p[0], p[1], p[2])).collect::<String>())
+    };
+    let untimed = [fit(&write(d, "a0.csv", untimed(&a))).0, fit(&write(d, "b0.csv", untimed(&b))).0];
+    // The same with the rows' times below (a time finds the rests).
+    let timed = |v: &[[i64; 3]], t0: usize| {
+        let rows: String = v
+            .iter()
+            .enumerate()
+            .map(|(i, p)| format!("{},{},{},{}\n", i * 20000 + t0, p[0], p[1], p[2]))
+            .collect();
+        format!("TimeUS,mx,my,mz\n{rows}")
+    };
+    let timed = [fit(&write(d, "a.csv", timed(&a, 0))).0, fit(&write(d, "b.csv", timed(&b, 5000))).0];
+    let columns = write(
+        d,
+        "columns.csv",
+        format!(
+            "mag0_x,mag0_y,mag0_z,mag1_x,mag1_y,mag1_z\n{}",
+            a.iter()
+                .zip(&b)
+                .map(|(p, q)| format!("{},{},{},{},{},{}\n", p[0], p[1], p[2], q[0], q[1], q[2]))
+                .collect::<String>()
+        ),
+    );
+    // ArduPilot's MAG rows: the instance I takes turns.
+    let rows = write(
+        d,
+        "mag_rows.csv",
+        format!(
+            "TimeUS,I,MagX,MagY,MagZ\n{}",
+            a.iter()
+                .zip(&b)
+                .enumerate()
+                .map(|(i, (p, q))| format!(
+                    "{},0,{},{},{}\n{},1,{},{},{}\n",
+                    i * 20000,
+                    p[0],
+                    p[1],
+                    p[2],
+                    i * 20000 + 5000,
+                    q[0],
+                    q[1],
+                    q[2]
+                ))
+                .collect::<String>()
+        ),
+    );
+    for (file, references) in [(&columns, &untimed), (&rows, &timed)] {
+        let f = file.to_str().unwrap();
+        let out = run(&["fit", f, "--format", "json-lines"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let lines: Vec<Value> = String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), 2, "{f}");
+        for (k, (doc, reference)) in lines.iter().zip(references).enumerate() {
+            assert_eq!(doc["instance"], k, "{f}");
+            let e = magfit::vector_error(
+                &calibration(doc),
+                &magfit::Distortion::undone_by(&calibration(reference)),
+            );
+            assert!(e < 1e-9, "{f}, magnetometer {k}: ε {e}");
+        }
+        // Each compass's parameters under its own names.
+        let ardupilot =
+            String::from_utf8(run(&["fit", f, "--format", "ardupilot", "--units", "mG"]).stdout).unwrap();
+        assert!(ardupilot.contains("COMPASS_OFS_X,") && ardupilot.contains("COMPASS_OFS2_X,"), "{ardupilot}");
+        let px4 = String::from_utf8(run(&["fit", f, "--format", "px4", "--units", "mG"]).stdout).unwrap();
+        assert!(px4.contains("CAL_MAG0_XOFF") && px4.contains("CAL_MAG1_XOFF"), "{px4}");
+        // Other commands ask which; --instance picks one.
+        let judge = run(&["judge", f]);
+        assert_eq!(judge.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&judge.stderr).contains("2 magnetometers in this file"));
+        let one = run(&["fit", f, "--instance", "1", "--format", "json"]);
+        let doc: Value = serde_json::from_slice(&one.stdout).unwrap();
+        assert_eq!(doc["instance"], 1);
+        let none = run(&["fit", f, "--instance", "5"]);
+        assert_eq!(none.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&none.stderr).contains("no magnetometer 5: the file has 0, 1"));
+    }
+}

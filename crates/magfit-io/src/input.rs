@@ -81,6 +81,8 @@ pub struct Samples {
     pub notes: Vec<String>,
     /// Every reading a whole number (raw counts, most likely).
     pub whole_numbers: bool,
+    /// Which magnetometer of several these are (`--instance`).
+    pub instance: Option<usize>,
 }
 
 impl Samples {
@@ -232,6 +234,91 @@ pub fn read_columns(
     Ok(out)
 }
 
+/// One magnetometer of a file that holds several.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instance {
+    /// Its number: 0, 1, … in the order of its columns, or the instance column's value.
+    pub number: usize,
+    /// For a person: its columns, or its rows.
+    pub label: String,
+    /// Its x, y, z columns (0-based), when each magnetometer has columns of its own.
+    pub columns: Option<[usize; 3]>,
+    /// The instance column (0-based) and its value, when the magnetometers share columns
+    /// and take turns in the rows.
+    pub only: Option<(usize, i64)>,
+}
+
+/// The magnetometers of a file read as `samples` from `path`: several triplets of
+/// magnetometer columns (`mag0_x…`, `mag1_x…`), or an instance column (`I`, `instance`)
+/// whose small whole values take turns in the rows (ArduPilot's `MAG` rows). Empty for
+/// one magnetometer, or when `--columns` chose.
+pub fn instances(samples: &Samples, path: &str) -> Vec<Instance> {
+    let Some(header) = &samples.layout.header else { return Vec::new() };
+    let triplets = named_triplets(header);
+    if let Some(&(best, _)) = triplets.first() {
+        let top: Vec<[usize; 3]> = triplets.iter().filter(|(r, _)| *r == best).map(|(_, c)| *c).collect();
+        if top.len() >= 2 && top.contains(&samples.layout.columns) {
+            return top
+                .iter()
+                .enumerate()
+                .map(|(number, c)| Instance {
+                    number,
+                    label: format!("{}, {}, {}", header[c[0]], header[c[1]], header[c[2]]),
+                    columns: Some(*c),
+                    only: None,
+                })
+                .collect();
+        }
+    }
+    let named = header.iter().position(|h| {
+        let h = h.trim().trim_matches('"').to_ascii_lowercase();
+        ["i", "instance", "inst", "mag_instance"].contains(&h.as_str())
+    });
+    let Some(column) = named.filter(|c| !samples.layout.columns.contains(c)) else { return Vec::new() };
+    let Ok(values) = read_columns(samples, path, &[Column::Index(column + 1)]) else { return Vec::new() };
+    let mut seen: Vec<i64> = Vec::new();
+    for v in values[0].iter() {
+        match v {
+            Some(v) if v.fract() == 0.0 && (0.0..16.0).contains(v) => {
+                if !seen.contains(&(*v as i64)) {
+                    seen.push(*v as i64);
+                }
+            }
+            _ => return Vec::new(),
+        }
+    }
+    if seen.len() < 2 {
+        return Vec::new();
+    }
+    seen.sort_unstable();
+    seen.iter()
+        .map(|&v| Instance {
+            number: v as usize,
+            label: format!("the rows whose {} is {v}", header[column]),
+            columns: None,
+            only: Some((column, v)),
+        })
+        .collect()
+}
+
+/// Every triplet of columns named like one magnetometer's x, y, z, with its rank (see
+/// [`named_columns`]), the most magnetic-sounding first, then in header order.
+fn named_triplets(h: &[String]) -> Vec<(u8, [usize; 3])> {
+    let named: Vec<Option<(usize, u8, String)>> = h.iter().map(|c| named_axis(c)).collect();
+    let mut out = Vec::new();
+    for (i, n) in named.iter().enumerate() {
+        let Some((0, rank, prefix)) = n else { continue };
+        let pick = |axis: usize| {
+            named.iter().position(|m| matches!(m, Some((a, _, p)) if *a == axis && p == prefix))
+        };
+        if let (Some(y), Some(z)) = (pick(1), pick(2)) {
+            out.push((*rank, [i, y, z]));
+        }
+    }
+    out.sort_by_key(|t| std::cmp::Reverse(t.0));
+    out
+}
+
 /// Read the samples of `path` (`-` is standard input).
 pub fn read(path: &str, columns: Option<&[Column; 3]>) -> Result<Samples, CliError> {
     read_with(path, columns, false)
@@ -270,6 +357,18 @@ pub fn read_showing(
         }
     };
     parse_with(BufReader::with_capacity(1 << 16, reader), source, columns, skip_bad_lines)
+}
+
+/// [`read_with`] of one magnetometer's rows (see [`Instance::only`]).
+pub fn read_selected(
+    path: &str,
+    columns: Option<&[Column; 3]>,
+    skip_bad_lines: bool,
+    only: (usize, i64),
+) -> Result<Samples, CliError> {
+    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
+    let file = File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
+    parse_selected(BufReader::with_capacity(1 << 16, file), source, columns, skip_bad_lines, Some(only))
 }
 
 fn io_reason(e: &std::io::Error) -> String {
@@ -664,10 +763,22 @@ struct Prepared {
 /// read as units); any other shape is read whole and rewritten into a table, line for
 /// line.
 pub fn parse_with<R: BufRead>(
+    reader: R,
+    source: String,
+    columns: Option<&[Column; 3]>,
+    skip_bad_lines: bool,
+) -> Result<Samples, CliError> {
+    parse_selected(reader, source, columns, skip_bad_lines, None)
+}
+
+/// [`parse_with`] of the rows whose 0-based column `only.0` holds `only.1` (one
+/// magnetometer's rows: [`instances`]).
+pub fn parse_selected<R: BufRead>(
     mut reader: R,
     source: String,
     columns: Option<&[Column; 3]>,
     skip_bad_lines: bool,
+    only: Option<(usize, i64)>,
 ) -> Result<Samples, CliError> {
     use crate::shapes::{self, Shape};
     let mut head = Vec::new();
@@ -696,7 +807,7 @@ pub fn parse_with<R: BufRead>(
         .map(|(k, l)| std::str::from_utf8(clean(l.as_bytes(), k == 0)).unwrap_or(""))
         .collect();
     let shape = shapes::detect(&cleaned);
-    if shape == Shape::Table {
+    if shape == Shape::Table && only.is_none() {
         let prelude = shapes::prelude(&raw, &cleaned);
         if prelude == shapes::Prelude::default() {
             return parse_table(
@@ -737,16 +848,32 @@ pub fn parse_with<R: BufRead>(
         let head = lines.join("\n").into_bytes();
         return parse_table(Cursor::new(head).chain(reader), source, columns, skip_bad_lines, prepared);
     }
+    // One magnetometer's rows of a table: its prelude blanked first, as the table's own
+    // reader would.
+    let blank: Vec<usize> = match (&shape, only) {
+        (Shape::Table, Some(_)) => {
+            let p = shapes::prelude(&raw, &cleaned);
+            p.banner.iter().copied().chain(p.units.map(|(u, _)| u)).collect()
+        }
+        _ => Vec::new(),
+    };
     reader.read_to_end(&mut head).map_err(|e| CliError::input(&source, None, format!("read failed: {e}")))?;
     let text = std::str::from_utf8(&head).map_err(|e| {
         let line = head[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
         CliError::input(&source, Some(line), "not valid UTF-8 text".to_string())
     })?;
+    let shape = match only {
+        Some((column, value)) => Shape::Only { column, value, inner: Box::new(shape) },
+        None => shape,
+    };
     let mut others = 0usize;
     let rewritten: Vec<String> = text
         .split('\n')
         .enumerate()
         .map(|(k, l)| {
+            if blank.contains(&k) {
+                return String::new();
+            }
             let line = std::str::from_utf8(clean(l.as_bytes(), k == 0)).unwrap_or("");
             match (line.is_empty(), shape.rewrite(line)) {
                 (true, _) => String::new(),
@@ -758,8 +885,12 @@ pub fn parse_with<R: BufRead>(
             }
         })
         .collect();
-    let mut prepared = Prepared { header: shape.header(), ..Prepared::default() };
-    if others > 0 {
+    let mut prepared = Prepared {
+        header: shape.header(),
+        blanked: blank.iter().map(|k| k + 1).collect(),
+        ..Prepared::default()
+    };
+    if others > 0 && only.is_none() {
         prepared.notes.push(format!(
             "{others} line{} that {} not a reading of this shape left out",
             if others == 1 { "" } else { "s" },
@@ -920,7 +1051,17 @@ fn parse_table<R: BufRead>(
         note = format!("{note}; read as {d}");
     }
     let whole_numbers = points.iter().all(|p| p.iter().all(|x| x.fract() == 0.0));
-    Ok(Samples { source, points, columns: names, column_note: note, layout, skipped, notes, whole_numbers })
+    Ok(Samples {
+        source,
+        points,
+        columns: names,
+        column_note: note,
+        layout,
+        skipped,
+        notes,
+        whole_numbers,
+        instance: None,
+    })
 }
 
 /// The column holding the time, if any: the first named so (`t`, `t_s`, or with `time`
@@ -1019,20 +1160,7 @@ const UNITS: [&str; 12] = ["ut", "µt", "μt", "nt", "mt", "t", "g", "gauss", "m
 /// The magnetometer's x, y, z columns of a header, by their names: triplets of one prefix
 /// with all three axes, the most magnetic-sounding first, then the first in the header.
 pub fn named_columns(h: &[String]) -> Option<[usize; 3]> {
-    let named: Vec<Option<(usize, u8, String)>> = h.iter().map(|c| named_axis(c)).collect();
-    let mut best: Option<(u8, [usize; 3])> = None;
-    for (i, n) in named.iter().enumerate() {
-        let Some((0, rank, prefix)) = n else { continue };
-        let pick = |axis: usize| {
-            named.iter().position(|m| matches!(m, Some((a, _, p)) if *a == axis && p == prefix))
-        };
-        if let (Some(y), Some(z)) = (pick(1), pick(2)) {
-            if best.is_none_or(|(r, _)| *rank > r) {
-                best = Some((*rank, [i, y, z]));
-            }
-        }
-    }
-    best.map(|(_, cols)| cols)
+    named_triplets(h).first().map(|(_, c)| *c)
 }
 
 fn named_axis(name: &str) -> Option<(usize, u8, String)> {

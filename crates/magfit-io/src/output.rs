@@ -62,6 +62,9 @@ pub struct FitReport {
     /// still for a second or more; see docs/json.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rests: Option<magfit::rests::RestCheck>,
+    /// Which magnetometer of several in the file (only then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance: Option<usize>,
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -173,6 +176,7 @@ impl FitReport {
             inclination: None,
             gyro: j.gyro,
             rests: j.rests,
+            instance: None,
         }
     }
 
@@ -243,14 +247,19 @@ impl FitReport {
         let m = &self.matrix;
         let mut s = String::new();
         s.push_str(&self.provenance(". Units: milligauss."));
+        // The first compass's parameters are COMPASS_OFS_X…, the second's COMPASS_OFS2_X…
+        let n = match self.instance.unwrap_or(0) {
+            0 => String::new(),
+            k => (k + 1).to_string(),
+        };
         for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
-            let _ = writeln!(s, "COMPASS_OFS_{axis},{}", pfloat(-self.offset[k] * mg));
+            let _ = writeln!(s, "COMPASS_OFS{n}_{axis},{}", pfloat(-self.offset[k] * mg));
         }
         for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
-            let _ = writeln!(s, "COMPASS_DIA_{axis},{}", pfloat(m[k][k]));
+            let _ = writeln!(s, "COMPASS_DIA{n}_{axis},{}", pfloat(m[k][k]));
         }
         for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
-            let _ = writeln!(s, "COMPASS_ODI_{axis},{}", pfloat(m[i][j]));
+            let _ = writeln!(s, "COMPASS_ODI{n}_{axis},{}", pfloat(m[i][j]));
         }
         let largest = self.offset.iter().fold(0.0_f64, |a, o| a.max((o * mg).abs()));
         if largest > COMPASS_OFFS_MAX {
@@ -271,6 +280,7 @@ impl FitReport {
     /// = (xy, xz, yz) (`calibration::Magnetometer`): `OFF = offset` in gauss, `S` the matrix.
     pub fn px4_params(&self, gauss_per_unit: f64) -> String {
         let m = &self.matrix;
+        let n = self.instance.unwrap_or(0);
         let mut s = String::new();
         s.push_str(&self.provenance(". Units: gauss."));
         let _ = writeln!(s, "# Vehicle-Id\tComponent-Id\tName\tValue\tType");
@@ -278,18 +288,19 @@ impl FitReport {
             let _ = writeln!(s, "1\t1\t{name}\t{}\t9", pfloat(value));
         };
         for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
-            param(format!("CAL_MAG0_{axis}OFF"), self.offset[k] * gauss_per_unit);
+            param(format!("CAL_MAG{n}_{axis}OFF"), self.offset[k] * gauss_per_unit);
         }
         for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
-            param(format!("CAL_MAG0_{axis}SCALE"), m[k][k]);
+            param(format!("CAL_MAG{n}_{axis}SCALE"), m[k][k]);
         }
         for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
-            param(format!("CAL_MAG0_{axis}ODIAG"), m[i][j]);
+            param(format!("CAL_MAG{n}_{axis}ODIAG"), m[i][j]);
         }
-        s.push_str(
-            "# CAL_MAG0_ID is not written: PX4 applies these only to the compass whose device id it holds, and \
-             treats a compass without a matching id as uncalibrated; keep the vehicle's CAL_MAG0_ID (param show \
-             CAL_MAG0_ID; sensor_mag's device_id in a log) and CAL_MAG0_ROT\n",
+        let _ = writeln!(
+            s,
+            "# CAL_MAG{n}_ID is not written: PX4 applies these only to the compass whose device id it holds, \
+             and treats a compass without a matching id as uncalibrated; keep the vehicle's CAL_MAG{n}_ID (param \
+             show CAL_MAG{n}_ID; sensor_mag's device_id in a log) and CAL_MAG{n}_ROT"
         );
         s
     }

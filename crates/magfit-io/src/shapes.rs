@@ -29,6 +29,17 @@ pub enum Shape {
     /// A serial monitor's time of day (`hh:mm:ss.mmm -> `) before each line of another
     /// shape: read as a leading column `t_s`, seconds since midnight.
     Stamped(Box<Shape>),
+    /// Only the rows of another shape whose 0-based `column` holds `value`: one
+    /// magnetometer of several that share the rows (ArduPilot's `MAG` rows with their
+    /// instance `I`).
+    Only {
+        /// The instance column.
+        column: usize,
+        /// The instance kept.
+        value: i64,
+        /// How the lines are read before.
+        inner: Box<Shape>,
+    },
 }
 
 /// The column names MotionCal's lines are read under.
@@ -45,6 +56,7 @@ impl Shape {
             }
             Shape::MotionCal => Some(MOTIONCAL.iter().map(|s| s.to_string()).collect()),
             Shape::Labelled(labels) | Shape::Json(labels) => Some(labels.clone()),
+            Shape::Only { inner, .. } => inner.header(),
         }
     }
 
@@ -63,6 +75,14 @@ impl Shape {
                 let values: Option<Vec<f64>> =
                     keys.iter().map(|k| leaves.iter().find(|(n, _)| n == k).map(|(_, v)| *v)).collect();
                 values.map(|v| join(&v))
+            }
+            Shape::Only { column, value, inner } => {
+                let row = inner.rewrite(line)?;
+                // A header or a units row has no number there: kept.
+                match fields(&row).get(*column).and_then(|f| f.trim_matches('"').parse::<f64>().ok()) {
+                    Some(v) if v != *value as f64 => None,
+                    _ => Some(row),
+                }
             }
             Shape::Stamped(inner) => {
                 let (t, rest) = stamped(line)?;
@@ -90,6 +110,11 @@ impl Shape {
             Shape::Stamped(inner) => Some(format!(
                 "{} after a serial monitor's time of day (read as t_s)",
                 inner.describe().unwrap_or_else(|| "rows".into())
+            )),
+            Shape::Only { column, value, inner } => Some(format!(
+                "{} whose column {} is {value}",
+                inner.describe().unwrap_or_else(|| "the rows".into()),
+                column + 1
             )),
         }
     }

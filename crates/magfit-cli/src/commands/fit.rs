@@ -24,7 +24,10 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     if args.reference.orientation.is_some() {
         return super::oriented::run(args, input);
     }
-    let mut samples = super::read_input(input)?;
+    let (mut samples, found) = super::read_magnetometers(input)?;
+    if found.len() >= 2 {
+        return several(args, input, &found);
+    }
     let options = magfit::Options {
         model: args.model,
         refine: !args.no_refine,
@@ -37,6 +40,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     let mut report =
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, fit, &calibrated.judgement);
     report.outliers = super::with_times(&samples, &input.file, report.outliers.take());
+    report.instance = samples.instance;
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let units = args.field_flags.units;
     report.inclination = super::inclination(&args.field_flags)?;
@@ -94,6 +98,48 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
             FitFormat::Text => Ok(with_truth(report.text())),
             other => Ok(render(other)),
         },
+    }
+}
+
+/// `magfit fit` of a file with several magnetometers: each calibrated on its own, the
+/// outputs one after another (text, JSON lines, and the parameter files, which name each
+/// compass's parameters by its number).
+fn several(
+    args: &FitArgs,
+    input: &crate::args::InputArgs,
+    found: &[magfit_io::input::Instance],
+) -> Result<String, CliError> {
+    let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
+    if !matches!(format, FitFormat::Text | FitFormat::JsonLines | FitFormat::Ardupilot | FitFormat::Px4) {
+        return Err(CliError::input(
+            &input.file,
+            None,
+            format!(
+                "{} magnetometers in this file: --instance N picks one; --format text, json-lines, ardupilot or px4 \
+                 takes them all",
+                found.len()
+            ),
+        ));
+    }
+    let each = |format: FitFormat| -> Result<String, CliError> {
+        let mut parts = Vec::new();
+        for i in found {
+            let one = crate::args::InputArgs { instance: Some(i.number), ..input.clone() };
+            let one_args = FitArgs { format: Some(format), output: None, ..args.clone() };
+            let text = run_one(&one_args, &one)?;
+            parts.push(match format {
+                FitFormat::Text => format!("magnetometer {} ({})\n{text}", i.number, i.label),
+                _ => text,
+            });
+        }
+        Ok(parts.join(if format == FitFormat::Text { "\n" } else { "" }))
+    };
+    match &args.output {
+        Some(path) => {
+            super::write_file(path, &each(format)?)?;
+            each(FitFormat::Text)
+        }
+        None => each(format),
     }
 }
 

@@ -20,8 +20,75 @@ use crate::input::{self, Column};
 use magfit::nalgebra::Vector3;
 use std::path::Path;
 
-/// Read the input the flags name, saying on standard error what was skipped.
+/// Read the input the flags name, saying on standard error what was skipped; of a file
+/// with several magnetometers, the one `--instance` names (an error without it: only
+/// `fit` calibrates each, through [`magnetometers`]).
 pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
+    let (samples, found) = read_magnetometers(args)?;
+    match (found.len(), args.instance) {
+        (n, None) if n >= 2 => Err(CliError::input(
+            &samples.source,
+            None,
+            format!(
+                "{n} magnetometers in this file ({}): --instance N picks one (magfit fit calibrates each)",
+                found.iter().map(|i| format!("{}: {}", i.number, i.label)).collect::<Vec<_>>().join("; ")
+            ),
+        )),
+        _ => Ok(samples),
+    }
+}
+
+/// The input, and the magnetometers it holds when there are several and `--instance`
+/// did not pick one (then the samples are the first one's, as chosen by name).
+pub fn read_magnetometers(args: &InputArgs) -> Result<(input::Samples, Vec<input::Instance>), CliError> {
+    let samples = read_plain(args)?;
+    if args.columns.is_some() || args.file == "-" {
+        return match args.instance {
+            Some(n) if n > 0 => {
+                Err(CliError::input("--instance", None, format!("no magnetometer {n}: one is read")))
+            }
+            _ => Ok((samples, Vec::new())),
+        };
+    }
+    let found = input::instances(&samples, &args.file);
+    let Some(n) = args.instance else { return Ok((samples, found)) };
+    if found.is_empty() {
+        return match n {
+            0 => Ok((samples, found)),
+            _ => Err(CliError::input("--instance", None, format!("no magnetometer {n}: the file has one"))),
+        };
+    }
+    let Some(one) = found.iter().find(|i| i.number == n) else {
+        let have: Vec<String> = found.iter().map(|i| i.number.to_string()).collect();
+        return Err(CliError::input(
+            "--instance",
+            None,
+            format!("no magnetometer {n}: the file has {}", have.join(", ")),
+        ));
+    };
+    let mut chosen = match (one.columns, one.only) {
+        (Some(c), _) => {
+            let spec = c.map(|i| (i + 1).to_string()).join(",");
+            let mut picked = read_plain(&InputArgs { columns: Some(spec), ..args.clone() })?;
+            picked.column_note = format!("magnetometer {n} of {}, chosen by their names", found.len());
+            let header = picked.layout.header.clone().unwrap_or_default();
+            picked.columns = c.map(|i| header.get(i).cloned().unwrap_or_else(|| format!("column {}", i + 1)));
+            picked
+        }
+        (None, Some(only)) => {
+            let picked = input::read_selected(&args.file, None, args.skip_bad_lines, only)?;
+            for note in &picked.notes {
+                eprintln!("magfit: note: {}: {note}", picked.source);
+            }
+            picked
+        }
+        (None, None) => samples,
+    };
+    chosen.instance = Some(n);
+    Ok((chosen, Vec::new()))
+}
+
+fn read_plain(args: &InputArgs) -> Result<input::Samples, CliError> {
     let samples =
         input::read_showing(&args.file, columns(args)?.as_ref(), args.skip_bad_lines, &|file, size| {
             Box::new(crate::terminal::byte_progress(size, "reading").wrap_read(file))
