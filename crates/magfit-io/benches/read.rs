@@ -18,13 +18,32 @@ fn csv(n: usize) -> String {
     text
 }
 
+/// The same readings in another shape: each line of `csv` (after its header) rewritten.
+fn reshaped(csv: &str, line: impl Fn(&str, &str, &str) -> String) -> String {
+    csv.lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            line(f[0], f[1], f[2]) + "\n"
+        })
+        .collect()
+}
+
 fn parsing(c: &mut Criterion) {
     let text = csv(200_000);
+    let shapes = [
+        ("csv_200k_lines", text.clone()),
+        ("labelled_200k_lines", reshaped(&text, |x, y, z| format!("Mx: {x} My: {y} Mz: {z}"))),
+        ("json_200k_lines", reshaped(&text, |x, y, z| format!("{{\"mx\": {x}, \"my\": {y}, \"mz\": {z}}}"))),
+        ("motioncal_200k_lines", reshaped(&text, |x, y, z| format!("Uni:0,0,9.8,0,0,0,{x},{y},{z}"))),
+    ];
     let mut group = c.benchmark_group("parse");
-    group.throughput(Throughput::Bytes(text.len() as u64));
-    group.bench_function("csv_200k_lines", |b| {
-        b.iter(|| magfit_io::input::parse(black_box(text.as_bytes()), "bench".into(), None).unwrap())
-    });
+    for (name, text) in &shapes {
+        group.throughput(Throughput::Bytes(text.len() as u64));
+        group.bench_function(*name, |b| {
+            b.iter(|| magfit_io::input::parse(black_box(text.as_bytes()), "bench".into(), None).unwrap())
+        });
+    }
     group.finish();
 }
 

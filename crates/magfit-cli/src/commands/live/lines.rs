@@ -1,5 +1,6 @@
 //! How a line of a live stream becomes a sample: MotionCal's `Raw:` and `Uni:` lines,
-//! plain numbers, or a CSV with a header naming its columns.
+//! plain numbers, a CSV with a header naming its columns, or the other shapes `fit` reads
+//! (label–value lines, JSON lines, a serial monitor's time stamps: `magfit_io::shapes`).
 
 use crate::args::{LiveFormat, Units};
 use magfit::nalgebra::Vector3;
@@ -14,6 +15,8 @@ pub struct LineReader {
     /// line being read.
     seen: Option<LiveFormat>,
     current: Option<LiveFormat>,
+    /// A shape told by the first such line, and the magnetometer's columns of its rows.
+    shape: Option<(magfit_io::shapes::Shape, Option<[usize; 3]>)>,
 }
 
 /// What a line held.
@@ -30,6 +33,43 @@ pub enum Line {
 }
 
 impl LineReader {
+    /// A line of a shape other than plain numbers or a CSV ([`magfit_io::shapes`]), once
+    /// such a line has been seen (`None`: not one).
+    fn shaped(&mut self, line: &str) -> Option<Line> {
+        use magfit_io::shapes::{self, Shape};
+        if self.shape.is_none() && self.format.is_none() {
+            let shape = shapes::detect(&[line]);
+            if matches!(shape, Shape::Table | Shape::MotionCal) {
+                return None;
+            }
+            let columns = shape.header().and_then(|h| crate::input::named_columns(&h));
+            // Labels that name no magnetometer (a sketch's accelerometer line): wait for
+            // the line that does.
+            if matches!(shape, Shape::Labelled(_)) && columns.is_none() {
+                return Some(Line::Nothing);
+            }
+            self.shape = Some((shape, columns));
+        }
+        let (shape, columns) = self.shape.as_ref()?;
+        // A line of another label set (a sketch's accelerometer line) is not a reading.
+        let Some(row) = shape.rewrite(line) else { return Some(Line::Nothing) };
+        let v: Vec<f64> = row.split([',', ';', '\t', ' ']).filter_map(|f| f.trim().parse().ok()).collect();
+        let pick = match columns {
+            Some(c) => c.iter().map(|&i| v.get(i).copied()).collect::<Option<Vec<f64>>>(),
+            // Numbers after a time stamp: the reading last, as for plain lines.
+            None if v.len() >= 3 => Some(v[v.len() - 3..].to_vec()),
+            None => None,
+        };
+        Some(match pick {
+            Some(p) if p.iter().all(|x| x.is_finite()) => Line::Sample(Vector3::new(p[0], p[1], p[2])),
+            Some(_) => Line::Bad("a reading is NaN or infinite".into()),
+            None if columns.is_none() && shape.header().is_some() => {
+                Line::Bad("these lines name no magnetometer x, y, z".into())
+            }
+            None => Line::Nothing,
+        })
+    }
+
     /// A reader of `format` (`None`: told by each line).
     pub fn new(format: Option<LiveFormat>) -> Self {
         LineReader {
@@ -37,6 +77,7 @@ impl LineReader {
             columns: None,
             seen: None,
             current: None,
+            shape: None,
         }
     }
 
@@ -115,6 +156,9 @@ impl LineReader {
                         _ => Line::Bad("the magnetometer's columns are not numbers here".into()),
                     };
                 }
+                if let Some(read) = self.shaped(line) {
+                    return read;
+                }
                 match numbers(line) {
                     Ok(v) if v.len() >= 3 => {
                         finite(Vector3::new(v[v.len() - 3], v[v.len() - 2], v[v.len() - 1]))
@@ -135,5 +179,29 @@ impl LineReader {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shapes_fit_reads_are_read_live_too() {
+        let mut r = LineReader::new(None);
+        assert_eq!(r.read("Accel X: 0.1 Y: 0.2 Z: 9.8"), Line::Nothing);
+        assert_eq!(r.read("Mag X: 20 Y: -5 Z: 40"), Line::Sample(Vector3::new(20.0, -5.0, 40.0)));
+        assert_eq!(r.read("Mag X: 21 Y: -4 Z: 41"), Line::Sample(Vector3::new(21.0, -4.0, 41.0)));
+        let mut r = LineReader::new(None);
+        assert_eq!(r.read(r#"{"t": 1, "mag": [1, 2, 3]}"#), Line::Sample(Vector3::new(1.0, 2.0, 3.0)));
+        let mut r = LineReader::new(None);
+        assert_eq!(
+            r.read("12:34:56.789 -> 552,-854,3761"),
+            Line::Sample(Vector3::new(552.0, -854.0, 3761.0))
+        );
+        // Plain lines and MotionCal's are read as before.
+        let mut r = LineReader::new(None);
+        assert_eq!(r.read("1,2,3"), Line::Sample(Vector3::new(1.0, 2.0, 3.0)));
+        assert_eq!(r.read("Uni:0,0,9.8,0,0,0,10,20,30"), Line::Sample(Vector3::new(10.0, 20.0, 30.0)));
     }
 }
