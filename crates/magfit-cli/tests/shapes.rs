@@ -328,3 +328,35 @@ fn each_of_two_magnetometers_is_calibrated_on_its_own() {
         assert!(String::from_utf8_lossy(&none.stderr).contains("no magnetometer 5: the file has 0, 1"));
     }
 }
+
+#[test]
+fn an_iso_date_and_time_column_is_read_as_seconds() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = readings();
+    let iso: String = r
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            format!(
+                "2024-05-01T12:{:02}:{:02}.{:02}0Z,{},{},{}\n",
+                i / 6000,
+                (i / 100) % 60,
+                i % 100,
+                v[0],
+                v[1],
+                v[2]
+            )
+        })
+        .collect();
+    let seconds: String = r
+        .iter()
+        .enumerate()
+        .map(|(i, v)| format!("{},{},{},{}\n", 1_714_564_800.0 + i as f64 * 0.01, v[0], v[1], v[2]))
+        .collect();
+    let file = write(dir.path(), "iso.csv", format!("time,mx,my,mz\n{iso}"));
+    let plain = write(dir.path(), "seconds.csv", format!("time,mx,my,mz\n{seconds}"));
+    let (v, _) = fit(&file);
+    assert!(v["column_note"].as_str().unwrap().contains("a date and time first"), "{}", v["column_note"]);
+    let (reference, _) = fit(&plain);
+    assert!(error_against(&file, &reference) < 1e-9);
+}

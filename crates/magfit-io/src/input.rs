@@ -923,12 +923,16 @@ fn parse_table<R: BufRead>(
     let mut first_rows: Vec<(usize, String)> = Vec::new();
     let mut note = String::new();
     let mut layout = Layout::default();
+    // Whether the last line read ended with its newline (a recording cut off mid-line
+    // does not).
+    let mut ended = true;
     let row = loop {
         bytes.clear();
         let read = reader
             .read_until(b'\n', &mut bytes)
             .map_err(|e| CliError::input(&source, Some(number + 1), format!("read failed: {e}")))?;
         if read > 0 {
+            ended = bytes.ends_with(b"\n");
             number += 1;
             let line = clean(&bytes, number == 1);
             if line.is_empty() {
@@ -980,7 +984,9 @@ fn parse_table<R: BufRead>(
         for (k, (line, text)) in first_rows.iter().enumerate() {
             match row.parse(text.as_bytes()) {
                 Ok(v) => points.push(Vector3::from(v)),
-                Err(_) if read == 0 && k == last && k > 0 => skipped.push((*line, PARTIAL.to_string())),
+                Err(_) if read == 0 && !ended && k == last && k > 0 => {
+                    skipped.push((*line, PARTIAL.to_string()))
+                }
                 Err(m) if skip_bad_lines => skipped.push((*line, m)),
                 Err(m) => return Err(err(*line, m)),
             }
@@ -1024,7 +1030,8 @@ fn parse_table<R: BufRead>(
                     // The last line of the input, cut off: left out, with a note.
                     let text = buffers[k].trim_ascii_end();
                     let last_line = memchr::memchr_iter(b'\n', text).count() + 1;
-                    if done && k + 1 == filled && line == last_line && !points.is_empty() {
+                    let cut = !buffers[k].ends_with(b"\n");
+                    if done && cut && k + 1 == filled && line == last_line && !points.is_empty() {
                         skipped.push((number + line, PARTIAL.to_string()));
                         number += block.lines;
                         points.append(&mut block.points);

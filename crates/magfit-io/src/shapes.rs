@@ -29,6 +29,10 @@ pub enum Shape {
     /// A serial monitor's time of day (`hh:mm:ss.mmm -> `) before each line of another
     /// shape: read as a leading column `t_s`, seconds since midnight.
     Stamped(Box<Shape>),
+    /// A date and time (ISO 8601: `2024-05-01T12:00:00.123Z`, `2024-05-01 12:00:00`) as the
+    /// first field of a table's rows: read as seconds since 1970 (UTC; an offset such as
+    /// `+02:00` taken off).
+    Dated,
     /// Only the rows of another shape whose 0-based `column` holds `value`: one
     /// magnetometer of several that share the rows (ArduPilot's `MAG` rows with their
     /// instance `I`).
@@ -50,7 +54,7 @@ impl Shape {
     /// The header the rewritten lines are read under (`None`: the file's own, if any).
     pub fn header(&self) -> Option<Vec<String>> {
         match self {
-            Shape::Table => None,
+            Shape::Table | Shape::Dated => None,
             Shape::Stamped(inner) => {
                 inner.header().map(|h| core::iter::once("t_s".to_string()).chain(h).collect())
             }
@@ -76,6 +80,10 @@ impl Shape {
                     keys.iter().map(|k| leaves.iter().find(|(n, _)| n == k).map(|(_, v)| *v)).collect();
                 values.map(|v| join(&v))
             }
+            Shape::Dated => Some(match dated(line) {
+                Some((t, rest)) => format!("{t}{rest}"),
+                None => line.to_string(),
+            }),
             Shape::Only { column, value, inner } => {
                 let row = inner.rewrite(line)?;
                 // A header or a units row has no number there: kept.
@@ -111,6 +119,7 @@ impl Shape {
                 "{} after a serial monitor's time of day (read as t_s)",
                 inner.describe().unwrap_or_else(|| "rows".into())
             )),
+            Shape::Dated => Some("rows with a date and time first (read as seconds since 1970)".into()),
             Shape::Only { column, value, inner } => Some(format!(
                 "{} whose column {} is {value}",
                 inner.describe().unwrap_or_else(|| "the rows".into()),
@@ -290,6 +299,71 @@ fn stamped(line: &str) -> Option<(f64, &str)> {
     Some((t, rest.trim()))
 }
 
+/// Seconds since 1970-01-01 of an ISO 8601 date and time (`YYYY-MM-DD`, `T` or a blank,
+/// `hh:mm[:ss[.fff]]`, then `Z`, `±hh:mm`, `±hhmm` or nothing for UTC).
+pub fn iso_seconds(text: &str) -> Option<f64> {
+    let text = text.trim().trim_matches('"');
+    let b = text.as_bytes();
+    if b.len() < 16 || b[4] != b'-' || b[7] != b'-' || !(b[10] == b'T' || b[10] == b' ') || b[13] != b':' {
+        return None;
+    }
+    let num = |r: core::ops::Range<usize>| -> Option<i64> {
+        let t = text.get(r)?;
+        t.bytes().all(|c| c.is_ascii_digit()).then(|| t.parse().ok())?
+    };
+    let (y, mo, d, h, mi) = (num(0..4)?, num(5..7)?, num(8..10)?, num(11..13)?, num(14..16)?);
+    if !(1..=12).contains(&mo) || !(1..=31).contains(&d) || h > 23 || mi > 59 {
+        return None;
+    }
+    let mut rest = &text[16..];
+    let mut seconds = 0.0;
+    if let Some(r) = rest.strip_prefix(':') {
+        let end = r.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(r.len());
+        seconds = r[..end].parse::<f64>().ok().filter(|s| (0.0..61.0).contains(s))?;
+        rest = &r[end..];
+    }
+    let offset = match rest {
+        "" | "Z" | "z" => 0,
+        _ => {
+            let sign = match rest.as_bytes()[0] {
+                b'+' => 1,
+                b'-' => -1,
+                _ => return None,
+            };
+            let digits: String = rest[1..].chars().filter(|c| *c != ':').collect();
+            if digits.len() != 4 || !digits.bytes().all(|c| c.is_ascii_digit()) {
+                return None;
+            }
+            sign * (digits[..2].parse::<i64>().ok()? * 3600 + digits[2..].parse::<i64>().ok()? * 60)
+        }
+    };
+    // Days from 1970-01-01 (Howard Hinnant's days_from_civil).
+    let (y, m) = if mo <= 2 { (y - 1, mo + 9) } else { (y, mo - 3) };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let doy = (153 * m + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Some((days * 86_400 + h * 3600 + mi * 60 - offset) as f64 + seconds)
+}
+
+/// A row whose first field is an ISO 8601 date and time: its seconds and the rest of the
+/// row from the delimiter on (for blank-separated rows, the date and the time are the
+/// first two fields).
+fn dated(line: &str) -> Option<(f64, &str)> {
+    let delimiter = [',', ';', '\t'].into_iter().find(|&d| line.contains(d));
+    let end = match delimiter {
+        Some(d) => line.find(d)?,
+        None => {
+            let first = line.find(' ')?;
+            let second = line[first + 1..].trim_start();
+            let start = line.len() - second.len();
+            start + second.find(' ').unwrap_or(second.len())
+        }
+    };
+    iso_seconds(&line[..end]).map(|t| (t, &line[end..]))
+}
+
 /// The shape of a file from its first lines (comments and blanks already taken out).
 pub fn detect(lines: &[&str]) -> Shape {
     let lines: Vec<&str> = lines.iter().copied().filter(|l| !l.is_empty()).collect();
@@ -305,6 +379,9 @@ pub fn detect(lines: &[&str]) -> Shape {
         if let Some(leaves) = first {
             return Shape::Json(leaves.into_iter().map(|(k, _)| k).collect());
         }
+    }
+    if share(&|l| dated(l).is_some()) {
+        return Shape::Dated;
     }
     if share(&|l| stamped(l).is_some()) {
         let rests: Vec<&str> = lines.iter().filter_map(|l| stamped(l).map(|(_, r)| r)).collect();
@@ -475,7 +552,8 @@ mod tests {
     #[test]
     fn tables_and_dates_are_not_labelled() {
         assert_eq!(detect(&["1,2,3", "4,5,6"]), Shape::Table);
-        assert_eq!(detect(&["2024-05-01 12:00:01,1,2,3"]), Shape::Table);
+        assert_eq!(detect(&["2024-05-01 12:00:01,1,2,3"]), Shape::Dated);
+        assert_eq!(pairs("2024-05-01 12:00:01,1,2,3"), None);
         assert_eq!(pairs("m1x 3 m1y 4"), None);
     }
 
@@ -493,11 +571,29 @@ mod tests {
     #[test]
     fn json_lines_flatten_to_named_columns() {
         let shape = detect(&[r#"{"t": 1.5, "mag": [1, 2, 3]}"#]);
-        assert_eq!(shape, Shape::Json(vec!["t".into(), "mag_x".into(), "mag_y".into(), "mag_z".into()]));
-        assert_eq!(shape.rewrite(r#"{"mag": [4, 5, 6], "t": 2}"#).as_deref(), Some("2,4,5,6"));
+        // The keys in order of name (serde_json's map).
+        assert_eq!(shape, Shape::Json(vec!["mag_x".into(), "mag_y".into(), "mag_z".into(), "t".into()]));
+        assert_eq!(shape.rewrite(r#"{"t": 2, "mag": [4, 5, 6]}"#).as_deref(), Some("4,5,6,2"));
         let flat = detect(&[r#"{"mx": 1, "my": 2, "mz": 3}"#]);
         assert_eq!(flat.header().unwrap(), ["mx", "my", "mz"]);
         assert_eq!(flat.rewrite(r#"{"mx": 1}"#), None);
+    }
+
+    #[test]
+    fn an_iso_date_and_time_becomes_seconds() {
+        assert_eq!(iso_seconds("1970-01-01T00:00:00Z"), Some(0.0));
+        assert_eq!(iso_seconds("2000-03-01T00:00:00"), Some(951_868_800.0));
+        assert_eq!(iso_seconds("2024-05-01T12:00:00.250+02:00"), Some(1_714_557_600.25));
+        assert_eq!(iso_seconds("2024-05-01 10:00"), Some(1_714_557_600.0));
+        assert_eq!(iso_seconds("2024-13-01T10:00"), None);
+        let shape = detect(&["2024-05-01T12:00:00.000Z,1,2,3", "2024-05-01T12:00:00.100Z,1,2,3"]);
+        assert_eq!(shape, Shape::Dated);
+        assert_eq!(shape.rewrite("2024-05-01T12:00:00.500Z,4,5,6").as_deref(), Some("1714564800.5,4,5,6"));
+        assert_eq!(shape.rewrite("time,mx,my,mz").as_deref(), Some("time,mx,my,mz"));
+        assert_eq!(
+            detect(&["2024-05-01 12:00:00.5 1 2 3"]).rewrite("2024-05-01 12:00:00.5 1 2 3").as_deref(),
+            Some("1714564800.5 1 2 3")
+        );
     }
 
     #[test]

@@ -22,7 +22,7 @@ use std::path::Path;
 
 /// Read the input the flags name, saying on standard error what was skipped; of a file
 /// with several magnetometers, the one `--instance` names (an error without it: only
-/// `fit` calibrates each, through [`magnetometers`]).
+/// `fit` calibrates each, through [`read_magnetometers`]).
 pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
     let (samples, found) = read_magnetometers(args)?;
     match (found.len(), args.instance) {
