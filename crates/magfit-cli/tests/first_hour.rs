@@ -93,13 +93,26 @@ fn columns_are_chosen_by_name_and_never_a_time() {
         let a = i as f64 * 0.1;
         format!("{},{},{},{x},{y},{z}", 9.8 * a.sin(), 9.8 * a.cos(), 0.3 * (2.0 * a).sin())
     });
+    // Its magnitude is one g: it is recognised, and the magnetometer after it is taken.
+    let v = fit_json(&file, &[]);
+    assert_eq!(v["columns"], serde_json::json!(["column 4", "column 5", "column 6"]));
+    assert!(
+        v["column_note"].as_str().unwrap().contains("look like an accelerometer's"),
+        "{}",
+        v["column_note"]
+    );
+    assert_eq!(v["verdict"], "accept");
+    assert_eq!(fit_json(&file, &["--columns", "4,5,6"])["offset"], v["offset"]);
+    // Three readings that are no accelerometer (and lie on a plane) before the
+    // magnetometer: a guess, and the error names the columns and the way out.
+    let file = write(dir.path(), "six_unknown.csv", "", |i, x, y, z| {
+        let a = i as f64 * 0.1;
+        format!("{},{},{},{x},{y},{z}", 3.0 * a.sin(), 2.0 * a.cos(), 0.5 * a.sin())
+    });
     let out = magfit(&["fit", &file]);
     let err = String::from_utf8_lossy(&out.stderr);
-    // Here the guess took the accelerometer: the error names the columns and the way out.
     assert_eq!(out.status.code(), Some(2));
     assert!(err.contains("columns column 1, column 2, column 3") && err.contains("set --columns"), "{err}");
-    let v = fit_json(&file, &["--columns", "4,5,6"]);
-    assert_eq!(v["verdict"], "accept");
 }
 
 #[test]
@@ -456,13 +469,13 @@ fn units_and_the_heading_error_at_an_inclination() {
     let text = stdout(&magfit(&["fit", &broad, "--units", "mG"]));
     assert!(text.contains("outside the Earth's 22–67 µT: check --units"), "{text}");
     // Without units: hamagure's field of 0.41 is the Earth's in gauss, the QMC5883L's
-    // 1084 in none (counts).
+    // 1084 in whole numbers is counts.
     let text = stdout(&magfit(&["fit", &real("hamagure_set1/data-set_1.csv")]));
     assert!(text.contains("is the Earth's if the input is in gauss; say --units"), "{text}");
     let qmc = real("qmc5883l_tomisuarez/noisy_raw_data.csv");
     let out = magfit(&["judge", &qmc]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("raw counts? (--units counts)"), "{text}");
+    assert!(text.contains("in whole numbers: probably raw counts"), "{text}");
     let text = stdout(&magfit(&["fit", &qmc, "--units", "counts"]));
     assert!(text.contains("counts (raw sensor units)"), "{text}");
     for format in ["ardupilot", "px4", "ros"] {

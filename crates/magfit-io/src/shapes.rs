@@ -571,9 +571,16 @@ mod tests {
     #[test]
     fn json_lines_flatten_to_named_columns() {
         let shape = detect(&[r#"{"t": 1.5, "mag": [1, 2, 3]}"#]);
-        // The keys in order of name (serde_json's map).
-        assert_eq!(shape, Shape::Json(vec!["mag_x".into(), "mag_y".into(), "mag_z".into(), "t".into()]));
-        assert_eq!(shape.rewrite(r#"{"t": 2, "mag": [4, 5, 6]}"#).as_deref(), Some("4,5,6,2"));
+        // The keys in serde_json's order (by name, or as written when another crate of the
+        // build asks it to keep the order): the values follow them.
+        let Shape::Json(keys) = &shape else { panic!("{shape:?}") };
+        let mut sorted = keys.clone();
+        sorted.sort();
+        assert_eq!(sorted, ["mag_x", "mag_y", "mag_z", "t"]);
+        let row = shape.rewrite(r#"{"t": 2, "mag": [4, 5, 6]}"#).unwrap();
+        let value =
+            |k: &str| row.split(',').nth(keys.iter().position(|x| x == k).unwrap()).unwrap().to_string();
+        assert_eq!([value("mag_x"), value("mag_z"), value("t")], ["4", "6", "2"]);
         let flat = detect(&[r#"{"mx": 1, "my": 2, "mz": 3}"#]);
         assert_eq!(flat.header().unwrap(), ["mx", "my", "mz"]);
         assert_eq!(flat.rewrite(r#"{"mx": 1}"#), None);
