@@ -1,4 +1,6 @@
-//! The sample reader on arbitrary bytes: a value or one error, never a panic.
+//! The sample reader on arbitrary bytes, every shape it tells (tables, MotionCal's lines,
+//! label–value and JSON lines, time stamps) and one instance's rows: a value or one
+//! error, never a panic.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 
@@ -12,4 +14,5 @@ fuzz_target!(|data: &[u8]| {
         "fuzz.csv".into(),
         Some(&magfit_io::input::parse_columns("2,3,4").unwrap()),
     );
+    let _ = magfit_io::input::parse_selected(data, "fuzz.csv".into(), None, false, Some((1, 0)));
 });

@@ -41,8 +41,9 @@ fn csv_reader_inputs_give_samples_or_a_located_error() {
             Err(e) => assert!(e.to_string().starts_with("fuzz.csv"), "{name}: {e}"),
         }
     }
-    // The real CSV files among them are read (MotionCal's lines are `magfit live`'s).
-    assert!(read >= 2, "{read} inputs read");
+    // The real CSV files among them are read, and MotionCal's lines (what `magfit live
+    // --record` writes), label–value lines and a JSON line.
+    assert!(read >= 5, "{read} inputs read");
 }
 
 #[test]
