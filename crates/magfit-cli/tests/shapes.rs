@@ -360,3 +360,34 @@ fn an_iso_date_and_time_column_is_read_as_seconds() {
     let (reference, _) = fit(&plain);
     assert!(error_against(&file, &reference) < 1e-9);
 }
+
+#[test]
+fn the_units_a_file_states_are_taken() {
+    let dir = tempfile::tempdir().unwrap();
+    // hamagure_set1's readings scaled to a field of about 45 µT.
+    let r = readings();
+    let rows: String = r
+        .iter()
+        .map(|v| format!("{},{},{}\n", v[0] as f64 * 0.11, v[1] as f64 * 0.11, v[2] as f64 * 0.11))
+        .collect();
+    for (name, text) in [
+        ("names.csv", format!("mx_uT,my_uT,mz_uT\n{rows}")),
+        ("brackets.csv", format!("Magnetometer X (uT),Magnetometer Y (uT),Magnetometer Z (uT)\n{rows}")),
+        ("row.csv", format!("mx,my,mz\nuT,uT,uT\n{rows}")),
+    ] {
+        let file = write(dir.path(), name, text);
+        let f = file.to_str().unwrap();
+        let text = String::from_utf8(run(&["fit", f]).stdout).unwrap();
+        assert!(text.contains("µT: within the Earth's 22–67 µT (in uT, as the file says)"), "{name}: {text}");
+        // A firmware output needs no --units then.
+        let out = run(&["fit", f, "--format", "ardupilot"]);
+        assert!(
+            out.status.success() && String::from_utf8_lossy(&out.stdout).contains("COMPASS_OFS_X"),
+            "{name}"
+        );
+    }
+    // Without a unit in the file, the guess and the advice as before.
+    let file = write(dir.path(), "none.csv", format!("mx,my,mz\n{rows}"));
+    let text = String::from_utf8(run(&["fit", file.to_str().unwrap()]).stdout).unwrap();
+    assert!(text.contains("say --units to be sure"), "{text}");
+}

@@ -83,6 +83,10 @@ pub struct Samples {
     pub whole_numbers: bool,
     /// Which magnetometer of several these are (`--instance`).
     pub instance: Option<usize>,
+    /// The readings' unit as the file states it — a row of units under the header, or
+    /// the columns' names (`mx_uT`, `Magnetometer X (uT)`) — when all three agree: `uT`,
+    /// `nT`, `T`, `gauss`, `mG` or `counts`.
+    pub units: Option<String>,
 }
 
 impl Samples {
@@ -753,6 +757,8 @@ struct Prepared {
     shape: crate::shapes::Shape,
     blanked: Vec<usize>,
     notes: Vec<String>,
+    /// A row of units under the header, one per column.
+    units: Option<Vec<String>>,
 }
 
 /// [`parse`], with `skip_bad_lines`: a data line that cannot be read is counted in
@@ -835,6 +841,7 @@ pub fn parse_selected<R: BufRead>(
         }
         if let Some((u, units)) = &prelude.units {
             prepared.notes.push(format!("line {} read as the columns' units: {}", u + 1, units.join(", ")));
+            prepared.units = Some(units.clone());
             lines[*u].clear();
             prepared.blanked.push(u + 1);
         }
@@ -909,7 +916,7 @@ fn parse_table<R: BufRead>(
     skip_bad_lines: bool,
     prepared: Prepared,
 ) -> Result<Samples, CliError> {
-    let Prepared { header: preset, shape, blanked, mut notes } = prepared;
+    let Prepared { header: preset, shape, blanked, mut notes, units: unit_row } = prepared;
     let mut skipped: Vec<(usize, String)> = Vec::new();
     let err = |line: usize, msg: String| CliError::input(&source, Some(line), msg);
     let mut bytes = Vec::new();
@@ -1058,6 +1065,14 @@ fn parse_table<R: BufRead>(
         note = format!("{note}; read as {d}");
     }
     let whole_numbers = points.iter().all(|p| p.iter().all(|x| x.fract() == 0.0));
+    let units = {
+        let of = |c: usize| match &unit_row {
+            Some(row) => row.get(c).and_then(|u| unit_name(u)),
+            None => layout.header.as_ref().and_then(|h| h.get(c)).and_then(|n| unit_in_name(n)),
+        };
+        let [a, b, c] = layout.columns.map(of);
+        (a.is_some() && a == b && b == c).then(|| a.unwrap_or_default().to_string())
+    };
     Ok(Samples {
         source,
         points,
@@ -1068,6 +1083,7 @@ fn parse_table<R: BufRead>(
         notes,
         whole_numbers,
         instance: None,
+        units,
     })
 }
 
@@ -1096,6 +1112,33 @@ fn time_column(header: Option<&[String]>, rows: &[Vec<&str>], chosen: &[usize; 3
     }
     let first = (0..rows[0].len()).find(|&i| rows[0].get(i).is_some_and(|f| as_number(f).is_some()));
     (0..rows[0].len()).filter(free).find(|&i| time_like(rows, i, first == Some(i)))
+}
+
+/// A unit as magfit names it (`uT`, `nT`, `T`, `gauss`, `mG`, `counts`), from how a file
+/// writes it.
+fn unit_name(text: &str) -> Option<&'static str> {
+    let t = text.trim().trim_matches(['"', '[', ']', '(', ')']);
+    Some(match t.to_lowercase().as_str() {
+        "ut" | "µt" | "μt" | "microtesla" => "uT",
+        "nt" | "nanotesla" => "nT",
+        "t" | "tesla" => "T",
+        "g" | "gauss" | "ga" => "gauss",
+        "mg" | "milligauss" | "mgauss" => "mG",
+        "counts" | "lsb" | "raw" => "counts",
+        _ => return None,
+    })
+}
+
+/// The unit a column's name states: in brackets (`Magnetometer X (uT)`) or as its last
+/// part (`mx_uT`).
+fn unit_in_name(name: &str) -> Option<&'static str> {
+    if let (Some(a), Some(b)) = (name.rfind(['(', '[']), name.rfind([')', ']'])) {
+        if b > a {
+            return unit_name(&name[a + 1..b]);
+        }
+    }
+    let last = name.rsplit(['_', ' ', '.']).next()?;
+    (last.len() < name.len()).then(|| unit_name(last)).flatten()
 }
 
 /// What one g reads in the units of an accelerometer whose median magnitude is `m`.

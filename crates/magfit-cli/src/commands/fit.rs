@@ -42,7 +42,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     report.outliers = super::with_times(&samples, &input.file, report.outliers.take());
     report.instance = samples.instance;
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
-    let units = args.field_flags.units;
+    let units = super::units_of(args.field_flags.units, &samples).0;
     report.inclination = super::inclination(&args.field_flags)?;
     let needs_units = matches!(format, FitFormat::Ardupilot | FitFormat::Px4 | FitFormat::Ros);
     let gauss = match units.map(|u| u.gauss()) {
@@ -75,7 +75,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     };
     // Whether the field is the Earth's in the units given, or which units it looks like.
     let plausibility = Some(
-        super::field_line(fit.calibration.field, units, samples.whole_numbers)
+        super::field_line_of(fit.calibration.field, args.field_flags.units, &samples)
             + &super::gyro_hint(&samples, &args.gyro),
     );
     let against = match &args.truth {

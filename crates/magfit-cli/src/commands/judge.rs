@@ -46,7 +46,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
             let mut text = report
                 .text(&samples.source, &format!("{} ({})", samples.columns.join(", "), samples.column_note));
             if let Some(f) = reference {
-                text += &super::field_line(f.field, args.field_flags.units, samples.whole_numbers);
+                text += &super::field_line_of(f.field, args.field_flags.units, &samples);
             }
             text += &super::gyro_hint(&samples, &args.gyro);
             text

@@ -411,6 +411,29 @@ pub fn field_line(field: f64, units: Option<Units>, whole: bool) -> String {
     format!("{label:<10}{message}\n")
 }
 
+/// The input's units: `--units`, else as the file states them (a row of units, the
+/// columns' names), and whether they are the file's.
+pub fn units_of(flag: Option<Units>, samples: &input::Samples) -> (Option<Units>, bool) {
+    use clap::ValueEnum;
+    match flag {
+        Some(u) => (Some(u), false),
+        None => {
+            let stated = samples.units.as_deref().and_then(|u| Units::from_str(u, false).ok());
+            (stated, stated.is_some())
+        }
+    }
+}
+
+/// [`field_line`] with the units [`units_of`] finds, saying when they are the file's.
+pub fn field_line_of(field: f64, flag: Option<Units>, samples: &input::Samples) -> String {
+    let (units, stated) = units_of(flag, samples);
+    let line = field_line(field, units, samples.whole_numbers);
+    match (stated, units) {
+        (true, Some(u)) => format!("{} (in {}, as the file says)\n", line.trim_end(), u.name()),
+        _ => line,
+    }
+}
+
 /// `--inclination`, checked.
 pub fn inclination(flags: &FieldFlags) -> Result<Option<f64>, CliError> {
     match flags.inclination {

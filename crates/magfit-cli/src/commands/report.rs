@@ -124,7 +124,12 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
             vec!["the paper's fuzzy prediction".into(), pct(j.fuzzy_error)],
             vec![
                 "units".into(),
-                super::field_note(cal.field, args.field_flags.units, samples.whole_numbers).1,
+                super::field_note(
+                    cal.field,
+                    super::units_of(args.field_flags.units, &samples).0,
+                    samples.whole_numbers,
+                )
+                .1,
             ],
         ],
     );
