@@ -529,8 +529,9 @@ impl Judgement {
     }
 }
 
-/// The pipeline, with the gyroscope when `gyro` (an (N, 3) array-like of rates) and
-/// `times` (seconds, ascending) are given.
+/// The pipeline: with `times` (seconds, ascending) the rests are found and thinned, as
+/// `magfit fit` does for a file with a time column; with `gyro` (an (N, 3) array-like of
+/// rates) as well, the gyroscope-aided calibration.
 fn calibrate_with(
     py: Python<'_>,
     points: Vec<Vector3<f64>>,
@@ -541,8 +542,23 @@ fn calibrate_with(
 ) -> PyResult<magfit::Calibrated> {
     let (times, gyro) = match (times, gyro) {
         (None, None) => return Ok(py.detach(|| magfit::calibrate(points, options))),
-        (Some(t), Some(g)) => (t, g),
-        _ => return Err(MagfitError::new_err("gyro= and times= go together")),
+        (Some(t), g) => (t, g),
+        (None, Some(_)) => return Err(MagfitError::new_err("gyro= needs times= (seconds, one per sample)")),
+    };
+    let Some(gyro) = gyro else {
+        let times: Vec<f64> =
+            times.extract().map_err(|_| MagfitError::new_err("times must be a sequence of seconds"))?;
+        if times.len() != points.len() {
+            return Err(MagfitError::new_err(format!(
+                "samples and times must have one row each: {} and {}",
+                points.len(),
+                times.len()
+            )));
+        }
+        if let Some(k) = times.iter().position(|t| !t.is_finite()) {
+            return Err(MagfitError::new_err(format!("times: sample {} is not a finite number", k + 1)));
+        }
+        return Ok(py.detach(|| magfit::pipeline::calibrate_timed(points, &times, options)));
     };
     let scale = match gyro_units {
         "rad/s" => 1.0,
@@ -577,9 +593,11 @@ fn calibrate_with(
 ///
 /// As `magfit fit`: a robust fit that leaves out glitches, spikes and disturbed stretches
 /// (``robust=False`` fits every sample), refined geometrically unless ``refine=False``,
-/// and judged. ``field`` scales the matrix so that |calibrated| equals it. With ``gyro``
-/// (an (N, 3) array-like of angular rates, ``gyro_units`` rad/s or deg/s) and ``times``
-/// (seconds), as ``magfit fit --gyro``: calibrated with the gyroscope (`gyro` attribute).
+/// and judged. ``field`` scales the matrix so that |calibrated| equals it. With ``times``
+/// (seconds), as ``magfit fit`` of a file with a time column: the rests thinned and
+/// compared (``rests`` in ``to_dict()``). With ``gyro`` as well (an (N, 3) array-like of
+/// angular rates, ``gyro_units`` rad/s or deg/s), as ``magfit fit --gyro``: calibrated with
+/// the gyroscope (`gyro` attribute).
 ///
 /// >>> import magfit, numpy as np
 /// >>> samples, truth = magfit.simulate(samples=500, coverage="full", seed=1)

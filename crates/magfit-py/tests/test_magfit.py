@@ -245,8 +245,13 @@ def test_the_gyroscope_gives_the_command_lines_calibration() -> None:
     assert magfit.fit(mag).gyro is None
     j = magfit.judge(mag, times=table["t_s"], gyro=np.degrees(rate), gyro_units="deg/s")
     assert j.verdict == want["verdict"] and j.gyro["samples"] == want["gyro"]["samples"]
-    with pytest.raises(magfit.MagfitError, match="go together"):
+    with pytest.raises(magfit.MagfitError, match="needs times"):
         magfit.fit(mag, gyro=rate)
+    # Times alone: the rests thinned, as `magfit fit` of the file (it has a time column).
+    blind = json.loads(cli("fit", str(path), "--columns", "mag_x_uT,mag_y_uT,mag_z_uT", "--format", "json").stdout)
+    timed = magfit.fit(mag, times=table["t_s"])
+    assert close(timed.offset, blind["offset"], 1e-9) and close(timed.matrix, blind["matrix"], 1e-9)
+    assert timed.to_dict()["rests"]["rests"] == blind["rests"]["rests"] >= 1
     with pytest.raises(magfit.MagfitError, match="one row each"):
         magfit.fit(mag, times=table["t_s"][:-1], gyro=rate)
     bad = table["t_s"].copy()
