@@ -1093,18 +1093,11 @@ fn parse_table<R: BufRead>(
 fn time_column(header: Option<&[String]>, rows: &[Vec<&str>], chosen: &[usize; 3]) -> Option<usize> {
     let free = |i: &usize| !chosen.contains(i);
     // Over the first rows: never decreasing and not constant (a time may repeat a value).
-    let rising = |i: usize, strictly: bool| {
-        let v: Vec<f64> = rows.iter().filter_map(|r| as_number(r.get(i)?)).collect();
-        v.len() >= 3
-            && v.len() == rows.len()
-            && v.windows(2).all(|w| if strictly { w[1] > w[0] } else { w[1] >= w[0] })
-            && v[v.len() - 1] > v[0]
-    };
     if let Some(h) = header {
         let named = (0..h.len()).filter(free).find(|&i| {
             let n = h[i].to_lowercase();
             let n = n.trim_start_matches('%');
-            (n == "t" || n == "t_s" || n.contains("time")) && rising(i, false)
+            (n == "t" || n == "t_s" || n.contains("time")) && time_like(rows, i, true)
         });
         if named.is_some() {
             return named;
