@@ -15,7 +15,10 @@ fn real_sets() -> Vec<(String, Vec<magfit::nalgebra::Vector3<f64>>)> {
             if path.extension().is_some_and(|e| e == "csv") {
                 let samples = magfit_io::input::read(path.to_str().expect("a UTF-8 path"), None)
                     .expect("a bundled recording reads");
-                sets.push((entry.file_name().to_string_lossy().into_owned(), samples.points));
+                // A log's few readings (a flight log's export) are no set to fit.
+                if samples.points.len() >= 9 {
+                    sets.push((entry.file_name().to_string_lossy().into_owned(), samples.points));
+                }
             }
         }
     }

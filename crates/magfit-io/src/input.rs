@@ -133,7 +133,8 @@ impl Layout {
     }
 }
 
-/// The whole text of `path` (`-` is standard input), for commands that write rows back.
+/// The whole text of `path` (`-` is standard input), for commands that write rows back;
+/// a flight log's table ([`crate::logs`]).
 pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
     let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
     let mut bytes = Vec::new();
@@ -143,7 +144,25 @@ pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
         File::open(path).and_then(|mut f| f.read_to_end(&mut bytes))
     };
     read.map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
+    if let Some(kind) = crate::logs::kind(&bytes) {
+        bytes = crate::logs::table(&bytes, kind, &source)?.text.into_bytes();
+    }
     Ok((source, bytes))
+}
+
+/// `reader`, or the table of the flight log it holds and what reading it found.
+fn unlog(mut reader: Box<dyn Read>, source: &str) -> Result<(Box<dyn Read>, Vec<String>), CliError> {
+    let mut head = Vec::with_capacity(crate::logs::MAGIC_BYTES);
+    (&mut reader)
+        .take(crate::logs::MAGIC_BYTES as u64)
+        .read_to_end(&mut head)
+        .map_err(|e| CliError::input(source, None, io_reason(&e)))?;
+    let Some(kind) = crate::logs::kind(&head) else {
+        return Ok((Box::new(Cursor::new(head).chain(reader)), Vec::new()));
+    };
+    reader.read_to_end(&mut head).map_err(|e| CliError::input(source, None, io_reason(&e)))?;
+    let table = crate::logs::table(&head, kind, source)?;
+    Ok((Box::new(Cursor::new(table.text.into_bytes())), table.notes))
 }
 
 /// The data rows of a text the reader accepted, in order, without comments and
@@ -305,6 +324,17 @@ pub fn instances(samples: &Samples, path: &str) -> Vec<Instance> {
         .collect()
 }
 
+/// The device id of the magnetometer read as `samples` from `path`: the `device_id`
+/// column (a flight log's table, [`crate::logs`]) when it holds one whole value.
+pub fn device_id(samples: &Samples, path: &str) -> Option<u64> {
+    let header = samples.layout.header.as_ref()?;
+    let column = header.iter().position(|h| h.trim_matches('"').eq_ignore_ascii_case("device_id"))?;
+    let values = read_columns(samples, path, &[Column::Index(column + 1)]).ok()?;
+    let first = (*values[0].first()?)?;
+    let whole = first.fract() == 0.0 && first > 0.0 && first < u64::MAX as f64;
+    (whole && values[0].iter().all(|v| *v == Some(first))).then_some(first as u64)
+}
+
 /// Every triplet of columns named like one magnetometer's x, y, z, with its rank (see
 /// [`named_columns`]), the most magnetic-sounding first, then in header order.
 fn named_triplets(h: &[String]) -> Vec<(u8, [usize; 3])> {
@@ -360,7 +390,10 @@ pub fn read_showing(
             Box::new(file)
         }
     };
-    parse_with(BufReader::with_capacity(1 << 16, reader), source, columns, skip_bad_lines)
+    let (reader, notes) = unlog(reader, &source)?;
+    let mut samples = parse_with(BufReader::with_capacity(1 << 16, reader), source, columns, skip_bad_lines)?;
+    samples.notes.splice(0..0, notes);
+    Ok(samples)
 }
 
 /// [`read_with`] of one magnetometer's rows (see [`Instance::only`]).
@@ -372,7 +405,16 @@ pub fn read_selected(
 ) -> Result<Samples, CliError> {
     let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
     let file = File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
-    parse_selected(BufReader::with_capacity(1 << 16, file), source, columns, skip_bad_lines, Some(only))
+    let (reader, notes) = unlog(Box::new(file), &source)?;
+    let mut samples = parse_selected(
+        BufReader::with_capacity(1 << 16, reader),
+        source,
+        columns,
+        skip_bad_lines,
+        Some(only),
+    )?;
+    samples.notes.splice(0..0, notes);
+    Ok(samples)
 }
 
 fn io_reason(e: &std::io::Error) -> String {

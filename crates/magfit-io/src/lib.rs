@@ -9,6 +9,8 @@
 //! * [`shapes`] — the other shapes readings come in (MotionCal's `Raw:`/`Uni:` lines,
 //!   label–value lines, JSON lines, a serial monitor's time stamps) and a table's prelude
 //!   (a banner, names in a comment, a row of units).
+//! * [`logs`] — flight logs (PX4 ULog), read as the table of their magnetometer's
+//!   messages.
 //! * [`output`] — the documents of `magfit fit` and `magfit judge` (text and JSON) and the
 //!   firmware formats: C, Rust, ArduPilot, PX4, ROS.
 //! * [`motioncal`] — MotionCal's calibration packet, which the boards' sketches store.
@@ -18,6 +20,7 @@
 pub mod colour;
 mod error;
 pub mod input;
+pub mod logs;
 pub mod motioncal;
 pub mod output;
 pub mod shapes;

@@ -65,6 +65,10 @@ pub struct FitReport {
     /// Which magnetometer of several in the file (only then).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instance: Option<usize>,
+    /// The magnetometer's device id, when the file gives one (a flight log's
+    /// `device_id` column).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device_id: Option<u64>,
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -177,6 +181,7 @@ impl FitReport {
             gyro: j.gyro,
             rests: j.rests,
             instance: None,
+            device_id: None,
         }
     }
 
@@ -296,12 +301,24 @@ impl FitReport {
         for (axis, (i, j)) in [("X", (0, 1)), ("Y", (0, 2)), ("Z", (1, 2))] {
             param(format!("CAL_MAG{n}_{axis}ODIAG"), m[i][j]);
         }
-        let _ = writeln!(
-            s,
-            "# CAL_MAG{n}_ID is not written: PX4 applies these only to the compass whose device id it holds, \
-             and treats a compass without a matching id as uncalibrated; keep the vehicle's CAL_MAG{n}_ID (param \
-             show CAL_MAG{n}_ID; sensor_mag's device_id in a log) and CAL_MAG{n}_ROT"
-        );
+        match self.device_id {
+            Some(id) => {
+                let _ = writeln!(s, "1\t1\tCAL_MAG{n}_ID\t{id}\t6");
+                let _ = writeln!(
+                    s,
+                    "# CAL_MAG{n}_ID is the device id the file gives for this compass: PX4 applies these only to \
+                     the compass whose id it holds; keep the vehicle's CAL_MAG{n}_ROT"
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "# CAL_MAG{n}_ID is not written: PX4 applies these only to the compass whose device id it holds, \
+                     and treats a compass without a matching id as uncalibrated; keep the vehicle's CAL_MAG{n}_ID (param \
+                     show CAL_MAG{n}_ID; sensor_mag's device_id in a log) and CAL_MAG{n}_ROT"
+                );
+            }
+        }
         s
     }
 

@@ -33,6 +33,8 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         refine: !args.no_refine,
         ..args.judge.pipeline(args.known, None)
     };
+    // Read before the readings are handed over (its check counts them).
+    let device_id = (input.file != "-").then(|| magfit_io::input::device_id(&samples, &input.file)).flatten();
     // The readings are not needed after the fit: handed over, so that the judgement can
     // gather the inliers in place.
     let calibrated = super::calibrate(&mut samples, &input.file, &args.gyro, &options)?;
@@ -41,6 +43,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, fit, &calibrated.judgement);
     report.outliers = super::with_times(&samples, &input.file, report.outliers.take());
     report.instance = samples.instance;
+    report.device_id = device_id;
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let units = super::units_of(args.field_flags.units, &samples).0;
     report.inclination = super::inclination(&args.field_flags)?;

@@ -77,8 +77,8 @@ pub fn read_magnetometers(args: &InputArgs) -> Result<(input::Samples, Vec<input
         }
         (None, Some(only)) => {
             let picked = input::read_selected(&args.file, None, args.skip_bad_lines, only)?;
-            for note in &picked.notes {
-                eprintln!("magfit: note: {}: {note}", picked.source);
+            for text in &picked.notes {
+                note(&picked.source, text);
             }
             picked
         }
@@ -86,6 +86,18 @@ pub fn read_magnetometers(args: &InputArgs) -> Result<(input::Samples, Vec<input
     };
     chosen.instance = Some(n);
     Ok((chosen, Vec::new()))
+}
+
+/// A note about an input, printed once however often the input is read (each
+/// magnetometer of several reads it again).
+fn note(source: &str, text: &str) {
+    static SEEN: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    let line = format!("magfit: note: {source}: {text}");
+    let mut seen = SEEN.lock().unwrap_or_else(|e| e.into_inner());
+    if !seen.contains(&line) {
+        eprintln!("{line}");
+        seen.push(line);
+    }
 }
 
 fn read_plain(args: &InputArgs) -> Result<input::Samples, CliError> {
@@ -100,8 +112,8 @@ fn read_plain(args: &InputArgs) -> Result<input::Samples, CliError> {
     if let Some(note) = samples.skipped_note() {
         eprintln!("magfit: warning: {note}");
     }
-    for note in &samples.notes {
-        eprintln!("magfit: note: {}: {note}", samples.source);
+    for text in &samples.notes {
+        note(&samples.source, text);
     }
     Ok(samples)
 }

@@ -1,0 +1,399 @@
+//! Flight logs: PX4 ULog and ArduPilot DataFlash, written by the test from a known
+//! distortion (each format as its vehicle writes it, the DataFlash `MAG` corrected as
+//! ArduPilot corrects it) and the real public logs in tests/data/real.
+
+use magfit::nalgebra::{Matrix3, Vector3};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn real(path: &str) -> PathBuf {
+    [env!("CARGO_MANIFEST_DIR"), "..", "..", "tests", "data", "real", path].iter().collect()
+}
+
+fn magfit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+/// `magfit fit FILE --format json-lines`: one document per magnetometer, and standard error.
+fn fit_all(file: &Path) -> (Vec<Value>, String) {
+    let out = magfit(&["fit", file.to_str().unwrap(), "--format", "json-lines"]);
+    assert!(out.status.success(), "{}: {}", file.display(), stderr(&out));
+    let docs = String::from_utf8(out.stdout.clone())
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    (docs, stderr(&out))
+}
+
+fn calibration(v: &Value) -> magfit::Calibration {
+    let f = |x: &Value| x.as_f64().unwrap();
+    let offset = Vector3::from_iterator(v["offset"].as_array().unwrap().iter().map(f));
+    let rows: Vec<f64> =
+        v["matrix"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().iter().map(f)).collect();
+    magfit::Calibration::new(offset, Matrix3::from_row_slice(&rows), f(&v["field"])).unwrap()
+}
+
+/// The readings of a sensor turned through every direction (a spiral of 20 turns, as a
+/// hand turns it), with noise of 0.2 % of the field.
+fn turned(d: &magfit::Distortion, n: usize) -> Vec<Vector3<f64>> {
+    let mut state = 0x2545_f491_u64;
+    let mut noise = move || {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * 0.002 * 3f64.sqrt()
+    };
+    (0..n)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+            let a = k as f64 * 40.0 * std::f64::consts::PI / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let u = Vector3::new(r * a.cos(), r * a.sin(), z);
+            d.reading(&u) + Vector3::new(noise(), noise(), noise()) * d.field
+        })
+        .collect()
+}
+
+fn distortion(field: f64, offset: [f64; 3], skew: f64) -> magfit::Distortion {
+    let w = Matrix3::new(1.06, skew, 0.02, skew, 0.95, -0.03, 0.02, -0.03, 1.0);
+    magfit::Distortion { field, w, offset: Vector3::from(offset) * field }
+}
+
+/// A ULog as PX4 writes it: header, flag bits, the `sensor_mag` format, a parameter, a
+/// subscription per magnetometer, then the readings in turn.
+fn ulog(mags: &[(u32, Vec<Vector3<f64>>)]) -> Vec<u8> {
+    fn record(out: &mut Vec<u8>, kind: u8, payload: &[u8]) {
+        out.extend_from_slice(&(payload.len() as u16).to_le_bytes());
+        out.push(kind);
+        out.extend_from_slice(payload);
+    }
+    let mut out = b"ULog\x01\x12\x35\x01".to_vec();
+    out.extend_from_slice(&0u64.to_le_bytes());
+    record(&mut out, b'B', &[0; 40]);
+    record(
+        &mut out,
+        b'F',
+        b"sensor_mag:uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;\
+          float temperature;uint32_t error_count;",
+    );
+    for (k, (id, _)) in mags.iter().enumerate() {
+        let key = format!("int32_t CAL_MAG{k}_ID");
+        let mut p = vec![key.len() as u8];
+        p.extend_from_slice(key.as_bytes());
+        p.extend_from_slice(&(*id as i32).to_le_bytes());
+        record(&mut out, b'P', &p);
+    }
+    for k in 0..mags.len() {
+        let mut a = vec![k as u8];
+        a.extend_from_slice(&(k as u16).to_le_bytes());
+        a.extend_from_slice(b"sensor_mag");
+        record(&mut out, b'A', &a);
+    }
+    let n = mags[0].1.len();
+    for i in 0..n {
+        for (k, (id, readings)) in mags.iter().enumerate() {
+            let t = 1_000_000 + i as u64 * 10_000 + k as u64 * 3;
+            let mut d = (k as u16).to_le_bytes().to_vec();
+            d.extend_from_slice(&t.to_le_bytes());
+            d.extend_from_slice(&t.to_le_bytes());
+            d.extend_from_slice(&id.to_le_bytes());
+            for v in readings[i].iter() {
+                d.extend_from_slice(&(*v as f32).to_le_bytes());
+            }
+            d.extend_from_slice(&25f32.to_le_bytes());
+            d.extend_from_slice(&0u32.to_le_bytes());
+            record(&mut out, b'D', &d);
+        }
+    }
+    out
+}
+
+/// What the vehicle had when it logged: its calibration (milligauss, body frame) and the
+/// motor compensation it added, which grows with the throttle.
+struct Vehicle {
+    ofs: [f64; 3],
+    dia: [f64; 3],
+    odi: [f64; 3],
+    scale: f64,
+    motor: [f64; 3],
+}
+
+/// ArduPilot's correction: `MAG = M · (s · (raw + OFS)) + MO`, no matrix when its
+/// diagonal is 0 and no scale outside 1/1.5…1.5.
+fn corrected(v: &Vehicle, raw: &Vector3<f64>, throttle: f64) -> ([i16; 3], [i16; 3]) {
+    let m = match v.dia {
+        [0.0, 0.0, 0.0] => Matrix3::identity(),
+        d => Matrix3::new(d[0], v.odi[0], v.odi[1], v.odi[0], d[1], v.odi[2], v.odi[1], v.odi[2], d[2]),
+    };
+    let s = if (1.0 / 1.5..=1.5).contains(&v.scale) { v.scale } else { 1.0 };
+    let mo = Vector3::from(v.motor) * throttle;
+    let f = m * ((raw + Vector3::from(v.ofs)) * s) + mo;
+    ([0, 1, 2].map(|k| f[k].round() as i16), [0, 1, 2].map(|k| mo[k].round() as i16))
+}
+
+/// A DataFlash log as ArduPilot writes it: the formats, the compass parameters, then
+/// `MAG` messages; `old` writes the older layout (`MAG`, `MAG2` without an instance field,
+/// the motor offsets named `MOfsX…`).
+fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> Vec<u8> {
+    fn fixed(text: &str, n: usize) -> Vec<u8> {
+        let mut b = text.as_bytes().to_vec();
+        b.resize(n, 0);
+        b
+    }
+    let fmt = |kind: u8, length: u8, name: &str, format: &str, labels: &str| {
+        let mut m = vec![0xA3, 0x95, 0x80, kind, length];
+        m.extend(fixed(name, 4));
+        m.extend(fixed(format, 16));
+        m.extend(fixed(labels, 64));
+        m
+    };
+    let mut out = fmt(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+    out.extend(fmt(64, 31, "PARM", "QNf", "TimeUS,Name,Value"));
+    if old {
+        let labels = "TimeUS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ,Health,S";
+        out.extend(fmt(65, 34, "MAG", "QhhhhhhhhhBI", labels));
+        out.extend(fmt(66, 34, "MAG2", "QhhhhhhhhhBI", labels));
+    } else {
+        out.extend(fmt(
+            65,
+            35,
+            "MAG",
+            "QBhhhhhhhhhBI",
+            "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S",
+        ));
+    }
+    for (k, (v, _)) in mags.iter().enumerate() {
+        let n = if k == 0 { String::new() } else { (k + 1).to_string() };
+        let mut params =
+            vec![(format!("COMPASS_SCALE{n}"), v.scale), (format!("COMPASS_DEV_ID{n}"), 97539.0 + k as f64)];
+        for (a, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            params.push((format!("COMPASS_OFS{n}_{axis}"), v.ofs[a]));
+            params.push((format!("COMPASS_DIA{n}_{axis}"), v.dia[a]));
+            params.push((format!("COMPASS_ODI{n}_{axis}"), v.odi[a]));
+        }
+        for (name, value) in params {
+            out.extend([0xA3, 0x95, 64]);
+            out.extend(1000u64.to_le_bytes());
+            out.extend(fixed(&name, 16));
+            out.extend((value as f32).to_le_bytes());
+        }
+    }
+    for i in 0..mags[0].1.len() {
+        let throttle = 0.5 + 0.5 * (i as f64 * 0.05).sin();
+        for (k, (v, readings)) in mags.iter().enumerate() {
+            let (field, mo) = corrected(v, &readings[i], throttle);
+            out.extend([0xA3, 0x95, if old { 65 + k as u8 } else { 65 }]);
+            out.extend((2_000_000 + i as u64 * 10_000).to_le_bytes());
+            if !old {
+                out.push(k as u8);
+            }
+            let ofs = v.ofs.map(|o| o.round() as i16);
+            for x in field.iter().chain(ofs.iter()).chain(mo.iter()) {
+                out.extend(x.to_le_bytes());
+            }
+            out.push(1);
+            out.extend(0u32.to_le_bytes());
+        }
+    }
+    out
+}
+
+fn vehicle(k: usize) -> Vehicle {
+    [
+        Vehicle {
+            ofs: [-80.0, 35.0, 120.0],
+            dia: [1.02, 0.97, 1.01],
+            odi: [0.01, -0.02, 0.015],
+            scale: 1.03,
+            motor: [12.0, -6.0, 20.0],
+        },
+        Vehicle {
+            ofs: [40.0, -10.0, -60.0],
+            dia: [0.0, 0.0, 0.0],
+            odi: [0.0, 0.0, 0.0],
+            scale: 0.0,
+            motor: [0.0, 0.0, 0.0],
+        },
+    ]
+    .into_iter()
+    .nth(k)
+    .unwrap()
+}
+
+/// ε of a fitted document against the distortion that made the readings.
+fn error_of(doc: &Value, truth: &magfit::Distortion) -> f64 {
+    magfit::vector_error(&calibration(doc), truth)
+}
+
+#[test]
+fn a_ulog_gives_each_magnetometer_its_calibration_and_device_id() {
+    let dir = tempfile::tempdir().unwrap();
+    let truths = [distortion(0.48, [0.3, -0.6, 0.2], 0.04), distortion(0.51, [-0.2, 0.1, 0.5], -0.03)];
+    let mags: Vec<(u32, Vec<Vector3<f64>>)> =
+        truths.iter().zip([197_388, 197_644]).map(|(d, id)| (id, turned(d, 600))).collect();
+    let path = dir.path().join("flight.ulg");
+    std::fs::write(&path, ulog(&mags)).unwrap();
+    let (docs, err) = fit_all(&path);
+    assert_eq!(docs.len(), 2, "{err}");
+    for (k, doc) in docs.iter().enumerate() {
+        assert_eq!(doc["instance"], k);
+        assert_eq!(doc["device_id"], mags[k].0);
+        assert_eq!(doc["samples"], 600);
+        let e = error_of(doc, &truths[k]);
+        assert!(e < 0.005, "magnetometer {k}: ε {e}");
+        assert_eq!(doc["verdict"], "accept", "{doc}");
+    }
+    assert!(err.contains("read as a PX4 ULog (magnetometer 0: 600 readings, device id 197388"), "{err}");
+    assert!(err.contains("magnetometer 1 (device id 197644) is the log's CAL_MAG1_ID"), "{err}");
+    // The notes are printed once, though each magnetometer reads the log again.
+    assert_eq!(err.matches("read as a PX4 ULog").count(), 1, "{err}");
+    // PX4's parameters carry the id, so that the vehicle applies them to this compass.
+    let out = magfit(&["fit", path.to_str().unwrap(), "--format", "px4"]);
+    let params = String::from_utf8(out.stdout).unwrap();
+    assert!(params.contains("1\t1\tCAL_MAG1_ID\t197644\t6\n"), "{params}");
+    // One picked, the others' rows left alone.
+    let out = magfit(&["fit", path.to_str().unwrap(), "--instance", "1", "--format", "json"]);
+    let one: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(error_of(&one, &truths[1]) < 0.005);
+}
+
+#[test]
+fn a_cut_off_ulog_is_read_up_to_the_cut_and_a_broken_one_names_the_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = distortion(0.48, [0.3, -0.6, 0.2], 0.04);
+    let whole = ulog(&[(1, turned(&truth, 600))]);
+    let path = dir.path().join("cut.ulg");
+    // Power lost mid-record: every reading before it is kept, and the note says where.
+    std::fs::write(&path, &whole[..whole.len() - 17]).unwrap();
+    let (docs, err) = fit_all(&path);
+    assert_eq!(docs[0]["samples"], 599, "{err}");
+    assert!(err.contains("(cut off): read up to it"), "{err}");
+    assert!(error_of(&docs[0], &truth) < 0.005);
+    // Every cut, anywhere, is an answer or a one-line error: never a panic.
+    for cut in (0..whole.len()).step_by(97).chain([15, 16, 17, 18, 19]) {
+        std::fs::write(&path, &whole[..cut]).unwrap();
+        let out = magfit(&["fit", path.to_str().unwrap()]);
+        let e = stderr(&out);
+        assert!(matches!(out.status.code(), Some(0 | 2)), "cut at {cut}: {e}");
+        assert!(!e.contains("panicked"), "cut at {cut}: {e}");
+    }
+    // A format record damaged before the data: an error naming the byte of the record
+    // that needed it (the subscription, after the format and the parameter).
+    let mut broken = whole.clone();
+    let at = 16 + 43 + 2; // the 'F' record's kind byte, after the header and flag bits
+    assert_eq!(broken[at], b'F');
+    broken[at + 12] = b'#';
+    std::fs::write(&path, &broken).unwrap();
+    let out = magfit(&["fit", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = stderr(&out);
+    let subscription = at - 2 + 3 + u16::from_le_bytes([whole[at - 2], whole[at - 1]]) as usize + 3 + 20 + 4;
+    assert_eq!(whole[subscription + 2], b'A');
+    assert!(e.contains(&format!("cut.ulg: byte {subscription}: not a readable PX4 ULog")), "{e}");
+    assert_eq!(e.lines().count(), 1, "{e}");
+}
+
+#[test]
+fn a_dataflash_log_is_rebuilt_to_the_raw_field_before_it_is_fitted() {
+    let dir = tempfile::tempdir().unwrap();
+    // In milligauss, as ArduPilot logs.
+    let truths = [distortion(480.0, [0.3, -0.6, 0.2], 0.04), distortion(510.0, [-0.2, 0.1, 0.5], -0.03)];
+    let (v0, v1) = (vehicle(0), vehicle(1));
+    for old in [false, true] {
+        let mags = [(&v0, turned(&truths[0], 600)), (&v1, turned(&truths[1], 600))];
+        let path = dir.path().join(if old { "old.bin" } else { "new.bin" });
+        std::fs::write(&path, dataflash(&mags, old)).unwrap();
+        let (docs, err) = fit_all(&path);
+        assert_eq!(docs.len(), 2, "{err}");
+        for (k, doc) in docs.iter().enumerate() {
+            // The corrections undone: the raw distortion is found within the 1 mG
+            // rounding of the log (0.2 % of the field) and the noise.
+            let e = error_of(doc, &truths[k]);
+            assert!(e < 0.005, "old layout {old}, magnetometer {k}: ε {e}");
+            assert_eq!(doc["device_id"], 97539 + k, "{doc}");
+        }
+        assert!(err.contains("rebuilt to the raw field for magnetometers 0, 1"), "{err}");
+        assert!(err.contains("read as an ArduPilot DataFlash log (magnetometer 0: 600 readings"), "{err}");
+        // ArduPilot's parameters of the raw fit: OFS is minus the offset, in milligauss.
+        let out = magfit(&["fit", path.to_str().unwrap(), "--instance", "0", "--format", "ardupilot"]);
+        let params = String::from_utf8(out.stdout).unwrap();
+        let ofs_x: f64 =
+            params.lines().find_map(|l| l.strip_prefix("COMPASS_OFS_X,")).unwrap().parse().unwrap();
+        assert!((ofs_x + truths[0].offset[0]).abs() < 3.0, "{params}");
+    }
+}
+
+#[test]
+fn damaged_bytes_in_a_dataflash_log_are_skipped_and_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = distortion(480.0, [0.3, -0.6, 0.2], 0.04);
+    let v = vehicle(0);
+    let whole = dataflash(&[(&v, turned(&truth, 600))], false);
+    let mut damaged = whole.clone();
+    let at = whole.len() / 2;
+    let at = at + whole[at..].windows(3).position(|w| w == [0xA3, 0x95, 65]).unwrap();
+    damaged[at] = 0;
+    let path = dir.path().join("damaged.bin");
+    std::fs::write(&path, &damaged).unwrap();
+    let (docs, err) = fit_all(&path);
+    assert_eq!(docs[0]["samples"], 599, "{err}");
+    assert!(err.contains(&format!("35 damaged bytes at byte {at} are not a message: skipped")), "{err}");
+    // Cut anywhere: an answer or a one-line error, never a panic.
+    for cut in (0..whole.len()).step_by(89).chain([1, 2, 3, 88, 89, 90]) {
+        std::fs::write(&path, &whole[..cut]).unwrap();
+        let out = magfit(&["fit", path.to_str().unwrap()]);
+        let e = stderr(&out);
+        assert!(matches!(out.status.code(), Some(0 | 2)), "cut at {cut}: {e}");
+        assert!(!e.contains("panicked"), "cut at {cut}: {e}");
+    }
+}
+
+#[test]
+fn the_real_ulog_reads_to_the_calibration_of_pyulogs_export() {
+    // pyulog's `ulog2csv -m sensor_mag` of the same log is the independent reader.
+    let log = real("px4_pyulog/sample_px4_events.ulg");
+    let (docs, err) = fit_all(&log);
+    let (csv, _) = fit_all(&real("px4_pyulog/sample_px4_events_sensor_mag_0.csv"));
+    assert_eq!(docs.len(), 1);
+    assert_eq!(docs[0]["samples"], 31);
+    assert_eq!(docs[0]["device_id"], 197388);
+    for key in ["offset", "matrix", "field", "predicted_error", "verdict"] {
+        assert_eq!(docs[0][key], csv[0][key], "{key}");
+    }
+    assert!(
+        err.contains("read as a PX4 ULog (magnetometer 0: 31 readings, device id 197388; 30.0 s)"),
+        "{err}"
+    );
+    // A bench log of 31 readings a second apart: rejected, for the real reason.
+    assert_eq!(docs[0]["verdict"], "reject");
+    // Two magnetometers of six readings: too few, said of the first.
+    let out = magfit(&["fit", real("px4_pyulog/sample_log_small.ulg").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("too few samples: the model needs at least 9, got 6"), "{}", stderr(&out));
+}
+
+#[test]
+fn the_real_dataflash_log_reads_to_the_calibration_of_pymavlinks_rebuild() {
+    // pymavlink's reading of the same MAG and PARM messages, rebuilt to raw by
+    // scripts/dataflash-export.py, is the independent reader.
+    let log = real("ardusub_small/small.BIN");
+    let (docs, err) = fit_all(&log);
+    assert_eq!(docs.len(), 2, "{err}");
+    for (k, doc) in docs.iter().enumerate() {
+        let (csv, _) = fit_all(&real(&format!("ardusub_small/small_pymavlink_raw_{k}.csv")));
+        for key in ["samples", "offset", "matrix", "field", "predicted_error", "verdict", "reasons"] {
+            assert_eq!(doc[key], csv[0][key], "magnetometer {k}: {key}");
+        }
+        // A vehicle sitting still: rejected because it was not turned.
+        assert_eq!(doc["verdict"], "reject");
+        assert!(doc["reasons"][0].as_str().unwrap().contains("hardly turned"), "{doc}");
+    }
+    assert!(
+        err.contains("read as an ArduPilot DataFlash log (magnetometer 0: 237 readings, device id 1379337; magnetometer 1: 237 readings, device id 1245450; 23.6 s)"),
+        "{err}"
+    );
+}

@@ -1,0 +1,563 @@
+//! Flight logs, read as the table of their magnetometer's messages.
+//!
+//! A log is binary and holds far more than the compass; each reader here picks the
+//! magnetometer's messages out and writes them as a CSV table in memory,
+//!
+//! ```text
+//! time_s,instance,device_id,mag_x_<unit>,mag_y_<unit>,mag_z_<unit>
+//! ```
+//!
+//! one row per reading in time order, which the table reader ([`crate::input`]) then reads
+//! like any file: the time column is found, the `instance` column tells the
+//! magnetometers apart (`--instance N`), the unit is the columns' own, and `apply` and
+//! `clean` write rows of this table. What a reader found (the topic, the magnetometers,
+//! the time span, a cut-off end) comes back as notes for people.
+//!
+//! * PX4 ULog ([`ulog`]): `sensor_mag`, raw, in gauss, with each sensor's device id.
+//! * ArduPilot DataFlash ([`dataflash`]): `MAG` (or `MAG2`, `MAG3`), in milligauss,
+//!   rebuilt to the raw field from the corrections the vehicle applied.
+
+use crate::Error;
+use std::fmt::Write as _;
+
+/// The kinds of flight log magfit reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// PX4's ULog (`.ulg`).
+    Ulog,
+    /// ArduPilot's DataFlash log (`.bin`).
+    DataFlash,
+}
+
+impl Kind {
+    /// Its name for people.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Ulog => "PX4 ULog",
+            Kind::DataFlash => "ArduPilot DataFlash log",
+        }
+    }
+
+    /// Its name after "a" or "an".
+    pub fn a(self) -> String {
+        match self {
+            Kind::Ulog => format!("a {}", self.name()),
+            Kind::DataFlash => format!("an {}", self.name()),
+        }
+    }
+}
+
+/// How many leading bytes [`kind`] needs.
+pub const MAGIC_BYTES: usize = 7;
+
+/// The kind of log that begins with `head`, if it is one.
+pub fn kind(head: &[u8]) -> Option<Kind> {
+    if head.starts_with(b"ULog\x01\x12\x35") {
+        Some(Kind::Ulog)
+    } else if head.starts_with(&[dataflash::HEAD[0], dataflash::HEAD[1], dataflash::FMT]) {
+        // Every DataFlash log opens with the format of its format messages.
+        Some(Kind::DataFlash)
+    } else {
+        None
+    }
+}
+
+/// A log rewritten as a table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    /// The CSV text: a header, then one row per reading.
+    pub text: String,
+    /// What reading the log found, for people.
+    pub notes: Vec<String>,
+}
+
+/// One magnetometer reading of a log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Reading {
+    /// Seconds (the log's clock).
+    time: f64,
+    instance: u8,
+    device: u32,
+    field: [f32; 3],
+}
+
+/// The table of the magnetometer readings of `bytes`, a log of the given kind; `source`
+/// names it in errors.
+pub fn table(bytes: &[u8], kind: Kind, source: &str) -> Result<Table, Error> {
+    let (readings, unit, mut notes) = match kind {
+        Kind::Ulog => ulog::readings(bytes, source)?,
+        Kind::DataFlash => dataflash::readings(bytes, source)?,
+    };
+    if readings.is_empty() {
+        return Err(Error::input(source, None, format!("{} without magnetometer readings", kind.a())));
+    }
+    notes.insert(0, summary(kind, &readings));
+    Ok(Table { text: csv(&readings, unit), notes })
+}
+
+/// The rows, time-sorted (stable, so each magnetometer keeps its own order).
+fn csv(readings: &[Reading], unit: &str) -> String {
+    let mut sorted: Vec<&Reading> = readings.iter().collect();
+    sorted.sort_by(|a, b| a.time.total_cmp(&b.time));
+    let mut text = String::with_capacity(48 * (readings.len() + 1));
+    let _ = writeln!(text, "time_s,instance,device_id,mag_x_{unit},mag_y_{unit},mag_z_{unit}");
+    for r in sorted {
+        let [x, y, z] = r.field;
+        let _ = writeln!(text, "{:.6},{},{},{x},{y},{z}", r.time, r.instance, r.device);
+    }
+    text
+}
+
+/// One line: the kind, each magnetometer's readings and device id, the time span.
+fn summary(kind: Kind, readings: &[Reading]) -> String {
+    let mut seen: Vec<(u8, u32, usize)> = Vec::new();
+    for r in readings {
+        match seen.iter_mut().find(|s| s.0 == r.instance) {
+            Some(s) => s.2 += 1,
+            None => seen.push((r.instance, r.device, 1)),
+        }
+    }
+    seen.sort_unstable();
+    let each: Vec<String> = seen
+        .iter()
+        .map(|(i, d, n)| match d {
+            0 => format!("magnetometer {i}: {n} readings"),
+            d => format!("magnetometer {i}: {n} readings, device id {d}"),
+        })
+        .collect();
+    let (first, last) =
+        readings.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.time), b.max(r.time)));
+    format!("read as {} ({}; {:.1} s)", kind.a(), each.join("; "), last - first)
+}
+
+/// PX4's ULog (<https://docs.px4.io/main/en/dev_log/ulog_file_format.html>), parsed by
+/// PX4's own `px4-ulog` crate, one record at a time so that a broken record is named by
+/// its byte offset.
+pub mod ulog {
+    use super::Reading;
+    use crate::Error;
+    use px4_ulog::stream_parser::{DataMessage, LogParser, ParameterMessage};
+
+    /// The file header: magic, version, start time.
+    const HEADER: usize = 16;
+
+    /// Topics that carry the magnetometer, the raw one first. The others are calibrated
+    /// by the vehicle already (`CAL_MAG*`), so a fit of them finds what that left.
+    const TOPICS: [(&str, [&str; 3]); 3] = [
+        ("sensor_mag", ["x", "y", "z"]),
+        ("vehicle_magnetometer", ["magnetometer_ga[0]", "magnetometer_ga[1]", "magnetometer_ga[2]"]),
+        ("sensor_combined", ["magnetometer_ga[0]", "magnetometer_ga[1]", "magnetometer_ga[2]"]),
+    ];
+
+    /// The magnetometer readings of a ULog (in gauss), and notes.
+    pub(super) fn readings(
+        bytes: &[u8],
+        source: &str,
+    ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
+        let mut found: [Vec<Reading>; 3] = Default::default();
+        let mut ids: Vec<(String, i32)> = Vec::new();
+        let mut notes = Vec::new();
+        {
+            let mut on_data = |m: &DataMessage| {
+                if let Some(k) = TOPICS.iter().position(|(t, _)| *t == m.flattened_format.message_name()) {
+                    if let Some(r) = reading(m, TOPICS[k].1) {
+                        found[k].push(r);
+                    }
+                }
+            };
+            let mut on_parameter = |p: &ParameterMessage| {
+                if let ParameterMessage::Int32(name, value, _) = p {
+                    if name.starts_with("CAL_MAG") && name.ends_with("_ID") {
+                        ids.push((name.to_string(), *value));
+                    }
+                }
+            };
+            let mut parser = LogParser::default();
+            parser.set_data_message_callback(&mut on_data);
+            parser.set_parameter_message_callback(&mut on_parameter);
+            if bytes.len() < HEADER {
+                return Err(Error::input(source, None, "a PX4 ULog cut off inside its header".into()));
+            }
+            let fail = |at: usize, what: String| Error::input(source, None, format!("byte {at}: {what}"));
+            parser.consume_bytes(&bytes[..HEADER]).map_err(|e| fail(0, e.description))?;
+            let mut at = HEADER;
+            while at < bytes.len() {
+                if at + 3 > bytes.len() {
+                    notes.push(format!("the log ends inside a record at byte {at} (cut off): read up to it"));
+                    break;
+                }
+                let size = u16::from_le_bytes([bytes[at], bytes[at + 1]]) as usize;
+                let end = at + 3 + size;
+                // Data appended after a crash starts at an offset the header gives; what lies
+                // between is not a record.
+                if let Some(&o) = parser.appended_offsets().iter().find(|&&o| o as usize > at) {
+                    if end > o as usize && o as usize <= bytes.len() {
+                        parser.clear_leftover();
+                        at = o as usize;
+                        continue;
+                    }
+                }
+                if end > bytes.len() {
+                    notes.push(format!("the log ends inside a record at byte {at} (cut off): read up to it"));
+                    break;
+                }
+                let parsed = match sound(bytes[at + 2], &bytes[at + 3..end]) {
+                    true => parser.consume_bytes(&bytes[at..end]).map_err(|e| short(&e.description)),
+                    false => Err("shorter than its kind needs".to_string()),
+                };
+                if let Err(why) = parsed {
+                    if !parser.in_data() {
+                        return Err(fail(at, format!("not a readable PX4 ULog: {why}")));
+                    }
+                    notes.push(format!("a broken record at byte {at} ({why}): the log is read up to it"));
+                    break;
+                }
+                at = end;
+            }
+        }
+        let Some(k) = found.iter().position(|f| !f.is_empty()) else {
+            return Ok((Vec::new(), "gauss", notes));
+        };
+        if k > 0 {
+            notes.push(format!(
+                "no sensor_mag in this log: {} read instead, which the vehicle has already calibrated with its \
+                 CAL_MAG* parameters (a fit of it shows what that calibration left)",
+                TOPICS[k].0
+            ));
+        }
+        let mut readings = std::mem::take(&mut found[k]);
+        if k > 0 {
+            // These topics repeat the last reading of a slower magnetometer.
+            let mut last: Vec<(u8, [f32; 3])> = Vec::new();
+            readings.retain(|r| match last.iter_mut().find(|l| l.0 == r.instance) {
+                Some(l) if l.1 == r.field => false,
+                Some(l) => {
+                    l.1 = r.field;
+                    true
+                }
+                None => {
+                    last.push((r.instance, r.field));
+                    true
+                }
+            });
+        }
+        let mut devices: Vec<(u8, u32)> = readings.iter().map(|r| (r.instance, r.device)).collect();
+        devices.sort_unstable();
+        devices.dedup();
+        for (instance, device) in devices {
+            let slots: Vec<&str> = ids
+                .iter()
+                .filter(|(_, id)| *id != 0 && *id as u32 == device)
+                .map(|(n, _)| n.as_str())
+                .collect();
+            if !slots.is_empty() {
+                notes.push(format!(
+                    "magnetometer {instance} (device id {device}) is the log's {}",
+                    slots.join(" and ")
+                ));
+            }
+        }
+        Ok((readings, "gauss", notes))
+    }
+
+    /// Whether a record of kind `kind` is long enough for the parser, which indexes the
+    /// payloads of subscriptions (`A`) and parameters (`P`) without looking.
+    fn sound(kind: u8, payload: &[u8]) -> bool {
+        match kind {
+            b'A' => payload.len() >= 3,
+            b'P' => payload.first().is_some_and(|&k| (k as usize) < payload.len()),
+            _ => true,
+        }
+    }
+
+    /// The parser's reason, without the message layout it may print whole.
+    fn short(why: &str) -> String {
+        match why.find(", format:") {
+            Some(k) => why[..k].to_string(),
+            None => why.chars().take(120).collect(),
+        }
+    }
+
+    /// One reading of a magnetometer topic, when its fields are there.
+    fn reading(m: &DataMessage, axes: [&str; 3]) -> Option<Reading> {
+        let f = m.flattened_format;
+        let float = |name: &str| f.get_field_parser::<f32>(name).ok().map(|p| p.parse(m.data));
+        let time = f
+            .get_field_parser::<u64>("timestamp_sample")
+            .or_else(|_| f.get_field_parser::<u64>("timestamp"))
+            .ok()?
+            .parse(m.data);
+        let device = f.get_field_parser::<u32>("device_id").map_or(0, |p| p.parse(m.data));
+        Some(Reading {
+            time: time as f64 * 1e-6,
+            instance: m.multi_id.value(),
+            device,
+            field: [float(axes[0])?, float(axes[1])?, float(axes[2])?],
+        })
+    }
+}
+
+/// ArduPilot's DataFlash log (<https://ardupilot.org/dev/docs/code-overview-adding-a-new-log-message.html>):
+/// messages `A3 95 type payload`, their layouts given by `FMT` messages in the log itself.
+///
+/// The `MAG` message holds the field *after* the vehicle's corrections
+/// (`AP_Compass_Backend::correct_field`, in the body frame, milligauss):
+///
+/// ```text
+/// MAG = M · (s · (raw + OFS)) + MO
+/// ```
+///
+/// with `OFS` and `MO` (the motor compensation added) logged in the same message, `M`
+/// the symmetric matrix of `COMPASS_DIA*` and `COMPASS_ODI*` (the identity when the
+/// diagonal is 0) and `s` = `COMPASS_SCALE` (1 outside 1/1.5…1.5, as the vehicle treats
+/// it). The reader inverts it, `raw = M⁻¹ (MAG − MO) / s − OFS`, with the parameters in
+/// force at each message (a `PARM` message changes them), as ArduPilot's own log-based
+/// calibration (WebTools' MAGFit) does.
+///
+/// Written here rather than with the `ardupilot-binlog` crate: that crate skips damaged
+/// bytes and stops at a cut-off message without saying so, and a calibration must not
+/// lose readings silently.
+pub mod dataflash {
+    use super::Reading;
+    use crate::Error;
+
+    /// The two bytes that open every message.
+    pub const HEAD: [u8; 2] = [0xA3, 0x95];
+    /// The type of the `FMT` message.
+    pub const FMT: u8 = 0x80;
+    /// `FMT`'s payload: type, length, name (4), format (16), labels (64).
+    const FMT_PAYLOAD: usize = 86;
+
+    /// One message layout.
+    #[derive(Debug, Clone)]
+    struct Format {
+        name: String,
+        /// Whole message length, with the three head bytes.
+        length: usize,
+        /// Each field's label, type character and offset in the payload.
+        fields: Vec<(String, u8, usize)>,
+    }
+
+    /// The bytes a field of type `c` takes.
+    fn width(c: u8) -> Option<usize> {
+        Some(match c {
+            b'b' | b'B' | b'M' => 1,
+            b'h' | b'H' | b'c' | b'C' => 2,
+            b'i' | b'I' | b'f' | b'e' | b'E' | b'L' | b'n' => 4,
+            b'd' | b'q' | b'Q' => 8,
+            b'N' => 16,
+            b'Z' | b'a' => 64,
+            _ => return None,
+        })
+    }
+
+    /// A numeric field's value (`None` for text and arrays).
+    fn number(c: u8, b: &[u8]) -> Option<f64> {
+        let a = |n: usize| -> Option<&[u8]> { b.get(..n) };
+        Some(match c {
+            b'b' => a(1)?[0] as i8 as f64,
+            b'B' | b'M' => a(1)?[0] as f64,
+            b'h' => i16::from_le_bytes(a(2)?.try_into().ok()?) as f64,
+            b'H' => u16::from_le_bytes(a(2)?.try_into().ok()?) as f64,
+            b'c' => i16::from_le_bytes(a(2)?.try_into().ok()?) as f64 / 100.0,
+            b'C' => u16::from_le_bytes(a(2)?.try_into().ok()?) as f64 / 100.0,
+            b'i' | b'L' => i32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
+            b'I' => u32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
+            b'e' => i32::from_le_bytes(a(4)?.try_into().ok()?) as f64 / 100.0,
+            b'E' => u32::from_le_bytes(a(4)?.try_into().ok()?) as f64 / 100.0,
+            b'f' => f32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
+            b'd' => f64::from_le_bytes(a(8)?.try_into().ok()?),
+            b'q' => i64::from_le_bytes(a(8)?.try_into().ok()?) as f64,
+            b'Q' => u64::from_le_bytes(a(8)?.try_into().ok()?) as f64,
+            _ => return None,
+        })
+    }
+
+    /// Text up to its first NUL.
+    fn text(b: &[u8]) -> String {
+        let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
+        String::from_utf8_lossy(&b[..end]).trim().to_string()
+    }
+
+    /// A `FMT` payload as a layout; `None` when it is not one.
+    fn format(p: &[u8]) -> Option<(u8, Format)> {
+        let (kind, length) = (p[0], p[1] as usize);
+        let name = text(&p[2..6]);
+        let types = text(&p[6..22]);
+        let labels = text(&p[22..86]);
+        let mut fields = Vec::new();
+        let mut at = 0;
+        for (c, label) in types.bytes().zip(labels.split(',')) {
+            fields.push((label.to_string(), c, at));
+            at += width(c)?;
+        }
+        (length >= 3 && at + 3 <= length && !name.is_empty())
+            .then_some((kind, Format { name, length, fields }))
+    }
+
+    /// The corrections of one compass in force: parameter values by name.
+    #[derive(Debug, Default)]
+    struct Parameters(Vec<(String, f64)>);
+
+    impl Parameters {
+        fn set(&mut self, name: String, value: f64) {
+            match self.0.iter_mut().find(|(n, _)| *n == name) {
+                Some(p) => p.1 = value,
+                None => self.0.push((name, value)),
+            }
+        }
+        fn get(&self, name: &str) -> Option<f64> {
+            self.0.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+        }
+        /// `M` and `s` of compass `instance` (0-based).
+        fn correction(&self, instance: u8) -> ([[f64; 3]; 3], f64) {
+            let n = match instance {
+                0 => String::new(),
+                k => (k + 1).to_string(),
+            };
+            let p = |name: &str| self.get(&format!("COMPASS_{name}")).unwrap_or(0.0);
+            let d = [p(&format!("DIA{n}_X")), p(&format!("DIA{n}_Y")), p(&format!("DIA{n}_Z"))];
+            let o = [p(&format!("ODI{n}_X")), p(&format!("ODI{n}_Y")), p(&format!("ODI{n}_Z"))];
+            let m = if d == [0.0; 3] {
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+            } else {
+                [[d[0], o[0], o[1]], [o[0], d[1], o[2]], [o[1], o[2], d[2]]]
+            };
+            let s = p(&format!("SCALE{n}"));
+            (m, if (1.0 / 1.5..=1.5).contains(&s) { s } else { 1.0 })
+        }
+    }
+
+    /// `m⁻¹ v`, `None` when `m` is singular.
+    fn solve(m: &[[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
+        let m = magfit::nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
+        let x = m.try_inverse()? * magfit::nalgebra::Vector3::from(v);
+        Some([x[0], x[1], x[2]])
+    }
+
+    /// The raw magnetometer readings of a DataFlash log (in milligauss), and notes.
+    pub(super) fn readings(
+        bytes: &[u8],
+        source: &str,
+    ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
+        let fail = |at: usize, what: String| Error::input(source, None, format!("byte {at}: {what}"));
+        let mut formats: Vec<Option<Format>> = vec![None; 256];
+        let mut parameters = Parameters::default();
+        let mut readings = Vec::new();
+        let mut notes = Vec::new();
+        let mut corrected = [false; 3];
+        let mut singular = 0usize;
+        let mut at = 0;
+        let mut damaged: Option<usize> = None;
+        let mut skipped = 0usize;
+        while at + 3 <= bytes.len() {
+            let layout = formats[bytes[at + 2] as usize].as_ref();
+            let length = if bytes[at + 2] == FMT { FMT_PAYLOAD + 3 } else { layout.map_or(0, |f| f.length) };
+            if bytes[at..at + 2] != HEAD || length == 0 {
+                // Damaged bytes: read on from the next message that can be read.
+                if at == 0 {
+                    return Err(fail(0, "not a readable ArduPilot DataFlash log".into()));
+                }
+                damaged.get_or_insert(at);
+                skipped += 1;
+                at += 1;
+                continue;
+            }
+            if at + length > bytes.len() {
+                notes.push(format!("the log ends inside a message at byte {at} (cut off): read up to it"));
+                at = bytes.len();
+                break;
+            }
+            if let Some(start) = damaged.take() {
+                notes.push(format!(
+                    "{skipped} damaged byte{} at byte {start} are not a message: skipped, read on from byte {at}",
+                    if skipped == 1 { "" } else { "s" }
+                ));
+                skipped = 0;
+            }
+            let payload = &bytes[at + 3..at + length];
+            if bytes[at + 2] == FMT {
+                let (kind, f) = format(payload)
+                    .ok_or_else(|| fail(at, "a format message (FMT) that cannot be read".into()))?;
+                formats[kind as usize] = Some(f);
+                at += length;
+                continue;
+            }
+            let f = layout.expect("a layout: length is not 0");
+            let value = |label: &str| {
+                f.fields.iter().find(|(l, _, _)| l == label).and_then(|(_, c, o)| number(*c, &payload[*o..]))
+            };
+            let name_of = |label: &str| {
+                f.fields
+                    .iter()
+                    .find(|(l, c, _)| l == label && *c == b'N')
+                    .map(|(_, _, o)| text(&payload[*o..*o + 16]))
+            };
+            if f.name == "PARM" {
+                if let (Some(name), Some(v)) = (name_of("Name"), value("Value")) {
+                    if name.starts_with("COMPASS_") {
+                        parameters.set(name, v);
+                    }
+                }
+            } else if let Some(fixed) = match f.name.as_str() {
+                "MAG" => Some(None),
+                "MAG2" => Some(Some(1)),
+                "MAG3" => Some(Some(2)),
+                _ => None,
+            } {
+                let instance = fixed.or_else(|| value("I").map(|i| i as u8)).unwrap_or(0);
+                let time = value("TimeUS").map(|t| t * 1e-6).or_else(|| value("TimeMS").map(|t| t * 1e-3));
+                let v = |names: [&str; 3]| -> Option<[f64; 3]> {
+                    Some([value(names[0])?, value(names[1])?, value(names[2])?])
+                };
+                let (Some(time), Some(field)) = (time, v(["MagX", "MagY", "MagZ"])) else {
+                    at += length;
+                    continue;
+                };
+                let offsets = v(["OfsX", "OfsY", "OfsZ"]).unwrap_or([0.0; 3]);
+                let motor =
+                    v(["MOX", "MOY", "MOZ"]).or_else(|| v(["MOfsX", "MOfsY", "MOfsZ"])).unwrap_or([0.0; 3]);
+                let (m, s) = parameters.correction(instance);
+                let identity = m == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+                if let Some(c) = corrected.get_mut(instance as usize) {
+                    *c |= !identity || s != 1.0 || offsets != [0.0; 3] || motor != [0.0; 3];
+                }
+                let Some(u) = solve(&m, [0, 1, 2].map(|k| field[k] - motor[k])) else {
+                    singular += 1;
+                    at += length;
+                    continue;
+                };
+                let raw = [0, 1, 2].map(|k| (u[k] / s - offsets[k]) as f32);
+                let device = parameters
+                    .get(&format!(
+                        "COMPASS_DEV_ID{}",
+                        if instance == 0 { String::new() } else { (instance + 1).to_string() }
+                    ))
+                    .map_or(0, |d| d as u32);
+                readings.push(Reading { time, instance, device, field: raw });
+            }
+            at += length;
+        }
+        if let Some(start) = damaged {
+            notes.push(format!("the log ends in {skipped} damaged bytes from byte {start}: not read"));
+        } else if at < bytes.len() {
+            notes.push(format!("the log ends inside a message at byte {at} (cut off): read up to it"));
+        }
+        if singular > 0 {
+            notes.push(format!(
+                "{singular} MAG messages left out: their COMPASS_DIA/ODI matrix has no inverse"
+            ));
+        }
+        let which: Vec<String> = (0u8..3).filter(|&k| corrected[k as usize]).map(|k| k.to_string()).collect();
+        if !which.is_empty() {
+            notes.push(format!(
+                "MAG holds the field the vehicle corrected: rebuilt to the raw field for magnetometer{} {} \
+                 with each message's offsets (OfsX…) and motor compensation (MOX…) and the logged COMPASS_DIA*, \
+                 COMPASS_ODI*, COMPASS_SCALE*: raw = M⁻¹ (MAG − MO) / SCALE − OFS",
+                if which.len() == 1 { "" } else { "s" },
+                which.join(", ")
+            ));
+        }
+        Ok((readings, "mG", notes))
+    }
+}
