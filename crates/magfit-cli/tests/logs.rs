@@ -397,3 +397,208 @@ fn the_real_dataflash_log_reads_to_the_calibration_of_pymavlinks_rebuild() {
         "{err}"
     );
 }
+
+/// A MagneticField message in ROS 1's serialisation: header (seq, stamp, frame), the
+/// field (tesla), its covariance.
+fn ros1_magnetic_field(seq: u32, t: f64, v: &Vector3<f64>) -> Vec<u8> {
+    let mut m = seq.to_le_bytes().to_vec();
+    m.extend((t.floor() as u32).to_le_bytes());
+    m.extend((((t - t.floor()) * 1e9) as u32).to_le_bytes());
+    m.extend(3u32.to_le_bytes());
+    m.extend(b"imu");
+    for x in v.iter().chain([0.0; 9].iter()) {
+        m.extend(x.to_le_bytes());
+    }
+    m
+}
+
+/// A ROS 1 bag record: its header fields, then its data.
+fn bag_record(fields: &[(&str, &[u8])], data: &[u8]) -> Vec<u8> {
+    let mut h = Vec::new();
+    for (name, value) in fields {
+        h.extend(((name.len() + 1 + value.len()) as u32).to_le_bytes());
+        h.extend(name.as_bytes());
+        h.push(b'=');
+        h.extend(*value);
+    }
+    let mut r = (h.len() as u32).to_le_bytes().to_vec();
+    r.extend(h);
+    r.extend((data.len() as u32).to_le_bytes());
+    r.extend(data);
+    r
+}
+
+/// A ROS 1 bag as `rosbag record` writes it, one chunk of the given compression holding a
+/// connection per topic and the messages; `index` false leaves the index out (a recording
+/// that was not closed).
+fn ros1_bag(topics: &[(&str, Vec<Vector3<f64>>)], compression: &str, index: bool) -> Vec<u8> {
+    let mut chunk = Vec::new();
+    for (k, (topic, _)) in topics.iter().enumerate() {
+        let conn = (k as u32).to_le_bytes();
+        let inner = bag_record(
+            &[
+                ("topic", topic.as_bytes()),
+                ("type", b"sensor_msgs/MagneticField"),
+                ("md5sum", b"2f3b0b43eed0c9501de0fa3ff89a45aa"),
+            ],
+            &[],
+        );
+        // A connection record's data is its own header fields.
+        let data = inner[4..inner.len() - 4].to_vec();
+        chunk.extend(bag_record(&[("op", &[0x07]), ("conn", &conn), ("topic", topic.as_bytes())], &data));
+    }
+    for i in 0..topics[0].1.len() {
+        for (k, (_, readings)) in topics.iter().enumerate() {
+            let t = 1_700_000_000.0 + i as f64 * 0.01;
+            let mut time = (t as u32).to_le_bytes().to_vec();
+            time.extend((((t - t.floor()) * 1e9) as u32).to_le_bytes());
+            let msg = ros1_magnetic_field(i as u32, t, &readings[i]);
+            chunk.extend(bag_record(
+                &[("op", &[0x02]), ("conn", &(k as u32).to_le_bytes()), ("time", &time)],
+                &msg,
+            ));
+        }
+    }
+    let size = (chunk.len() as u32).to_le_bytes();
+    let body = match compression {
+        "none" => chunk,
+        "bz2" => {
+            let mut e = bzip2::write::BzEncoder::new(Vec::new(), bzip2::Compression::default());
+            std::io::Write::write_all(&mut e, &chunk).unwrap();
+            e.finish().unwrap()
+        }
+        _ => {
+            let mut e = lz4_flex::frame::FrameEncoder::new(Vec::new());
+            std::io::Write::write_all(&mut e, &chunk).unwrap();
+            e.finish().unwrap()
+        }
+    };
+    let mut bag = b"#ROSBAG V2.0\n".to_vec();
+    let chunk =
+        bag_record(&[("op", &[0x05]), ("compression", compression.as_bytes()), ("size", &size)], &body);
+    let index_pos = if index { (bag.len() + 4096 + 8 + chunk.len()) as u64 } else { 0 };
+    let header = bag_record(
+        &[
+            ("op", &[0x03]),
+            ("index_pos", &index_pos.to_le_bytes()),
+            ("conn_count", &(topics.len() as u32).to_le_bytes()),
+            ("chunk_count", &1u32.to_le_bytes()),
+        ],
+        &[],
+    );
+    // The bag header is padded to 4096 bytes.
+    let pad = 4096 - header.len();
+    let mut header = header[..header.len() - 4].to_vec();
+    header.extend((pad as u32).to_le_bytes());
+    header.extend(vec![b' '; pad]);
+    bag.extend(header);
+    bag.extend(chunk);
+    if index {
+        for k in 0..topics.len() {
+            bag.extend(bag_record(
+                &[
+                    ("op", &[0x04]),
+                    ("ver", &1u32.to_le_bytes()),
+                    ("conn", &(k as u32).to_le_bytes()),
+                    ("count", &0u32.to_le_bytes()),
+                ],
+                &[],
+            ));
+        }
+    }
+    bag
+}
+
+/// An MCAP file as ROS 2 writes it: a schema and a channel per topic, CDR messages
+/// (little-endian), chunked with the given compression.
+fn mcap_bag(topics: &[(&str, Vec<Vector3<f64>>)], compression: Option<mcap::Compression>) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut w =
+            mcap::WriteOptions::new().compression(compression).profile("ros2").create(&mut out).unwrap();
+        let schema = w.add_schema("sensor_msgs/msg/MagneticField", "ros2msg", b"std_msgs/Header header\ngeometry_msgs/Vector3 magnetic_field\nfloat64[9] magnetic_field_covariance").unwrap();
+        let channels: Vec<u16> = topics
+            .iter()
+            .map(|(t, _)| w.add_channel(schema, t, "cdr", &Default::default()).unwrap())
+            .collect();
+        for i in 0..topics[0].1.len() {
+            for (k, (_, readings)) in topics.iter().enumerate() {
+                let ns = 1_700_000_000_000_000_000u64 + i as u64 * 10_000_000;
+                let mut m = vec![0, 1, 0, 0];
+                m.extend(((ns / 1_000_000_000) as i32).to_le_bytes());
+                m.extend(((ns % 1_000_000_000) as u32).to_le_bytes());
+                m.extend(4u32.to_le_bytes());
+                m.extend(b"imu\0");
+                for x in readings[i].iter().chain([0.0; 9].iter()) {
+                    m.extend(x.to_le_bytes());
+                }
+                let header = mcap::records::MessageHeader {
+                    channel_id: channels[k],
+                    sequence: i as u32,
+                    log_time: ns,
+                    publish_time: ns,
+                };
+                w.write_to_known_channel(&header, &m).unwrap();
+            }
+        }
+        w.finish().unwrap();
+    }
+    out.into_inner()
+}
+
+#[test]
+fn ros_bags_give_a_magnetometer_per_topic_in_tesla() {
+    let dir = tempfile::tempdir().unwrap();
+    let truths = [distortion(48e-6, [0.3, -0.6, 0.2], 0.04), distortion(51e-6, [-0.2, 0.1, 0.5], -0.03)];
+    let topics = [("/imu/mag", turned(&truths[0], 600)), ("/compass/mag", turned(&truths[1], 600))];
+    let mut files: Vec<(String, Vec<u8>)> =
+        ["none", "bz2", "lz4"].iter().map(|c| (format!("{c}.bag"), ros1_bag(&topics, c, true))).collect();
+    files.push(("unindexed.bag".into(), ros1_bag(&topics, "none", false)));
+    files.push(("plain.mcap".into(), mcap_bag(&topics, None)));
+    files.push(("zstd.mcap".into(), mcap_bag(&topics, Some(mcap::Compression::Zstd))));
+    files.push(("lz4.mcap".into(), mcap_bag(&topics, Some(mcap::Compression::Lz4))));
+    for (name, bytes) in &files {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let (docs, err) = fit_all(&path);
+        assert_eq!(docs.len(), 2, "{name}: {err}");
+        for (k, doc) in docs.iter().enumerate() {
+            let e = error_of(doc, &truths[k]);
+            assert!(e < 0.005, "{name}, magnetometer {k}: ε {e}");
+            assert_eq!(doc["verdict"], "accept", "{name}: {doc}");
+        }
+        assert!(
+            err.contains(
+                "topics read: magnetometer 0: /imu/mag (MagneticField); magnetometer 1: /compass/mag"
+            ),
+            "{name}: {err}"
+        );
+        assert!(err.contains("600 readings; 6.0 s)"), "{name}: {err}");
+        // Tesla, as the message type says: the field is the Earth's.
+        let text =
+            String::from_utf8(magfit(&["fit", path.to_str().unwrap(), "--instance", "0"]).stdout).unwrap();
+        assert!(text.contains("(in T, as the file says)"), "{name}: {text}");
+    }
+    // Cut anywhere: an answer or a one-line error, never a panic.
+    for (name, bytes) in &files {
+        let path = dir.path().join(format!("cut-{name}"));
+        for cut in (0..bytes.len()).step_by(bytes.len() / 37 + 1) {
+            std::fs::write(&path, &bytes[..cut]).unwrap();
+            let out = magfit(&["fit", path.to_str().unwrap()]);
+            let e = stderr(&out);
+            assert!(matches!(out.status.code(), Some(0 | 2)), "{name} cut at {cut}: {e}");
+            assert!(!e.contains("panicked"), "{name} cut at {cut}: {e}");
+        }
+    }
+}
+
+#[test]
+fn the_real_ros_bag_is_read_and_its_one_point_refused() {
+    let bag = real("ros_inorbit_fake_sensors/fake_sensors_sample.bag");
+    let out = magfit(&["fit", bag.to_str().unwrap()]);
+    let e = stderr(&out);
+    assert!(e.contains("read as a ROS 1 bag (magnetometer 0: 10 readings; 18.0 s)"), "{e}");
+    assert!(e.contains("topics read: magnetometer 0: /my_magnetic_field (MagneticField)"), "{e}");
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("all samples are the same point"), "{e}");
+}

@@ -16,6 +16,9 @@
 //! * PX4 ULog ([`ulog`]): `sensor_mag`, raw, in gauss, with each sensor's device id.
 //! * ArduPilot DataFlash ([`dataflash`]): `MAG` (or `MAG2`, `MAG3`), in milligauss,
 //!   rebuilt to the raw field from the corrections the vehicle applied.
+//! * ROS 1 bags and ROS 2 bags in MCAP ([`ros`]): every topic of `sensor_msgs/MagneticField`
+//!   (tesla) or `geometry_msgs/Vector3Stamped` (a unit of the driver's), one magnetometer
+//!   per topic.
 
 use crate::Error;
 use std::fmt::Write as _;
@@ -27,6 +30,10 @@ pub enum Kind {
     Ulog,
     /// ArduPilot's DataFlash log (`.bin`).
     DataFlash,
+    /// A ROS 1 bag (`.bag`).
+    RosBag,
+    /// MCAP (`.mcap`), ROS 2's bag format.
+    Mcap,
 }
 
 impl Kind {
@@ -35,20 +42,22 @@ impl Kind {
         match self {
             Kind::Ulog => "PX4 ULog",
             Kind::DataFlash => "ArduPilot DataFlash log",
+            Kind::RosBag => "ROS 1 bag",
+            Kind::Mcap => "MCAP file",
         }
     }
 
     /// Its name after "a" or "an".
     pub fn a(self) -> String {
         match self {
-            Kind::Ulog => format!("a {}", self.name()),
-            Kind::DataFlash => format!("an {}", self.name()),
+            Kind::Ulog | Kind::RosBag => format!("a {}", self.name()),
+            Kind::DataFlash | Kind::Mcap => format!("an {}", self.name()),
         }
     }
 }
 
 /// How many leading bytes [`kind`] needs.
-pub const MAGIC_BYTES: usize = 7;
+pub const MAGIC_BYTES: usize = 13;
 
 /// The kind of log that begins with `head`, if it is one.
 pub fn kind(head: &[u8]) -> Option<Kind> {
@@ -57,6 +66,10 @@ pub fn kind(head: &[u8]) -> Option<Kind> {
     } else if head.starts_with(&[dataflash::HEAD[0], dataflash::HEAD[1], dataflash::FMT]) {
         // Every DataFlash log opens with the format of its format messages.
         Some(Kind::DataFlash)
+    } else if head.starts_with(ros::BAG) {
+        Some(Kind::RosBag)
+    } else if head.starts_with(ros::MCAP) {
+        Some(Kind::Mcap)
     } else {
         None
     }
@@ -87,7 +100,18 @@ pub fn table(bytes: &[u8], kind: Kind, source: &str) -> Result<Table, Error> {
     let (readings, unit, mut notes) = match kind {
         Kind::Ulog => ulog::readings(bytes, source)?,
         Kind::DataFlash => dataflash::readings(bytes, source)?,
+        Kind::RosBag => ros::bag(bytes, source)?,
+        Kind::Mcap => ros::mcap(bytes, source)?,
     };
+    let mut readings = readings;
+    let all = readings.len();
+    readings.retain(|r| r.field.iter().all(|v| v.is_finite()));
+    if readings.len() < all {
+        notes.push(format!(
+            "{} readings are not numbers (NaN or infinite: the sensor had none to give): left out",
+            all - readings.len()
+        ));
+    }
     if readings.is_empty() {
         return Err(Error::input(source, None, format!("{} without magnetometer readings", kind.a())));
     }
@@ -100,7 +124,8 @@ fn csv(readings: &[Reading], unit: &str) -> String {
     let mut sorted: Vec<&Reading> = readings.iter().collect();
     sorted.sort_by(|a, b| a.time.total_cmp(&b.time));
     let mut text = String::with_capacity(48 * (readings.len() + 1));
-    let _ = writeln!(text, "time_s,instance,device_id,mag_x_{unit},mag_y_{unit},mag_z_{unit}");
+    let unit = if unit.is_empty() { String::new() } else { format!("_{unit}") };
+    let _ = writeln!(text, "time_s,instance,device_id,mag_x{unit},mag_y{unit},mag_z{unit}");
     for r in sorted {
         let [x, y, z] = r.field;
         let _ = writeln!(text, "{:.6},{},{},{x},{y},{z}", r.time, r.instance, r.device);
@@ -559,5 +584,324 @@ pub mod dataflash {
             ));
         }
         Ok((readings, "mG", notes))
+    }
+}
+
+/// ROS bags: ROS 1's own format (<http://wiki.ros.org/Bags/Format/2.0>) and MCAP
+/// (<https://mcap.dev/spec>), ROS 2's default since Iron. Each topic of
+/// `sensor_msgs/MagneticField` (tesla) or `geometry_msgs/Vector3Stamped` (the unit is the
+/// driver's: older IMU drivers published their magnetometer so) is one magnetometer,
+/// numbered in the order the topics first appear; the time is the message header's stamp
+/// (the recording time when the stamp is 0).
+///
+/// ROS 1 bags are walked here, record by record, rather than read with the `rosbag`
+/// crate: that crate needs the index at the end of the bag, which a recording stopped by
+/// a crash or a pulled cable does not have, and panics on it. MCAP is read with
+/// Foxglove's `mcap` crate.
+pub mod ros {
+    use super::Reading;
+    use crate::Error;
+
+    /// The first bytes of a ROS 1 bag.
+    pub const BAG: &[u8] = b"#ROSBAG V2.0\n";
+    /// The first bytes of an MCAP file.
+    pub const MCAP: &[u8] = b"\x89MCAP0\r\n";
+
+    /// What a topic's messages hold.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Type {
+        MagneticField,
+        Vector3Stamped,
+    }
+
+    impl Type {
+        fn of(name: &str) -> Option<Type> {
+            match name.replace("/msg/", "/").as_str() {
+                "sensor_msgs/MagneticField" => Some(Type::MagneticField),
+                "geometry_msgs/Vector3Stamped" => Some(Type::Vector3Stamped),
+                _ => None,
+            }
+        }
+    }
+
+    /// The topics found, in order, with their type: a topic's number is its instance.
+    #[derive(Debug, Default)]
+    struct Topics(Vec<(String, Type)>);
+
+    impl Topics {
+        fn number(&mut self, topic: &str, kind: Type) -> u8 {
+            match self.0.iter().position(|(t, _)| t == topic) {
+                Some(k) => k as u8,
+                None => {
+                    self.0.push((topic.to_string(), kind));
+                    (self.0.len() - 1) as u8
+                }
+            }
+        }
+
+        /// The unit of the columns, and a note naming each magnetometer's topic.
+        fn finish(&self, notes: &mut Vec<String>) -> &'static str {
+            let each: Vec<String> = self
+                .0
+                .iter()
+                .enumerate()
+                .map(|(k, (t, kind))| format!("magnetometer {k}: {t} ({kind:?})"))
+                .collect();
+            if !each.is_empty() {
+                notes.push(format!("topics read: {}", each.join("; ")));
+            }
+            if self.0.iter().all(|(_, k)| *k == Type::MagneticField) {
+                "T"
+            } else {
+                if self.0.iter().any(|(_, k)| *k == Type::Vector3Stamped) {
+                    notes.push("geometry_msgs/Vector3Stamped states no unit: say it with --units".into());
+                }
+                ""
+            }
+        }
+    }
+
+    /// A little-endian reader of a message's bytes.
+    struct Bytes<'a> {
+        data: &'a [u8],
+        at: usize,
+        /// Where alignment counts from (CDR: after the encapsulation header).
+        origin: usize,
+        /// CDR aligns each value to its size; ROS 1 packs them.
+        aligned: bool,
+        big: bool,
+    }
+
+    impl Bytes<'_> {
+        fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+            if self.aligned {
+                let rel = self.at - self.origin;
+                self.at += (N - rel % N) % N;
+            }
+            let b: [u8; N] = self.data.get(self.at..self.at + N)?.try_into().ok()?;
+            self.at += N;
+            Some(if self.big {
+                let mut r = b;
+                r.reverse();
+                r
+            } else {
+                b
+            })
+        }
+        fn u32(&mut self) -> Option<u32> {
+            self.take::<4>().map(u32::from_le_bytes)
+        }
+        fn f64(&mut self) -> Option<f64> {
+            self.take::<8>().map(f64::from_le_bytes)
+        }
+        fn string(&mut self) -> Option<()> {
+            let n = self.u32()? as usize;
+            self.at = self.at.checked_add(n).filter(|&e| e <= self.data.len())?;
+            Some(())
+        }
+    }
+
+    /// The stamp (seconds) and the vector of a message: the header (ROS 1: seq, stamp,
+    /// frame; ROS 2: stamp, frame), then three doubles.
+    fn decode(b: &mut Bytes) -> Option<(f64, [f64; 3])> {
+        if !b.aligned {
+            b.u32()?; // seq
+        }
+        let (sec, nsec) = (b.u32()?, b.u32()?);
+        b.string()?;
+        let v = [b.f64()?, b.f64()?, b.f64()?];
+        Some((sec as f64 + nsec as f64 * 1e-9, v))
+    }
+
+    fn reading(time: f64, recorded: f64, instance: u8, v: [f64; 3]) -> Reading {
+        let time = if time > 0.0 { time } else { recorded };
+        Reading { time, instance, device: 0, field: v.map(|x| x as f32) }
+    }
+
+    /// The readings of a ROS 1 bag.
+    pub(super) fn bag(
+        bytes: &[u8],
+        source: &str,
+    ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
+        let mut topics = Topics::default();
+        let mut connections: Vec<(u32, u8)> = Vec::new();
+        let mut readings = Vec::new();
+        let mut notes = Vec::new();
+        let mut undecoded = 0usize;
+        let fail = |at: usize, what: &str| Error::input(source, None, format!("byte {at}: {what}"));
+        let mut walk = |data: &[u8],
+                        base: usize,
+                        notes: &mut Vec<String>,
+                        chunks: &mut Vec<(usize, Vec<u8>)>|
+         -> Result<(), Error> {
+            let mut at = 0;
+            while at < data.len() {
+                let Some((fields, body, end)) = record(data, at) else {
+                    notes.push(format!(
+                        "the bag ends inside a record at byte {} (cut off): read up to it",
+                        base + at
+                    ));
+                    return Ok(());
+                };
+                let field = |name: &str| fields.iter().find(|(n, _)| *n == name).map(|(_, v)| *v);
+                let u32_of =
+                    |v: &[u8]| v.get(..4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")));
+                match field("op").and_then(|o| o.first().copied()) {
+                    Some(0x05) => {
+                        let compression =
+                            field("compression").map(|c| String::from_utf8_lossy(c).to_string());
+                        let size = field("size").and_then(u32_of).unwrap_or(0) as usize;
+                        let inner = match compression.as_deref() {
+                            Some("none") | None => Ok(body.to_vec()),
+                            Some("bz2") => {
+                                let mut out = Vec::with_capacity(size);
+                                std::io::Read::read_to_end(&mut bzip2::read::BzDecoder::new(body), &mut out)
+                                    .map(|_| out)
+                                    .map_err(|e| e.to_string())
+                            }
+                            Some("lz4") => {
+                                let mut out = Vec::with_capacity(size);
+                                std::io::Read::read_to_end(
+                                    &mut lz4_flex::frame::FrameDecoder::new(body),
+                                    &mut out,
+                                )
+                                .map(|_| out)
+                                .map_err(|e| e.to_string())
+                            }
+                            Some(other) => Err(format!("compression {other:?} is not one ROS writes")),
+                        };
+                        match inner {
+                            Ok(inner) => chunks.push((base + at, inner)),
+                            Err(why) => notes.push(format!(
+                                "a chunk at byte {} cannot be read ({why}): left out",
+                                base + at
+                            )),
+                        }
+                    }
+                    Some(0x07) => {
+                        let conn = field("conn").and_then(u32_of);
+                        let kind = record_fields(body)
+                            .iter()
+                            .find(|(n, _)| *n == "type")
+                            .and_then(|(_, v)| Type::of(&String::from_utf8_lossy(v)));
+                        let topic = field("topic").map(|t| String::from_utf8_lossy(t).to_string());
+                        if let (Some(conn), Some(kind), Some(topic)) = (conn, kind, topic) {
+                            if !connections.iter().any(|(c, _)| *c == conn) {
+                                connections.push((conn, topics.number(&topic, kind)));
+                            }
+                        }
+                    }
+                    Some(0x02) => {
+                        let conn = field("conn").and_then(u32_of);
+                        if let Some(&(_, instance)) =
+                            conn.and_then(|c| connections.iter().find(|(k, _)| *k == c))
+                        {
+                            let recorded = field("time").filter(|t| t.len() == 8).map_or(0.0, |t| {
+                                u32_of(t).unwrap_or(0) as f64 + u32_of(&t[4..]).unwrap_or(0) as f64 * 1e-9
+                            });
+                            let mut b = Bytes { data: body, at: 0, origin: 0, aligned: false, big: false };
+                            match decode(&mut b) {
+                                Some((t, v)) => readings.push(reading(t, recorded, instance, v)),
+                                None => undecoded += 1,
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+                at = end;
+            }
+            Ok(())
+        };
+        if !bytes.starts_with(BAG) {
+            return Err(fail(0, "not a ROS 1 bag (version 2.0)"));
+        }
+        let mut chunks = Vec::new();
+        walk(&bytes[BAG.len()..], BAG.len(), &mut notes, &mut chunks)?;
+        for (at, inner) in std::mem::take(&mut chunks) {
+            let mut none = Vec::new();
+            walk(&inner, at, &mut notes, &mut none)?;
+        }
+        if undecoded > 0 {
+            notes.push(format!("{undecoded} messages shorter than their type: left out"));
+        }
+        let unit = topics.finish(&mut notes);
+        Ok((readings, unit, notes))
+    }
+
+    /// The record at `at`: its header fields, its data and where it ends.
+    #[allow(clippy::type_complexity)]
+    fn record(data: &[u8], at: usize) -> Option<(Vec<(&str, &[u8])>, &[u8], usize)> {
+        let len = |k: usize| {
+            data.get(k..k + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+        };
+        let h = len(at)?;
+        let header = data.get(at + 4..(at + 4).checked_add(h)?)?;
+        let d = len(at + 4 + h)?;
+        let start = at + 8 + h;
+        let body = data.get(start..start.checked_add(d)?)?;
+        Some((record_fields(header), body, start + d))
+    }
+
+    /// `name=value` fields, each after its length.
+    fn record_fields(header: &[u8]) -> Vec<(&str, &[u8])> {
+        let mut out = Vec::new();
+        let mut at = 0;
+        while let Some(n) =
+            header.get(at..at + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+        {
+            let Some(f) = header.get(at + 4..(at + 4).saturating_add(n)) else { break };
+            if let Some(eq) = f.iter().position(|&c| c == b'=') {
+                if let Ok(name) = std::str::from_utf8(&f[..eq]) {
+                    out.push((name, &f[eq + 1..]));
+                }
+            }
+            at += 4 + n;
+        }
+        out
+    }
+
+    /// The readings of an MCAP file (ROS 2: CDR messages).
+    pub(super) fn mcap(
+        bytes: &[u8],
+        source: &str,
+    ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
+        let mut topics = Topics::default();
+        let mut readings = Vec::new();
+        let mut notes = Vec::new();
+        let mut undecoded = 0usize;
+        // A recording cut off has no end magic: read what is there.
+        let stream =
+            ::mcap::MessageStream::new_with_options(bytes, ::mcap::read::Options::IgnoreEndMagic.into())
+                .map_err(|e| Error::input(source, None, format!("byte 0: not a readable MCAP file: {e}")))?;
+        for message in stream {
+            let m = match message {
+                Ok(m) => m,
+                Err(e) => {
+                    notes.push(format!(
+                        "the file cannot be read on after {} readings ({e}; it is {} bytes long): read up to there",
+                        readings.len(),
+                        bytes.len()
+                    ));
+                    break;
+                }
+            };
+            let Some(kind) = m.channel.schema.as_ref().and_then(|s| Type::of(&s.name)) else { continue };
+            if m.channel.message_encoding != "cdr" {
+                continue;
+            }
+            let instance = topics.number(&m.channel.topic, kind);
+            let data = &m.data;
+            let big = data.get(1).is_some_and(|&k| k & 1 == 0);
+            let mut b = Bytes { data, at: 4, origin: 4, aligned: true, big };
+            match decode(&mut b) {
+                Some((t, v)) => readings.push(reading(t, m.log_time as f64 * 1e-9, instance, v)),
+                None => undecoded += 1,
+            }
+        }
+        if undecoded > 0 {
+            notes.push(format!("{undecoded} messages shorter than their type: left out"));
+        }
+        let unit = topics.finish(&mut notes);
+        Ok((readings, unit, notes))
     }
 }

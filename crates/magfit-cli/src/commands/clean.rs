@@ -1,22 +1,15 @@
 use crate::args::CleanArgs;
 use crate::error::CliError;
 use crate::input;
-use std::io::Read;
 
 /// Writes the inliers' rows as read (or every row with an `outlier` column); what was
 /// found goes to standard error, one line per kind.
 pub fn run(args: &CleanArgs) -> Result<String, CliError> {
     let columns = super::columns(&args.input)?;
     let path = args.input.file.as_str();
-    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
-    // The rows are written back as they are, so the text is kept (a file is read once).
-    let mut text = Vec::new();
-    let read = if path == "-" {
-        std::io::stdin().lock().read_to_end(&mut text)
-    } else {
-        std::fs::File::open(path).and_then(|mut f| f.read_to_end(&mut text))
-    };
-    read.map_err(|e| CliError::input(&source, None, format!("cannot read: {e}")))?;
+    // The rows are written back as they are, so the text is kept (a file is read once; a
+    // flight log as the table of its readings).
+    let (source, text) = input::read_text(path)?;
     let mut samples =
         input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
     // The pipeline's robust fit, as `fit` makes it (with a time column, its rests thinned).

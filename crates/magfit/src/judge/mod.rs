@@ -260,8 +260,12 @@ pub(crate) fn assess(
     // Only for samples that make no shell: the pass is not spent on the common case.
     let no_shell = fitted.as_ref().map_or(true, |f| f.residual_rms > verdict::NOT_A_SHELL);
     let raw_spread_deg = no_shell.then(|| raw_spread_deg(samples)).flatten();
+    // Only for a fit with almost no residual: a real sensor's noise keeps it far above.
+    let normalised =
+        fitted.as_ref().is_ok_and(|f| f.residual_rms < verdict::NORMALISED) && normalised(samples);
     let (verdict, reasons) = verdict::verdict(&verdict::Evidence {
         fit: &fitted,
+        normalised,
         predicted_error,
         fuzzy_error,
         coverage,
@@ -291,6 +295,12 @@ pub(crate) fn assess(
         gyro: gyro.map(|(g, _)| g),
         rests,
     }
+}
+
+/// Whether every raw reading has length 1 to within [`verdict::NORMALISED`]: readings
+/// divided by their length before they were recorded.
+fn normalised(samples: &[Vector3<f64>]) -> bool {
+    !samples.is_empty() && samples.iter().all(|h| (h.norm() - 1.0).abs() < verdict::NORMALISED)
 }
 
 /// The RMS angle, degrees, of the raw readings' directions about their mean direction

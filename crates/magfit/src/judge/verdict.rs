@@ -35,6 +35,8 @@ impl Verdict {
 
 /// What the verdict is made from.
 pub(crate) struct Evidence<'a> {
+    /// Every raw reading has length 1 (see [`NORMALISED`]).
+    pub normalised: bool,
     pub fit: &'a Result<FitResult, Error>,
     pub predicted_error: Option<f64>,
     pub fuzzy_error: f64,
@@ -69,6 +71,12 @@ pub const NOT_A_SHELL: f64 = 0.2;
 /// hardly turned. (A turned sensor with an offset six times its field still spreads its
 /// raw readings by 7–8°; a hand-carried, unturned one by 5–6°, BROAD trials 10 and 11.)
 pub const NOT_TURNED_DEG: f64 = 15.0;
+
+/// Raw readings whose lengths all lie within this of 1 were normalised before they were
+/// recorded (some IMU drivers publish the field's direction only): they keep no trace of
+/// the distortion, and a fit of them finds the unit sphere. A real magnetometer's noise
+/// alone spreads the lengths by 1e-4 of the field or more.
+pub const NORMALISED: f64 = 1e-5;
 
 /// Fewer samples than this are never accepted: the prediction scales with the noise
 /// estimated from the residual, which with N − 9 degrees of freedom can be far below the
@@ -108,6 +116,14 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
             "the sensor was hardly turned: its raw readings all point within {d:.1}° (RMS) of one direction \
              and describe no shell, so they cannot show its calibration; turn it through every orientation \
              (roll it over, point each axis up and down)"
+        ));
+    }
+    if e.normalised {
+        reject = true;
+        reasons.push(String::from(
+            "every raw reading has length 1: they were normalised (divided by their length) before they were \
+             recorded, which keeps only their direction and hides the distortion a calibration must undo; record \
+             the magnetometer's raw output",
         ));
     }
     let where_to = || {
