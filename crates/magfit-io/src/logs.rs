@@ -438,7 +438,7 @@ pub mod dataflash {
         fn correction(&self, instance: u8) -> ([[f64; 3]; 3], f64) {
             let n = match instance {
                 0 => String::new(),
-                k => (k + 1).to_string(),
+                k => (k as u16 + 1).to_string(),
             };
             let p = |name: &str| self.get(&format!("COMPASS_{name}")).unwrap_or(0.0);
             let d = [p(&format!("DIA{n}_X")), p(&format!("DIA{n}_Y")), p(&format!("DIA{n}_Z"))];
@@ -556,7 +556,7 @@ pub mod dataflash {
                 let device = parameters
                     .get(&format!(
                         "COMPASS_DEV_ID{}",
-                        if instance == 0 { String::new() } else { (instance + 1).to_string() }
+                        if instance == 0 { String::new() } else { (instance as u16 + 1).to_string() }
                     ))
                     .map_or(0, |d| d as u32);
                 readings.push(Reading { time, instance, device, field: raw });
@@ -596,8 +596,10 @@ pub mod dataflash {
 ///
 /// ROS 1 bags are walked here, record by record, rather than read with the `rosbag`
 /// crate: that crate needs the index at the end of the bag, which a recording stopped by
-/// a crash or a pulled cable does not have, and panics on it. MCAP is read with
-/// Foxglove's `mcap` crate.
+/// a crash or a pulled cable does not have, and panics on it. MCAP is walked here too:
+/// the `mcap` crate allocates the length a damaged record states before it checks it
+/// (gigabytes for a few bytes of a cut-off file), and can panic inside a damaged chunk.
+/// Chunks are decompressed with `ruzstd` (zstd) and `lz4_flex` (LZ4 frames), pure Rust.
 pub mod ros {
     use super::Reading;
     use crate::Error;
@@ -753,21 +755,8 @@ pub mod ros {
                         let size = field("size").and_then(u32_of).unwrap_or(0) as usize;
                         let inner = match compression.as_deref() {
                             Some("none") | None => Ok(body.to_vec()),
-                            Some("bz2") => {
-                                let mut out = Vec::with_capacity(size);
-                                std::io::Read::read_to_end(&mut bzip2::read::BzDecoder::new(body), &mut out)
-                                    .map(|_| out)
-                                    .map_err(|e| e.to_string())
-                            }
-                            Some("lz4") => {
-                                let mut out = Vec::with_capacity(size);
-                                std::io::Read::read_to_end(
-                                    &mut lz4_flex::frame::FrameDecoder::new(body),
-                                    &mut out,
-                                )
-                                .map(|_| out)
-                                .map_err(|e| e.to_string())
-                            }
+                            Some("bz2") => inflate(bzip2::read::BzDecoder::new(body), size),
+                            Some("lz4") => inflate(lz4_flex::frame::FrameDecoder::new(body), size),
                             Some(other) => Err(format!("compression {other:?} is not one ROS writes")),
                         };
                         match inner {
@@ -828,6 +817,15 @@ pub mod ros {
         Ok((readings, unit, notes))
     }
 
+    /// A chunk's records, decompressed: no more than the `size` its header gives (a
+    /// damaged header cannot make the reader take all memory).
+    fn inflate(decoder: impl std::io::Read, size: usize) -> Result<Vec<u8>, String> {
+        let mut out = Vec::new();
+        std::io::Read::read_to_end(&mut std::io::Read::take(decoder, size as u64), &mut out)
+            .map(|_| out)
+            .map_err(|e| e.to_string())
+    }
+
     /// The record at `at`: its header fields, its data and where it ends.
     #[allow(clippy::type_complexity)]
     fn record(data: &[u8], at: usize) -> Option<(Vec<(&str, &[u8])>, &[u8], usize)> {
@@ -865,43 +863,155 @@ pub mod ros {
         bytes: &[u8],
         source: &str,
     ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
-        let mut topics = Topics::default();
-        let mut readings = Vec::new();
+        if !bytes.starts_with(MCAP) {
+            return Err(Error::input(source, None, "byte 0: not an MCAP file".into()));
+        }
+        let mut file = Mcap::default();
         let mut notes = Vec::new();
-        let mut undecoded = 0usize;
-        // A recording cut off has no end magic: read what is there.
-        let stream =
-            ::mcap::MessageStream::new_with_options(bytes, ::mcap::read::Options::IgnoreEndMagic.into())
-                .map_err(|e| Error::input(source, None, format!("byte 0: not a readable MCAP file: {e}")))?;
-        for message in stream {
-            let m = match message {
-                Ok(m) => m,
-                Err(e) => {
-                    notes.push(format!(
-                        "the file cannot be read on after {} readings ({e}; it is {} bytes long): read up to there",
-                        readings.len(),
-                        bytes.len()
-                    ));
-                    break;
-                }
+        let mut chunks = Vec::new();
+        walk_mcap(bytes, MCAP.len(), 0, &mut file, &mut chunks, &mut notes);
+        for (at, compression, size, records) in chunks {
+            let inner = match compression.as_str() {
+                "" => Ok(records.to_vec()),
+                "zstd" => ruzstd::decoding::StreamingDecoder::new(records)
+                    .map_err(|e| e.to_string())
+                    .and_then(|d| inflate(d, size)),
+                "lz4" => inflate(lz4_flex::frame::FrameDecoder::new(records), size),
+                other => Err(format!("compression {other:?} is not one MCAP defines")),
             };
-            let Some(kind) = m.channel.schema.as_ref().and_then(|s| Type::of(&s.name)) else { continue };
-            if m.channel.message_encoding != "cdr" {
-                continue;
-            }
-            let instance = topics.number(&m.channel.topic, kind);
-            let data = &m.data;
-            let big = data.get(1).is_some_and(|&k| k & 1 == 0);
-            let mut b = Bytes { data, at: 4, origin: 4, aligned: true, big };
-            match decode(&mut b) {
-                Some((t, v)) => readings.push(reading(t, m.log_time as f64 * 1e-9, instance, v)),
-                None => undecoded += 1,
+            match inner {
+                Ok(inner) => walk_mcap(&inner, 0, at, &mut file, &mut Vec::new(), &mut notes),
+                Err(why) => notes.push(format!("a chunk at byte {at} cannot be read ({why}): left out")),
             }
         }
-        if undecoded > 0 {
-            notes.push(format!("{undecoded} messages shorter than their type: left out"));
+        if file.undecoded > 0 {
+            notes.push(format!("{} messages shorter than their type: left out", file.undecoded));
         }
-        let unit = topics.finish(&mut notes);
-        Ok((readings, unit, notes))
+        let unit = file.topics.finish(&mut notes);
+        Ok((file.readings, unit, notes))
+    }
+
+    /// What an MCAP file's records have told so far.
+    #[derive(Default)]
+    struct Mcap {
+        /// Schema id → message type.
+        schemas: Vec<(u16, Option<Type>)>,
+        /// Channel id → the magnetometer's number, when the channel is one.
+        channels: Vec<(u16, u8)>,
+        topics: Topics,
+        readings: Vec<Reading>,
+        undecoded: usize,
+    }
+
+    /// A chunk found: its byte, compression, uncompressed size and compressed records.
+    type Chunk<'a> = (usize, String, usize, &'a [u8]);
+
+    /// The records of `data` from `at` (opcode, 8-byte length, content; <https://mcap.dev/spec>):
+    /// schemas, channels and messages taken in, chunks handed back. `base` places a
+    /// chunk's records in the file for the notes.
+    fn walk_mcap<'a>(
+        data: &'a [u8],
+        mut at: usize,
+        base: usize,
+        file: &mut Mcap,
+        chunks: &mut Vec<Chunk<'a>>,
+        notes: &mut Vec<String>,
+    ) {
+        while at < data.len() {
+            // The end magic closes a whole file.
+            if base == 0 && data.get(at..) == Some(MCAP) {
+                return;
+            }
+            let whole = data.get(at + 1..at + 9).and_then(|l| {
+                let len = u64::from_le_bytes(l.try_into().expect("8 bytes"));
+                let end = (at as u64 + 9).checked_add(len).filter(|&e| e <= data.len() as u64)?;
+                Some((data[at], &data[at + 9..end as usize], end as usize))
+            });
+            let Some((opcode, content, end)) = whole else {
+                notes.push(match base {
+                    0 => format!("the file ends inside a record at byte {at} (cut off): read up to it"),
+                    _ => format!("the chunk at byte {base} ends inside a record: read up to it"),
+                });
+                return;
+            };
+            let mut c = Fields { data: content, at: 0 };
+            match opcode {
+                0x03 => {
+                    if let (Some(id), Some(name)) = (c.u16(), c.string()) {
+                        file.schemas.push((id, Type::of(name)));
+                    }
+                }
+                0x04 => {
+                    let (id, schema, topic, encoding) = (c.u16(), c.u16(), c.string(), c.string());
+                    if let (Some(id), Some(schema), Some(topic), Some("cdr")) = (id, schema, topic, encoding)
+                    {
+                        let kind =
+                            file.schemas.iter().rev().find(|(s, _)| *s == schema).and_then(|(_, k)| *k);
+                        if let (Some(kind), false) = (kind, file.channels.iter().any(|(c, _)| *c == id)) {
+                            let n = file.topics.number(topic, kind);
+                            file.channels.push((id, n));
+                        }
+                    }
+                }
+                0x05 => {
+                    let (channel, _, log_time) = (c.u16(), c.u32(), c.u64());
+                    let instance =
+                        channel.and_then(|ch| file.channels.iter().find(|(k, _)| *k == ch)).map(|(_, n)| *n);
+                    if let (Some(instance), Some(log_time), Some(_)) = (instance, log_time, c.u64()) {
+                        let data = &content[c.at..];
+                        let big = data.get(1).is_some_and(|&k| k & 1 == 0);
+                        let mut b = Bytes { data, at: 4, origin: 4, aligned: true, big };
+                        match decode(&mut b) {
+                            Some((t, v)) => {
+                                file.readings.push(reading(t, log_time as f64 * 1e-9, instance, v))
+                            }
+                            None => file.undecoded += 1,
+                        }
+                    }
+                }
+                0x06 if base == 0 => {
+                    let (_, _, size, _) = (c.u64(), c.u64(), c.u64(), c.u32());
+                    let compression = c.string().map(str::to_string);
+                    let records = c.u64().and_then(|n| content.get(c.at..c.at.checked_add(n as usize)?));
+                    match (size, compression, records) {
+                        (Some(size), Some(compression), Some(records)) => {
+                            chunks.push((at, compression, size as usize, records))
+                        }
+                        _ => {
+                            notes.push(format!("a chunk at byte {at} cannot be read (its header): left out"))
+                        }
+                    }
+                }
+                _ => {}
+            }
+            at = end;
+        }
+    }
+
+    /// An MCAP record's fields, little-endian and packed.
+    struct Fields<'a> {
+        data: &'a [u8],
+        at: usize,
+    }
+
+    impl<'a> Fields<'a> {
+        fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+            let b = self.data.get(self.at..self.at.checked_add(n)?)?;
+            self.at += n;
+            Some(b)
+        }
+        fn u16(&mut self) -> Option<u16> {
+            self.take(2).map(|b| u16::from_le_bytes(b.try_into().expect("2 bytes")))
+        }
+        fn u32(&mut self) -> Option<u32> {
+            self.take(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
+        }
+        fn u64(&mut self) -> Option<u64> {
+            self.take(8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+        }
+        fn string(&mut self) -> Option<&'a str> {
+            let n = self.u32()? as usize;
+            std::str::from_utf8(self.take(n)?).ok()
+        }
     }
 }
