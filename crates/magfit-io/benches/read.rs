@@ -47,9 +47,52 @@ fn parsing(c: &mut Criterion) {
     group.finish();
 }
 
+/// The readers of flight logs: 200 000 readings of two magnetometers (100 000 each) in
+/// each kind of log, read to their table.
+fn logs(c: &mut Criterion) {
+    use magfit::nalgebra::Vector3;
+    use magfit_io::logs::{table, Kind};
+    use magfit_lab::logs::{dataflash, mcap_bag, ros1_bag, ulog, Vehicle};
+    let mut s = Simulation::new(Coverage::Walk, 200_000, 3);
+    s.parts = random_distortion(&mut Random::new(3), s.field);
+    let all = s.run().samples;
+    let half = |k: usize, scale: f64| -> Vec<Vector3<f64>> {
+        all.iter().skip(k).step_by(2).map(|h| h * scale).collect()
+    };
+    let vehicle = Vehicle {
+        ofs: [-80.0, 35.0, 120.0],
+        dia: [1.02, 0.97, 1.01],
+        odi: [0.01, -0.02, 0.015],
+        scale: 1.03,
+        motor: [12.0, -6.0, 20.0],
+    };
+    // The simulator's field is 1: gauss for PX4 (×0.5), milligauss for ArduPilot (×500),
+    // tesla for ROS (×5e-5).
+    let logs = [
+        ("ulog_200k", Kind::Ulog, ulog(&[(1, half(0, 0.5)), (2, half(1, 0.5))])),
+        (
+            "dataflash_200k",
+            Kind::DataFlash,
+            dataflash(&[(&vehicle, half(0, 500.0)), (&vehicle, half(1, 500.0))], false),
+        ),
+        (
+            "rosbag_200k",
+            Kind::RosBag,
+            ros1_bag(&[("/a", half(0, 5e-5)), ("/b", half(1, 5e-5))], "none", true),
+        ),
+        ("mcap_200k", Kind::Mcap, mcap_bag(&[("/a", half(0, 5e-5)), ("/b", half(1, 5e-5))], None)),
+    ];
+    let mut group = c.benchmark_group("logs");
+    for (name, kind, bytes) in &logs {
+        group.throughput(Throughput::Bytes(bytes.len() as u64));
+        group.bench_function(*name, |b| b.iter(|| table(black_box(bytes), *kind, "bench").unwrap()));
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    targets = parsing
+    targets = parsing, logs
 }
 criterion_main!(benches);

@@ -361,6 +361,51 @@ pub mod dataflash {
         length: usize,
         /// Each field's label, type character and offset in the payload.
         fields: Vec<(String, u8, usize)>,
+        /// Where a magnetometer message keeps what the reader needs, found once.
+        mag: Option<MagLayout>,
+    }
+
+    /// A field's type character and offset.
+    type Field = (u8, usize);
+
+    /// The fields of a `MAG` message the reader needs.
+    #[derive(Debug, Clone)]
+    struct MagLayout {
+        /// The compass (`MAG2`, `MAG3`: fixed; `MAG`: its `I` field, else 0).
+        instance: Which,
+        /// The time and its seconds per unit.
+        time: (Field, f64),
+        field: [Field; 3],
+        offsets: Option<[Field; 3]>,
+        motor: Option<[Field; 3]>,
+    }
+
+    /// Which compass a message is of.
+    #[derive(Debug, Clone, Copy)]
+    enum Which {
+        Fixed(u8),
+        Field(Field),
+    }
+
+    impl MagLayout {
+        fn of(name: &str, fields: &[(String, u8, usize)]) -> Option<MagLayout> {
+            let find = |label: &str| fields.iter().find(|(l, _, _)| l == label).map(|(_, c, o)| (*c, *o));
+            let three = |names: [&str; 3]| Some([find(names[0])?, find(names[1])?, find(names[2])?]);
+            let instance = match name {
+                "MAG" => find("I").map_or(Which::Fixed(0), Which::Field),
+                "MAG2" => Which::Fixed(1),
+                "MAG3" => Which::Fixed(2),
+                _ => return None,
+            };
+            let time = find("TimeUS").map(|f| (f, 1e-6)).or_else(|| find("TimeMS").map(|f| (f, 1e-3)))?;
+            Some(MagLayout {
+                instance,
+                time,
+                field: three(["MagX", "MagY", "MagZ"])?,
+                offsets: three(["OfsX", "OfsY", "OfsZ"]),
+                motor: three(["MOX", "MOY", "MOZ"]).or_else(|| three(["MOfsX", "MOfsY", "MOfsZ"])),
+            })
+        }
     }
 
     /// The bytes a field of type `c` takes.
@@ -416,11 +461,12 @@ pub mod dataflash {
             fields.push((label.to_string(), c, at));
             at += width(c)?;
         }
+        let mag = MagLayout::of(&name, &fields);
         (length >= 3 && at + 3 <= length && !name.is_empty())
-            .then_some((kind, Format { name, length, fields }))
+            .then_some((kind, Format { name, length, fields, mag }))
     }
 
-    /// The corrections of one compass in force: parameter values by name.
+    /// The compass parameters in force, by name.
     #[derive(Debug, Default)]
     struct Parameters(Vec<(String, f64)>);
 
@@ -433,6 +479,16 @@ pub mod dataflash {
         }
         fn get(&self, name: &str) -> Option<f64> {
             self.0.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+        }
+        /// What undoes compass `instance`'s correction: `M⁻¹` (`None`: singular), `s`,
+        /// whether there is one, and the compass's device id.
+        fn inverse(&self, instance: u8) -> Inverse {
+            let (m, s) = self.correction(instance);
+            let identity = m == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+            let n = if instance == 0 { String::new() } else { (instance as u16 + 1).to_string() };
+            let device = self.get(&format!("COMPASS_DEV_ID{n}")).map_or(0, |d| d as u32);
+            let inverse = magfit::nalgebra::Matrix3::from_fn(|i, j| m[i][j]).try_inverse();
+            Inverse { inverse, scale: s, corrects: !identity || s != 1.0, device }
         }
         /// `M` and `s` of compass `instance` (0-based).
         fn correction(&self, instance: u8) -> ([[f64; 3]; 3], f64) {
@@ -453,11 +509,13 @@ pub mod dataflash {
         }
     }
 
-    /// `m⁻¹ v`, `None` when `m` is singular.
-    fn solve(m: &[[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
-        let m = magfit::nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
-        let x = m.try_inverse()? * magfit::nalgebra::Vector3::from(v);
-        Some([x[0], x[1], x[2]])
+    /// A compass's correction, undone (see [`Parameters::inverse`]).
+    #[derive(Debug, Clone, Copy)]
+    struct Inverse {
+        inverse: Option<magfit::nalgebra::Matrix3<f64>>,
+        scale: f64,
+        corrects: bool,
+        device: u32,
     }
 
     /// The raw magnetometer readings of a DataFlash log (in milligauss), and notes.
@@ -468,6 +526,7 @@ pub mod dataflash {
         let fail = |at: usize, what: String| Error::input(source, None, format!("byte {at}: {what}"));
         let mut formats: Vec<Option<Format>> = vec![None; 256];
         let mut parameters = Parameters::default();
+        let mut inverses: Vec<(u8, Inverse)> = Vec::new();
         let mut readings = Vec::new();
         let mut notes = Vec::new();
         let mut corrected = [false; 3];
@@ -509,57 +568,57 @@ pub mod dataflash {
                 continue;
             }
             let f = layout.expect("a layout: length is not 0");
-            let value = |label: &str| {
-                f.fields.iter().find(|(l, _, _)| l == label).and_then(|(_, c, o)| number(*c, &payload[*o..]))
-            };
-            let name_of = |label: &str| {
-                f.fields
-                    .iter()
-                    .find(|(l, c, _)| l == label && *c == b'N')
-                    .map(|(_, _, o)| text(&payload[*o..*o + 16]))
-            };
             if f.name == "PARM" {
-                if let (Some(name), Some(v)) = (name_of("Name"), value("Value")) {
+                let value = |label: &str| {
+                    f.fields
+                        .iter()
+                        .find(|(l, _, _)| l == label)
+                        .and_then(|(_, c, o)| number(*c, &payload[*o..]))
+                };
+                let name = f
+                    .fields
+                    .iter()
+                    .find(|(l, c, _)| l == "Name" && *c == b'N')
+                    .map(|(_, _, o)| text(&payload[*o..*o + 16]));
+                if let (Some(name), Some(v)) = (name, value("Value")) {
                     if name.starts_with("COMPASS_") {
                         parameters.set(name, v);
+                        inverses.clear();
                     }
                 }
-            } else if let Some(fixed) = match f.name.as_str() {
-                "MAG" => Some(None),
-                "MAG2" => Some(Some(1)),
-                "MAG3" => Some(Some(2)),
-                _ => None,
-            } {
-                let instance = fixed.or_else(|| value("I").map(|i| i as u8)).unwrap_or(0);
-                let time = value("TimeUS").map(|t| t * 1e-6).or_else(|| value("TimeMS").map(|t| t * 1e-3));
-                let v = |names: [&str; 3]| -> Option<[f64; 3]> {
-                    Some([value(names[0])?, value(names[1])?, value(names[2])?])
+            } else if let Some(mag) = &f.mag {
+                let get = |(c, o): Field| number(c, &payload[o..]);
+                let three = |f: [Field; 3]| Some([get(f[0])?, get(f[1])?, get(f[2])?]);
+                let instance = match mag.instance {
+                    Which::Fixed(i) => i,
+                    Which::Field(f) => get(f).map_or(0, |i| i as u8),
                 };
-                let (Some(time), Some(field)) = (time, v(["MagX", "MagY", "MagZ"])) else {
+                let (Some(t), Some(field)) = (get(mag.time.0), three(mag.field)) else {
                     at += length;
                     continue;
                 };
-                let offsets = v(["OfsX", "OfsY", "OfsZ"]).unwrap_or([0.0; 3]);
-                let motor =
-                    v(["MOX", "MOY", "MOZ"]).or_else(|| v(["MOfsX", "MOfsY", "MOfsZ"])).unwrap_or([0.0; 3]);
-                let (m, s) = parameters.correction(instance);
-                let identity = m == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+                let offsets = mag.offsets.and_then(three).unwrap_or([0.0; 3]);
+                let motor = mag.motor.and_then(three).unwrap_or([0.0; 3]);
+                // Worked out again only when a parameter changes.
+                let undo = match inverses.iter().find(|(i, _)| *i == instance) {
+                    Some((_, u)) => *u,
+                    None => {
+                        let u = parameters.inverse(instance);
+                        inverses.push((instance, u));
+                        u
+                    }
+                };
                 if let Some(c) = corrected.get_mut(instance as usize) {
-                    *c |= !identity || s != 1.0 || offsets != [0.0; 3] || motor != [0.0; 3];
+                    *c |= undo.corrects || offsets != [0.0; 3] || motor != [0.0; 3];
                 }
-                let Some(u) = solve(&m, [0, 1, 2].map(|k| field[k] - motor[k])) else {
+                let Some(inverse) = undo.inverse else {
                     singular += 1;
                     at += length;
                     continue;
                 };
-                let raw = [0, 1, 2].map(|k| (u[k] / s - offsets[k]) as f32);
-                let device = parameters
-                    .get(&format!(
-                        "COMPASS_DEV_ID{}",
-                        if instance == 0 { String::new() } else { (instance as u16 + 1).to_string() }
-                    ))
-                    .map_or(0, |d| d as u32);
-                readings.push(Reading { time, instance, device, field: raw });
+                let u = inverse * magfit::nalgebra::Vector3::from([0, 1, 2].map(|k| field[k] - motor[k]));
+                let raw = [0, 1, 2].map(|k| (u[k] / undo.scale - offsets[k]) as f32);
+                readings.push(Reading { time: t * mag.time.1, instance, device: undo.device, field: raw });
             }
             at += length;
         }

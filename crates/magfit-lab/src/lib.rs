@@ -11,6 +11,8 @@
 //! * [`robustness`] — the robust fit against faults, beside Magneto's rule ([`magneto`]).
 //! * [`reference`](mod@reference) — the blind judgement scored against an optical truth (BROAD);
 //!   `magfit evaluate --reference`.
+//! * `logs` (feature `logs`) — flight logs of every kind magfit reads, written from
+//!   known readings, for the readers' tests and benches.
 //! * [`stopping`] — live stopping against MotionCal's rule ([`motioncal`]);
 //!   `magfit evaluate --stream`.
 #![forbid(unsafe_code)]
@@ -21,6 +23,8 @@ extern crate alloc;
 
 pub mod evaluate;
 pub mod experiment;
+#[cfg(feature = "logs")]
+pub mod logs;
 pub mod magneto;
 pub mod motioncal;
 pub mod reference;
