@@ -93,7 +93,8 @@ pub enum Command {
 /// The input file and how to read its columns.
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// Input file (CSV, TSV, semicolon or space separated), or - for standard input.
+    /// Input file (CSV, TSV, semicolon or space separated; or a flight log: PX4 .ulg,
+    /// ArduPilot .bin, ROS .bag or .mcap), or - for standard input.
     pub file: String,
     /// The x, y, z columns, by header name or 1-based index, e.g. mx,my,mz or 2,3,4.
     /// Default: columns named x/y/z, mx/my/mz, magx/magy/magz, …, else the first three numeric.
@@ -102,8 +103,9 @@ pub struct InputArgs {
     /// Skip data lines that cannot be read (counted and reported) instead of stopping.
     #[arg(long)]
     pub skip_bad_lines: bool,
-    /// Of a file with several magnetometers (mag0_x…, mag1_x… columns, or an instance
-    /// column I), the one numbered N. Default: `fit` calibrates each; others ask for one.
+    /// Of a file with several magnetometers (mag0_x…, mag1_x… columns, an instance column
+    /// I, a log's instances or topics), the one numbered N. Default: `fit` and `judge` take
+    /// each; others ask for one.
     #[arg(long, value_name = "N")]
     pub instance: Option<usize>,
 }

@@ -117,6 +117,16 @@ fn a_ulog_gives_each_magnetometer_its_calibration_and_device_id() {
     let out = magfit(&["fit", path.to_str().unwrap(), "--format", "px4"]);
     let params = String::from_utf8(out.stdout).unwrap();
     assert!(params.contains("1\t1\tCAL_MAG1_ID\t197644\t6\n"), "{params}");
+    // `judge` judges each, one JSON line apiece.
+    let out = magfit(&["judge", path.to_str().unwrap(), "--format", "json-lines"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let lines: Vec<Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(l["instance"], k);
+        assert_eq!(l["overall"]["verdict"], "accept");
+    }
     // One picked, the others' rows left alone.
     let out = magfit(&["fit", path.to_str().unwrap(), "--instance", "1", "--format", "json"]);
     let one: Value = serde_json::from_slice(&out.stdout).unwrap();

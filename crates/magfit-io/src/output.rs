@@ -563,6 +563,9 @@ pub struct JudgeReport {
     /// `--inclination`, for the heading error in the text.
     #[serde(skip)]
     pub inclination: Option<f64>,
+    /// Which magnetometer of several in the file (only then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance: Option<usize>,
 }
 
 /// The heading error a full-sphere error `e` means: ε tilts the horizontal part of the

@@ -8,6 +8,12 @@ use magfit::judge::Verdict;
 pub fn run(args: &JudgeArgs) -> Result<(String, u8), CliError> {
     use crate::error::{EXIT_OK, EXIT_REJECT};
     let code = |accept: bool| if accept { EXIT_OK } else { EXIT_REJECT };
+    if args.more.is_empty() && args.input.instance.is_none() {
+        let (_, found) = super::read_magnetometers(&args.input)?;
+        if found.len() >= 2 {
+            return several(args, &found).map(|(text, accept)| (text, code(accept)));
+        }
+    }
     if args.more.is_empty() {
         return run_one(args, &args.input).map(|(text, accept)| (text, code(accept)));
     }
@@ -25,6 +31,38 @@ pub fn run(args: &JudgeArgs) -> Result<(String, u8), CliError> {
     Ok((text, status))
 }
 
+/// A file with several magnetometers: each judged on its own, one after another (text,
+/// or a JSON line each); accept when every one is.
+fn several(args: &JudgeArgs, found: &[magfit_io::input::Instance]) -> Result<(String, bool), CliError> {
+    if args.format == Format::Json {
+        return Err(CliError::input(
+            &args.input.file,
+            None,
+            format!(
+                "{} magnetometers in this file: --instance N picks one; --format text or json-lines judges them all",
+                found.len()
+            ),
+        ));
+    }
+    let mut out = String::new();
+    let mut all = true;
+    for i in found {
+        let one = crate::args::InputArgs { instance: Some(i.number), ..args.input.clone() };
+        let (text, accept) = run_one(args, &one)?;
+        all &= accept;
+        match args.format {
+            Format::Text => {
+                if !out.is_empty() {
+                    out.push('\n');
+                }
+                out.push_str(&format!("magnetometer {} ({})\n{text}", i.number, i.label));
+            }
+            _ => out.push_str(&text),
+        }
+    }
+    Ok((out, all))
+}
+
 /// One file: the output and whether the overall verdict is accept.
 fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, bool), CliError> {
     super::inclination(&args.field_flags)?;
@@ -40,6 +78,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
         overall: overall_json,
         windows: windows.iter().map(JudgementJson::new).collect(),
         inclination: super::inclination(&args.field_flags)?,
+        instance: samples.instance,
     };
     let text = match args.format {
         Format::Text => {
