@@ -316,10 +316,18 @@ fn each_of_two_magnetometers_is_calibrated_on_its_own() {
         assert!(ardupilot.contains("COMPASS_OFS_X,") && ardupilot.contains("COMPASS_OFS2_X,"), "{ardupilot}");
         let px4 = String::from_utf8(run(&["fit", f, "--format", "px4", "--units", "mG"]).stdout).unwrap();
         assert!(px4.contains("CAL_MAG0_XOFF") && px4.contains("CAL_MAG1_XOFF"), "{px4}");
-        // Other commands ask which; --instance picks one.
+        // `judge` judges each; other commands ask which; --instance picks one.
         let judge = run(&["judge", f]);
-        assert_eq!(judge.status.code(), Some(2));
-        assert!(String::from_utf8_lossy(&judge.stderr).contains("2 magnetometers in this file"));
+        assert!(matches!(judge.status.code(), Some(0 | 1)), "{}", String::from_utf8_lossy(&judge.stderr));
+        let text = String::from_utf8_lossy(&judge.stdout);
+        assert!(text.contains("magnetometer 0 (") && text.contains("magnetometer 1 ("), "{text}");
+        let clean = run(&["clean", f]);
+        assert_eq!(clean.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&clean.stderr).contains("2 magnetometers in this file"));
+        let cleaned = run(&["clean", f, "--instance", "1", "--flag"]);
+        assert_eq!(cleaned.status.code(), Some(0), "{}", String::from_utf8_lossy(&cleaned.stderr));
+        let rows = String::from_utf8_lossy(&cleaned.stdout).lines().count();
+        assert_eq!(rows, b.len() + 1, "the header and one row per reading of magnetometer 1");
         let one = run(&["fit", f, "--instance", "1", "--format", "json"]);
         let doc: Value = serde_json::from_slice(&one.stdout).unwrap();
         assert_eq!(doc["instance"], 1);

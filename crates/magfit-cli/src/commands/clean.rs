@@ -12,6 +12,29 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
     let (source, text) = input::read_text(path)?;
     let mut samples =
         input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
+    // Of several magnetometers, the one `--instance` names.
+    let found = if path == "-" || columns.is_some() { Vec::new() } else { input::instances(&samples, path) };
+    if found.len() >= 2 {
+        let Some(n) = args.input.instance else {
+            return Err(CliError::input(
+                &source,
+                None,
+                format!("{} magnetometers in this file: --instance N picks one", found.len()),
+            ));
+        };
+        let Some(one) = found.iter().find(|i| i.number == n) else {
+            return Err(CliError::input("--instance", None, format!("no magnetometer {n} in {source}")));
+        };
+        samples = match (one.columns, one.only) {
+            (Some(c), _) => {
+                let spec = c.map(|i| input::Column::Index(i + 1));
+                input::parse_with(&text[..], source.clone(), Some(&spec), args.input.skip_bad_lines)?
+            }
+            (None, only) => {
+                input::parse_selected(&text[..], source.clone(), None, args.input.skip_bad_lines, only)?
+            }
+        };
+    }
     // The pipeline's robust fit, as `fit` makes it (with a time column, its rests thinned).
     let options = magfit::Options {
         judge: magfit::judge::JudgeOptions { field: args.known.field, ..Default::default() },
@@ -47,6 +70,10 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
     }
     let dropped = inliers.iter().filter(|&&k| !k).count();
     eprintln!("{source}: {dropped} of {n} samples left out");
+    if samples.layout.shape != magfit_io::shapes::Shape::Table {
+        // Lines of another shape (or one magnetometer's rows): written as the rows read.
+        return write_rows(args, &text, &samples, &kind);
+    }
     let text = String::from_utf8_lossy(&text);
     super::stream(args.output.as_deref(), |out| {
         let mut row = 0;
@@ -72,6 +99,36 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
                 writeln!(out, "{line},{k}")?;
             } else if k.is_empty() {
                 writeln!(out, "{line}")?;
+            }
+        }
+        Ok(())
+    })?;
+    Ok(String::new())
+}
+
+/// The rows the reader read (rewritten into a table), under its header, each kept or
+/// flagged by `kind`.
+fn write_rows(
+    args: &CleanArgs,
+    text: &[u8],
+    samples: &input::Samples,
+    kind: &[&str],
+) -> Result<String, CliError> {
+    let delimiter = samples.layout.delimiter.unwrap_or(' ').to_string();
+    super::stream(args.output.as_deref(), |out| {
+        if let Some(h) = &samples.layout.header {
+            let h = h.join(&delimiter);
+            if args.flag {
+                writeln!(out, "{h}{delimiter}outlier")?;
+            } else {
+                writeln!(out, "{h}")?;
+            }
+        }
+        for (row, k) in input::data_rows(text, samples).zip(kind) {
+            if args.flag {
+                writeln!(out, "{row}{delimiter}{k}")?;
+            } else if k.is_empty() {
+                writeln!(out, "{row}")?;
             }
         }
         Ok(())

@@ -21,8 +21,8 @@ use magfit::nalgebra::Vector3;
 use std::path::Path;
 
 /// Read the input the flags name, saying on standard error what was skipped; of a file
-/// with several magnetometers, the one `--instance` names (an error without it: only
-/// `fit` calibrates each, through [`read_magnetometers`]).
+/// with several magnetometers, the one `--instance` names (an error without it: `fit`
+/// and `judge` take each, through [`read_magnetometers`]).
 pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
     let (samples, found) = read_magnetometers(args)?;
     match (found.len(), args.instance) {
@@ -30,7 +30,7 @@ pub fn read_input(args: &InputArgs) -> Result<input::Samples, CliError> {
             &samples.source,
             None,
             format!(
-                "{n} magnetometers in this file ({}): --instance N picks one (magfit fit calibrates each)",
+                "{n} magnetometers in this file ({}): --instance N picks one (magfit fit and magfit judge take each)",
                 found.iter().map(|i| format!("{}: {}", i.number, i.label)).collect::<Vec<_>>().join("; ")
             ),
         )),
