@@ -25,5 +25,5 @@ while True:
 for i, r in rows.items():
     with open('%s_raw_%d.csv' % (sys.argv[2], i), 'w') as out:
         out.write('time_s,mag_x,mag_y,mag_z\n')
-        for t, x, y, z in r: out.write('%.6f,%.9g,%.9g,%.9g\n' % (t, x, y, z))
+        for t, x, y, z in r: out.write('%.6f,%r,%r,%r\n' % (t, float(x), float(y), float(z)))
     print(i, len(r))

@@ -91,7 +91,8 @@ struct Reading {
     time: f64,
     instance: u8,
     device: u32,
-    field: [f32; 3],
+    /// As the log holds it (ULog's `float`s widened exactly).
+    field: [f64; 3],
 }
 
 /// The table of the magnetometer readings of `bytes`, a log of the given kind; `source`
@@ -116,11 +117,12 @@ pub fn table(bytes: &[u8], kind: Kind, source: &str) -> Result<Table, Error> {
         return Err(Error::input(source, None, format!("{} without magnetometer readings", kind.a())));
     }
     notes.insert(0, summary(kind, &readings));
-    Ok(Table { text: csv(&readings, unit), notes })
+    // A ULog's readings are `float`s: written as such, they read back to the same bits.
+    Ok(Table { text: csv(&readings, unit, kind == Kind::Ulog), notes })
 }
 
 /// The rows, time-sorted (stable, so each magnetometer keeps its own order).
-fn csv(readings: &[Reading], unit: &str) -> String {
+fn csv(readings: &[Reading], unit: &str, single: bool) -> String {
     let mut sorted: Vec<&Reading> = readings.iter().collect();
     sorted.sort_by(|a, b| a.time.total_cmp(&b.time));
     let mut text = String::with_capacity(48 * (readings.len() + 1));
@@ -128,7 +130,14 @@ fn csv(readings: &[Reading], unit: &str) -> String {
     let _ = writeln!(text, "time_s,instance,device_id,mag_x{unit},mag_y{unit},mag_z{unit}");
     for r in sorted {
         let [x, y, z] = r.field;
-        let _ = writeln!(text, "{:.6},{},{},{x},{y},{z}", r.time, r.instance, r.device);
+        let _ = match single {
+            true => writeln!(
+                text,
+                "{:.6},{},{},{},{},{}",
+                r.time, r.instance, r.device, x as f32, y as f32, z as f32
+            ),
+            false => writeln!(text, "{:.6},{},{},{x},{y},{z}", r.time, r.instance, r.device),
+        };
     }
     text
 }
@@ -253,7 +262,7 @@ pub mod ulog {
         let mut readings = std::mem::take(&mut found[k]);
         if k > 0 {
             // These topics repeat the last reading of a slower magnetometer.
-            let mut last: Vec<(u8, [f32; 3])> = Vec::new();
+            let mut last: Vec<(u8, [f64; 3])> = Vec::new();
             readings.retain(|r| match last.iter_mut().find(|l| l.0 == r.instance) {
                 Some(l) if l.1 == r.field => false,
                 Some(l) => {
@@ -317,7 +326,7 @@ pub mod ulog {
             time: time as f64 * 1e-6,
             instance: m.multi_id.value(),
             device,
-            field: [float(axes[0])?, float(axes[1])?, float(axes[2])?],
+            field: [float(axes[0])? as f64, float(axes[1])? as f64, float(axes[2])? as f64],
         })
     }
 }
@@ -617,7 +626,7 @@ pub mod dataflash {
                     continue;
                 };
                 let u = inverse * magfit::nalgebra::Vector3::from([0, 1, 2].map(|k| field[k] - motor[k]));
-                let raw = [0, 1, 2].map(|k| (u[k] / undo.scale - offsets[k]) as f32);
+                let raw = [0, 1, 2].map(|k| u[k] / undo.scale - offsets[k]);
                 readings.push(Reading { time: t * mag.time.1, instance, device: undo.device, field: raw });
             }
             at += length;
@@ -776,7 +785,7 @@ pub mod ros {
 
     fn reading(time: f64, recorded: f64, instance: u8, v: [f64; 3]) -> Reading {
         let time = if time > 0.0 { time } else { recorded };
-        Reading { time, instance, device: 0, field: v.map(|x| x as f32) }
+        Reading { time, instance, device: 0, field: v }
     }
 
     /// The readings of a ROS 1 bag.
