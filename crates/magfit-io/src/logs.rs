@@ -788,101 +788,132 @@ pub mod ros {
         Reading { time, instance, device: 0, field: v }
     }
 
+    /// What a bag's messages have given so far: the magnetometers' topics and readings.
+    #[derive(Default)]
+    struct Found {
+        topics: Topics,
+        readings: Vec<Reading>,
+        /// Messages too short for their type.
+        undecoded: usize,
+    }
+
+    impl Found {
+        /// A message of magnetometer `instance` (`b` at its start), recorded at `recorded`
+        /// seconds.
+        fn take(&mut self, b: &mut Bytes, instance: u8, recorded: f64) {
+            match decode(b) {
+                Some((t, v)) => self.readings.push(reading(t, recorded, instance, v)),
+                None => self.undecoded += 1,
+            }
+        }
+
+        fn finish(self, mut notes: Vec<String>) -> (Vec<Reading>, &'static str, Vec<String>) {
+            if self.undecoded > 0 {
+                notes.push(format!("{} messages shorter than their type: left out", self.undecoded));
+            }
+            let unit = self.topics.finish(&mut notes);
+            (self.readings, unit, notes)
+        }
+    }
+
     /// The readings of a ROS 1 bag.
     pub(super) fn bag(
         bytes: &[u8],
         source: &str,
     ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
-        let mut topics = Topics::default();
-        let mut connections: Vec<(u32, u8)> = Vec::new();
-        let mut readings = Vec::new();
-        let mut notes = Vec::new();
-        let mut undecoded = 0usize;
-        let fail = |at: usize, what: &str| Error::input(source, None, format!("byte {at}: {what}"));
-        let mut walk = |data: &[u8],
-                        base: usize,
-                        notes: &mut Vec<String>,
-                        chunks: &mut Vec<(usize, Vec<u8>)>|
-         -> Result<(), Error> {
-            let mut at = 0;
-            while at < data.len() {
-                let Some((fields, body, end)) = record(data, at) else {
-                    notes.push(format!(
-                        "the bag ends inside a record at byte {} (cut off): read up to it",
-                        base + at
-                    ));
-                    return Ok(());
-                };
-                let field = |name: &str| fields.iter().find(|(n, _)| *n == name).map(|(_, v)| *v);
-                let u32_of =
-                    |v: &[u8]| v.get(..4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")));
-                match field("op").and_then(|o| o.first().copied()) {
-                    Some(0x05) => {
-                        let compression =
-                            field("compression").map(|c| String::from_utf8_lossy(c).to_string());
-                        let size = field("size").and_then(u32_of).unwrap_or(0) as usize;
-                        let inner = match compression.as_deref() {
-                            Some("none") | None => Ok(body.to_vec()),
-                            Some("bz2") => inflate(bzip2::read::BzDecoder::new(body), size),
-                            Some("lz4") => inflate(lz4_flex::frame::FrameDecoder::new(body), size),
-                            Some(other) => Err(format!("compression {other:?} is not one ROS writes")),
-                        };
-                        match inner {
-                            Ok(inner) => chunks.push((base + at, inner)),
-                            Err(why) => notes.push(format!(
-                                "a chunk at byte {} cannot be read ({why}): left out",
-                                base + at
-                            )),
-                        }
-                    }
-                    Some(0x07) => {
-                        let conn = field("conn").and_then(u32_of);
-                        let kind = record_fields(body)
-                            .iter()
-                            .find(|(n, _)| *n == "type")
-                            .and_then(|(_, v)| Type::of(&String::from_utf8_lossy(v)));
-                        let topic = field("topic").map(|t| String::from_utf8_lossy(t).to_string());
-                        if let (Some(conn), Some(kind), Some(topic)) = (conn, kind, topic) {
-                            if !connections.iter().any(|(c, _)| *c == conn) {
-                                connections.push((conn, topics.number(&topic, kind)));
-                            }
-                        }
-                    }
-                    Some(0x02) => {
-                        let conn = field("conn").and_then(u32_of);
-                        if let Some(&(_, instance)) =
-                            conn.and_then(|c| connections.iter().find(|(k, _)| *k == c))
-                        {
-                            let recorded = field("time").filter(|t| t.len() == 8).map_or(0.0, |t| {
-                                u32_of(t).unwrap_or(0) as f64 + u32_of(&t[4..]).unwrap_or(0) as f64 * 1e-9
-                            });
-                            let mut b = Bytes { data: body, at: 0, origin: 0, aligned: false, big: false };
-                            match decode(&mut b) {
-                                Some((t, v)) => readings.push(reading(t, recorded, instance, v)),
-                                None => undecoded += 1,
-                            }
-                        }
-                    }
-                    _ => {}
-                }
-                at = end;
-            }
-            Ok(())
-        };
         if !bytes.starts_with(BAG) {
-            return Err(fail(0, "not a ROS 1 bag (version 2.0)"));
+            return Err(Error::input(source, None, "byte 0: not a ROS 1 bag (version 2.0)".into()));
         }
+        let mut bag = Bag::default();
+        let mut notes = Vec::new();
         let mut chunks = Vec::new();
-        walk(&bytes[BAG.len()..], BAG.len(), &mut notes, &mut chunks)?;
-        for (at, inner) in std::mem::take(&mut chunks) {
-            let mut none = Vec::new();
-            walk(&inner, at, &mut notes, &mut none)?;
+        walk_bag(bytes, BAG.len(), 0, &mut bag, &mut chunks, &mut notes);
+        for (at, inner) in chunks {
+            walk_bag(&inner, 0, at, &mut bag, &mut Vec::new(), &mut notes);
         }
-        if undecoded > 0 {
-            notes.push(format!("{undecoded} messages shorter than their type: left out"));
+        Ok(bag.found.finish(notes))
+    }
+
+    /// What a ROS 1 bag's records have told so far.
+    #[derive(Default)]
+    struct Bag {
+        /// Connection id → the magnetometer's number, when the connection is one.
+        connections: Vec<(u32, u8)>,
+        found: Found,
+    }
+
+    /// The records of `data` from `at` (header length, `name=value` fields, data length,
+    /// data): connections and messages taken in, chunks handed back decompressed. `base`
+    /// places a chunk's records in the file for the notes (0: the file itself).
+    fn walk_bag(
+        data: &[u8],
+        mut at: usize,
+        base: usize,
+        bag: &mut Bag,
+        chunks: &mut Vec<(usize, Vec<u8>)>,
+        notes: &mut Vec<String>,
+    ) {
+        let u32_of = |v: &[u8]| v.get(..4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")));
+        while at < data.len() {
+            let Some((fields, body, end)) = record(data, at) else {
+                notes.push(match base {
+                    0 => format!("the bag ends inside a record at byte {at} (cut off): read up to it"),
+                    _ => format!("the chunk at byte {base} ends inside a record: read up to it"),
+                });
+                return;
+            };
+            let field = |name: &str| fields.iter().find(|(n, _)| *n == name).map(|(_, v)| *v);
+            match field("op").and_then(|o| o.first().copied()) {
+                Some(0x05) if base == 0 => {
+                    let size = field("size").and_then(u32_of).unwrap_or(0) as usize;
+                    let inner = match field("compression") {
+                        Some(b"none") | None => Ok(body.to_vec()),
+                        Some(b"bz2") => inflate(bzip2::read::BzDecoder::new(body), size),
+                        Some(b"lz4") => inflate(lz4_flex::frame::FrameDecoder::new(body), size),
+                        Some(other) => Err(format!(
+                            "compression {:?} is not one ROS writes",
+                            String::from_utf8_lossy(other)
+                        )),
+                    };
+                    match inner {
+                        Ok(inner) => chunks.push((at, inner)),
+                        Err(why) => {
+                            notes.push(format!("a chunk at byte {at} cannot be read ({why}): left out"))
+                        }
+                    }
+                }
+                Some(0x07) => {
+                    // A connection's data is the header of the topic it carries.
+                    let kind = record_fields(body)
+                        .iter()
+                        .find(|(n, _)| *n == "type")
+                        .and_then(|(_, v)| Type::of(&String::from_utf8_lossy(v)));
+                    let topic = field("topic").map(String::from_utf8_lossy);
+                    if let (Some(conn), Some(kind), Some(topic)) =
+                        (field("conn").and_then(u32_of), kind, topic)
+                    {
+                        if !bag.connections.iter().any(|(c, _)| *c == conn) {
+                            let n = bag.found.topics.number(&topic, kind);
+                            bag.connections.push((conn, n));
+                        }
+                    }
+                }
+                Some(0x02) => {
+                    let conn = field("conn").and_then(u32_of);
+                    if let Some(&(_, instance)) =
+                        conn.and_then(|c| bag.connections.iter().find(|(k, _)| *k == c))
+                    {
+                        let recorded = field("time").filter(|t| t.len() == 8).map_or(0.0, |t| {
+                            u32_of(t).unwrap_or(0) as f64 + u32_of(&t[4..]).unwrap_or(0) as f64 * 1e-9
+                        });
+                        let mut b = Bytes { data: body, at: 0, origin: 0, aligned: false, big: false };
+                        bag.found.take(&mut b, instance, recorded);
+                    }
+                }
+                _ => {}
+            }
+            at = end;
         }
-        let unit = topics.finish(&mut notes);
-        Ok((readings, unit, notes))
     }
 
     /// A chunk's records, decompressed: no more than the `size` its header gives (a
@@ -952,11 +983,7 @@ pub mod ros {
                 Err(why) => notes.push(format!("a chunk at byte {at} cannot be read ({why}): left out")),
             }
         }
-        if file.undecoded > 0 {
-            notes.push(format!("{} messages shorter than their type: left out", file.undecoded));
-        }
-        let unit = file.topics.finish(&mut notes);
-        Ok((file.readings, unit, notes))
+        Ok(file.found.finish(notes))
     }
 
     /// What an MCAP file's records have told so far.
@@ -966,9 +993,7 @@ pub mod ros {
         schemas: Vec<(u16, Option<Type>)>,
         /// Channel id → the magnetometer's number, when the channel is one.
         channels: Vec<(u16, u8)>,
-        topics: Topics,
-        readings: Vec<Reading>,
-        undecoded: usize,
+        found: Found,
     }
 
     /// A chunk found: its byte, compression, uncompressed size and compressed records.
@@ -1016,7 +1041,7 @@ pub mod ros {
                         let kind =
                             file.schemas.iter().rev().find(|(s, _)| *s == schema).and_then(|(_, k)| *k);
                         if let (Some(kind), false) = (kind, file.channels.iter().any(|(c, _)| *c == id)) {
-                            let n = file.topics.number(topic, kind);
+                            let n = file.found.topics.number(topic, kind);
                             file.channels.push((id, n));
                         }
                     }
@@ -1029,12 +1054,7 @@ pub mod ros {
                         let data = &content[c.at..];
                         let big = data.get(1).is_some_and(|&k| k & 1 == 0);
                         let mut b = Bytes { data, at: 4, origin: 4, aligned: true, big };
-                        match decode(&mut b) {
-                            Some((t, v)) => {
-                                file.readings.push(reading(t, log_time as f64 * 1e-9, instance, v))
-                            }
-                            None => file.undecoded += 1,
-                        }
+                        file.found.take(&mut b, instance, log_time as f64 * 1e-9);
                     }
                 }
                 0x06 if base == 0 => {
