@@ -86,6 +86,18 @@ fn vehicle(k: usize) -> Vehicle {
     .unwrap()
 }
 
+/// `log` cut at each of `cuts` and fitted: an answer or a one-line error (exit 0 or 2),
+/// never a panic.
+fn cut_anywhere(path: &Path, log: &[u8], cuts: impl Iterator<Item = usize>) {
+    for cut in cuts {
+        std::fs::write(path, &log[..cut]).unwrap();
+        let out = magfit(&["fit", path.to_str().unwrap()]);
+        let e = stderr(&out);
+        assert!(matches!(out.status.code(), Some(0 | 2)), "{} cut at {cut}: {e}", path.display());
+        assert!(!e.contains("panicked") && e.lines().filter(|l| l.contains("error")).count() <= 1, "{e}");
+    }
+}
+
 /// ε of a fitted document against the distortion that made the readings.
 fn error_of(doc: &Value, truth: &magfit::Distortion) -> f64 {
     magfit::vector_error(&calibration(doc), truth)
@@ -146,13 +158,7 @@ fn a_cut_off_ulog_is_read_up_to_the_cut_and_a_broken_one_names_the_byte() {
     assert!(err.contains("(cut off): read up to it"), "{err}");
     assert!(error_of(&docs[0], &truth) < 0.005);
     // Every cut, anywhere, is an answer or a one-line error: never a panic.
-    for cut in (0..whole.len()).step_by(97).chain([15, 16, 17, 18, 19]) {
-        std::fs::write(&path, &whole[..cut]).unwrap();
-        let out = magfit(&["fit", path.to_str().unwrap()]);
-        let e = stderr(&out);
-        assert!(matches!(out.status.code(), Some(0 | 2)), "cut at {cut}: {e}");
-        assert!(!e.contains("panicked"), "cut at {cut}: {e}");
-    }
+    cut_anywhere(&path, &whole, (0..whole.len()).step_by(97).chain([15, 16, 17, 18, 19]));
     // A format record damaged before the data: an error naming the byte of the record
     // that needed it (the subscription, after the format and the parameter).
     let mut broken = whole.clone();
@@ -214,14 +220,7 @@ fn damaged_bytes_in_a_dataflash_log_are_skipped_and_named() {
     let (docs, err) = fit_all(&path);
     assert_eq!(docs[0]["samples"], 599, "{err}");
     assert!(err.contains(&format!("35 damaged bytes at byte {at} are not a message: skipped")), "{err}");
-    // Cut anywhere: an answer or a one-line error, never a panic.
-    for cut in (0..whole.len()).step_by(89).chain([1, 2, 3, 88, 89, 90]) {
-        std::fs::write(&path, &whole[..cut]).unwrap();
-        let out = magfit(&["fit", path.to_str().unwrap()]);
-        let e = stderr(&out);
-        assert!(matches!(out.status.code(), Some(0 | 2)), "cut at {cut}: {e}");
-        assert!(!e.contains("panicked"), "cut at {cut}: {e}");
-    }
+    cut_anywhere(&path, &whole, (0..whole.len()).step_by(89).chain([1, 2, 3, 88, 89, 90]));
 }
 
 #[test]
@@ -303,16 +302,12 @@ fn ros_bags_give_a_magnetometer_per_topic_in_tesla() {
             String::from_utf8(magfit(&["fit", path.to_str().unwrap(), "--instance", "0"]).stdout).unwrap();
         assert!(text.contains("(in T, as the file says)"), "{name}: {text}");
     }
-    // Cut anywhere: an answer or a one-line error, never a panic.
     for (name, bytes) in &files {
-        let path = dir.path().join(format!("cut-{name}"));
-        for cut in (0..bytes.len()).step_by(bytes.len() / 37 + 1) {
-            std::fs::write(&path, &bytes[..cut]).unwrap();
-            let out = magfit(&["fit", path.to_str().unwrap()]);
-            let e = stderr(&out);
-            assert!(matches!(out.status.code(), Some(0 | 2)), "{name} cut at {cut}: {e}");
-            assert!(!e.contains("panicked"), "{name} cut at {cut}: {e}");
-        }
+        cut_anywhere(
+            &dir.path().join(format!("cut-{name}")),
+            bytes,
+            (0..bytes.len()).step_by(bytes.len() / 37 + 1),
+        );
     }
 }
 

@@ -85,14 +85,17 @@ struct Bytes<'a> {
     big: bool,
 }
 
-impl Bytes<'_> {
+impl<'a> Bytes<'a> {
+    /// Little-endian (or CDR big-endian) bytes packed: ROS 1 messages, MCAP records.
+    fn packed(data: &'a [u8]) -> Self {
+        Bytes { data, at: 0, origin: 0, aligned: false, big: false }
+    }
     fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
         if self.aligned {
             let rel = self.at - self.origin;
             self.at += (N - rel % N) % N;
         }
-        let b: [u8; N] = self.data.get(self.at..self.at + N)?.try_into().ok()?;
-        self.at += N;
+        let b: [u8; N] = self.slice(N)?.try_into().ok()?;
         Some(if self.big {
             let mut r = b;
             r.reverse();
@@ -101,16 +104,27 @@ impl Bytes<'_> {
             b
         })
     }
+    fn slice(&mut self, n: usize) -> Option<&'a [u8]> {
+        let b = self.data.get(self.at..self.at.checked_add(n)?)?;
+        self.at += n;
+        Some(b)
+    }
+    fn u16(&mut self) -> Option<u16> {
+        self.take::<2>().map(u16::from_le_bytes)
+    }
     fn u32(&mut self) -> Option<u32> {
         self.take::<4>().map(u32::from_le_bytes)
+    }
+    fn u64(&mut self) -> Option<u64> {
+        self.take::<8>().map(u64::from_le_bytes)
     }
     fn f64(&mut self) -> Option<f64> {
         self.take::<8>().map(f64::from_le_bytes)
     }
-    fn string(&mut self) -> Option<()> {
+    /// A string after its 4-byte length (CDR's counts its closing NUL).
+    fn string(&mut self) -> Option<&'a str> {
         let n = self.u32()? as usize;
-        self.at = self.at.checked_add(n).filter(|&e| e <= self.data.len())?;
-        Some(())
+        std::str::from_utf8(self.slice(n)?).ok()
     }
 }
 
@@ -121,7 +135,8 @@ fn decode(b: &mut Bytes) -> Option<(f64, [f64; 3])> {
         b.u32()?; // seq
     }
     let (sec, nsec) = (b.u32()?, b.u32()?);
-    b.string()?;
+    let frame = b.u32()? as usize;
+    b.slice(frame)?;
     let v = [b.f64()?, b.f64()?, b.f64()?];
     Some((sec as f64 + nsec as f64 * 1e-9, v))
 }
@@ -240,7 +255,7 @@ fn walk_bag(
                     let recorded = field("time").filter(|t| t.len() == 8).map_or(0.0, |t| {
                         u32_of(t).unwrap_or(0) as f64 + u32_of(&t[4..]).unwrap_or(0) as f64 * 1e-9
                     });
-                    let mut b = Bytes { data: body, at: 0, origin: 0, aligned: false, big: false };
+                    let mut b = Bytes::packed(body);
                     bag.found.take(&mut b, instance, recorded);
                 }
             }
@@ -357,7 +372,7 @@ fn walk_mcap<'a>(
             });
             return;
         };
-        let mut c = Fields { data: content, at: 0 };
+        let mut c = Bytes::packed(content);
         match opcode {
             0x03 => {
                 if let (Some(id), Some(name)) = (c.u16(), c.string()) {
@@ -399,32 +414,5 @@ fn walk_mcap<'a>(
             _ => {}
         }
         at = end;
-    }
-}
-
-/// An MCAP record's fields, little-endian and packed.
-struct Fields<'a> {
-    data: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Fields<'a> {
-    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
-        let b = self.data.get(self.at..self.at.checked_add(n)?)?;
-        self.at += n;
-        Some(b)
-    }
-    fn u16(&mut self) -> Option<u16> {
-        self.take(2).map(|b| u16::from_le_bytes(b.try_into().expect("2 bytes")))
-    }
-    fn u32(&mut self) -> Option<u32> {
-        self.take(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
-    }
-    fn u64(&mut self) -> Option<u64> {
-        self.take(8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
-    }
-    fn string(&mut self) -> Option<&'a str> {
-        let n = self.u32()? as usize;
-        std::str::from_utf8(self.take(n)?).ok()
     }
 }
