@@ -143,6 +143,16 @@ fn a_ulog_gives_each_magnetometer_its_calibration_and_device_id() {
     let out = magfit(&["fit", path.to_str().unwrap(), "--instance", "1", "--format", "json"]);
     let one: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(error_of(&one, &truths[1]) < 0.005);
+    // `apply` of that calibration calibrates the rows of the magnetometer it was fitted on.
+    let cal = dir.path().join("cal1.json");
+    std::fs::write(&cal, &out.stdout).unwrap();
+    let out = magfit(&["apply", path.to_str().unwrap(), "--calibration", cal.to_str().unwrap()]);
+    let text = String::from_utf8(out.stdout.clone()).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 600, "{}", stderr(&out));
+    assert!(rows.iter().all(|r| r[1] == "1" && r[2] == "197644"));
+    let field = one["field"].as_f64().unwrap();
+    assert!(rows.iter().all(|r| (r[6].parse::<f64>().unwrap() / field - 1.0).abs() < 0.02));
 }
 
 #[test]

@@ -25,6 +25,11 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             )),
             _ => e,
         })?;
+    // Of several magnetometers, the one `--instance` names, else the one the calibration
+    // was fitted on.
+    let instance = args.input.instance.or_else(|| doc["instance"].as_u64().map(|n| n as usize));
+    let samples =
+        super::one_of_several(&bytes, samples, &args.input.file, instance, args.input.skip_bad_lines)?;
     if doc["verdict"] == "reject" {
         let why = doc["reasons"][0].as_str().unwrap_or("see its reasons");
         eprintln!(

@@ -10,31 +10,10 @@ pub fn run(args: &CleanArgs) -> Result<String, CliError> {
     // The rows are written back as they are, so the text is kept (a file is read once; a
     // flight log as the table of its readings).
     let (source, text) = input::read_text(path)?;
-    let mut samples =
-        input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
+    let samples = input::parse_with(&text[..], source.clone(), columns.as_ref(), args.input.skip_bad_lines)?;
     // Of several magnetometers, the one `--instance` names.
-    let found = if path == "-" || columns.is_some() { Vec::new() } else { input::instances(&samples, path) };
-    if found.len() >= 2 {
-        let Some(n) = args.input.instance else {
-            return Err(CliError::input(
-                &source,
-                None,
-                format!("{} magnetometers in this file: --instance N picks one", found.len()),
-            ));
-        };
-        let Some(one) = found.iter().find(|i| i.number == n) else {
-            return Err(CliError::input("--instance", None, format!("no magnetometer {n} in {source}")));
-        };
-        samples = match (one.columns, one.only) {
-            (Some(c), _) => {
-                let spec = c.map(|i| input::Column::Index(i + 1));
-                input::parse_with(&text[..], source.clone(), Some(&spec), args.input.skip_bad_lines)?
-            }
-            (None, only) => {
-                input::parse_selected(&text[..], source.clone(), None, args.input.skip_bad_lines, only)?
-            }
-        };
-    }
+    let mut samples =
+        super::one_of_several(&text, samples, path, args.input.instance, args.input.skip_bad_lines)?;
     // The pipeline's robust fit, as `fit` makes it (with a time column, its rests thinned).
     let options = magfit::Options {
         judge: magfit::judge::JudgeOptions { field: args.known.field, ..Default::default() },

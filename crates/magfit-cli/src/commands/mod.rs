@@ -88,6 +88,42 @@ pub fn read_magnetometers(args: &InputArgs) -> Result<(input::Samples, Vec<input
     Ok((chosen, Vec::new()))
 }
 
+/// Of a text with several magnetometers (read as `samples` from `path`), the one
+/// `instance` names, read from the same text; an error without one. For the commands
+/// that write rows back (`clean`, `apply`) and so read the text once.
+pub fn one_of_several(
+    text: &[u8],
+    samples: input::Samples,
+    path: &str,
+    instance: Option<usize>,
+    skip_bad_lines: bool,
+) -> Result<input::Samples, CliError> {
+    let found = if path == "-" { Vec::new() } else { input::instances(&samples, path) };
+    if found.len() < 2 {
+        return Ok(samples);
+    }
+    let source = samples.source.clone();
+    let Some(n) = instance else {
+        return Err(CliError::input(
+            &source,
+            None,
+            format!("{} magnetometers in this file: --instance N picks one", found.len()),
+        ));
+    };
+    let Some(one) = found.iter().find(|i| i.number == n) else {
+        return Err(CliError::input("--instance", None, format!("no magnetometer {n} in {source}")));
+    };
+    let mut picked = match (one.columns, one.only) {
+        (Some(c), _) => {
+            let spec = c.map(|i| input::Column::Index(i + 1));
+            input::parse_with(text, source, Some(&spec), skip_bad_lines)?
+        }
+        (None, only) => input::parse_selected(text, source, None, skip_bad_lines, only)?,
+    };
+    picked.instance = Some(n);
+    Ok(picked)
+}
+
 /// A note about an input, printed once however often the input is read (each
 /// magnetometer of several reads it again).
 fn note(source: &str, text: &str) {
