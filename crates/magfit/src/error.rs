@@ -40,6 +40,8 @@ pub enum Error {
     ReferenceUndetermined,
     /// A calibration read back is not usable (matrix not symmetric positive definite, …).
     InvalidCalibration(&'static str),
+    /// A site the World Magnetic Model does not cover (`site`): what is outside it.
+    Site(alloc::string::String),
 }
 
 impl fmt::Display for Error {
@@ -79,6 +81,7 @@ impl fmt::Display for Error {
                  orientations while the reference watches, or check the lag"
             ),
             Error::InvalidCalibration(why) => write!(f, "invalid calibration: {why}"),
+            Error::Site(why) => write!(f, "{why}"),
         }
     }
 }

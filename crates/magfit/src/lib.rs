@@ -50,6 +50,8 @@ mod model;
 mod par;
 pub mod pipeline;
 pub mod rests;
+#[cfg(feature = "wmm")]
+pub mod site;
 pub mod stream;
 
 pub use error::Error;

@@ -1,0 +1,127 @@
+//! The Earth's field where a sensor was calibrated, from the World Magnetic Model
+//! (WMM2025 and its predecessor, NOAA/BGS, through the `world_magnetic_model` crate):
+//! its strength F, inclination I (positive down) and declination D (positive east of
+//! true north), each with the model's 1σ uncertainty
+//! (<https://www.ncei.noaa.gov/products/world-magnetic-model/accuracy-limitations-error-model>).
+//!
+//! The model describes the core field: a site's crust, a building's steel and a
+//! magnetic storm move the real field from it, so a fitted field is compared with F
+//! within a wide margin ([`FIELD_TOLERANCE`]).
+
+use crate::Error;
+use world_magnetic_model::time::Date;
+use world_magnetic_model::uom::si::angle::degree;
+use world_magnetic_model::uom::si::f32::{Angle, Length};
+use world_magnetic_model::uom::si::length::meter;
+use world_magnetic_model::uom::si::magnetic_flux_density::nanotesla;
+use world_magnetic_model::GeomagneticField;
+
+/// A fitted field more than this share from the site's F is not the Earth's here: the
+/// wrong units, or iron near the sensor. ArduPilot refuses a calibration whose field is
+/// 30 % or more from its WMM table's.
+pub const FIELD_TOLERANCE: f64 = 0.3;
+
+/// Where and when: WGS 84 latitude and longitude (degrees, north and east positive),
+/// height above the ellipsoid (metres), and the date.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Site {
+    /// Latitude, degrees north.
+    pub latitude_deg: f64,
+    /// Longitude, degrees east.
+    pub longitude_deg: f64,
+    /// Height above the WGS 84 ellipsoid, metres.
+    pub altitude_m: f64,
+    /// The year.
+    pub year: i32,
+    /// The day of the year, 1–366.
+    pub day: u16,
+}
+
+/// The model's field at a [`Site`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SiteField {
+    /// Total intensity F, nanotesla.
+    pub field_nt: f64,
+    /// F's 1σ uncertainty, nanotesla.
+    pub field_uncertainty_nt: f64,
+    /// Inclination I, degrees (positive: the field points down).
+    pub inclination_deg: f64,
+    /// I's 1σ uncertainty, degrees.
+    pub inclination_uncertainty_deg: f64,
+    /// Declination D, degrees (positive: magnetic north east of true north).
+    pub declination_deg: f64,
+    /// D's 1σ uncertainty, degrees (larger near the magnetic poles).
+    pub declination_uncertainty_deg: f64,
+}
+
+impl Site {
+    /// The model's field here; an error naming what is outside the model (a latitude
+    /// past ±90°, a date outside the bundled epochs, a height outside −1…850 km).
+    pub fn field(&self) -> Result<SiteField, Error> {
+        let bad = |what: alloc::string::String| Error::Site(what);
+        if !(self.latitude_deg.is_finite() && (-90.0..=90.0).contains(&self.latitude_deg)) {
+            return Err(bad(alloc::format!(
+                "latitude {} is not between -90 and 90 degrees",
+                self.latitude_deg
+            )));
+        }
+        if !(self.longitude_deg.is_finite() && (-180.0..=360.0).contains(&self.longitude_deg)) {
+            return Err(bad(alloc::format!(
+                "longitude {} is not between -180 and 180 degrees",
+                self.longitude_deg
+            )));
+        }
+        let date = Date::from_ordinal_date(self.year, self.day)
+            .map_err(|e| bad(alloc::format!("no such date: {e}")))?;
+        let f = GeomagneticField::new(
+            Length::new::<meter>(self.altitude_m as f32),
+            Angle::new::<degree>(self.latitude_deg as f32),
+            Angle::new::<degree>(self.longitude_deg as f32),
+            date,
+        )
+        .map_err(|e| bad(alloc::format!("{e}")))?;
+        let deg = |a: Angle| a.get::<degree>() as f64;
+        Ok(SiteField {
+            field_nt: f.f().get::<nanotesla>() as f64,
+            field_uncertainty_nt: f.f_uncertainty().get::<nanotesla>() as f64,
+            inclination_deg: deg(f.inclination()),
+            inclination_uncertainty_deg: deg(f.inclination_uncertainty()),
+            declination_deg: deg(f.declination()),
+            declination_uncertainty_deg: deg(f.declination_uncertainty()),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against pygeomag 1.1.0 (PyPI), an independent implementation of WMM2025: the
+    /// model's field at three sites, to 1 nT and 0.01° (both round the same f32 model).
+    #[test]
+    fn the_model_gives_what_an_independent_implementation_gives() {
+        let sites = [
+            // latitude, longitude, height (m), year, day; F (nT), I, D (degrees).
+            (52.0, 4.4, 0.0, 2026, 351, 49_468.3, 67.191, 2.637),
+            (89.0, -121.0, 28_000.0, 2025, 1, 56_214.4, 88.467, -99.775),
+            (-45.0, 170.0, 0.0, 2027, 183, 58_414.5, -70.160, 25.570),
+        ];
+        for (lat, lon, alt, year, day, f, i, d) in sites {
+            let site = Site { latitude_deg: lat, longitude_deg: lon, altitude_m: alt, year, day };
+            let got = site.field().unwrap();
+            assert!((got.field_nt - f).abs() < 1.0, "{site:?}: {got:?}");
+            assert!((got.inclination_deg - i).abs() < 0.01, "{site:?}: {got:?}");
+            assert!((got.declination_deg - d).abs() < 0.01, "{site:?}: {got:?}");
+            assert!(got.field_uncertainty_nt > 50.0 && got.field_uncertainty_nt < 500.0);
+        }
+    }
+
+    #[test]
+    fn a_site_outside_the_model_is_named() {
+        let site = Site { latitude_deg: 91.0, longitude_deg: 0.0, altitude_m: 0.0, year: 2026, day: 1 };
+        assert!(alloc::format!("{}", site.field().unwrap_err()).contains("latitude 91"));
+        let site = Site { latitude_deg: 50.0, longitude_deg: 0.0, altitude_m: 0.0, year: 2035, day: 1 };
+        assert!(alloc::format!("{}", site.field().unwrap_err()).contains("date outside"));
+    }
+}
