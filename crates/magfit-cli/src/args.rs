@@ -191,7 +191,7 @@ impl Units {
 
 /// What the numbers mean: the input's units and the field's inclination where it was
 /// recorded (for `fit`, `judge` and `report`).
-#[derive(Args, Debug, Clone, Copy)]
+#[derive(Args, Debug, Clone)]
 pub struct FieldFlags {
     /// The input's units: counts, uT, nT, T, gauss or mG. Needed for --format ardupilot,
     /// px4 and ros (their firmware expects milligauss or gauss); with it the field is
@@ -204,6 +204,20 @@ pub struct FieldFlags {
     /// also given in degrees of heading there, not only as the least it can be.
     #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub inclination: Option<f64>,
+    /// Where the data were recorded, degrees north (with --lon): the site's field from the
+    /// World Magnetic Model is shown and the fitted field compared with it; its
+    /// inclination is taken unless --inclination is given.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, requires = "lon")]
+    pub lat: Option<f64>,
+    /// Where the data were recorded, degrees east (with --lat).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, requires = "lat")]
+    pub lon: Option<f64>,
+    /// Height above the WGS 84 ellipsoid, metres (with --lat, --lon). Default: 0.
+    #[arg(long, value_name = "M", allow_hyphen_values = true, requires = "lat")]
+    pub alt: Option<f64>,
+    /// When the data were recorded, YYYY-MM-DD (with --lat, --lon). Default: today.
+    #[arg(long, value_name = "YYYY-MM-DD", requires = "lat")]
+    pub date: Option<String>,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -69,6 +69,29 @@ pub struct FitReport {
     /// `device_id` column).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub device_id: Option<u64>,
+    /// The site's field from the World Magnetic Model (only with `--lat`, `--lon`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wmm: Option<WmmJson>,
+}
+
+/// The `wmm` object: the site, the model's field there (1σ uncertainties), and the
+/// fitted field against it.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct WmmJson {
+    /// Degrees north.
+    pub latitude_deg: f64,
+    /// Degrees east.
+    pub longitude_deg: f64,
+    /// Metres above the WGS 84 ellipsoid.
+    pub altitude_m: f64,
+    /// YYYY-MM-DD.
+    pub date: String,
+    /// The model's F, I, D and their uncertainties.
+    #[serde(flatten)]
+    pub field: magfit::site::SiteField,
+    /// The fitted field over F, when the input's units are known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field_ratio: Option<f64>,
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -182,6 +205,7 @@ impl FitReport {
             rests: j.rests,
             instance: None,
             device_id: None,
+            wmm: None,
         }
     }
 
@@ -566,6 +590,9 @@ pub struct JudgeReport {
     /// Which magnetometer of several in the file (only then).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instance: Option<usize>,
+    /// The site's field (only with `--lat`, `--lon`), as in the fit document.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wmm: Option<WmmJson>,
 }
 
 /// The heading error a full-sphere error `e` means: ε tilts the horizontal part of the

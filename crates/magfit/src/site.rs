@@ -81,10 +81,12 @@ impl Site {
             date,
         )
         .map_err(|e| bad(alloc::format!("{e}")))?;
-        let deg = |a: Angle| a.get::<degree>() as f64;
+        // The model is single precision: its numbers as the shortest decimals that are them.
+        let wide = |v: f32| alloc::string::ToString::to_string(&v).parse::<f64>().unwrap_or(v as f64);
+        let deg = |a: Angle| wide(a.get::<degree>());
         Ok(SiteField {
-            field_nt: f.f().get::<nanotesla>() as f64,
-            field_uncertainty_nt: f.f_uncertainty().get::<nanotesla>() as f64,
+            field_nt: wide(f.f().get::<nanotesla>()),
+            field_uncertainty_nt: wide(f.f_uncertainty().get::<nanotesla>()),
             inclination_deg: deg(f.inclination()),
             inclination_uncertainty_deg: deg(f.inclination_uncertainty()),
             declination_deg: deg(f.declination()),

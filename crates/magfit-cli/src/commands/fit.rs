@@ -47,6 +47,11 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let units = super::units_of(args.field_flags.units, &samples).0;
     report.inclination = super::inclination(&args.field_flags)?;
+    // The site's field, and the fitted one against it.
+    let mut wmm = super::site(&args.field_flags)?;
+    let site_text =
+        wmm.as_mut().map(|w| super::site_lines(w, fit.calibration.field, units)).unwrap_or_default();
+    report.wmm = wmm;
     let needs_units = matches!(format, FitFormat::Ardupilot | FitFormat::Px4 | FitFormat::Ros);
     let gauss = match units.map(|u| u.gauss()) {
         _ if !needs_units => 1.0,
@@ -79,6 +84,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     // Whether the field is the Earth's in the units given, or which units it looks like.
     let plausibility = Some(
         super::field_line_of(fit.calibration.field, args.field_flags.units, &samples)
+            + &site_text
             + &super::gyro_hint(&samples, &args.gyro),
     );
     let against = match &args.truth {

@@ -73,12 +73,20 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
     let reference = calibrated.calibration().copied();
     let mut overall_json = JudgementJson::new(overall);
     overall_json.outliers = super::with_times(&samples, &input.file, overall_json.outliers.take());
+    // The site's field, and the fitted one against it.
+    let mut wmm = super::site(&args.field_flags)?;
+    let units = super::units_of(args.field_flags.units, &samples).0;
+    let site_text = match (wmm.as_mut(), reference) {
+        (Some(w), Some(f)) => super::site_lines(w, f.field, units),
+        _ => String::new(),
+    };
     let report = JudgeReport {
         source: samples.source.clone(),
         overall: overall_json,
         windows: windows.iter().map(JudgementJson::new).collect(),
         inclination: super::inclination(&args.field_flags)?,
         instance: samples.instance,
+        wmm,
     };
     let text = match args.format {
         Format::Text => {
@@ -87,6 +95,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
             if let Some(f) = reference {
                 text += &super::field_line_of(f.field, args.field_flags.units, &samples);
             }
+            text += &site_text;
             text += &super::gyro_hint(&samples, &args.gyro);
             text
         }
