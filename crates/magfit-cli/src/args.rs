@@ -204,9 +204,17 @@ pub struct FieldFlags {
     /// also given in degrees of heading there, not only as the least it can be.
     #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub inclination: Option<f64>,
+    #[command(flatten)]
+    pub site: SiteFlags,
+}
+
+/// Where and when the data were recorded: the World Magnetic Model's field there.
+#[derive(Args, Debug, Clone, Default)]
+pub struct SiteFlags {
     /// Where the data were recorded, degrees north (with --lon): the site's field from the
     /// World Magnetic Model is shown and the fitted field compared with it; its
-    /// inclination is taken unless --inclination is given.
+    /// inclination is taken unless --inclination is given, its declination gives `apply`'s
+    /// true heading.
     #[arg(long, value_name = "DEG", allow_hyphen_values = true, requires = "lon")]
     pub lat: Option<f64>,
     /// Where the data were recorded, degrees east (with --lat).
@@ -218,6 +226,35 @@ pub struct FieldFlags {
     /// When the data were recorded, YYYY-MM-DD (with --lat, --lon). Default: today.
     #[arg(long, value_name = "YYYY-MM-DD", requires = "lat")]
     pub date: Option<String>,
+}
+
+/// The accelerometer beside the magnetometer (for `fit`, `judge`, `apply`).
+#[derive(Args, Debug, Clone)]
+pub struct AccelFlags {
+    /// The accelerometer's x, y, z columns (names or 1-based indices). Without it, columns
+    /// named like an accelerometer's (ax, acc_x, accel_x, AccX, Accelerometer X, …) are
+    /// taken: the still samples give the magnetometer's rotation against it and the dip.
+    #[arg(long, value_name = "A,B,C")]
+    pub acc_columns: Option<String>,
+    /// Which way the accelerometer's reading at rest points: up (specific force, what an
+    /// accelerometer measures) or down (software that reports gravity, as iOS Core Motion
+    /// does). Default: up, or what the calibration says (`apply`).
+    #[arg(long, value_enum)]
+    pub accel_reads: Option<AccelReads>,
+}
+
+/// Which sensor `--sensor` calibrates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Sensor {
+    Mag,
+    Accel,
+}
+
+/// Which way an accelerometer's reading at rest points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AccelReads {
+    Up,
+    Down,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -258,6 +295,16 @@ pub struct FitArgs {
     pub reference: ReferenceFlags,
     #[command(flatten)]
     pub gyro: GyroFlags,
+    #[command(flatten)]
+    pub accel: AccelFlags,
+    /// Reject when the heading error predicted from the calibration and the alignment
+    /// (with an accelerometer) is more than this many degrees.
+    #[arg(long, value_name = "DEG")]
+    pub max_heading_error: Option<f64>,
+    /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
+    /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
+    #[arg(long, value_enum, default_value_t = Sensor::Mag)]
+    pub sensor: Sensor,
 }
 
 /// A gyroscope beside the magnetometer, for a calibration that needs no sphere and that
@@ -405,6 +452,16 @@ pub struct JudgeArgs {
     pub judge: JudgeFlags,
     #[command(flatten)]
     pub gyro: GyroFlags,
+    #[command(flatten)]
+    pub accel: AccelFlags,
+    /// Reject when the heading error predicted from the calibration and the alignment
+    /// (with an accelerometer) is more than this many degrees.
+    #[arg(long, value_name = "DEG")]
+    pub max_heading_error: Option<f64>,
+    /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
+    /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
+    #[arg(long, value_enum, default_value_t = Sensor::Mag)]
+    pub sensor: Sensor,
     /// Output format on standard output.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
@@ -449,6 +506,10 @@ pub struct EvaluateArgs {
     /// Window sizes (with --reference), in samples of the movement rows that --thin keeps.
     #[arg(long, value_name = "N,N,…", default_value = "200,400,1000", value_delimiter = ',')]
     pub sizes: Vec<usize>,
+    /// With --reference: the heading against the reference's, per recording, raw,
+    /// calibrated, aligned and with the truth's calibration, at the still samples.
+    #[arg(long, requires = "reference")]
+    pub heading: bool,
     /// Use every this many rows for the windows (with --reference): 5 turns BROAD's
     /// 285.7 Hz into 57 Hz.
     #[arg(long, value_name = "K", default_value_t = 5)]
@@ -542,15 +603,22 @@ pub struct ApplyArgs {
     /// Write the calibrated CSV here instead of standard output.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub accel: AccelFlags,
+    #[command(flatten)]
+    pub site: SiteFlags,
+    /// The axis of the accelerometer whose heading `heading_deg` gives: x, y, z, -x, -y or -z.
+    #[arg(long, value_name = "AXIS", default_value = "x", allow_hyphen_values = true)]
+    pub forward: String,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct SimulateArgs {
     /// Field strength, output units.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 50.0, conflicts_with = "lat")]
     pub field: f64,
     /// Field inclination in degrees (positive down), −90 to 90.
-    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true, conflicts_with = "lat")]
     pub inclination: f64,
     /// Hard-iron offset x,y,z in output units.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_triple, allow_hyphen_values = true)]
@@ -631,6 +699,26 @@ pub struct SimulateArgs {
     /// Round the readings to multiples of this step, output units (a sensor's count).
     #[arg(long, value_name = "STEP", default_value_t = 0.0, allow_hyphen_values = true)]
     pub quantum: f64,
+    /// Also write an accelerometer at rest beside the magnetometer (ax, ay, az in m/s²,
+    /// specific force) and the accelerometer's true magnetic heading of +x
+    /// (ref_heading_deg): every sample is a still pose, turned at random about the field.
+    #[arg(long)]
+    pub accelerometer: bool,
+    /// The magnetometer's rotation against the accelerometer, degrees: roll, pitch, yaw
+    /// (with --accelerometer).
+    #[arg(long, value_name = "R,P,Y", value_parser = parse_triple, allow_hyphen_values = true, requires = "accelerometer")]
+    pub misalignment: Option<[f64; 3]>,
+    /// Wiring: the magnetometer's axes that are the accelerometer's x, y, z, e.g. +y,+x,-z
+    /// (with --accelerometer; before --misalignment).
+    #[arg(long, value_name = "AXES", allow_hyphen_values = true, requires = "accelerometer")]
+    pub axes: Option<String>,
+    /// The accelerometer's noise σ per axis, m/s².
+    #[arg(long, value_name = "SIGMA", default_value_t = 0.02, requires = "accelerometer")]
+    pub acc_noise: f64,
+    /// A site: the field's strength (µT) and inclination are the World Magnetic Model's
+    /// there, instead of --field and --inclination; its declination goes into --truth.
+    #[command(flatten)]
+    pub site: SiteFlags,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -557,8 +557,17 @@ fn help_and_the_documentation_agree_on_the_flags() {
         known.extend(own);
     }
     // Cargo's and other tools' flags that the documentation quotes.
-    let outside =
-        ["--release", "--workspace", "--path", "--bench", "--example", "--edition", "--no-deps", "--locked"];
+    let outside = [
+        "--release",
+        "--workspace",
+        "--path",
+        "--bench",
+        "--example",
+        "--edition",
+        "--no-deps",
+        "--locked",
+        "--test",
+    ];
     for f in flags(&docs) {
         assert!(
             known.contains(&f) || outside.contains(&f.as_str()),

@@ -72,6 +72,9 @@ pub struct FitReport {
     /// The site's field from the World Magnetic Model (only with `--lat`, `--lon`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wmm: Option<WmmJson>,
+    /// The accelerometer's part (only when the file has one).
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub heading: Option<HeadingJson>,
 }
 
 /// The `wmm` object: the site, the model's field there (1σ uncertainties), and the
@@ -92,6 +95,83 @@ pub struct WmmJson {
     /// The fitted field over F, when the input's units are known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub field_ratio: Option<f64>,
+}
+
+/// What the accelerometer beside the magnetometer gave: the still samples, the alignment
+/// of the two sensors, the dip and the heading error predicted (flattened into the fit
+/// and judge documents; docs/json.md).
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct HeadingJson {
+    /// The accelerometer's columns and its still samples.
+    pub accelerometer: AccelerometerJson,
+    /// The magnetometer's rotation against the accelerometer (`null`: the still samples do
+    /// not determine it).
+    pub alignment: Option<magfit::heading::align::Alignment>,
+    /// The dip measured: the mean angle of the calibrated field below the plane normal to
+    /// gravity, degrees.
+    pub dip_deg: Option<f64>,
+    /// Its standard deviation, degrees.
+    pub dip_uncertainty_deg: Option<f64>,
+    /// The heading error the calibration and the alignment predict, degrees RMS over level
+    /// attitudes and every heading, at the site's inclination (else the dip measured).
+    pub predicted_heading_error_deg: Option<f64>,
+}
+
+/// The `accelerometer` object.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct AccelerometerJson {
+    /// The x, y, z columns.
+    pub columns: [String; 3],
+    /// `up` (the reading at rest points up: specific force, what accelerometers measure)
+    /// or `down` (the reading is gravity).
+    pub reads: String,
+    /// Gravity as the readings show it, in their unit (the median |a|).
+    pub gravity: f64,
+    /// Still samples whose calibrated field is within 2 % of the fitted one: the pairs
+    /// the alignment is fitted from (still: |a| within 2 % of gravity and, with a
+    /// gyroscope, a rate under 0.3 rad/s, for at least 0.25 s).
+    pub still: usize,
+}
+
+/// An alignment is applied only when its 95 % radius is at most this, degrees: a rotation
+/// known less well turns the heading more, on average, than leaving the axes as they are
+/// (the usual mounting error of chips on one board is 1–3°).
+pub const ALIGNMENT_LIMIT_DEG: f64 = 3.0;
+
+/// ArduPilot's and PX4's sensor rotations (`enum Rotation`, the same numbers 0–37 in both)
+/// that are signed permutations, as the axes name of [`magfit::heading::align::axes_name`]:
+/// `rotate(v)` gives the body frame's x, y, z as these of the sensor's (AP_Math
+/// rotations.h and vector3.cpp; PX4 conversion/rotation.h).
+const ROTATIONS: [(&str, u8, &str); 24] = [
+    ("+x,+y,+z", 0, "NONE"),
+    ("-y,+x,+z", 2, "YAW_90"),
+    ("-x,-y,+z", 4, "YAW_180"),
+    ("+y,-x,+z", 6, "YAW_270"),
+    ("+x,-y,-z", 8, "ROLL_180"),
+    ("+y,+x,-z", 10, "ROLL_180_YAW_90"),
+    ("-x,+y,-z", 12, "PITCH_180"),
+    ("-y,-x,-z", 14, "ROLL_180_YAW_270"),
+    ("+x,-z,+y", 16, "ROLL_90"),
+    ("+z,+x,+y", 18, "ROLL_90_YAW_90"),
+    ("+x,+z,-y", 20, "ROLL_270"),
+    ("-z,+x,-y", 22, "ROLL_270_YAW_90"),
+    ("+z,+y,-x", 24, "PITCH_90"),
+    ("-z,+y,+x", 25, "PITCH_270"),
+    ("+y,-z,-x", 28, "ROLL_90_PITCH_90"),
+    ("-z,-y,-x", 29, "ROLL_180_PITCH_90"),
+    ("-y,+z,-x", 30, "ROLL_270_PITCH_90"),
+    ("-x,-z,-y", 31, "ROLL_90_PITCH_180"),
+    ("-x,+z,+y", 32, "ROLL_270_PITCH_180"),
+    ("-y,-z,+x", 33, "ROLL_90_PITCH_270"),
+    ("+z,-y,+x", 34, "ROLL_180_PITCH_270"),
+    ("+y,+z,+x", 35, "ROLL_270_PITCH_270"),
+    ("+z,-x,-y", 36, "ROLL_90_PITCH_180_YAW_90"),
+    ("-z,-x,+y", 37, "ROLL_90_YAW_270"),
+];
+
+/// The firmware rotation (number, name) that is the named axes, when one is.
+pub fn rotation_of(axes: &str) -> Option<(u8, &'static str)> {
+    ROTATIONS.iter().find(|(a, _, _)| *a == axes).map(|&(_, n, name)| (n, name))
 }
 
 /// The `outliers` object: what a robust fit left out, per kind.
@@ -206,6 +286,7 @@ impl FitReport {
             instance: None,
             device_id: None,
             wmm: None,
+            heading: None,
         }
     }
 
@@ -251,8 +332,29 @@ impl FitReport {
         }
         let _ = writeln!(s, "}};");
         let _ = writeln!(s, "static const float MAG_FIELD = {};", cfloat(self.field));
+        if let Some(r) = self.applied_alignment() {
+            let _ = writeln!(
+                s,
+                "/* The magnetometer's rotation against the accelerometer: a calibrated vector c in the\n \
+                 * accelerometer's axes is MAG_ALIGNMENT · c (the heading's frame). */"
+            );
+            let _ = writeln!(s, "static const float MAG_ALIGNMENT[3][3] = {{");
+            for row in &r {
+                let _ = writeln!(s, "    {{{}}},", row.map(cfloat).join(", "));
+            }
+            let _ = writeln!(s, "}};");
+        }
         let _ = writeln!(s, "\n#endif /* MAGFIT_CALIBRATION_H */");
         s
+    }
+
+    /// The alignment `apply` turns the heading by ([`Alignment::applied`] at
+    /// [`ALIGNMENT_LIMIT_DEG`]).
+    ///
+    /// [`Alignment::applied`]: magfit::heading::align::Alignment::applied
+    pub fn applied_alignment(&self) -> Option<[[f64; 3]; 3]> {
+        let r = self.heading.as_ref()?.alignment.as_ref()?.applied(ALIGNMENT_LIMIT_DEG)?;
+        Some([0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])))
     }
 
     /// The `#` comment line every parameter file starts with: who made it, from what, and
@@ -265,6 +367,30 @@ impl FitReport {
             self.samples,
             verdict_word(self.verdict)
         )
+    }
+
+    /// The orientation parameter (`COMPASS_ORIENT`, `CAL_MAG0_ROT`) when the still samples
+    /// named axes other than the accelerometer's own, with what it assumes; a comment when
+    /// they are a mirror image, which no rotation expresses.
+    fn orientation(&self, name: &str, comment: &str, line: &dyn Fn(u8) -> String) -> String {
+        let Some(axes) = self.heading.as_ref().and_then(|h| h.alignment.as_ref()?.axes.as_deref()) else {
+            return String::new();
+        };
+        if axes == "+x,+y,+z" {
+            return String::new();
+        }
+        match rotation_of(axes) {
+            Some((n, rotation)) => format!(
+                "{}{comment} the magnetometer's axes {axes} are the accelerometer's x, y, z: ROTATION_{rotation}, for \
+                 readings as the driver delivers them (a log's readings may already be rotated by the {name} in \
+                 force: then combine the two)\n",
+                line(n)
+            ),
+            None => format!(
+                "{comment} the magnetometer's axes {axes} are a mirror image of the accelerometer's: no {name} \
+                 expresses that; check the wiring or the driver's axes\n"
+            ),
+        }
     }
 
     /// An ArduPilot parameter file (with a warning past [`COMPASS_OFFS_MAX`]). ArduPilot corrects a reading `m` (milligauss) as
@@ -300,6 +426,8 @@ impl FitReport {
                 pfloat(largest.round())
             );
         }
+        let k = n.clone();
+        s += &self.orientation(&format!("COMPASS_ORIENT{n}"), "#", &|r| format!("COMPASS_ORIENT{k},{r}\n"));
         s
     }
 
@@ -343,6 +471,8 @@ impl FitReport {
                 );
             }
         }
+        s += &self
+            .orientation(&format!("CAL_MAG{n}_ROT"), "#", &|r| format!("1\t1\tCAL_MAG{n}_ROT\t{r}\t6\n"));
         s
     }
 
@@ -399,6 +529,18 @@ impl FitReport {
         let _ = writeln!(s, "];");
         let _ = writeln!(s, "/// Calibrated field magnitude, input units.");
         let _ = writeln!(s, "pub const MAG_FIELD: f32 = {};", rfloat(self.field));
+        if let Some(r) = self.applied_alignment() {
+            let _ = writeln!(
+                s,
+                "/// The magnetometer's rotation against the accelerometer: a calibrated vector `c` in the\n\
+                 /// accelerometer's axes is `MAG_ALIGNMENT · c` (the heading's frame)."
+            );
+            let _ = writeln!(s, "pub const MAG_ALIGNMENT: [[f32; 3]; 3] = [");
+            for row in &r {
+                let _ = writeln!(s, "    [{}],", row.map(rfloat).join(", "));
+            }
+            let _ = writeln!(s, "];");
+        }
         s
     }
 
@@ -593,6 +735,9 @@ pub struct JudgeReport {
     /// The site's field (only with `--lat`, `--lon`), as in the fit document.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wmm: Option<WmmJson>,
+    /// The accelerometer's part of the whole recording, as in the fit document.
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub heading: Option<HeadingJson>,
 }
 
 /// The heading error a full-sphere error `e` means: ε tilts the horizontal part of the
@@ -861,6 +1006,33 @@ impl Vector3Like {
             self.0.map(|x| x / n)
         } else {
             [0.0, 0.0, 1.0]
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ROTATIONS;
+    use magfit::nalgebra::Rotation3;
+
+    /// Each entry's axes are the matrix its name's Euler angles make as both firmwares
+    /// build it, `Rz(yaw)·Ry(pitch)·Rx(roll)`, and the 24 are the 24 proper permutations.
+    #[test]
+    fn the_rotation_table_is_the_firmwares_euler_angles() {
+        let mut seen = Vec::new();
+        for (axes, _, name) in ROTATIONS {
+            let angle = |axis: &str| {
+                let parts: Vec<&str> = name.split('_').collect();
+                parts
+                    .windows(2)
+                    .find(|w| w[0] == axis)
+                    .map_or(0.0, |w| w[1].parse::<f64>().unwrap().to_radians())
+            };
+            let m = Rotation3::from_euler_angles(angle("ROLL"), angle("PITCH"), angle("YAW")).into_inner();
+            let p = magfit::heading::align::parse_axes(axes).unwrap();
+            assert!((m - p).norm() < 1e-12, "{name}: {axes} is not {m}");
+            assert!(!seen.contains(&axes));
+            seen.push(axes);
         }
     }
 }

@@ -23,6 +23,7 @@ extern crate alloc;
 
 pub mod evaluate;
 pub mod experiment;
+pub mod heading;
 #[cfg(feature = "logs")]
 pub mod logs;
 pub mod magneto;

@@ -42,6 +42,12 @@ pub enum Error {
     InvalidCalibration(&'static str),
     /// A site the World Magnetic Model does not cover (`site`): what is outside it.
     Site(alloc::string::String),
+    /// Too few still samples with an accelerometer reading, or too few attitudes among
+    /// them, to find the magnetometer's rotation against the accelerometer (`heading`).
+    Unaligned {
+        /// Still samples paired with a magnetometer reading.
+        pairs: usize,
+    },
 }
 
 impl fmt::Display for Error {
@@ -82,6 +88,12 @@ impl fmt::Display for Error {
             ),
             Error::InvalidCalibration(why) => write!(f, "invalid calibration: {why}"),
             Error::Site(why) => write!(f, "{why}"),
+            Error::Unaligned { pairs } => write!(
+                f,
+                "{pairs} still samples with an accelerometer reading do not determine the magnetometer's \
+                 rotation against the accelerometer: hold the sensor still in several orientations, tilted \
+                 as well as turned"
+            ),
         }
     }
 }

@@ -43,6 +43,7 @@ mod error;
 pub mod faults;
 pub mod fit;
 pub mod grid;
+pub mod heading;
 pub mod judge;
 mod math;
 mod metric;

@@ -119,6 +119,32 @@ mod tests {
         }
     }
 
+    /// Rows of NOAA/BGS's published WMM2025 test values (WMM2025_TestValues.txt, as
+    /// boxpet/pygeomag keeps it at test/test_values/WMM2025_TEST_VALUES.txt): decimal year,
+    /// height (km), latitude, longitude; D, I (degrees, 2 decimals), F (nT). A half year
+    /// is day 183 (0.0014 year early: under 0.2 nT of secular change).
+    #[test]
+    fn the_model_gives_the_published_wmm2025_test_values() {
+        let rows = [
+            (2025, 1, 28.0, 89.0, -121.0, -99.77, 88.47, 56_214.419_888),
+            (2025, 1, 48.0, 80.0, -96.0, -29.91, 87.77, 55_665.134_163),
+            (2025, 1, 65.0, 43.0, 93.0, 0.50, 64.10, 55_626.621_348),
+            (2025, 1, 51.0, -33.0, 109.0, -5.49, -67.50, 57_054.752_538),
+            (2025, 1, 18.0, 0.0, 21.0, 1.29, -26.06, 32_594.761_714),
+            (2025, 183, 6.0, -36.0, -137.0, 20.28, -52.11, 41_280.516_301),
+            (2026, 183, 14.0, 0.0, 80.0, -3.10, -17.15, 41_327.424_134),
+            (2029, 183, 77.0, -18.0, 138.0, 4.45, -47.55, 47_186.021_876),
+        ];
+        for (year, day, km, lat, lon, d, i, f) in rows {
+            let site = Site { latitude_deg: lat, longitude_deg: lon, altitude_m: km * 1000.0, year, day };
+            let got = site.field().unwrap();
+            // The crate computes in f32: 1 nT, and the table's own rounding of D and I.
+            assert!((got.field_nt - f).abs() < 1.0, "{site:?}: {got:?}");
+            assert!((got.inclination_deg - i).abs() <= 0.0051, "{site:?}: {got:?}");
+            assert!((got.declination_deg - d).abs() <= 0.0051, "{site:?}: {got:?}");
+        }
+    }
+
     #[test]
     fn a_site_outside_the_model_is_named() {
         let site = Site { latitude_deg: 91.0, longitude_deg: 0.0, altitude_m: 0.0, year: 2026, day: 1 };

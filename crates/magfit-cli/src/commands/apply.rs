@@ -52,6 +52,23 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             crate::output::sig(cal.field)
         );
     }
+    // With an accelerometer: the tilt-compensated heading of --forward, and the true
+    // heading with the site's declination.
+    let acc = super::heading::accelerometer(&samples, &args.input.file, &args.accel, None)?;
+    let forward = super::heading::forward(&args.forward)?;
+    let declination = super::site(&args.site)?.map(|w| w.field.declination_deg);
+    let gravity = match (args.accel.accel_reads, doc["accelerometer"]["reads"].as_str()) {
+        (Some(r), _) => r == crate::args::AccelReads::Down,
+        (None, reads) => reads == Some("down"),
+    };
+    let alignment = super::heading::alignment_of(&doc);
+    if acc.is_some() && alignment.is_none() {
+        eprintln!(
+            "magfit: warning: {name}: no alignment known to {}° (95 %): the heading takes the magnetometer's axes as              the accelerometer's",
+            super::heading::APPLY_LIMIT_DEG
+        );
+    }
+    let alignment = alignment.unwrap_or_else(magfit::nalgebra::Matrix3::identity);
     let layout = &samples.layout;
     // The other columns (time, say) are kept, before the calibrated ones.
     let others: Vec<usize> = (0..layout.fields).filter(|i| !layout.columns.contains(i)).collect();
@@ -64,9 +81,15 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             })
             .collect();
         head.extend(["x", "y", "z", "magnitude"].map(String::from));
+        if acc.is_some() {
+            head.push("heading_deg".into());
+            if declination.is_some() {
+                head.push("true_heading_deg".into());
+            }
+        }
         writeln!(out, "{}", head.join(","))?;
         let rows = input::data_rows(&bytes, &samples);
-        for (p, row) in samples.points.iter().zip(rows) {
+        for (k, (p, row)) in samples.points.iter().zip(rows).enumerate() {
             let c = cal.apply(p);
             if !others.is_empty() {
                 let fields = layout.split(&row);
@@ -74,7 +97,18 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
                     write!(out, "{},", fields.get(i).copied().unwrap_or(""))?;
                 }
             }
-            writeln!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm())?;
+            write!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm())?;
+            if let Some(acc) = &acc {
+                let sign = if gravity { 1.0 } else { -1.0 };
+                let h = acc.readings[k]
+                    .and_then(|a| magfit::heading::heading(&(a * sign), &(alignment * c), &forward));
+                let text = |h: Option<f64>| h.map_or(String::new(), |h| format!("{h:.2}"));
+                write!(out, ",{}", text(h))?;
+                if let Some(d) = declination {
+                    write!(out, ",{}", text(h.map(|h| (h + d).rem_euclid(360.0))))?;
+                }
+            }
+            writeln!(out)?;
         }
         Ok(())
     })?;

@@ -28,16 +28,25 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     if found.len() >= 2 {
         return several(args, input, &found);
     }
-    let options = magfit::Options {
-        model: args.model,
-        refine: !args.no_refine,
-        ..args.judge.pipeline(args.known, None)
-    };
+    let mut known = args.known;
+    let accel = args.sensor == crate::args::Sensor::Accel;
+    if accel {
+        let g = super::heading::as_accelerometer(&mut samples, &input.file, &args.accel, &args.gyro)?;
+        known.field = known.field.or(g);
+    }
+    let options =
+        magfit::Options { model: args.model, refine: !args.no_refine, ..args.judge.pipeline(known, None) };
     // Read before the readings are handed over (its check counts them).
     let device_id = (input.file != "-").then(|| magfit_io::input::device_id(&samples, &input.file)).flatten();
     // The readings are not needed after the fit: handed over, so that the judgement can
     // gather the inliers in place.
-    let calibrated = super::calibrate(&mut samples, &input.file, &args.gyro, &options)?;
+    let acc = match accel {
+        false => super::heading::accelerometer(&samples, &input.file, &args.accel, Some(&args.gyro))?,
+        true => None,
+    };
+    // The gyroscope calibrates a magnetometer, not an accelerometer.
+    let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };
+    let calibrated = super::calibrate_keeping(&mut samples, &input.file, &gyro, &options, acc.is_some())?;
     let fit = calibrated.fit().map_err(|e| super::fit_error(&samples, e.clone()))?;
     let mut report =
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, fit, &calibrated.judgement);
@@ -48,9 +57,27 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     let units = super::units_of(args.field_flags.units, &samples).0;
     report.inclination = super::inclination(&args.field_flags)?;
     // The site's field, and the fitted one against it.
-    let mut wmm = super::site(&args.field_flags)?;
+    let mut wmm = super::site(&args.field_flags.site)?;
     let site_text =
         wmm.as_mut().map(|w| super::site_lines(w, fit.calibration.field, units)).unwrap_or_default();
+    report.heading = acc.map(|a| {
+        super::heading::analyse(
+            &samples.points,
+            &a,
+            &fit.calibration,
+            report.inclination,
+            report.predicted_error,
+        )
+    });
+    let heading_text = report
+        .heading
+        .as_ref()
+        .map(|h| super::heading::lines(h, wmm.as_ref(), samples.points.len()))
+        .unwrap_or_default();
+    if let Some(why) = super::heading::over_limit(args.max_heading_error, report.heading.as_ref())? {
+        report.verdict = magfit::judge::Verdict::Reject;
+        report.reasons.insert(0, why);
+    }
     report.wmm = wmm;
     let needs_units = matches!(format, FitFormat::Ardupilot | FitFormat::Px4 | FitFormat::Ros);
     let gauss = match units.map(|u| u.gauss()) {
@@ -82,11 +109,21 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         FitFormat::Ros => report.ros_params(gauss),
     };
     // Whether the field is the Earth's in the units given, or which units it looks like.
-    let plausibility = Some(
-        super::field_line_of(fit.calibration.field, args.field_flags.units, &samples)
-            + &site_text
-            + &super::gyro_hint(&samples, &args.gyro),
-    );
+    let plausibility = Some(match accel {
+        true => format!(
+            "sensor    accelerometer: {}\n",
+            match known.field {
+                Some(g) => format!("scaled so that gravity reads {g} (its unit, as the readings' size says)"),
+                None => "the readings' unit is neither m/s² nor g: say --field G in it".to_string(),
+            }
+        ),
+        false => {
+            super::field_line_of(fit.calibration.field, args.field_flags.units, &samples)
+                + &site_text
+                + &heading_text
+                + &super::gyro_hint(&samples, &args.gyro)
+        }
+    });
     let against = match &args.truth {
         Some(path) => Some(truth_line(path, &fit.calibration)?),
         None => None,

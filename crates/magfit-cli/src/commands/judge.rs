@@ -67,40 +67,74 @@ fn several(args: &JudgeArgs, found: &[magfit_io::input::Instance]) -> Result<(St
 fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, bool), CliError> {
     super::inclination(&args.field_flags)?;
     let mut samples = super::read_input(input)?;
-    let options = args.judge.pipeline(args.known, args.window.window);
-    let calibrated = super::calibrate(&mut samples, &input.file, &args.gyro, &options)?;
+    let mut known = args.known;
+    let accel = args.sensor == crate::args::Sensor::Accel;
+    if accel {
+        let g = super::heading::as_accelerometer(&mut samples, &input.file, &args.accel, &args.gyro)?;
+        known.field = known.field.or(g);
+    }
+    let options = args.judge.pipeline(known, args.window.window);
+    let acc = match accel {
+        false => super::heading::accelerometer(&samples, &input.file, &args.accel, Some(&args.gyro))?,
+        true => None,
+    };
+    // The gyroscope calibrates a magnetometer, not an accelerometer.
+    let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };
+    let calibrated = super::calibrate_keeping(&mut samples, &input.file, &gyro, &options, acc.is_some())?;
     let (overall, windows) = (&calibrated.judgement, &calibrated.windows);
     let reference = calibrated.calibration().copied();
     let mut overall_json = JudgementJson::new(overall);
     overall_json.outliers = super::with_times(&samples, &input.file, overall_json.outliers.take());
     // The site's field, and the fitted one against it.
-    let mut wmm = super::site(&args.field_flags)?;
+    let mut wmm = super::site(&args.field_flags.site)?;
     let units = super::units_of(args.field_flags.units, &samples).0;
     let site_text = match (wmm.as_mut(), reference) {
         (Some(w), Some(f)) => super::site_lines(w, f.field, units),
         _ => String::new(),
     };
+    let inclination = super::inclination(&args.field_flags)?;
+    let heading = match (acc, reference) {
+        (Some(a), Some(c)) => {
+            Some(super::heading::analyse(&samples.points, &a, &c, inclination, overall_json.predicted_error))
+        }
+        _ => None,
+    };
+    let heading_text = heading
+        .as_ref()
+        .map(|h| super::heading::lines(h, wmm.as_ref(), samples.points.len()))
+        .unwrap_or_default();
+    if let Some(why) = super::heading::over_limit(args.max_heading_error, heading.as_ref())? {
+        overall_json.verdict = Verdict::Reject;
+        overall_json.reasons.insert(0, why);
+    }
+    let accepted = overall_json.verdict == Verdict::Accept;
     let report = JudgeReport {
         source: samples.source.clone(),
         overall: overall_json,
         windows: windows.iter().map(JudgementJson::new).collect(),
-        inclination: super::inclination(&args.field_flags)?,
+        inclination,
         instance: samples.instance,
         wmm,
+        heading,
     };
     let text = match args.format {
         Format::Text => {
             let mut text = report
                 .text(&samples.source, &format!("{} ({})", samples.columns.join(", "), samples.column_note));
-            if let Some(f) = reference {
-                text += &super::field_line_of(f.field, args.field_flags.units, &samples);
+            if accel {
+                text += "sensor    accelerometer (--sensor accel)\n";
+            } else {
+                if let Some(f) = reference {
+                    text += &super::field_line_of(f.field, args.field_flags.units, &samples);
+                }
+                text += &site_text;
+                text += &heading_text;
+                text += &super::gyro_hint(&samples, &args.gyro);
             }
-            text += &site_text;
-            text += &super::gyro_hint(&samples, &args.gyro);
             text
         }
         Format::Json => serde_json::to_string_pretty(&report).expect("plain data serialises") + "\n",
         Format::JsonLines => serde_json::to_string(&report).expect("plain data serialises") + "\n",
     };
-    Ok((text, overall.verdict == Verdict::Accept))
+    Ok((text, accepted))
 }

@@ -5,6 +5,7 @@ pub mod clean;
 pub mod evaluate;
 pub mod experiment;
 pub mod fit;
+pub mod heading;
 pub mod judge;
 pub mod live;
 pub mod oriented;
@@ -491,13 +492,13 @@ pub fn inclination(flags: &FieldFlags) -> Result<Option<f64>, CliError> {
             format!("must be between -90 and 90 degrees, got {i}"),
         )),
         Some(i) => Ok(Some(i)),
-        None => Ok(site(flags)?.map(|s| s.field.inclination_deg)),
+        None => Ok(site(&flags.site)?.map(|s| s.field.inclination_deg)),
     }
 }
 
 /// The site `--lat`, `--lon`, `--alt`, `--date` name and the World Magnetic Model's field
 /// there (`None` without them); an error naming the flag that is outside the model.
-pub fn site(flags: &FieldFlags) -> Result<Option<crate::output::WmmJson>, CliError> {
+pub fn site(flags: &crate::args::SiteFlags) -> Result<Option<crate::output::WmmJson>, CliError> {
     let (Some(lat), Some(lon)) = (flags.lat, flags.lon) else { return Ok(None) };
     let (year, month, day) = match &flags.date {
         Some(d) => parse_date(d).ok_or_else(|| {

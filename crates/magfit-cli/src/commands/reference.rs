@@ -6,6 +6,7 @@ use crate::error::CliError;
 use crate::input::{self, Column};
 use crate::output::pct;
 use magfit::nalgebra::{UnitQuaternion, Vector3};
+use magfit_lab::heading::{score_heading, HeadingColumns, HeadingTrial};
 use magfit_lab::reference::{score_trial, summarise, Columns, Scored, Summary, Trial};
 use rayon::prelude::*;
 use std::fmt::Write;
@@ -69,7 +70,95 @@ struct Document {
     gyro_windows: Vec<(usize, Summary)>,
 }
 
+/// The heading table (`--heading`): one recording.
+fn heading_trial(path: &Path) -> Result<HeadingTrial, CliError> {
+    let file = path.display().to_string();
+    let samples = input::read(&file, None)?;
+    let time = samples.layout.time.ok_or_else(|| {
+        CliError::input(&file, None, "a recording with a reference needs a time column".into())
+    })?;
+    let mut wanted = vec![Column::Index(time + 1)];
+    wanted.extend(names(&[
+        "quat_w", "quat_x", "quat_y", "quat_z", "pos_x_m", "pos_y_m", "pos_z_m", "movement", "acc_x",
+        "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z",
+    ]));
+    let t = input::read_columns(&samples, &file, &wanted)?;
+    let n = t[0].len();
+    let times: Vec<f64> = t[0].iter().map(|v| v.unwrap_or(f64::NAN)).collect();
+    let rotations: Vec<Option<UnitQuaternion<f64>>> =
+        (0..n).map(|i| super::rotation(t[1][i], t[2][i], t[3][i], t[4][i])).collect();
+    let triple = |k: usize, i: usize| Some(Vector3::new(t[k][i]?, t[k + 1][i]?, t[k + 2][i]?));
+    let positions: Vec<Option<Vector3<f64>>> = (0..n).map(|i| triple(5, i)).collect();
+    let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
+    let acc: Vec<Option<Vector3<f64>>> = (0..n).map(|i| triple(9, i)).collect();
+    let gyro: Vec<Vector3<f64>> =
+        (0..n).map(|i| triple(12, i).unwrap_or(Vector3::repeat(f64::NAN))).collect();
+    let columns = HeadingColumns {
+        times: &times,
+        readings: &samples.points,
+        rotations: &rotations,
+        positions: Some(&positions),
+        movement: &movement,
+        acc: &acc,
+        gyro: Some(&gyro),
+    };
+    let name = path.file_stem().map_or(file.clone(), |s| s.to_string_lossy().into_owned());
+    score_heading(&name, &columns, &magfit::Options::default())
+        .map_err(|e| CliError::input(&file, None, e.to_string()))
+}
+
+fn heading_text(trials: &[HeadingTrial]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Heading of +x against the reference's at the still samples, degrees RMS after one constant offset"
+    );
+    let _ = writeln!(
+        s,
+        "{:<36} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>6} {:>6} {:>6} {:>6} | {:>14} {:>6} {:>6} | {:>11}",
+        "recording", "still", "noise", "raw", "calib", "align", "truth", "t/ref", "raw-t", "cal-t", "pred", "ε %", "alignment 95%", "mount", "error", "dip/truth"
+    );
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+    for t in trials {
+        let _ = writeln!(
+            s,
+            "{:<36} {:>6} {:>6.2} {:>6.2} {:>6.2} {:>6} {:>6.2} {:>6.2} | {:>6.2} {:>6.2} {:>6} {:>6} | {:>14} {:>6.2} {:>6} | {:>5}/{:<5.2}",
+            t.name,
+            t.still,
+            t.noise_deg,
+            t.raw_deg,
+            t.calibrated_deg,
+            f(t.aligned_deg),
+            t.truth_deg,
+            t.truth_reference_tilt_deg,
+            t.raw_part_deg,
+            t.calibration_part_deg,
+            f(t.predicted_deg),
+            f(t.vector_error.map(|e| e * 100.0)),
+            t.alignment_deg.map_or("-".into(), |(a, u)| format!("{a:.2} ± {u:.2}")),
+            t.mounting_deg,
+            f(t.alignment_error_deg),
+            f(t.dip_deg.0),
+            t.dip_deg.1
+        );
+    }
+    s
+}
+
 pub fn run(args: &EvaluateArgs, dir: &Path) -> Result<String, CliError> {
+    if args.heading {
+        let files: Vec<_> = super::evaluate::recordings_in(dir)?
+            .into_iter()
+            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")))
+            .collect();
+        let trials: Vec<HeadingTrial> =
+            files.par_iter().map(|p| heading_trial(p)).collect::<Result<_, _>>()?;
+        return Ok(match args.format {
+            Format::Json => serde_json::to_string_pretty(&trials).expect("plain data serialises") + "\n",
+            Format::JsonLines => serde_json::to_string(&trials).expect("plain data serialises") + "\n",
+            Format::Text => heading_text(&trials),
+        });
+    }
     if args.sizes.iter().any(|&n| n < 10) || args.thin == 0 {
         return Err(CliError::input(
             "--sizes",

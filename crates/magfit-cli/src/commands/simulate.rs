@@ -35,6 +35,12 @@ struct Truth {
     wander_time: f64,
     misfit: f64,
     quantum: f64,
+    /// With --accelerometer: the magnetometer's axes into the accelerometer's (rows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    misalignment: Option<[[f64; 3]; 3]>,
+    /// The site's declination, degrees east (with --lat, --lon).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    declination_deg: Option<f64>,
 }
 
 fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
@@ -43,6 +49,12 @@ fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
 
 pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
     let bad = |flag: &str, m: String| CliError::input(flag, None, m);
+    // A site gives the field (µT) and its inclination.
+    let wmm = super::site(&args.site)?;
+    let (field, inclination) = wmm
+        .as_ref()
+        .map_or((args.field, args.inclination), |w| (w.field.field_nt / 1000.0, w.field.inclination_deg));
+    let args = &SimulateArgs { field, inclination, ..args.clone() };
     let coverage: Coverage = args.coverage.parse().map_err(|m: &str| bad("--coverage", m.to_string()))?;
     if !(args.field.is_finite() && args.field > 0.0) {
         return Err(bad("--field", "must be a positive number".into()));
@@ -92,7 +104,23 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         realism: realism(args)?,
     };
     let faults = faults(args)?;
-    let mut out = sim.run();
+    let misalignment = if args.accelerometer { Some(misalignment(args)?) } else { None };
+    if !(args.acc_noise.is_finite() && args.acc_noise >= 0.0) {
+        return Err(bad("--acc-noise", "must be zero or positive".into()));
+    }
+    let imu = misalignment.map(|m| {
+        magfit_lab::heading::Imu {
+            magnetometer: sim,
+            misalignment: m,
+            gravity: 9.80665,
+            acc_noise: args.acc_noise,
+        }
+        .run()
+    });
+    let (mut out, acc) = match imu {
+        Some(i) => (i.magnetometer, Some((i.acc, i.heading_deg))),
+        None => (sim.run(), None),
+    };
     // The faults draw from their own stream: the clean samples stay those of the seed.
     let bad_samples =
         faults.apply(&mut out.samples, &out.distortion, &mut Random::new(args.seed ^ 0x6661_756c));
@@ -124,6 +152,8 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
             wander_time: args.wander_time,
             misfit: args.misfit,
             quantum: args.quantum,
+            misalignment: misalignment.as_ref().map(rows),
+            declination_deg: wmm.as_ref().map(|w| w.field.declination_deg),
         };
         let json = serde_json::to_string_pretty(&truth).expect("plain data serialises") + "\n";
         super::write_file(path, &json)?;
@@ -135,13 +165,43 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         return stream_lines(args, &out.samples).map(|_| String::new());
     }
     super::stream(args.output.as_deref(), |w| {
-        writeln!(w, "x,y,z")?;
-        for h in &out.samples {
-            writeln!(w, "{:.*},{:.*},{:.*}", decimals, h.x, decimals, h.y, decimals, h.z)?;
+        match &acc {
+            None => {
+                writeln!(w, "x,y,z")?;
+                for h in &out.samples {
+                    writeln!(w, "{:.*},{:.*},{:.*}", decimals, h.x, decimals, h.y, decimals, h.z)?;
+                }
+            }
+            Some((acc, heading)) => {
+                writeln!(w, "x,y,z,ax,ay,az,ref_heading_deg")?;
+                for ((h, a), r) in out.samples.iter().zip(acc).zip(heading) {
+                    writeln!(
+                        w,
+                        "{:.*},{:.*},{:.*},{:.5},{:.5},{:.5},{r:.4}",
+                        decimals, h.x, decimals, h.y, decimals, h.z, a.x, a.y, a.z
+                    )?;
+                }
+            }
         }
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// `--axes` then `--misalignment`: the magnetometer's axes into the accelerometer's.
+fn misalignment(args: &SimulateArgs) -> Result<Matrix3<f64>, CliError> {
+    let wiring = match &args.axes {
+        Some(name) => magfit::heading::align::parse_axes(name).ok_or_else(|| {
+            CliError::input("--axes", None, format!("expected three signed axes like +y,+x,-z, got {name:?}"))
+        })?,
+        None => Matrix3::identity(),
+    };
+    let [r, p, y] = args.misalignment.unwrap_or([0.0; 3]);
+    if [r, p, y].iter().any(|a| a.is_nan() || a.abs() > 180.0) {
+        return Err(CliError::input("--misalignment", None, "angles must be within ±180 degrees".into()));
+    }
+    let turn = magfit::nalgebra::Rotation3::from_euler_angles(r.to_radians(), p.to_radians(), y.to_radians());
+    Ok(turn.into_inner() * wiring)
 }
 
 /// The samples as a board prints them, a line at a time at `--rate`, each flushed; the
