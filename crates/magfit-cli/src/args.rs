@@ -241,6 +241,11 @@ pub struct AccelFlags {
     /// does). Default: up, or what the calibration says (`apply`).
     #[arg(long, value_enum)]
     pub accel_reads: Option<AccelReads>,
+    /// The accelerometer's own calibration (`magfit fit --sensor accel -o FILE`): its
+    /// readings are calibrated before they give the tilt. `fit` keeps it in its document,
+    /// for `apply`.
+    #[arg(long, value_name = "FILE")]
+    pub acc_calibration: Option<PathBuf>,
 }
 
 /// Which sensor `--sensor` calibrates.
@@ -591,6 +596,8 @@ pub struct ReportArgs {
     pub judge: JudgeFlags,
     #[command(flatten)]
     pub gyro: GyroFlags,
+    #[command(flatten)]
+    pub accel: AccelFlags,
 }
 
 #[derive(Args, Debug)]

@@ -134,6 +134,17 @@ fn a_real_log_with_an_accelerometer_names_the_alignment_and_the_dip() {
     let dip = doc["dip_deg"].as_f64().unwrap();
     assert!((-25.0..-10.0).contains(&dip), "{dip}");
     assert!(doc.get("wmm").is_none());
+    // The report shows the same.
+    let dir = std::env::temp_dir().join(format!("magfit-heading-report-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let html = dir.join("r.html");
+    ok(&magfit(&["report", &file, "-o", html.to_str().unwrap()]));
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(
+        page.contains("<table class=\"heading\">") && page.contains("<td class=\"l\">alignment</td>"),
+        "{page}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -250,4 +261,33 @@ fn a_real_accelerometer_is_calibrated_from_its_still_poses() {
         assert!(doc["offset"][i].as_f64().unwrap().abs() < 0.1, "{doc}");
         assert!((doc["matrix"][i][i].as_f64().unwrap() - 1.0).abs() < 0.1, "{doc}");
     }
+    assert_eq!(doc["sensor"], "accel");
+    // The advice speaks of gravity, not of the Earth's field.
+    let text = ok(&magfit(&["fit", &file, "--sensor", "accel"]));
+    assert!(text.contains("no samples with gravity along") && text.contains("axis points up"), "{text}");
+    assert!(!text.contains("Earth's field"), "{text}");
+    // Applied, it calibrates the accelerometer's columns and writes no heading.
+    let dir = std::env::temp_dir().join(format!("magfit-accel-real-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cal = dir.join("acc.json");
+    ok(&magfit(&["fit", &file, "--sensor", "accel", "-o", cal.to_str().unwrap()]));
+    let applied = ok(&magfit(&["apply", "--calibration", cal.to_str().unwrap(), &file]));
+    assert_eq!(applied.lines().next(), Some("mx,my,mz,x,y,z,magnitude"));
+    // Given to the magnetometer's fit, it calibrates the tilt; the document keeps it and
+    // `apply` uses it.
+    let (acc, mag) = (cal.to_str().unwrap(), dir.join("mag.json"));
+    let doc: Value =
+        serde_json::from_str(&ok(&magfit(&["fit", &file, "--acc-calibration", acc, "--format", "json"])))
+            .unwrap();
+    assert_eq!(doc["accelerometer"]["calibration"]["field"].as_f64(), Some(1.0), "{doc}");
+    assert!(doc["alignment"]["uncertainty_deg"].as_f64().unwrap() < 2.0);
+    ok(&magfit(&["fit", &file, "--acc-calibration", acc, "-o", mag.to_str().unwrap()]));
+    let with = ok(&magfit(&["apply", "--calibration", mag.to_str().unwrap(), &file]));
+    assert!(with.lines().next().unwrap().ends_with(",heading_deg"));
+    // A magnetometer's calibration is not an accelerometer's; --sensor accel takes none.
+    let wrong = magfit(&["fit", &file, "--acc-calibration", mag.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("not an accelerometer's calibration"));
+    let both = magfit(&["fit", &file, "--sensor", "accel", "--acc-calibration", acc]);
+    assert!(String::from_utf8_lossy(&both.stderr).contains("leave out --acc-calibration"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

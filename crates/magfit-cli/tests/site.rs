@@ -30,17 +30,32 @@ fn the_site_is_shown_and_the_fitted_field_compared_with_it() {
     assert!((w["inclination_deg"].as_f64().unwrap() - 67.98).abs() < 0.01, "{w}");
     assert!((w["declination_deg"].as_f64().unwrap() - 4.40).abs() < 0.01, "{w}");
     assert_eq!(w["date"], "2021-03-01");
-    // The fitted field (µT, as the file says) over the model's.
+    // The fitted field (µT, as the file says) over the model's; the calibration is then
+    // scaled to the model's F, in µT.
     let ratio = w["field_ratio"].as_f64().unwrap();
-    assert!(
-        (ratio - doc["field"].as_f64().unwrap() * 1000.0 / w["field_nt"].as_f64().unwrap()).abs() < 1e-12
-    );
+    assert!((ratio - 0.876).abs() < 0.001, "{ratio}");
+    assert!((doc["field"].as_f64().unwrap() * 1000.0 - w["field_nt"].as_f64().unwrap()).abs() < 1e-6);
+    let det = {
+        let m = |i: usize, j: usize| doc["matrix"][i][j].as_f64().unwrap();
+        m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1)) - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
+            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0))
+    };
+    assert!((det.cbrt() - 1.0 / ratio).abs() < 1e-6, "{det}");
+    // --field keeps its own.
+    let given =
+        magfit(&[&["fit", file.as_str(), "--format", "json", "--field", "43.6"][..], &site[..]].concat());
+    let given: Value = serde_json::from_slice(&given.stdout).unwrap();
+    assert_eq!(given["field"].as_f64(), Some(43.6));
     let text = String::from_utf8(magfit(&[&["fit", file.as_str()][..], &site[..]].concat()).stdout).unwrap();
     assert!(
         text.contains("site      WMM at 52.5100° N 13.3300° E, 0 m, 2021-03-01: F 49824 ± 145 nT"),
         "{text}"
     );
     assert!(text.contains("is 12.4 % below the site's\n"), "{text}");
+    assert!(
+        text.contains("the calibration is scaled to it: |calibrated| = 49.82397 uT (49824 nT)"),
+        "{text}"
+    );
     // Its inclination gives the heading error, unless --inclination is given.
     let judge =
         String::from_utf8(magfit(&[&["judge", file.as_str()][..], &site[..]].concat()).stdout).unwrap();

@@ -75,6 +75,10 @@ pub struct FitReport {
     /// The accelerometer's part (only when the file has one).
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub heading: Option<HeadingJson>,
+    /// `accel` when this calibrates an accelerometer (`--sensor accel`; absent for a
+    /// magnetometer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<String>,
 }
 
 /// The `wmm` object: the site, the model's field there (1σ uncertainties), and the
@@ -131,6 +135,10 @@ pub struct AccelerometerJson {
     /// the alignment is fitted from (still: |a| within 2 % of gravity and, with a
     /// gyroscope, a rate under 0.3 rad/s, for at least 0.25 s).
     pub still: usize,
+    /// The accelerometer's own calibration its readings were calibrated with
+    /// (`--acc-calibration`; absent without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<magfit::Calibration>,
 }
 
 /// An alignment is applied only when its 95 % radius is at most this, degrees: a rotation
@@ -287,6 +295,7 @@ impl FitReport {
             device_id: None,
             wmm: None,
             heading: None,
+            sensor: None,
         }
     }
 

@@ -54,7 +54,18 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
     }
     // With an accelerometer: the tilt-compensated heading of --forward, and the true
     // heading with the site's declination.
-    let acc = super::heading::accelerometer(&samples, &args.input.file, &args.accel, None)?;
+    // (An accelerometer's own calibration has no heading.)
+    let acc = match doc["sensor"].as_str() {
+        Some("accel") => None,
+        _ => {
+            // The accelerometer's calibration the alignment was found with, unless another is given.
+            let calibration = match &args.accel.acc_calibration {
+                Some(path) => Some(super::heading::acc_calibration(path)?),
+                None => serde_json::from_value(doc["accelerometer"]["calibration"].clone()).ok(),
+            };
+            super::heading::accelerometer_with(&samples, &args.input.file, &args.accel, None, calibration)?
+        }
+    };
     let forward = super::heading::forward(&args.forward)?;
     let declination = super::site(&args.site)?.map(|w| w.field.declination_deg);
     let gravity = match (args.accel.accel_reads, doc["accelerometer"]["reads"].as_str()) {

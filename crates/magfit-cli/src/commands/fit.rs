@@ -52,14 +52,36 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         FitReport::new(&samples.source, &samples.columns, &samples.column_note, fit, &calibrated.judgement);
     report.outliers = super::with_times(&samples, &input.file, report.outliers.take());
     report.instance = samples.instance;
+    if accel {
+        super::heading::judgement_for_accelerometer(&mut report.reasons, &mut report.missing_directions);
+        report.sensor = Some("accel".into());
+    }
     report.device_id = device_id;
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
     let units = super::units_of(args.field_flags.units, &samples).0;
     report.inclination = super::inclination(&args.field_flags)?;
     // The site's field, and the fitted one against it.
     let mut wmm = super::site(&args.field_flags.site)?;
-    let site_text =
+    let mut site_text =
         wmm.as_mut().map(|w| super::site_lines(w, fit.calibration.field, units)).unwrap_or_default();
+    // The site's F in the input's units is the field's strength, unless --field gives one
+    // or the fitted field is too far from it to be the Earth's (then it stays the data's).
+    if let (Some(w), Some(ratio), None, false) =
+        (wmm.as_ref(), wmm.as_ref().and_then(|w| w.field_ratio), args.known.field, accel)
+    {
+        if (ratio - 1.0).abs() <= magfit::site::FIELD_TOLERANCE {
+            let scale = 1.0 / ratio;
+            report.matrix = report.matrix.map(|row| row.map(|m| m * scale));
+            report.field *= scale;
+            report.residual_rms_units *= scale;
+            let unit = units.map_or("input units", |u| u.name());
+            site_text += &format!(
+                "          the calibration is scaled to it: |calibrated| = {} {unit} ({:.0} nT); --field F sets another\n",
+                crate::output::sig(report.field),
+                w.field.field_nt
+            );
+        }
+    }
     report.heading = acc.map(|a| {
         super::heading::analyse(
             &samples.points,

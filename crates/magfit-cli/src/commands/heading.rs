@@ -17,6 +17,8 @@ pub struct Accelerometer {
     pub readings: Vec<Option<Vector3<f64>>>,
     pub rates: Option<Vec<Option<Vector3<f64>>>>,
     pub reads: AccelReads,
+    /// The accelerometer's own calibration, applied to `readings`.
+    pub calibration: Option<Calibration>,
     /// The samples a still stretch must last ([`still::min_run`] of the time column).
     pub min_run: usize,
 }
@@ -63,6 +65,37 @@ pub fn accelerometer(
     flags: &AccelFlags,
     gyro: Option<&GyroFlags>,
 ) -> Result<Option<Accelerometer>, CliError> {
+    let calibration = flags.acc_calibration.as_deref().map(acc_calibration).transpose()?;
+    accelerometer_with(samples, file, flags, gyro, calibration)
+}
+
+/// An accelerometer's calibration file (`fit --sensor accel -o FILE`).
+pub fn acc_calibration(path: &std::path::Path) -> Result<Calibration, CliError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::input(&name, None, format!("cannot read the accelerometer's calibration: {e}"))
+    })?;
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| CliError::input(&name, Some(e.line()), format!("not a calibration: {e}")))?;
+    if doc["sensor"] != "accel" {
+        return Err(CliError::input(
+            &name,
+            None,
+            "not an accelerometer's calibration (make one with magfit fit FILE --sensor accel -o FILE)"
+                .into(),
+        ));
+    }
+    serde_json::from_value(doc).map_err(|e| CliError::input(&name, None, format!("not a calibration: {e}")))
+}
+
+/// [`accelerometer`] with its readings calibrated by `calibration`.
+pub fn accelerometer_with(
+    samples: &input::Samples,
+    file: &str,
+    flags: &AccelFlags,
+    gyro: Option<&GyroFlags>,
+    calibration: Option<Calibration>,
+) -> Result<Option<Accelerometer>, CliError> {
     let header = samples.layout.header.as_deref().unwrap_or(&[]);
     let name_of =
         |i: usize| header.get(i).map_or(format!("column {}", i + 1), |n| n.trim_matches('"').to_string());
@@ -107,11 +140,39 @@ pub fn accelerometer(
         .map_or(still::RUN_WITHOUT_TIMES, |(times, _)| still::min_run(&times));
     Ok(Some(Accelerometer {
         columns: [names[0].clone(), names[1].clone(), names[2].clone()],
-        readings: vectors(&table, 1.0),
+        readings: vectors(&table, 1.0)
+            .into_iter()
+            .map(|a| a.map(|a| calibration.map_or(a, |c| c.apply(&a))))
+            .collect(),
         rates,
         reads: flags.accel_reads.unwrap_or(AccelReads::Up),
+        calibration,
         min_run,
     }))
+}
+
+/// The judgement's words for an accelerometer (`--sensor accel`): its "field" is
+/// gravity's reaction, which points up.
+pub fn for_accelerometer(text: &str) -> String {
+    text.replace(
+        "points along the Earth's field (north and down in the northern hemisphere, north and up in the southern)",
+        "points up",
+    )
+    .replace("points along the Earth's field", "points up")
+    .replace("with the field along", "with gravity along")
+}
+
+/// [`for_accelerometer`] over a judgement's reasons and missing directions.
+pub fn judgement_for_accelerometer(
+    reasons: &mut [String],
+    missing: &mut [magfit::judge::coverage::MissingDirection],
+) {
+    for r in reasons.iter_mut() {
+        *r = for_accelerometer(r);
+    }
+    for m in missing.iter_mut() {
+        m.advice = for_accelerometer(&m.advice);
+    }
 }
 
 /// No gyroscope (`--sensor accel` calibrates without one).
@@ -131,6 +192,14 @@ pub fn as_accelerometer(
     flags: &AccelFlags,
     gyro: &GyroFlags,
 ) -> Result<Option<f64>, CliError> {
+    if flags.acc_calibration.is_some() {
+        return Err(CliError::input(
+            "--acc-calibration",
+            None,
+            "--sensor accel calibrates the accelerometer from its raw readings: leave out --acc-calibration"
+                .into(),
+        ));
+    }
     let acc = accelerometer(samples, file, flags, Some(gyro))?.ok_or_else(|| {
         CliError::input(
             &samples.source,
@@ -232,6 +301,7 @@ pub fn analyse(
             reads: if acc.reads == AccelReads::Up { "up" } else { "down" }.into(),
             gravity,
             still: d.len(),
+            calibration: acc.calibration,
         },
         dip_uncertainty_deg: alignment.as_ref().map(|a| a.dip_uncertainty_deg),
         dip_deg: dip,
@@ -248,7 +318,12 @@ pub fn lines(h: &HeadingJson, wmm: Option<&WmmJson>, samples: usize) -> String {
         a.columns.join(", "),
         h.accelerometer.still,
         crate::output::sig(a.gravity),
-        if a.reads == "down" { ", read as gravity" } else { "" }
+        match (a.reads == "down", a.calibration.is_some()) {
+            (true, true) => ", read as gravity, calibrated",
+            (true, false) => ", read as gravity",
+            (false, true) => ", calibrated",
+            (false, false) => "",
+        }
     );
     let heading = |out: &mut String, what: &str| {
         if let Some(e) = h.predicted_heading_error_deg {

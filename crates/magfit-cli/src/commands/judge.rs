@@ -107,11 +107,17 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
         overall_json.verdict = Verdict::Reject;
         overall_json.reasons.insert(0, why);
     }
+    let mut windows_json: Vec<JudgementJson> = windows.iter().map(JudgementJson::new).collect();
+    if accel {
+        for j in std::iter::once(&mut overall_json).chain(windows_json.iter_mut()) {
+            super::heading::judgement_for_accelerometer(&mut j.reasons, &mut j.missing_directions);
+        }
+    }
     let accepted = overall_json.verdict == Verdict::Accept;
     let report = JudgeReport {
         source: samples.source.clone(),
         overall: overall_json,
-        windows: windows.iter().map(JudgementJson::new).collect(),
+        windows: windows_json,
         inclination,
         instance: samples.instance,
         wmm,

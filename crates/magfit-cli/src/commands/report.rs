@@ -136,6 +136,21 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     for w in &fitted.warnings {
         html.text(&format!("Warning: {w}"));
     }
+    // With an accelerometer: the still samples, the alignment, the dip, the heading error.
+    if let Some(acc) =
+        super::heading::accelerometer(&samples, &args.input.file, &args.accel, Some(&args.gyro))?
+    {
+        let h = super::heading::analyse(points, &acc, &cal, inclination, j.predicted_error);
+        let wmm = super::site(&args.field_flags.site)?;
+        let rows: Vec<Vec<String>> = super::heading::lines(&h, wmm.as_ref(), points.len())
+            .lines()
+            .map(|l| {
+                let (label, rest) = l.split_at(l.char_indices().nth(10).map_or(l.len(), |(i, _)| i));
+                vec![label.trim().to_string(), rest.trim().to_string()]
+            })
+            .collect();
+        html.table("heading", &["accelerometer", "(docs/heading.md)"], &rows);
+    }
 
     // Projections with outlines.
     html.section("projections", "Raw and calibrated samples");

@@ -97,6 +97,54 @@ pub fn predicted_error_deg(vector_error: f64, inclination_deg: f64, alignment: O
     libm::sqrt(calibration * calibration + rotation).to_degrees()
 }
 
+/// The tilted prediction's attitudes: roll and pitch of −TILT_DEG, 0 and +TILT_DEG, at
+/// every 15° of heading.
+pub const TILT_DEG: f64 = 30.0;
+
+/// [`predicted_error_deg`] over tilted attitudes as well as level ones: the mean square
+/// over roll and pitch of 0 and ±[`TILT_DEG`] at every 15° of heading. Each attitude's
+/// heading error is linearised: an isotropic vector error of RMS `vector_error` (a third
+/// of its square on each axis) and the rotation's covariance through the heading's
+/// gradients, found by finite differences of [`heading`].
+pub fn predicted_error_tilted_deg(
+    vector_error: f64,
+    inclination_deg: f64,
+    alignment: Option<&Matrix3<f64>>,
+) -> f64 {
+    let i = inclination_deg.to_radians();
+    // North, east, down: the field and down in the world.
+    let field = Vector3::new(libm::cos(i), 0.0, libm::sin(i));
+    let down = Vector3::z();
+    let step = 1e-6;
+    let tilts = [-TILT_DEG, 0.0, TILT_DEG];
+    let mut sum = 0.0;
+    let mut n = 0.0;
+    for k in 0..24 {
+        for roll in tilts {
+            for pitch in tilts {
+                let yaw = (k * 15) as f64;
+                let to_world = nalgebra::Rotation3::from_euler_angles(
+                    roll.to_radians(),
+                    pitch.to_radians(),
+                    yaw.to_radians(),
+                );
+                let (m, d) = (to_world.inverse() * field, to_world.inverse() * down);
+                let Some(h0) = heading(&d, &m, &Vector3::x()) else { continue };
+                let change = |m2: Vector3<f64>| {
+                    heading(&d, &m2, &Vector3::x()).map_or(0.0, |h| wrap_deg(h - h0).to_radians() / step)
+                };
+                let axes = [Vector3::x(), Vector3::y(), Vector3::z()];
+                let g_field = Vector3::from_iterator(axes.iter().map(|e| change(m + e * step)));
+                let g_turn = Vector3::from_iterator(axes.iter().map(|e| change(m + e.cross(&m) * step)));
+                let rotation = alignment.map_or(0.0, |c| (g_turn.transpose() * c * g_turn)[(0, 0)].max(0.0));
+                sum += vector_error * vector_error / 3.0 * g_field.norm_squared() + rotation;
+                n += 1.0;
+            }
+        }
+    }
+    libm::sqrt(sum / n).to_degrees()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,5 +177,21 @@ mod tests {
         let c = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, 0.01f64.to_radians().powi(2)));
         assert!((predicted_error_deg(0.0, 60.0, Some(&c)) - 0.01).abs() < 1e-12);
         assert!((wrap_deg(350.0 - 10.0) + 20.0).abs() < 1e-12 && (wrap_deg(-190.0) - 170.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tilting_adds_to_the_level_prediction_where_the_field_is_steep() {
+        let c = Matrix3::from_diagonal(&Vector3::repeat(0.5f64.to_radians().powi(2)));
+        for i in [0.0, 45.0, 68.0] {
+            let level = predicted_error_deg(0.01, i, Some(&c));
+            let tilted = predicted_error_tilted_deg(0.01, i, Some(&c));
+            assert!(tilted >= level * 0.99, "I {i}: tilted {tilted} against level {level}");
+        }
+        // An isotropic vector error turns the tilt-compensated heading alike at any tilt:
+        // through the horizontal field alone.
+        for i in [0.0, 68.0] {
+            let (l, t) = (predicted_error_deg(0.01, i, None), predicted_error_tilted_deg(0.01, i, None));
+            assert!((t / l - 1.0).abs() < 1e-3, "I {i}: {t} against {l}");
+        }
     }
 }
