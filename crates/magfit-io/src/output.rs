@@ -119,6 +119,10 @@ pub struct HeadingJson {
     /// The heading error the calibration and the alignment predict, degrees RMS over level
     /// attitudes and every heading, at the site's inclination (else the dip measured).
     pub predicted_heading_error_deg: Option<f64>,
+    /// The same over tilted attitudes as well: roll and pitch of 0 and ±30° at every
+    /// heading (`magfit::heading::predicted_error_tilted_deg`).
+    #[serde(default)]
+    pub predicted_heading_error_tilted_deg: Option<f64>,
 }
 
 /// The `accelerometer` object.

@@ -272,3 +272,42 @@ pub fn level_heading_error(
     }
     libm::sqrt(sum / n)
 }
+
+/// [`level_heading_error`] over tilted attitudes as well: roll and pitch of 0 and
+/// ±`magfit::heading::TILT_DEG` at every 15° of heading, the grid
+/// `magfit::heading::predicted_error_tilted_deg` predicts over.
+pub fn tilted_heading_error(
+    imu: &Imu,
+    truth: &magfit::Distortion,
+    calibration: &magfit::Calibration,
+    alignment: &Matrix3<f64>,
+) -> f64 {
+    let enu = world_field(imu.magnetometer.inclination_deg);
+    // North, east, down.
+    let ned = Vector3::new(enu.y, enu.x, -enu.z);
+    // The accelerometer's axes here are forward, left, up: forward, right, down flipped.
+    let flip = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+    let t = magfit::heading::TILT_DEG;
+    let mut sum = 0.0;
+    let mut n = 0.0;
+    for k in 0..24 {
+        for roll in [-t, 0.0, t] {
+            for pitch in [-t, 0.0, t] {
+                let yaw = (k * 15) as f64;
+                let to_world = magfit::nalgebra::Rotation3::from_euler_angles(
+                    roll.to_radians(),
+                    pitch.to_radians(),
+                    yaw.to_radians(),
+                );
+                let to_acc = flip * to_world.inverse().into_inner();
+                let raw = truth.reading(&(imu.misalignment.transpose() * (to_acc * ned)));
+                let m = alignment * calibration.apply(&raw);
+                if let Some(h) = heading(&(to_acc * Vector3::z()), &m, &Vector3::x()) {
+                    sum += wrap_deg(h - yaw).powi(2);
+                    n += 1.0;
+                }
+            }
+        }
+    }
+    libm::sqrt(sum / n)
+}

@@ -2,9 +2,9 @@
 //! to 10° recovered within their 95 % radius, a swapped axis named, and the predicted
 //! heading error set against the actual one on simulated windows.
 
-use magfit::heading::{align, predicted_error_deg, still_pairs};
+use magfit::heading::{align, predicted_error_deg, predicted_error_tilted_deg, still_pairs};
 use magfit::nalgebra::{Matrix3, Rotation3, Unit};
-use magfit_lab::heading::{level_heading_error, Imu};
+use magfit_lab::heading::{level_heading_error, tilted_heading_error, Imu};
 use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 
 const GRAVITY: f64 = 9.80665;
@@ -108,7 +108,9 @@ fn auc(scored: &[(f64, bool)]) -> f64 {
 
 #[test]
 fn the_predicted_heading_error_ranks_and_sizes_the_actual_one() {
-    let mut rows: Vec<(f64, f64)> = Vec::new();
+    // Per window: (predicted, actual) over level attitudes, and the same over tilted ones.
+    let mut level: Vec<(f64, f64)> = Vec::new();
+    let mut tilted: Vec<(f64, f64)> = Vec::new();
     for seed in 0..240u64 {
         let mut rng = Random::new(5000 + seed);
         let coverage = match seed % 4 {
@@ -123,26 +125,33 @@ fn the_predicted_heading_error_ranks_and_sizes_the_actual_one() {
         let imu = imu(coverage, samples, 5000 + seed, truth);
         let Some((calibrated, calibration, a)) = calibrate_and_align(&imu) else { continue };
         let Some(e) = calibrated.judgement.predicted_error else { continue };
-        let predicted =
-            predicted_error_deg(e, imu.magnetometer.inclination_deg, Some(&a.covariance_matrix()));
+        let (i, c) = (imu.magnetometer.inclination_deg, a.covariance_matrix());
         let distortion = imu.magnetometer.parts.distortion(imu.magnetometer.field);
-        let actual = level_heading_error(&imu, &distortion, &calibration, &a.rotation());
-        rows.push((predicted, actual));
+        level.push((
+            predicted_error_deg(e, i, Some(&c)),
+            level_heading_error(&imu, &distortion, &calibration, &a.rotation()),
+        ));
+        tilted.push((
+            predicted_error_tilted_deg(e, i, Some(&c)),
+            tilted_heading_error(&imu, &distortion, &calibration, &a.rotation()),
+        ));
     }
-    assert!(rows.len() >= 200, "{} windows", rows.len());
-    // Bad: an actual heading error over 1°.
-    let scored: Vec<(f64, bool)> = rows.iter().map(|&(p, a)| (p, a > 1.0)).collect();
-    let auc = auc(&scored);
-    let mut ratios: Vec<f64> = rows.iter().map(|(p, a)| a / p).collect();
-    ratios.sort_by(f64::total_cmp);
-    let median = ratios[ratios.len() / 2];
-    let bad = scored.iter().filter(|s| s.1).count();
-    eprintln!(
-        "{} windows, {bad} over 1°: AUC {auc:.3}, actual/predicted median {median:.2}, 10–90 % {:.2}–{:.2}",
-        rows.len(),
-        ratios[ratios.len() / 10],
-        ratios[ratios.len() * 9 / 10]
-    );
-    assert!(auc >= 0.85, "AUC {auc}");
-    assert!((0.6..=1.5).contains(&median), "median actual/predicted {median}");
+    assert!(level.len() >= 200, "{} windows", level.len());
+    for (what, rows) in [("level", &level), ("tilted", &tilted)] {
+        // Bad: an actual heading error over 1°.
+        let scored: Vec<(f64, bool)> = rows.iter().map(|&(p, a)| (p, a > 1.0)).collect();
+        let auc = auc(&scored);
+        let mut ratios: Vec<f64> = rows.iter().map(|(p, a)| a / p).collect();
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        let bad = scored.iter().filter(|s| s.1).count();
+        eprintln!(
+            "{what}: {} windows, {bad} over 1°: AUC {auc:.3}, actual/predicted median {median:.2}, 10–90 % {:.2}–{:.2}",
+            rows.len(),
+            ratios[ratios.len() / 10],
+            ratios[ratios.len() * 9 / 10]
+        );
+        assert!(auc >= 0.85, "{what}: AUC {auc}");
+        assert!((0.6..=1.5).contains(&median), "{what}: median actual/predicted {median}");
+    }
 }

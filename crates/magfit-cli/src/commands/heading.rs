@@ -291,10 +291,14 @@ pub fn analyse(
     // The alignment's part only when `apply` turns the heading by it.
     let applied =
         alignment.as_ref().filter(|a| a.uncertainty_deg <= APPLY_LIMIT_DEG).map(|a| a.covariance_matrix());
-    let predicted_heading_error_deg = match (predicted, inclination.or(dip)) {
-        (Some(e), Some(i)) => Some(magfit::heading::predicted_error_deg(e, i, applied.as_ref())),
-        _ => None,
-    };
+    let (predicted_heading_error_deg, predicted_heading_error_tilted_deg) =
+        match (predicted, inclination.or(dip)) {
+            (Some(e), Some(i)) => (
+                Some(magfit::heading::predicted_error_deg(e, i, applied.as_ref())),
+                Some(magfit::heading::predicted_error_tilted_deg(e, i, applied.as_ref())),
+            ),
+            _ => (None, None),
+        };
     HeadingJson {
         accelerometer: AccelerometerJson {
             columns: acc.columns.clone(),
@@ -307,6 +311,7 @@ pub fn analyse(
         dip_deg: dip,
         alignment,
         predicted_heading_error_deg,
+        predicted_heading_error_tilted_deg,
     }
 }
 
@@ -327,8 +332,12 @@ pub fn lines(h: &HeadingJson, wmm: Option<&WmmJson>, samples: usize) -> String {
     );
     let heading = |out: &mut String, what: &str| {
         if let Some(e) = h.predicted_heading_error_deg {
-            *out +=
-                &format!("heading   {e:.2}° RMS predicted over level attitudes and every heading ({what})\n");
+            let tilted = h.predicted_heading_error_tilted_deg.map_or(String::new(), |t| {
+                format!(", {t:.2}° with roll and pitch to ±{:.0}°", magfit::heading::TILT_DEG)
+            });
+            *out += &format!(
+                "heading   {e:.2}° RMS predicted over level attitudes and every heading{tilted} ({what})\n"
+            );
         }
     };
     let Some(al) = &h.alignment else {

@@ -194,4 +194,63 @@ mod tests {
             assert!((t / l - 1.0).abs() < 1e-3, "I {i}: {t} against {l}");
         }
     }
+
+    #[test]
+    fn the_predictions_match_the_error_of_drawn_distortions() {
+        // Gaussian draws from a fixed xorshift: rotations of covariance `c` and vector
+        // errors of RMS 1 %, each put through the tilt compensation at every attitude of
+        // a grid; the RMS heading error they make against each prediction.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut gauss = move || {
+            let (u, v) = (uniform().max(1e-300), uniform());
+            libm::sqrt(-2.0 * libm::log(u)) * libm::cos(2.0 * core::f64::consts::PI * v)
+        };
+        let sd = Vector3::new(0.8f64, 0.5, 1.0).map(f64::to_radians);
+        let c = Matrix3::from_diagonal(&sd.component_mul(&sd));
+        let (e, i) = (0.01, 60.0f64);
+        let field = Vector3::new(libm::cos(i.to_radians()), 0.0, libm::sin(i.to_radians()));
+        let draws: alloc::vec::Vec<_> = (0..400)
+            .map(|_| {
+                let theta = Vector3::new(gauss(), gauss(), gauss()).component_mul(&sd);
+                (Rotation3::new(theta), Vector3::new(gauss(), gauss(), gauss()) * (e / libm::sqrt(3.0)))
+            })
+            .collect();
+        let actual = |tilts: &[f64]| {
+            let (mut sum, mut n) = (0.0, 0.0);
+            for (turn, delta) in &draws {
+                for k in 0..24 {
+                    for &roll in tilts {
+                        for &pitch in tilts {
+                            let yaw = (k * 15) as f64;
+                            let to_world = Rotation3::from_euler_angles(
+                                roll.to_radians(),
+                                pitch.to_radians(),
+                                yaw.to_radians(),
+                            );
+                            let (m, d) = (to_world.inverse() * field, to_world.inverse() * Vector3::z());
+                            let got = heading(&d, &(turn * m + delta), &Vector3::x()).unwrap();
+                            sum += wrap_deg(got - yaw).powi(2);
+                            n += 1.0;
+                        }
+                    }
+                }
+            }
+            libm::sqrt(sum / n)
+        };
+        for (what, got, predicted) in [
+            ("level", actual(&[0.0]), predicted_error_deg(e, i, Some(&c))),
+            ("tilted", actual(&[-TILT_DEG, 0.0, TILT_DEG]), predicted_error_tilted_deg(e, i, Some(&c))),
+        ] {
+            assert!(
+                (got / predicted - 1.0).abs() < 0.05,
+                "{what}: actual {got:.3}° against predicted {predicted:.3}°"
+            );
+        }
+    }
 }
