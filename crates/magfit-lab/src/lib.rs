@@ -32,3 +32,4 @@ pub mod reference;
 pub mod robustness;
 pub mod sim;
 pub mod stopping;
+pub mod vehicle;

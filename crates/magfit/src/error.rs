@@ -24,6 +24,9 @@ pub enum Error {
     },
     /// The data do not describe an ellipsoid (for example a cap too small or too noisy).
     NotEllipsoid,
+    /// Level turns whose readings do not describe an ellipse in the plane of turning
+    /// (`fit::planar`): too little of a circle, or too noisy.
+    NotEllipse,
     /// The data describe an ellipsoid more elongated than any soft iron produces.
     TooElongated {
         /// Ratio of the longest to the shortest semi-axis found.
@@ -67,6 +70,11 @@ impl fmt::Display for Error {
                 "samples lie on a single plane (thickness {:.2} % of the radius): the sensor \
                  was turned about one axis only; rotate about another axis",
                 thickness * 100.0
+            ),
+            Error::NotEllipse => write!(
+                f,
+                "the readings do not describe an ellipse in the plane of turning: drive at least one full circle, \
+                 slowly and level"
             ),
             Error::NotEllipsoid => {
                 write!(f, "the samples do not describe an ellipsoid: cover more orientations")

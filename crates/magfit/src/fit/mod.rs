@@ -19,6 +19,7 @@ pub mod gyro;
 pub mod information;
 pub(crate) mod moments;
 pub mod oriented;
+pub mod planar;
 pub(crate) mod refine;
 pub mod robust;
 mod sphere;
