@@ -306,6 +306,10 @@ pub struct FitArgs {
     /// (with an accelerometer) is more than this many degrees.
     #[arg(long, value_name = "DEG")]
     pub max_heading_error: Option<f64>,
+    /// A vehicle that turns level and cannot tumble: calibrate from level turns
+    /// (docs/vehicle.md). Chosen by itself when the samples lie on one plane.
+    #[arg(long)]
+    pub vehicle: bool,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
@@ -463,6 +467,10 @@ pub struct JudgeArgs {
     /// (with an accelerometer) is more than this many degrees.
     #[arg(long, value_name = "DEG")]
     pub max_heading_error: Option<f64>,
+    /// A vehicle that turns level and cannot tumble: calibrate from level turns
+    /// (docs/vehicle.md). Chosen by itself when the samples lie on one plane.
+    #[arg(long)]
+    pub vehicle: bool,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
@@ -713,15 +721,23 @@ pub struct SimulateArgs {
     pub accelerometer: bool,
     /// The magnetometer's rotation against the accelerometer, degrees: roll, pitch, yaw
     /// (with --accelerometer).
-    #[arg(long, value_name = "R,P,Y", value_parser = parse_triple, allow_hyphen_values = true, requires = "accelerometer")]
+    #[arg(long, value_name = "R,P,Y", value_parser = parse_triple, allow_hyphen_values = true)]
     pub misalignment: Option<[f64; 3]>,
     /// Wiring: the magnetometer's axes that are the accelerometer's x, y, z, e.g. +y,+x,-z
     /// (with --accelerometer; before --misalignment).
-    #[arg(long, value_name = "AXES", allow_hyphen_values = true, requires = "accelerometer")]
+    #[arg(long, value_name = "AXES", allow_hyphen_values = true)]
     pub axes: Option<String>,
     /// The accelerometer's noise σ per axis, m/s².
-    #[arg(long, value_name = "SIGMA", default_value_t = 0.02, requires = "accelerometer")]
+    #[arg(long, value_name = "SIGMA", default_value_t = 0.02)]
     pub acc_noise: f64,
+    /// A vehicle's drive instead of a tumble: TURNS full circles in level turns (negative:
+    /// anticlockwise), with an accelerometer (as --accelerometer writes) and the pitch and
+    /// roll of --tilt; --misalignment is the compass's mounting on the vehicle.
+    #[arg(long, value_name = "TURNS", allow_hyphen_values = true, conflicts_with = "accelerometer")]
+    pub drive: Option<f64>,
+    /// The drive's pitch and roll, degrees (amplitude of their slow swings).
+    #[arg(long, value_name = "DEG", default_value_t = 2.0, requires = "drive")]
+    pub tilt: f64,
     /// A site: the field's strength (µT) and inclination are the World Magnetic Model's
     /// there, instead of --field and --inclination; its declination goes into --truth.
     #[command(flatten)]

@@ -206,11 +206,6 @@ fn bad_input_gets_exit_2_and_one_line() {
     let mut huge = sphere_csv(50);
     huge.push_str("1e300,1e300,-1e300\n");
     let identical = "x,y,z\n".to_string() + &"12,34,56\n".repeat(100);
-    let mut plane = String::from("x,y,z\n");
-    for u in magfit::sphere_grid(300) {
-        let n = (u.x * u.x + u.y * u.y).sqrt();
-        plane.push_str(&format!("{},{},{}\n", 40.0 * u.x / n, 40.0 * u.y / n, -30.0));
-    }
     let cases: Vec<(&str, Vec<u8>, Vec<&str>, &str)> = vec![
         ("empty.csv", vec![], vec![], "empty.csv: empty file, no samples"),
         ("header.csv", b"x,y,z\n".to_vec(), vec![], "header.csv: header only, no samples"),
@@ -231,7 +226,6 @@ fn bad_input_gets_exit_2_and_one_line() {
         ("inf.csv", inf.into_bytes(), vec![], "inf.csv:52: column 1: value 'inf' is not finite"),
         ("huge.csv", huge.into_bytes(), vec![], "huge.csv:52: column 1: value 1e300 is out of range"),
         ("same.csv", identical.into_bytes(), vec![], "same.csv: all samples are the same point"),
-        ("plane.csv", plane.into_bytes(), vec![], "rotate about another axis"),
         (
             "cols.csv",
             sphere_csv(20).into_bytes(),
@@ -246,9 +240,6 @@ fn bad_input_gets_exit_2_and_one_line() {
         assert_eq!(stderr.lines().count(), 1, "{name}: {stderr}");
         assert!(stderr.starts_with("magfit: error: "), "{name}: {stderr}");
         assert!(stderr.contains(expected), "{name}: {stderr:?} lacks {expected:?}");
-        if name == "plane.csv" {
-            assert!(stderr.contains("plane.csv: samples lie on a single plane"), "{stderr}");
-        }
     }
     let out = magfit(&["fit", "/nonexistent/m.csv"]);
     assert_eq!(out.status.code(), Some(2));
@@ -424,17 +415,34 @@ fn judge_windows_and_paper_constants() {
 }
 
 #[test]
-fn judge_rejects_a_plane_with_a_reason_and_fit_reports_the_verdict() {
+fn judge_takes_a_plane_for_level_turns_and_fit_reports_the_verdict() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("yaw.csv");
     let sim = magfit(&["simulate", "--coverage", "plane", "-n", "400", "-o", path.to_str().unwrap()]);
     assert!(sim.status.success());
-    let (code, v) = judge_json(path.to_str().unwrap(), &[]);
-    assert_eq!(code, 1);
-    // Noise gives the circle of samples a little thickness, and no more.
-    assert!(v["overall"]["z_norm"].as_f64().unwrap() < 0.1);
-    assert_eq!(v["overall"]["predicted_error"], Value::Null);
-    assert!(v["overall"]["reasons"][0].as_str().unwrap().contains("rotate about another axis"));
+    // Turned about one axis only: the level-turn calibration, judged in turns.
+    let (_, v) = judge_json(path.to_str().unwrap(), &[]);
+    assert_eq!(v["planar"]["chosen_by"], "planar data");
+    assert!(v["predicted_heading_error_deg"].as_f64().unwrap() < 2.0, "{v}");
+    let reasons = v["reasons"].to_string();
+    assert!(reasons.contains("no accelerometer") && !reasons.contains("rotate"), "{reasons}");
+    // From standard input (which cannot be read twice) the 3-D path's error stands.
+    let csv = std::fs::read(&path).unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args(["fit", "-"])
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::io::Write::write_all(child.stdin.as_mut().unwrap(), &csv).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--vehicle"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     let fit = fit_json(&REFERENCES[3], &[]);
     assert_eq!(fit["verdict"], "reject");

@@ -567,6 +567,7 @@ fn help_and_the_documentation_agree_on_the_flags() {
         "--no-deps",
         "--locked",
         "--test",
+        "--nocapture",
     ];
     for f in flags(&docs) {
         assert!(

@@ -1049,3 +1049,185 @@ mod tests {
         }
     }
 }
+
+/// `magfit fit --vehicle`: a level-turn calibration (`magfit::fit::planar`) with what the
+/// data determine and what is assumed (docs/vehicle.md).
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct PlanarReport {
+    /// Input file.
+    pub source: String,
+    /// The magnetometer's columns.
+    pub columns: [String; 3],
+    /// Samples fitted.
+    pub samples: usize,
+    /// Hard-iron offset, input units.
+    pub offset: [f64; 3],
+    /// Correction matrix, rows: symmetric positive definite, determinant 1 unless a field
+    /// strength is known.
+    pub matrix: [[f64; 3]; 3],
+    /// Calibrated field magnitude, input units.
+    pub field: f64,
+    /// `accept` or `reject`.
+    pub verdict: Verdict,
+    /// Why, and what to do: in turns, never in tumbling.
+    pub reasons: Vec<String>,
+    /// The heading error predicted, degrees RMS over level attitudes and every heading,
+    /// without its constant part.
+    pub predicted_heading_error_deg: f64,
+    /// The level-turn fit.
+    pub planar: PlanarJson,
+    /// The site, with `--lat --lon`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wmm: Option<WmmJson>,
+}
+
+/// The `planar` object.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct PlanarJson {
+    /// Why this path: `--vehicle`, `level accelerometer` (95 % of the samples within 20° of
+    /// level) or `planar data` (the readings on one plane).
+    pub chosen_by: String,
+    /// The parameters the drive determines.
+    pub estimated: Vec<String>,
+    /// The parameters set from a prior, and from which.
+    pub assumed: Vec<String>,
+    /// RMS pitch and roll of the drive (with an accelerometer), or the readings' spread out
+    /// of their plane (without), degrees.
+    pub tilt_deg: f64,
+    /// The turning axis in the magnetometer's axes: down when it came from gravity.
+    pub down: [f64; 3],
+    /// Whether `down` came from the accelerometer.
+    pub down_from_gravity: bool,
+    /// The accelerometer's columns, when there is one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accelerometer: Option<[String; 3]>,
+    /// The largest arc of heading with no sample, degrees.
+    pub largest_gap_deg: f64,
+    /// Degrees turned clockwise and anticlockwise (seen from above, with gravity).
+    pub turned_deg: [f64; 2],
+    /// RMS residual, a share of the horizontal field.
+    pub residual_rms: f64,
+    /// The halves' disagreement (χ² per parameter; the covariance is widened by it when over 1).
+    pub halves_chi2: f64,
+    /// The magnetometer's rotation against the accelerometer found from the pitch and roll
+    /// (part of the calibration: `apply` turns by it): `matrix` (rows, magnetometer →
+    /// accelerometer), `angle_deg`, and the 95 % radii of its tilt and its yaw.
+    pub alignment: PlanarAlignmentJson,
+}
+
+/// `planar.alignment`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct PlanarAlignmentJson {
+    /// Rows: magnetometer's calibrated axes → accelerometer's.
+    pub matrix: [[f64; 3]; 3],
+    /// Its angle, degrees.
+    pub angle_deg: f64,
+    /// The 95 % radius of its tilt (about the axes in the plane), degrees.
+    pub tilt_uncertainty_deg: f64,
+    /// The 95 % radius of its yaw (about the turning axis), degrees: a constant of the
+    /// heading when level.
+    pub yaw_uncertainty_deg: f64,
+}
+
+impl PlanarReport {
+    /// The same calibration as a [`FitReport`], for the firmware formats (`model`
+    /// `planar`; the residual is a share of the horizontal field).
+    pub fn as_fit_report(&self) -> FitReport {
+        FitReport {
+            source: self.source.clone(),
+            columns: self.columns.clone(),
+            column_note: "level turns".into(),
+            samples: self.samples,
+            model: "planar",
+            refined: true,
+            offset: self.offset,
+            matrix: self.matrix,
+            field: self.field,
+            residual_rms: self.planar.residual_rms,
+            residual_rms_units: self.planar.residual_rms * self.field,
+            warnings: Vec::new(),
+            predicted_error: None,
+            fuzzy_error: 0.0,
+            coverage: 1.0 - self.planar.largest_gap_deg / 360.0,
+            verdict: self.verdict,
+            reasons: self.reasons.clone(),
+            missing_directions: Vec::new(),
+            outliers: None,
+            prediction: None,
+            inclination: None,
+            gyro: None,
+            rests: None,
+            instance: None,
+            device_id: None,
+            wmm: None,
+            heading: None,
+            sensor: None,
+        }
+    }
+
+    /// The document, pretty-printed.
+    pub fn json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("plain data serialises") + "\n"
+    }
+
+    /// For people.
+    pub fn text(&self) -> String {
+        let p = &self.planar;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{}: {} samples, columns {}{}",
+            self.source,
+            self.samples,
+            self.columns.join(", "),
+            p.accelerometer.as_ref().map_or(String::new(), |a| format!(", accelerometer {}", a.join(", ")))
+        );
+        let why = match p.chosen_by.as_str() {
+            "--vehicle" => "--vehicle",
+            "level accelerometer" => "the accelerometer stayed level",
+            _ => "the samples lie on one plane",
+        };
+        let _ = writeln!(
+            s,
+            "model     level turns ({why}): turned {:.0}° clockwise and {:.0}° anticlockwise, pitch and roll {:.1}° RMS",
+            p.turned_deg[0], p.turned_deg[1], p.tilt_deg
+        );
+        let _ = writeln!(s, "offset    {}", row(&self.offset));
+        for (k, r) in self.matrix.iter().enumerate() {
+            let _ = writeln!(s, "{}{}", if k == 0 { "matrix    " } else { "          " }, row(r));
+        }
+        let _ = writeln!(s, "field     {}", num(self.field).trim_start());
+        let _ = writeln!(s, "estimated {}", p.estimated.join(", "));
+        let _ = writeln!(s, "assumed   {}", p.assumed.join("; "));
+        if p.down_from_gravity {
+            let a = &p.alignment;
+            let yaw = match a.yaw_uncertainty_deg < 90.0 {
+                true => format!("yaw ± {:.2}°", a.yaw_uncertainty_deg),
+                false => "yaw not determined".into(),
+            };
+            let _ = writeln!(
+                s,
+                "alignment {:.2}° (tilt ± {:.2}°, {yaw}; 95 %): the magnetometer's rotation against the accelerometer, from the pitch and roll",
+                a.angle_deg, a.tilt_uncertainty_deg
+            );
+        }
+        let _ = writeln!(
+            s,
+            "residual  {} of the horizontal field (halves χ² {:.1}); largest gap in heading {:.0}°",
+            pct(p.residual_rms),
+            p.halves_chi2,
+            p.largest_gap_deg
+        );
+        let e = self.predicted_heading_error_deg;
+        let _ = writeln!(
+            s,
+            "heading   {} RMS predicted over level turns, every heading (without the constant part: the compass's yaw on the vehicle)",
+            if e <= 90.0 { format!("{e:.2}°") } else { "more than 90°".into() }
+        );
+        let _ = writeln!(s, "verdict   {}", coloured_verdict(self.verdict));
+        for r in &self.reasons {
+            let _ = writeln!(s, "          {r}");
+        }
+        s
+    }
+}

@@ -55,8 +55,10 @@ def samples_of(path: pathlib.Path, columns: list) -> np.ndarray:
         out = cli("apply", "--calibration", str(identity), str(path))
         assert out.returncode == 0, out.stderr
     rows = list(csv.reader(io.StringIO(out.stdout)))
-    assert rows[0][-4:] == ["x", "y", "z", "magnitude"]
-    return np.array([[float(v) for v in r[-4:-1]] for r in rows[1:]])
+    # x, y, z, magnitude, then heading columns when the file has an accelerometer.
+    m = rows[0].index("magnitude")
+    assert rows[0][m - 3:m + 1] == ["x", "y", "z", "magnitude"]
+    return np.array([[float(v) for v in r[m - 3:m]] for r in rows[1:]])
 
 
 def close(a, b, tol: float = 1e-12) -> bool:

@@ -72,10 +72,16 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         (Some(r), _) => r == crate::args::AccelReads::Down,
         (None, reads) => reads == Some("down"),
     };
-    let alignment = super::heading::alignment_of(&doc);
+    let alignment = super::heading::alignment_of(&doc).or_else(|| planar_alignment(&doc));
+    // A level-turn calibration without an accelerometer: its turning axis is down.
+    let fixed_down: Option<magfit::nalgebra::Vector3<f64>> = match acc {
+        None => serde_json::from_value::<[f64; 3]>(doc["planar"]["down"].clone()).ok().map(Into::into),
+        Some(_) => None,
+    };
     if acc.is_some() && alignment.is_none() {
         eprintln!(
-            "magfit: warning: {name}: no alignment known to {}° (95 %): the heading takes the magnetometer's axes as              the accelerometer's",
+            "magfit: warning: {name}: no alignment known to {}° (95 %): the heading takes the magnetometer's axes as \
+             the accelerometer's",
             super::heading::APPLY_LIMIT_DEG
         );
     }
@@ -92,7 +98,7 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             })
             .collect();
         head.extend(["x", "y", "z", "magnitude"].map(String::from));
-        if acc.is_some() {
+        if acc.is_some() || fixed_down.is_some() {
             head.push("heading_deg".into());
             if declination.is_some() {
                 head.push("true_heading_deg".into());
@@ -109,10 +115,13 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
                 }
             }
             write!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm())?;
-            if let Some(acc) = &acc {
-                let sign = if gravity { 1.0 } else { -1.0 };
-                let h = acc.readings[k]
-                    .and_then(|a| magfit::heading::heading(&(a * sign), &(alignment * c), &forward));
+            let down = match (&acc, fixed_down) {
+                (Some(acc), _) => Some(acc.readings[k].map(|a| a * if gravity { 1.0 } else { -1.0 })),
+                (None, Some(d)) => Some(Some(d)),
+                (None, None) => None,
+            };
+            if let Some(down) = down {
+                let h = down.and_then(|d| magfit::heading::heading(&d, &(alignment * c), &forward));
                 let text = |h: Option<f64>| h.map_or(String::new(), |h| format!("{h:.2}"));
                 write!(out, ",{}", text(h))?;
                 if let Some(d) = declination {
@@ -124,6 +133,15 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// The rotation a level-turn calibration found between the magnetometer and the
+/// accelerometer: part of that calibration (its tilt is what the turning axis shows
+/// against gravity), so always applied.
+fn planar_alignment(doc: &serde_json::Value) -> Option<magfit::nalgebra::Matrix3<f64>> {
+    let rows: [[f64; 3]; 3] = serde_json::from_value(doc["planar"]["alignment"]["matrix"].clone()).ok()?;
+    let r = magfit::nalgebra::Matrix3::from_fn(|i, j| rows[i][j]);
+    ((r.transpose() * r - magfit::nalgebra::Matrix3::identity()).norm() < 1e-6).then_some(r)
 }
 
 /// `columns` of a `magfit fit` JSON, as a column choice and as text.

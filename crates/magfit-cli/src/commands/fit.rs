@@ -24,12 +24,15 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     if args.reference.orientation.is_some() {
         return super::oriented::run(args, input);
     }
+    let accel = args.sensor == crate::args::Sensor::Accel;
+    if args.vehicle && !accel {
+        return vehicle(args, input, "--vehicle");
+    }
     let (mut samples, found) = super::read_magnetometers(input)?;
     if found.len() >= 2 {
         return several(args, input, &found);
     }
     let mut known = args.known;
-    let accel = args.sensor == crate::args::Sensor::Accel;
     if accel {
         let g = super::heading::as_accelerometer(&mut samples, &input.file, &args.accel, &args.gyro)?;
         known.field = known.field.or(g);
@@ -44,6 +47,14 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         false => super::heading::accelerometer(&samples, &input.file, &args.accel, Some(&args.gyro))?,
         true => None,
     };
+    // An accelerometer that stayed level: a vehicle's turns.
+    if acc.as_ref().is_some_and(super::vehicle::level) && input.file != "-" {
+        return vehicle(args, input, "level accelerometer");
+    }
+    // Readings on one plane without an accelerometer: level turns too.
+    if !accel && acc.is_none() && input.file != "-" && super::vehicle::planar(&samples) {
+        return vehicle(args, input, "planar data");
+    }
     // The gyroscope calibrates a magnetometer, not an accelerometer.
     let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };
     let calibrated = super::calibrate_keeping(&mut samples, &input.file, &gyro, &options, acc.is_some())?;
@@ -102,24 +113,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     }
     report.wmm = wmm;
     let needs_units = matches!(format, FitFormat::Ardupilot | FitFormat::Px4 | FitFormat::Ros);
-    let gauss = match units.map(|u| u.gauss()) {
-        _ if !needs_units => 1.0,
-        Some(Some(gauss)) => gauss,
-        None => return Err(CliError::input(
-            "--units",
-            None,
-            "ArduPilot's, PX4's and ROS's parameters have units of their own (milligauss, gauss): say the \
-                 input's, e.g. --units uT"
-                .into(),
-        )),
-        Some(None) => return Err(CliError::input(
-            "--units",
-            None,
-            "counts have no fixed size in gauss: ArduPilot's, PX4's and ROS's parameters need the input in \
-                 uT, nT, T, gauss or mG"
-                .into(),
-        )),
-    };
+    let gauss = if needs_units { gauss_of(units)? } else { 1.0 };
     let render = |format: FitFormat| match format {
         FitFormat::Text => report.text(),
         FitFormat::Json => report.json(),
@@ -166,6 +160,67 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
             FitFormat::Text => Ok(with_truth(report.text())),
             other => Ok(render(other)),
         },
+    }
+}
+
+/// Gauss per input unit, which ArduPilot's, PX4's and ROS's parameters need.
+fn gauss_of(units: Option<crate::args::Units>) -> Result<f64, CliError> {
+    match units.map(|u| u.gauss()) {
+        Some(Some(gauss)) => Ok(gauss),
+        None => Err(CliError::input(
+            "--units",
+            None,
+            "ArduPilot's, PX4's and ROS's parameters have units of their own (milligauss, gauss): say the \
+                 input's, e.g. --units uT"
+                .into(),
+        )),
+        Some(None) => Err(CliError::input(
+            "--units",
+            None,
+            "counts have no fixed size in gauss: ArduPilot's, PX4's and ROS's parameters need the input in \
+                 uT, nT, T, gauss or mG"
+                .into(),
+        )),
+    }
+}
+
+/// `magfit fit --vehicle` (or of planar data): the level-turn calibration, as text, or as
+/// JSON (which `apply` reads).
+fn vehicle(
+    args: &FitArgs,
+    input: &crate::args::InputArgs,
+    chosen_by: &'static str,
+) -> Result<String, CliError> {
+    let (report, units) = super::vehicle::calibrate(&super::vehicle::VehicleArgs {
+        input,
+        known: args.known,
+        field_flags: &args.field_flags,
+        accel: &args.accel,
+        gyro: &args.gyro,
+        max_heading_error: args.max_heading_error,
+        chosen_by,
+    })?;
+    let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));
+    let gauss = || gauss_of(units);
+    let fit_report = report.as_fit_report();
+    let render = |format: FitFormat| -> Result<String, CliError> {
+        Ok(match format {
+            FitFormat::Text => report.text(),
+            FitFormat::Json => report.json(),
+            FitFormat::JsonLines => serde_json::to_string(&report).expect("plain data serialises") + "\n",
+            FitFormat::C => fit_report.c_header(),
+            FitFormat::Rust => fit_report.rust_source(),
+            FitFormat::Ardupilot => fit_report.ardupilot_params(gauss()?),
+            FitFormat::Px4 => fit_report.px4_params(gauss()?),
+            FitFormat::Ros => fit_report.ros_params(gauss()?),
+        })
+    };
+    match &args.output {
+        Some(path) => {
+            super::write_file(path, &render(format)?)?;
+            Ok(report.text())
+        }
+        None => render(format),
     }
 }
 

@@ -66,9 +66,32 @@ fn several(args: &JudgeArgs, found: &[magfit_io::input::Instance]) -> Result<(St
 /// One file: the output and whether the overall verdict is accept.
 fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, bool), CliError> {
     super::inclination(&args.field_flags)?;
+    let accel = args.sensor == crate::args::Sensor::Accel;
+    let vehicle = |chosen_by: &'static str| -> Result<(String, bool), CliError> {
+        let (report, _) = super::vehicle::calibrate(&super::vehicle::VehicleArgs {
+            input,
+            known: args.known,
+            field_flags: &args.field_flags,
+            accel: &args.accel,
+            gyro: &args.gyro,
+            max_heading_error: args.max_heading_error,
+            chosen_by,
+        })?;
+        let accepted = report.verdict == Verdict::Accept;
+        Ok((
+            match args.format {
+                Format::Text => report.text(),
+                Format::Json => report.json(),
+                Format::JsonLines => serde_json::to_string(&report).expect("plain data serialises") + "\n",
+            },
+            accepted,
+        ))
+    };
+    if args.vehicle && !accel {
+        return vehicle("--vehicle");
+    }
     let mut samples = super::read_input(input)?;
     let mut known = args.known;
-    let accel = args.sensor == crate::args::Sensor::Accel;
     if accel {
         let g = super::heading::as_accelerometer(&mut samples, &input.file, &args.accel, &args.gyro)?;
         known.field = known.field.or(g);
@@ -78,6 +101,14 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
         false => super::heading::accelerometer(&samples, &input.file, &args.accel, Some(&args.gyro))?,
         true => None,
     };
+    // An accelerometer that stayed level: a vehicle's turns.
+    if acc.as_ref().is_some_and(super::vehicle::level) && input.file != "-" {
+        return vehicle("level accelerometer");
+    }
+    // Readings on one plane without an accelerometer: level turns too.
+    if !accel && acc.is_none() && input.file != "-" && super::vehicle::planar(&samples) {
+        return vehicle("planar data");
+    }
     // The gyroscope calibrates a magnetometer, not an accelerometer.
     let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };
     let calibrated = super::calibrate_keeping(&mut samples, &input.file, &gyro, &options, acc.is_some())?;

@@ -14,6 +14,7 @@ pub mod report;
 pub mod simulate;
 pub mod stopping;
 pub mod tune;
+pub mod vehicle;
 
 use crate::args::{FieldFlags, InputArgs, Units};
 use crate::error::CliError;
@@ -332,10 +333,15 @@ pub fn calibrate_keeping(
 }
 
 pub fn fit_error(samples: &input::Samples, e: magfit::Error) -> CliError {
+    // Data on one plane from standard input (which the level-turn path cannot read again).
+    let vehicle = match e {
+        magfit::Error::Planar { .. } => "; a vehicle's level turns: --vehicle",
+        _ => "",
+    };
     CliError::input(
         &samples.source,
         None,
-        format!("{e} (columns {}: {})", samples.columns.join(", "), samples.column_note),
+        format!("{e} (columns {}: {}){vehicle}", samples.columns.join(", "), samples.column_note),
     )
 }
 

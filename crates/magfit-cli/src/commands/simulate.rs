@@ -104,6 +104,12 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
         realism: realism(args)?,
     };
     let faults = faults(args)?;
+    if !args.accelerometer && args.drive.is_none() && (args.misalignment.is_some() || args.axes.is_some()) {
+        return Err(bad("--misalignment", "needs --accelerometer or --drive".into()));
+    }
+    if let Some(turns) = args.drive {
+        return drive(args, sim.parts, turns, wmm.as_ref().map(|w| w.field.declination_deg));
+    }
     let misalignment = if args.accelerometer { Some(misalignment(args)?) } else { None };
     if !(args.acc_noise.is_finite() && args.acc_noise >= 0.0) {
         return Err(bad("--acc-noise", "must be zero or positive".into()));
@@ -182,6 +188,73 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
                     )?;
                 }
             }
+        }
+        Ok(())
+    })?;
+    Ok(String::new())
+}
+
+/// `--drive TURNS`: a vehicle's level turns (`magfit_lab::vehicle`), the readings, the
+/// accelerometer and the true heading of the vehicle's forward axis; the truth has the
+/// distortion and the compass's mounting.
+fn drive(
+    args: &SimulateArgs,
+    parts: DistortionParts,
+    turns: f64,
+    declination: Option<f64>,
+) -> Result<String, CliError> {
+    let bad = |flag: &str, m: String| CliError::input(flag, None, m);
+    if !(turns.is_finite() && turns != 0.0 && turns.abs() <= 1000.0) {
+        return Err(bad("--drive", format!("must be a number of turns, not zero, got {turns}")));
+    }
+    if !(args.tilt.is_finite() && (0.0..=45.0).contains(&args.tilt)) {
+        return Err(bad("--tilt", format!("must be between 0 and 45 degrees, got {}", args.tilt)));
+    }
+    let mount = misalignment(args)?;
+    let vehicle = magfit_lab::vehicle::Drive {
+        samples: args.samples,
+        turns,
+        tilt_deg: args.tilt,
+        noise: args.noise / args.field,
+        acc_noise: args.acc_noise,
+        inclination_deg: args.inclination,
+        field: args.field,
+        parts,
+        mount,
+        seed: args.seed,
+    };
+    let driven = vehicle.run();
+    if let Some(path) = &args.truth {
+        let distortion = parts.distortion(args.field);
+        let truth = serde_json::json!({
+            "field": args.field,
+            "inclination_deg": args.inclination,
+            "noise": args.noise,
+            "samples": args.samples,
+            "seed": args.seed,
+            "drive_turns": turns,
+            "tilt_deg": args.tilt,
+            "offset": [parts.offset.x, parts.offset.y, parts.offset.z],
+            "soft_iron": rows(&parts.soft_iron),
+            "non_orthogonality": rows(&parts.non_orthogonality),
+            "distortion": distortion,
+            "misalignment": rows(&mount),
+            "declination_deg": declination,
+        });
+        super::write_file(
+            path,
+            &(serde_json::to_string_pretty(&truth).expect("plain data serialises") + "\n"),
+        )?;
+    }
+    let decimals = (6 - args.field.log10().floor() as i32).clamp(0, 17) as usize;
+    super::stream(args.output.as_deref(), |w| {
+        writeln!(w, "x,y,z,ax,ay,az,ref_heading_deg")?;
+        for ((h, a), r) in driven.readings.iter().zip(&driven.acc).zip(&driven.heading_deg) {
+            writeln!(
+                w,
+                "{:.*},{:.*},{:.*},{:.5},{:.5},{:.5},{r:.4}",
+                decimals, h.x, decimals, h.y, decimals, h.z, a.x, a.y, a.z
+            )?;
         }
         Ok(())
     })?;

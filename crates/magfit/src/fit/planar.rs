@@ -55,6 +55,42 @@ pub const MIN_SAMPLES: usize = 10;
 /// coverage counted.
 const BIN_DEG: f64 = 10.0;
 
+/// A recording whose accelerometer stays within this of its mean down, at 95 % of its
+/// samples, is a level drive (degrees): a vehicle pitches and rolls by a few degrees, a
+/// hand that calibrates turns the sensor over.
+pub const LEVEL_TILT_DEG: f64 = 20.0;
+
+/// The tilt from the mean down under which 95 % of `downs` lie, degrees (`None` without
+/// any).
+pub fn level_tilt_deg(downs: &[Option<Vector3<f64>>]) -> Option<f64> {
+    let mean = downs.iter().flatten().sum::<Vector3<f64>>().try_normalize(1e-9)?;
+    let mut angles: Vec<f64> =
+        downs.iter().flatten().map(|d| libm::acos(d.dot(&mean).clamp(-1.0, 1.0)).to_degrees()).collect();
+    let k = (angles.len() * 95 / 100).min(angles.len() - 1);
+    Some(*angles.select_nth_unstable_by(k, f64::total_cmp).1)
+}
+
+/// Readings thinner than this normal to their plane, against their spread in it
+/// (`√(λ₃/λ₂)` of their scatter), are taken for level turns without an accelerometer: a
+/// level turn's readings lie on one plane but for the noise, a tumble's fill a volume.
+pub const LEVEL_THICKNESS: f64 = 0.08;
+
+/// The readings' thickness normal to their plane against their spread in it, `√(λ₃/λ₂)`.
+pub fn thickness(samples: &[Vector3<f64>]) -> f64 {
+    if samples.len() < 3 {
+        return 0.0;
+    }
+    let mean = samples.iter().sum::<Vector3<f64>>() / samples.len() as f64;
+    let scatter = samples.iter().fold(Matrix3::zeros(), |m, s| m + (s - mean) * (s - mean).transpose());
+    let mut values: Vec<f64> = crate::math::sym_eigenvalues(&scatter).iter().copied().collect();
+    values.sort_by(f64::total_cmp);
+    if values[1] > 0.0 {
+        sqrt(values[0].max(0.0) / values[1])
+    } else {
+        0.0
+    }
+}
+
 /// How to fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarOptions {
@@ -89,8 +125,12 @@ pub struct PlanarFit {
     pub alignment: Matrix3<f64>,
     /// Its angle, degrees.
     pub alignment_deg: f64,
-    /// Its standard deviation, degrees (about 2σ of the angle is its 95 % radius).
-    pub alignment_uncertainty_deg: f64,
+    /// The standard deviation of its tilt (about the axes in the plane), degrees: what
+    /// the heading needs under pitch and roll.
+    pub alignment_tilt_sd_deg: f64,
+    /// The standard deviation of its yaw (about the turning axis), degrees: a constant of
+    /// the heading when level.
+    pub alignment_yaw_sd_deg: f64,
     /// RMS of `|horizᵢ| − 1`: the residual, a share of the horizontal field.
     pub residual_rms: f64,
     /// The ten parameters' covariance (the normalised frame's), widened by the halves.
@@ -430,12 +470,30 @@ pub fn fit_planar(
     let s = crate::math::sym_pow(&(b.transpose() * b), 0.5).ok_or(Error::NotEllipse)?;
     let r = b * s.try_inverse().ok_or(Error::NotEllipse)?;
     let tilt = basis * r * basis.transpose();
-    // Its angle's uncertainty: the antisymmetric part of (k, l), (l − k)/2 per axis.
-    let tilt_uncertainty_deg = {
-        let var = |a: usize, b: usize| covariance[(a, a)] + covariance[(b, b)] - 2.0 * covariance[(a, b)];
-        let mn = s[(2, 2)].abs().max(1e-9);
-        let tilt = 2.0 * sqrt(((var(5, 7) + var(6, 8)) / 4.0).max(0.0)) / mn;
-        sqrt(tilt * tilt + covariance[(9, 9)].max(0.0)).to_degrees()
+    // Its uncertainty: the rotation's covariance through its gradient in the parameters
+    // (finite differences of the polar factor), about the plane's axes (the tilt) and the
+    // turning axis (the yaw).
+    let (tilt_sd, yaw_sd) = {
+        let rotation_of = |t: &Theta| -> Option<Matrix3<f64>> {
+            let b = b_of(t);
+            Some(b * crate::math::sym_pow(&(b.transpose() * b), -0.5)?)
+        };
+        let mut g = SMatrix::<f64, 3, P>::zeros();
+        for k in 0..P {
+            let h = 1e-6 * (1.0 + theta[k].abs());
+            let (mut up, mut down) = (theta, theta);
+            up[k] += h;
+            down[k] -= h;
+            if let (Some(a), Some(b)) = (rotation_of(&up), rotation_of(&down)) {
+                // The small rotation between the two, as a vector: the antisymmetric part.
+                let d = a * b.transpose();
+                let w =
+                    Vector3::new(d[(2, 1)] - d[(1, 2)], d[(0, 2)] - d[(2, 0)], d[(1, 0)] - d[(0, 1)]) / 2.0;
+                g.set_column(k, &(w / (2.0 * h)));
+            }
+        }
+        let c = g * covariance * g.transpose();
+        (sqrt((c[(0, 0)] + c[(1, 1)]).max(0.0)).to_degrees(), sqrt(c[(2, 2)].max(0.0)).to_degrees())
     };
     let mut matrix = basis * s * basis.transpose() / scale;
     let offset = mean + basis * Vector3::new(theta[0], theta[1], z_b) * scale;
@@ -457,7 +515,8 @@ pub fn fit_planar(
         tilt_deg,
         alignment: tilt,
         alignment_deg: rotation_angle_deg(&tilt),
-        alignment_uncertainty_deg: tilt_uncertainty_deg,
+        alignment_tilt_sd_deg: tilt_sd,
+        alignment_yaw_sd_deg: yaw_sd,
         residual_rms,
         covariance,
         halves_chi2,
@@ -524,20 +583,27 @@ fn coverage(frame: &Frame, t: &Theta) -> (f64, [f64; 2]) {
     let k = (360.0 / BIN_DEG) as usize;
     let mut filled = alloc::vec![false; k];
     let z = frame.z_b(t);
-    let mut last: Option<f64> = None;
+    // The turning is counted in steps of BIN_DEG from the last step's angle, so that the
+    // noise's back and forth between samples does not add up.
+    let mut anchor: Option<f64> = None;
     let mut turned = [0.0, 0.0];
     for i in 0..frame.points.len() {
         let c = frame.calibrated(t, z, i);
         let angle = libm::atan2(c.y, c.x).to_degrees();
         let bin = ((angle + 180.0) / BIN_DEG) as usize;
         filled[bin.min(k - 1)] = true;
-        if let Some(a) = last {
-            let d = crate::heading::wrap_deg(angle - a);
-            // The field turns against the sensor: with n down, an angle that shrinks about
-            // it is the sensor turning clockwise seen from above.
-            turned[usize::from(d > 0.0)] += d.abs();
+        match anchor {
+            Some(a) => {
+                let d = crate::heading::wrap_deg(angle - a);
+                if d.abs() >= BIN_DEG {
+                    // The field turns against the sensor: with n down, an angle that shrinks
+                    // about it is the sensor turning clockwise seen from above.
+                    turned[usize::from(d > 0.0)] += d.abs();
+                    anchor = Some(angle);
+                }
+            }
+            None => anchor = Some(angle),
         }
-        last = Some(angle);
     }
     let mut gap = 0;
     let mut run = 0;

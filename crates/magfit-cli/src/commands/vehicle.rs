@@ -1,0 +1,190 @@
+//! `magfit fit|judge FILE --vehicle`: the level-turn calibration of a vehicle that cannot
+//! tumble (core: `magfit::fit::planar`), with the accelerometer's tilt when there is one
+//! and the site's field for what a level turn cannot see.
+
+use crate::args::{AccelFlags, FieldFlags, GyroFlags, InputArgs, KnownField};
+use crate::error::CliError;
+use crate::output::{PlanarAlignmentJson, PlanarJson, PlanarReport};
+use magfit::fit::planar::{fit_planar, PlanarOptions};
+use magfit::judge::Verdict;
+
+/// The heading error a level-turn calibration is accepted at without `--max-heading-error`,
+/// degrees RMS.
+pub const DEFAULT_LIMIT_DEG: f64 = 2.0;
+
+/// An arc of heading without a sample larger than this rejects the drive, degrees.
+pub const GAP_LIMIT_DEG: f64 = 60.0;
+
+/// Turning less than this either way is "the same way every time", degrees.
+const ONE_WAY_DEG: f64 = 90.0;
+
+/// The downs of an accelerometer's readings (unit; `None` where it gave none).
+fn downs_of(a: &super::heading::Accelerometer) -> Vec<Option<magfit::nalgebra::Vector3<f64>>> {
+    let sign = if a.reads == crate::args::AccelReads::Down { 1.0 } else { -1.0 };
+    a.readings.iter().map(|r| r.and_then(|r| (r * sign).try_normalize(1e-12))).collect()
+}
+
+/// Whether the accelerometer stayed level: a drive, not a tumble.
+pub fn level(a: &super::heading::Accelerometer) -> bool {
+    magfit::fit::planar::level_tilt_deg(&downs_of(a))
+        .is_some_and(|t| t <= magfit::fit::planar::LEVEL_TILT_DEG)
+}
+
+/// Whether readings without an accelerometer lie on one plane: enough of them for the
+/// level-turn fit, and thin, in columns that were not a guess (three columns of something
+/// else on a plane are no level turns).
+pub fn planar(samples: &crate::input::Samples) -> bool {
+    use magfit::fit::planar::{thickness, LEVEL_THICKNESS, MIN_SAMPLES};
+    !samples.column_note.contains("a guess among")
+        && samples.points.len() >= MIN_SAMPLES
+        && thickness(&samples.points) <= LEVEL_THICKNESS
+}
+
+/// What the vehicle path needs of `fit`'s or `judge`'s flags.
+pub struct VehicleArgs<'a> {
+    pub input: &'a InputArgs,
+    pub known: KnownField,
+    pub field_flags: &'a FieldFlags,
+    pub accel: &'a AccelFlags,
+    pub gyro: &'a GyroFlags,
+    pub max_heading_error: Option<f64>,
+    /// Why this path: `--vehicle`, an accelerometer that stayed level, or planar data.
+    pub chosen_by: &'static str,
+}
+
+/// The level-turn calibration of the file, judged, and the input's units when known.
+pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::args::Units>), CliError> {
+    let samples = super::read_input(args.input)?;
+    let file = &args.input.file;
+    let acc = super::heading::accelerometer(&samples, file, args.accel, Some(args.gyro))?;
+    let downs: Option<Vec<_>> = acc.as_ref().map(downs_of);
+    if let Some(tilt) = downs.as_deref().and_then(magfit::fit::planar::level_tilt_deg) {
+        if tilt > magfit::fit::planar::LEVEL_TILT_DEG {
+            return Err(CliError::input(
+                &samples.source,
+                None,
+                format!(
+                    "the accelerometer says the sensor was turned over ({tilt:.0}° from level at 95 % of the samples, more than {}°): these are not level turns; leave out --vehicle",
+                    magfit::fit::planar::LEVEL_TILT_DEG
+                ),
+            ));
+        }
+    }
+    let mut wmm = super::site(&args.field_flags.site)?;
+    let inclination = super::inclination(args.field_flags)?.or(wmm.as_ref().map(|w| w.field.inclination_deg));
+    let units = super::units_of(args.field_flags.units, &samples).0;
+    // The site's F in the input's units, when they are known.
+    let site_field = match (&wmm, units.and_then(|u| u.gauss())) {
+        (Some(w), Some(gauss)) => Some(w.field.field_nt * 1e-5 / gauss),
+        _ => None,
+    };
+    let field = args.known.field.or(site_field);
+    let options = PlanarOptions { inclination_deg: inclination, field, ..Default::default() };
+    let fit =
+        fit_planar(&samples.points, downs.as_deref(), &options).map_err(|e| super::fit_error(&samples, e))?;
+    if let Some(w) = wmm.as_mut() {
+        let _ = super::site_lines(w, fit.calibration.field, units);
+    }
+    let limit = args.max_heading_error.unwrap_or(DEFAULT_LIMIT_DEG);
+    if !(limit.is_finite() && limit > 0.0) {
+        return Err(CliError::input(
+            "--max-heading-error",
+            None,
+            "must be a positive number of degrees".into(),
+        ));
+    }
+    let mut reasons = Vec::new();
+    let mut verdict = Verdict::Accept;
+    let predicted = fit.predicted_heading_error_deg;
+    if fit.largest_gap_deg > GAP_LIMIT_DEG {
+        verdict = Verdict::Reject;
+        reasons.push(format!(
+            "an arc of {:.0}° of heading has no sample: drive another full circle, slowly",
+            fit.largest_gap_deg
+        ));
+    }
+    if predicted > limit {
+        verdict = Verdict::Reject;
+        reasons.push(format!(
+            "the predicted heading error {predicted:.2}° is over {limit}°: drive two more full circles, slowly \
+             and as level as the ground allows"
+        ));
+    }
+    if fit.down_from_gravity && fit.turned_deg.iter().any(|&t| t < ONE_WAY_DEG) {
+        reasons.push(
+            "every turn went the same way: turn the other way too, so that a lag or a field that follows \
+             the motors shows"
+                .into(),
+        );
+    }
+    if inclination.is_none() {
+        reasons.push(
+            "no site: the offset along the turning axis assumes no vertical field, which tilts the heading \
+             when the vehicle pitches or rolls; give --lat --lon (or --inclination)"
+                .into(),
+        );
+    }
+    if !fit.down_from_gravity {
+        reasons.push(
+            "no accelerometer: the turning axis is the data's plane and the heading holds only level".into(),
+        );
+    }
+    if verdict == Verdict::Accept && reasons.is_empty() {
+        reasons.push(format!("the level turns determine the heading to {predicted:.2}° (limit {limit}°)"));
+    }
+    let mut estimated: Vec<String> =
+        ["offset in the plane of turning", "scale and skew in the plane"].map(String::from).to_vec();
+    let mut assumed = Vec::new();
+    if fit.down_from_gravity {
+        estimated.push("the axes' coupling and the magnetometer's rotation on the accelerometer (from the pitch and roll)".into());
+    } else {
+        assumed.push("the turning axis: the data's plane".to_string());
+    }
+    assumed.push(match (inclination, field) {
+        (Some(i), _) => {
+            format!("the offset along the turning axis: from the vertical field at inclination {i:.2}°")
+        }
+        (None, _) => "the offset along the turning axis: no vertical field".into(),
+    });
+    assumed.push("the scale along the turning axis: the plane's".into());
+    assumed.push(match field {
+        Some(f) => format!("the field's strength: {}", crate::output::sig(f)),
+        None => "the field's strength: none (determinant 1)".into(),
+    });
+    let rows = |m: &magfit::nalgebra::Matrix3<f64>| -> [[f64; 3]; 3] {
+        core::array::from_fn(|i| core::array::from_fn(|j| m[(i, j)]))
+    };
+    let c = &fit.calibration;
+    let report = PlanarReport {
+        source: samples.source.clone(),
+        columns: samples.columns.clone(),
+        samples: fit.samples,
+        offset: [c.offset.x, c.offset.y, c.offset.z],
+        matrix: rows(&c.matrix),
+        field: c.field,
+        verdict,
+        reasons,
+        predicted_heading_error_deg: predicted,
+        planar: PlanarJson {
+            chosen_by: args.chosen_by.into(),
+            estimated,
+            assumed,
+            tilt_deg: fit.tilt_deg,
+            down: [fit.down.x, fit.down.y, fit.down.z],
+            down_from_gravity: fit.down_from_gravity,
+            accelerometer: acc.map(|a| a.columns),
+            largest_gap_deg: fit.largest_gap_deg,
+            turned_deg: fit.turned_deg,
+            residual_rms: fit.residual_rms,
+            halves_chi2: fit.halves_chi2,
+            alignment: PlanarAlignmentJson {
+                matrix: rows(&fit.alignment),
+                angle_deg: fit.alignment_deg,
+                tilt_uncertainty_deg: 2.0 * fit.alignment_tilt_sd_deg,
+                yaw_uncertainty_deg: 2.0 * fit.alignment_yaw_sd_deg,
+            },
+        },
+        wmm,
+    };
+    Ok((report, units))
+}

@@ -1,0 +1,151 @@
+//! Vehicles that cannot tumble: a simulated drive takes the level-turn path by itself, is
+//! judged in turns (never in tumbling), and `apply`'s heading follows the true one; a half
+//! circle is rejected with the turn that is missing; a tumbled recording is refused.
+
+use serde_json::Value;
+use std::process::{Command, Output};
+
+fn magfit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_magfit")).args(args).output().expect("magfit runs")
+}
+
+fn text(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr)
+}
+
+const SITE: [&str; 6] = ["--lat", "52.51", "--lon", "13.33", "--date", "2025-06-01"];
+
+/// No advice of the 3-D path.
+fn no_tumbling(t: &str) {
+    for word in ["tumbl", "turn the sensor so that", "rotate the sensor", "rotate about another axis"] {
+        assert!(!t.contains(word), "{word:?} in:\n{t}");
+    }
+}
+
+fn simulate(dir: &std::path::Path, name: &str, turns: &str, tilt: &str, extra: &[&str]) -> String {
+    let csv = dir.join(name).to_str().unwrap().to_string();
+    let mut args =
+        vec!["simulate", "--drive", turns, "--tilt", tilt, "--random-distortion", "-n", "1500", "-o", &csv];
+    args.extend_from_slice(&SITE);
+    args.extend_from_slice(extra);
+    let out = magfit(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    csv
+}
+
+#[test]
+fn a_drive_takes_the_level_turn_path_and_its_heading_follows_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = simulate(dir.path(), "drive.csv", "2", "3", &["--seed", "3"]);
+    let cal = dir.path().join("cal.json");
+    let mut args = vec!["fit", &csv, "--units", "uT", "-o", cal.to_str().unwrap()];
+    args.extend_from_slice(&SITE);
+    let out = magfit(&args);
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert!(t.contains("level turns (the accelerometer stayed level)"), "{t}");
+    no_tumbling(&t);
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    assert_eq!(doc["verdict"], "accept", "{t}");
+    let predicted = doc["predicted_heading_error_deg"].as_f64().unwrap();
+    assert!(predicted < 1.0, "{predicted}");
+    assert!(doc["planar"]["assumed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|a| a.as_str().unwrap().contains("inclination 68.07")));
+    // The site's field in µT: the calibration reads it.
+    assert!((doc["field"].as_f64().unwrap() - 50.02).abs() < 0.05, "{}", doc["field"]);
+
+    // apply's heading against the vehicle's, after the one constant a level turn cannot see.
+    let out = magfit(&["apply", "--calibration", cal.to_str().unwrap(), &csv]);
+    assert!(out.status.success(), "{}", text(&out));
+    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(String::from).collect();
+    let head: Vec<&str> = lines[0].split(',').collect();
+    let (h, r) = (
+        head.iter().position(|c| *c == "heading_deg").unwrap(),
+        head.iter().position(|c| *c == "ref_heading_deg").unwrap(),
+    );
+    let errors: Vec<f64> = lines[1..]
+        .iter()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let d: f64 = f[h].parse::<f64>().unwrap() - f[r].parse::<f64>().unwrap();
+            (d + 540.0).rem_euclid(360.0) - 180.0
+        })
+        .collect();
+    let (s, c) =
+        errors.iter().fold((0.0, 0.0), |(s, c), e| (s + e.to_radians().sin(), c + e.to_radians().cos()));
+    let mean = s.atan2(c).to_degrees();
+    let rms = (errors.iter().map(|e| ((e - mean + 540.0).rem_euclid(360.0) - 180.0).powi(2)).sum::<f64>()
+        / errors.len() as f64)
+        .sqrt();
+    // Per sample: the noise (0.5 µT on a 18.7 µT horizontal field, 1.5°) and the pitch and
+    // roll's tilt error on top of the calibration's part.
+    assert!(rms < 3.0, "heading {rms:.2}° RMS after {mean:.1}°");
+
+    // The firmware's parameters come out of the same path.
+    let mut args = vec!["fit", &csv, "--units", "uT", "--format", "ardupilot"];
+    args.extend_from_slice(&SITE);
+    let out = magfit(&args);
+    assert!(out.status.success() && text(&out).contains("COMPASS_OFS_X"), "{}", text(&out));
+}
+
+#[test]
+fn half_a_circle_is_rejected_with_the_turn_that_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = simulate(dir.path(), "half.csv", "0.5", "3", &[]);
+    let mut args = vec!["judge", &csv];
+    args.extend_from_slice(&SITE);
+    let out = magfit(&args);
+    let t = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{t}");
+    assert!(t.contains("REJECT") && t.contains("drive another full circle"), "{t}");
+    assert!(t.contains("every turn went the same way"), "{t}");
+    no_tumbling(&t);
+}
+
+#[test]
+fn a_tumbled_recording_keeps_the_3d_path_and_refuses_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("imu.csv");
+    let out = magfit(&[
+        "simulate",
+        "--accelerometer",
+        "-n",
+        "400",
+        "--random-distortion",
+        "-o",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let csv = csv.to_str().unwrap();
+    let t = text(&magfit(&["fit", csv]));
+    assert!(t.contains("model     ellipsoid") && !t.contains("level turns"), "{t}");
+    let out = magfit(&["fit", csv, "--vehicle"]);
+    assert_eq!(out.status.code(), Some(2));
+    let t = text(&out);
+    assert!(t.contains("not level turns; leave out --vehicle") && t.lines().count() == 1, "{t}");
+}
+
+#[test]
+fn planar_readings_without_an_accelerometer_take_the_level_turn_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = simulate(dir.path(), "drive.csv", "1.5", "0", &[]);
+    // Only the magnetometer's columns.
+    let mag: String = std::fs::read_to_string(&drive)
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    let csv = dir.path().join("mag.csv");
+    std::fs::write(&csv, mag).unwrap();
+    let out = magfit(&["fit", csv.to_str().unwrap(), "--inclination", "68"]);
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert!(
+        t.contains("level turns (the samples lie on one plane)") && t.contains("no accelerometer"),
+        "{t}"
+    );
+    no_tumbling(&t);
+}
