@@ -310,6 +310,10 @@ pub struct FitArgs {
     /// (docs/vehicle.md). Chosen by itself when the samples lie on one plane.
     #[arg(long)]
     pub vehicle: bool,
+    /// A column of known headings (GPS course, a swing's marked headings), degrees from
+    /// magnetic north: the compass's deviation curve against it, on the level-turn path.
+    #[arg(long, value_name = "NAME")]
+    pub heading_column: Option<String>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
@@ -471,6 +475,10 @@ pub struct JudgeArgs {
     /// (docs/vehicle.md). Chosen by itself when the samples lie on one plane.
     #[arg(long)]
     pub vehicle: bool,
+    /// A column of known headings (GPS course, a swing's marked headings), degrees from
+    /// magnetic north: the compass's deviation curve against it, on the level-turn path.
+    #[arg(long, value_name = "NAME")]
+    pub heading_column: Option<String>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]

@@ -149,3 +149,50 @@ fn planar_readings_without_an_accelerometer_take_the_level_turn_path() {
     );
     no_tumbling(&t);
 }
+
+/// A compass turned 30° on a vehicle that drove level: the turns cannot see the yaw, the
+/// known heading can; the deviation curve takes it out and `apply`'s heading follows the
+/// reference.
+#[test]
+fn a_known_heading_gives_the_deviation_curve_and_apply_uses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = simulate(dir.path(), "flat.csv", "1.5", "0", &["--misalignment", "0,0,30", "--seed", "5"]);
+    let cal = dir.path().join("cal.json");
+    let mut args = vec!["fit", &csv, "--heading-column", "ref_heading_deg", "-o", cal.to_str().unwrap()];
+    args.extend_from_slice(&SITE);
+    let out = magfit(&args);
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert!(t.contains("deviation") && t.lines().filter(|l| l.starts_with("card ")).count() == 2, "{t}");
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    let d = &doc["deviation"];
+    // A is the compass's yaw on the vehicle (and the distortion's own small turn).
+    let a = d["coefficients_deg"][0].as_f64().unwrap();
+    assert!((a + 30.0).abs() < 3.0, "A {a}");
+    let (before, after) = (d["before_rms_deg"].as_f64().unwrap(), d["residual_rms_deg"].as_f64().unwrap());
+    assert!(before > 25.0 && after < 2.0, "{before} → {after}");
+    let out = magfit(&["apply", "--calibration", cal.to_str().unwrap(), &csv]);
+    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(String::from).collect();
+    let head: Vec<&str> = lines[0].split(',').collect();
+    let (h, r) = (
+        head.iter().position(|c| *c == "heading_deg").unwrap(),
+        head.iter().position(|c| *c == "ref_heading_deg").unwrap(),
+    );
+    let rms = (lines[1..]
+        .iter()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let d = f[h].parse::<f64>().unwrap() - f[r].parse::<f64>().unwrap();
+            ((d + 540.0).rem_euclid(360.0) - 180.0).powi(2)
+        })
+        .sum::<f64>()
+        / (lines.len() - 1) as f64)
+        .sqrt();
+    assert!(rms < 2.0, "apply's heading {rms:.2}° RMS from the reference");
+    // The 3-D path has no deviation curve, and says so.
+    let imu = dir.path().join("imu.csv");
+    magfit(&["simulate", "--accelerometer", "-n", "300", "-o", imu.to_str().unwrap()]);
+    let out = magfit(&["fit", imu.to_str().unwrap(), "--heading-column", "ref_heading_deg"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out).contains("--heading-column"), "{}", text(&out));
+}

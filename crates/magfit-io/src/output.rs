@@ -1079,6 +1079,27 @@ pub struct PlanarReport {
     /// The site, with `--lat --lon`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wmm: Option<WmmJson>,
+    /// The deviation curve against `--heading-column`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deviation: Option<DeviationJson>,
+}
+
+/// The `deviation` object: `δ(ψ) = A + B sin ψ + C cos ψ + D sin 2ψ + E cos 2ψ`, added to
+/// the compass's heading `ψ` to give the reference's.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct DeviationJson {
+    /// The reference's column.
+    pub column: String,
+    /// A, B, C, D, E, degrees.
+    pub coefficients_deg: [f64; 5],
+    /// RMS of the reference against the corrected compass, degrees.
+    pub residual_rms_deg: f64,
+    /// RMS of the reference against the compass before, degrees.
+    pub before_rms_deg: f64,
+    /// Pairs fitted.
+    pub pairs: usize,
+    /// The card: compass heading and its deviation, every 30°.
+    pub card: Vec<[f64; 2]>,
 }
 
 /// The `planar` object.
@@ -1125,7 +1146,7 @@ pub struct PlanarAlignmentJson {
     /// The 95 % radius of its tilt (about the axes in the plane), degrees.
     pub tilt_uncertainty_deg: f64,
     /// The 95 % radius of its yaw (about the turning axis), degrees: a constant of the
-    /// heading when level.
+    /// heading when level; 180 when the drive did not show it (held at zero).
     pub yaw_uncertainty_deg: f64,
 }
 
@@ -1224,6 +1245,18 @@ impl PlanarReport {
             "heading   {} RMS predicted over level turns, every heading (without the constant part: the compass's yaw on the vehicle)",
             if e <= 90.0 { format!("{e:.2}°") } else { "more than 90°".into() }
         );
+        if let Some(d) = &self.deviation {
+            let [a, b, c, dd, e] = d.coefficients_deg;
+            let _ = writeln!(
+                s,
+                "deviation {:.2}° RMS against {} after the curve (before {:.2}°, {} pairs): A {a:+.2}° B {b:+.2}° C {c:+.2}° D {dd:+.2}° E {e:+.2}°",
+                d.residual_rms_deg, d.column, d.before_rms_deg, d.pairs
+            );
+            for half in d.card.chunks(6) {
+                let cells: Vec<String> = half.iter().map(|[h, v]| format!("{h:03.0}° {v:+6.2}°")).collect();
+                let _ = writeln!(s, "card      {}", cells.join("   "));
+            }
+        }
         let _ = writeln!(s, "verdict   {}", coloured_verdict(self.verdict));
         for r in &self.reasons {
             let _ = writeln!(s, "          {r}");

@@ -24,6 +24,12 @@ pub enum Error {
     },
     /// The data do not describe an ellipsoid (for example a cap too small or too noisy).
     NotEllipsoid,
+    /// Too few pairs of compass and reference headings, or not in every quadrant, for a
+    /// deviation curve (`heading::deviation`).
+    TooFewHeadings {
+        /// Pairs with both headings.
+        pairs: usize,
+    },
     /// Level turns whose readings do not describe an ellipse in the plane of turning
     /// (`fit::planar`): too little of a circle, or too noisy.
     NotEllipse,
@@ -70,6 +76,11 @@ impl fmt::Display for Error {
                 "samples lie on a single plane (thickness {:.2} % of the radius): the sensor \
                  was turned about one axis only; rotate about another axis",
                 thickness * 100.0
+            ),
+            Error::TooFewHeadings { pairs } => write!(
+                f,
+                "{pairs} pairs of compass and reference heading do not reach every quadrant: a deviation curve \
+                 needs the vehicle pointed through a full circle while the reference is known"
             ),
             Error::NotEllipse => write!(
                 f,

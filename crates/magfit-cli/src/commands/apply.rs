@@ -73,6 +73,15 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         (None, reads) => reads == Some("down"),
     };
     let alignment = super::heading::alignment_of(&doc).or_else(|| planar_alignment(&doc));
+    // A deviation curve against a known heading corrects the compass's heading.
+    let deviation = serde_json::from_value::<[f64; 5]>(doc["deviation"]["coefficients_deg"].clone())
+        .ok()
+        .map(|coefficients| magfit::heading::deviation::Deviation {
+            coefficients,
+            residual_rms_deg: 0.0,
+            before_rms_deg: 0.0,
+            pairs: 0,
+        });
     // A level-turn calibration without an accelerometer: its turning axis is down.
     let fixed_down: Option<magfit::nalgebra::Vector3<f64>> = match acc {
         None => serde_json::from_value::<[f64; 3]>(doc["planar"]["down"].clone()).ok().map(Into::into),
@@ -121,7 +130,9 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
                 (None, None) => None,
             };
             if let Some(down) = down {
-                let h = down.and_then(|d| magfit::heading::heading(&d, &(alignment * c), &forward));
+                let h = down
+                    .and_then(|d| magfit::heading::heading(&d, &(alignment * c), &forward))
+                    .map(|h| deviation.as_ref().map_or(h, |curve| curve.corrected(h)));
                 let text = |h: Option<f64>| h.map_or(String::new(), |h| format!("{h:.2}"));
                 write!(out, ",{}", text(h))?;
                 if let Some(d) = declination {

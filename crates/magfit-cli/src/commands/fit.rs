@@ -55,6 +55,15 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     if !accel && acc.is_none() && input.file != "-" && super::vehicle::planar(&samples) {
         return vehicle(args, input, "planar data");
     }
+    if args.heading_column.is_some() {
+        return Err(CliError::input(
+            "--heading-column",
+            None,
+            "the deviation curve is made on the level-turn path, and this recording was turned over: \
+             --vehicle for a vehicle's level turns"
+                .into(),
+        ));
+    }
     // The gyroscope calibrates a magnetometer, not an accelerometer.
     let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };
     let calibrated = super::calibrate_keeping(&mut samples, &input.file, &gyro, &options, acc.is_some())?;
@@ -198,6 +207,7 @@ fn vehicle(
         accel: &args.accel,
         gyro: &args.gyro,
         max_heading_error: args.max_heading_error,
+        heading_column: args.heading_column.as_deref(),
         chosen_by,
     })?;
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));

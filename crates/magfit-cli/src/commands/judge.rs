@@ -75,6 +75,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
             accel: &args.accel,
             gyro: &args.gyro,
             max_heading_error: args.max_heading_error,
+            heading_column: args.heading_column.as_deref(),
             chosen_by,
         })?;
         let accepted = report.verdict == Verdict::Accept;
@@ -108,6 +109,15 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
     // Readings on one plane without an accelerometer: level turns too.
     if !accel && acc.is_none() && input.file != "-" && super::vehicle::planar(&samples) {
         return vehicle("planar data");
+    }
+    if args.heading_column.is_some() {
+        return Err(CliError::input(
+            "--heading-column",
+            None,
+            "the deviation curve is made on the level-turn path, and this recording was turned over: \
+             --vehicle for a vehicle's level turns"
+                .into(),
+        ));
     }
     // The gyroscope calibrates a magnetometer, not an accelerometer.
     let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };

@@ -48,6 +48,8 @@ pub struct VehicleArgs<'a> {
     pub accel: &'a AccelFlags,
     pub gyro: &'a GyroFlags,
     pub max_heading_error: Option<f64>,
+    /// `--heading-column`.
+    pub heading_column: Option<&'a str>,
     /// Why this path: `--vehicle`, an accelerometer that stayed level, or planar data.
     pub chosen_by: &'static str,
 }
@@ -151,6 +153,10 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         Some(f) => format!("the field's strength: {}", crate::output::sig(f)),
         None => "the field's strength: none (determinant 1)".into(),
     });
+    let deviation = match args.heading_column {
+        Some(name) => Some(deviation(&samples, file, name, &fit, downs.as_deref())?),
+        None => None,
+    };
     let rows = |m: &magfit::nalgebra::Matrix3<f64>| -> [[f64; 3]; 3] {
         core::array::from_fn(|i| core::array::from_fn(|j| m[(i, j)]))
     };
@@ -185,6 +191,41 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
             },
         },
         wmm,
+        deviation,
     };
     Ok((report, units))
+}
+
+/// The compass's heading of +x at every sample (tilt-compensated with the sample's down,
+/// else the turning axis) against the column `name`: the deviation curve and its card.
+fn deviation(
+    samples: &crate::input::Samples,
+    file: &str,
+    name: &str,
+    fit: &magfit::fit::planar::PlanarFit,
+    downs: Option<&[Option<magfit::nalgebra::Vector3<f64>>]>,
+) -> Result<crate::output::DeviationJson, CliError> {
+    let column = crate::input::Column::Name(name.to_string());
+    let reference = crate::input::read_columns(samples, file, &[column])?.remove(0);
+    let compass: Vec<f64> = samples
+        .points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let down = downs.and_then(|d| d[i]).unwrap_or(fit.down);
+            let m = fit.alignment * fit.calibration.apply(p);
+            magfit::heading::heading(&down, &m, &magfit::nalgebra::Vector3::x()).unwrap_or(f64::NAN)
+        })
+        .collect();
+    let reference: Vec<f64> = reference.iter().map(|r| r.unwrap_or(f64::NAN)).collect();
+    let curve = magfit::heading::deviation::fit_deviation(&compass, &reference)
+        .map_err(|e| CliError::input(&samples.source, None, format!("--heading-column {name}: {e}")))?;
+    Ok(crate::output::DeviationJson {
+        column: name.to_string(),
+        coefficients_deg: curve.coefficients,
+        residual_rms_deg: curve.residual_rms_deg,
+        before_rms_deg: curve.before_rms_deg,
+        pairs: curve.pairs,
+        card: (0..12).map(|k| [k as f64 * 30.0, curve.at(k as f64 * 30.0)]).collect(),
+    })
 }

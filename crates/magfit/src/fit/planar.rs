@@ -39,6 +39,14 @@ use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
 /// (2: m₃₁, m₃₂) and the magnetometer's yaw on the accelerometer `ρ` (1).
 const P: usize = 10;
 
+/// The prior's standard deviation of the yaw `ρ`, radians (30°): it holds `ρ` at zero
+/// on a level drive, where the turns leave it free, and gives way to any pitch and roll.
+pub const YAW_PRIOR: f64 = 0.5;
+
+/// A drive's pitch and roll under this, degrees RMS, show nothing of the yaw `ρ`: it is
+/// held at zero.
+pub const MIN_TILT_DEG: f64 = 1.0;
+
 /// The prior applies to these parameters: `k` and `l`.
 const PRIOR: core::ops::Range<usize> = 5..9;
 
@@ -129,7 +137,8 @@ pub struct PlanarFit {
     /// the heading needs under pitch and roll.
     pub alignment_tilt_sd_deg: f64,
     /// The standard deviation of its yaw (about the turning axis), degrees: a constant of
-    /// the heading when level.
+    /// the heading when level; 90 when the drive's pitch and roll show nothing of it and
+    /// it is held at zero.
     pub alignment_yaw_sd_deg: f64,
     /// RMS of `|horizᵢ| − 1`: the residual, a share of the horizontal field.
     pub residual_rms: f64,
@@ -153,8 +162,8 @@ pub struct PlanarFit {
 struct Frame {
     /// The prior's weight on `k` and `l`: the residuals' RMS over [`K_PRIOR`].
     prior_weight: f64,
-    /// The weight that holds the yaw `ρ` at zero: a whisper with gravity (the sum of its
-    /// residuals stays finite where the drive was level), stiff without.
+    /// The weight that holds the yaw `ρ` at zero: [`YAW_PRIOR`]'s with gravity, stiff
+    /// without.
     yaw_weight: f64,
     points: Vec<Vector3<f64>>,
     downs: Vec<Vector3<f64>>,
@@ -412,9 +421,10 @@ pub fn fit_planar(
     frame.prior_weight = 1e6;
     let (level, _, noise) = frame.refine(start, &all, options.iterations).ok_or(Error::NotEllipse)?;
     frame.prior_weight = noise.max(1e-6) / K_PRIOR;
-    // The yaw, from the best of twelve starts: the tilts show it, a level turn does not.
-    let starts = if gravity.is_some() {
-        frame.yaw_weight = noise.max(1e-6) * 1e-3;
+    // The yaw, from the best of twelve starts: the tilts show it, a level turn does not
+    // (an accelerometer's noise alone would pin it anywhere).
+    let starts = if gravity.is_some() && tilt_deg >= MIN_TILT_DEG {
+        frame.yaw_weight = noise.max(1e-6) / YAW_PRIOR;
         12
     } else {
         1
@@ -493,7 +503,9 @@ pub fn fit_planar(
             }
         }
         let c = g * covariance * g.transpose();
-        (sqrt((c[(0, 0)] + c[(1, 1)]).max(0.0)).to_degrees(), sqrt(c[(2, 2)].max(0.0)).to_degrees())
+        // A yaw held at zero is not known: 90° (a 95 % radius of 180°).
+        let yaw = if starts > 1 { sqrt(c[(2, 2)].max(0.0)).to_degrees() } else { 90.0 };
+        (sqrt((c[(0, 0)] + c[(1, 1)]).max(0.0)).to_degrees(), yaw)
     };
     let mut matrix = basis * s * basis.transpose() / scale;
     let offset = mean + basis * Vector3::new(theta[0], theta[1], z_b) * scale;

@@ -17,6 +17,7 @@
 //! heading is `atan2(forward·ê, forward·n̂)`.
 
 pub mod align;
+pub mod deviation;
 pub mod still;
 
 use nalgebra::{Matrix3, Vector3};
