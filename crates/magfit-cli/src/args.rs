@@ -88,6 +88,41 @@ pub enum Command {
         "Exit codes: 0 success; 2 bad arguments."
     ))]
     Simulate(SimulateArgs),
+    /// The fixed-yaw quick calibration: a few seconds of a still vehicle at a known yaw,
+    /// its tilt from the accelerometer and the site's field give the offsets.
+    #[command(after_help = concat!(
+        "Example:\n  magfit quick still.csv --yaw 90 --lat 52.51 --lon 13.33 --units uT -o cal.json\n\n",
+        "It assumes the field is nearly spherical and its scale right (the matrix is the identity); docs/vehicle.md.\n\n",
+        "Exit codes: 0 success; 2 bad input (the sensor moved, no accelerometer, units unknown) or bad arguments."
+    ))]
+    Quick(QuickArgs),
+}
+
+/// `magfit quick`.
+#[derive(Args, Debug, Clone)]
+pub struct QuickArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The true heading of the sensor's +x axis, degrees clockwise from true north (the
+    /// site's declination turns it to magnetic).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub yaw: f64,
+    /// How well the yaw is known, degrees (1σ).
+    #[arg(long, value_name = "DEG", default_value_t = 2.0)]
+    pub yaw_sd: f64,
+    /// The input's units (the site's field is in nT): uT, nT, T, gauss, mG.
+    #[arg(long, value_enum)]
+    pub units: Option<Units>,
+    #[command(flatten)]
+    pub site: SiteFlags,
+    #[command(flatten)]
+    pub accel: AccelFlags,
+    /// text or json.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+    /// Write the calibration (JSON, which apply reads) here.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
 }
 
 /// The input file and how to read its columns.

@@ -39,6 +39,7 @@ fn main() -> ExitCode {
         args::Command::TuneFuzzy(a) => commands::tune::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Clean(a) => commands::clean::run(a).map(|t| (t, EXIT_OK)),
         args::Command::Simulate(a) => commands::simulate::run(a).map(|t| (t, EXIT_OK)),
+        args::Command::Quick(a) => commands::quick::run(a).map(|t| (t, EXIT_OK)),
     };
     match result {
         Ok((text, code)) => {

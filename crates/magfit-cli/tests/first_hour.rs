@@ -542,6 +542,7 @@ fn help_and_the_documentation_agree_on_the_flags() {
         "evaluate",
         "experiment",
         "tune-fuzzy",
+        "quick",
     ];
     for sub in subcommands {
         let help = stdout(&magfit(&[sub, "--help"]));

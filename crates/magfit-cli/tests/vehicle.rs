@@ -196,3 +196,62 @@ fn a_known_heading_gives_the_deviation_curve_and_apply_uses_it() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out).contains("--heading-column"), "{}", text(&out));
 }
+
+/// A still vehicle at a known true yaw: the quick calibration's offsets within three of its
+/// stated standard errors; a moving one is refused in one line.
+#[test]
+fn the_quick_calibration_finds_the_offsets_of_a_still_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("still.csv");
+    let truth = dir.path().join("truth.json");
+    let mut args = vec![
+        "simulate",
+        "--drive",
+        "0.0005",
+        "--tilt",
+        "1",
+        "--offset",
+        "5,-3,8",
+        "-n",
+        "200",
+        "-o",
+        csv.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ];
+    args.extend_from_slice(&SITE);
+    assert!(magfit(&args).status.success());
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let declination = t["declination_deg"].as_f64().unwrap();
+    let body = std::fs::read_to_string(&csv).unwrap();
+    let magnetic: f64 = body.lines().nth(1).unwrap().split(',').nth(6).unwrap().parse().unwrap();
+    let yaw = format!("{}", magnetic + declination);
+    let csv = csv.to_str().unwrap();
+    let mut args = vec!["quick", csv, "--yaw", &yaw, "--units", "uT", "--format", "json"];
+    args.extend_from_slice(&SITE);
+    let out = magfit(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    let q: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (k, want) in [5.0, -3.0, 8.0].iter().enumerate() {
+        let (got, sd) = (q["offset"][k].as_f64().unwrap(), q["offset_sd"][k].as_f64().unwrap());
+        assert!((got - want).abs() < 3.0 * sd + 0.05, "axis {k}: {got} ± {sd} against {want}");
+    }
+    // The yaw's ±2° is most of the horizontal offsets' error, nothing of the vertical's.
+    assert!(q["offset_sd"][0].as_f64().unwrap() > 0.2 && q["offset_sd"][2].as_f64().unwrap() < 0.2, "{q}");
+
+    // Turning: not still.
+    let drive = dir.path().join("drive.csv");
+    let mut args = vec!["simulate", "--drive", "1", "-n", "200", "-o", drive.to_str().unwrap()];
+    args.extend_from_slice(&SITE);
+    magfit(&args);
+    let mut args = vec!["quick", drive.to_str().unwrap(), "--yaw", "0", "--units", "uT"];
+    args.extend_from_slice(&SITE);
+    let out = magfit(&args);
+    assert_eq!(out.status.code(), Some(2));
+    let t = text(&out);
+    assert!(t.contains("needs the vehicle still") && t.lines().count() == 1, "{t}");
+    // No site: no field to expect.
+    let out = magfit(&["quick", csv, "--yaw", "0", "--units", "uT"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out).contains("--lat and --lon"), "{}", text(&out));
+}

@@ -30,6 +30,11 @@ pub enum Error {
         /// Pairs with both headings.
         pairs: usize,
     },
+    /// The readings of a quick calibration spread more than a still sensor's (`fit::quick`).
+    NotStill {
+        /// RMS about their mean, a share of the field.
+        spread: f64,
+    },
     /// Level turns whose readings do not describe an ellipse in the plane of turning
     /// (`fit::planar`): too little of a circle, or too noisy.
     NotEllipse,
@@ -81,6 +86,12 @@ impl fmt::Display for Error {
                 f,
                 "{pairs} pairs of compass and reference heading do not reach every quadrant: a deviation curve \
                  needs the vehicle pointed through a full circle while the reference is known"
+            ),
+            Error::NotStill { spread } => write!(
+                f,
+                "the readings spread by {:.1} % of the field: a quick calibration needs the vehicle still at its \
+                 known yaw for a few seconds",
+                spread * 100.0
             ),
             Error::NotEllipse => write!(
                 f,

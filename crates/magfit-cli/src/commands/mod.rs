@@ -9,6 +9,7 @@ pub mod heading;
 pub mod judge;
 pub mod live;
 pub mod oriented;
+pub mod quick;
 pub mod reference;
 pub mod report;
 pub mod simulate;

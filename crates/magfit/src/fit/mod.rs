@@ -20,6 +20,7 @@ pub mod information;
 pub(crate) mod moments;
 pub mod oriented;
 pub mod planar;
+pub mod quick;
 pub(crate) mod refine;
 pub mod robust;
 mod sphere;
