@@ -1082,6 +1082,10 @@ pub struct PlanarReport {
     /// The deviation curve against `--heading-column`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deviation: Option<DeviationJson>,
+    /// The accelerometer as the fit read it (`apply` reads it the same way): its columns,
+    /// `reads`, and its own calibration when one was given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accelerometer: Option<AccelerometerJson>,
 }
 
 /// The `deviation` object: `δ(ψ) = A + B sin ψ + C cos ψ + D sin 2ψ + E cos 2ψ`, added to
@@ -1115,7 +1119,8 @@ pub struct PlanarJson {
     /// RMS pitch and roll of the drive (with an accelerometer), or the readings' spread out
     /// of their plane (without), degrees.
     pub tilt_deg: f64,
-    /// The turning axis in the magnetometer's axes: down when it came from gravity.
+    /// The turning axis, down, in the sensor's axes: the accelerometer's mean down, else the
+    /// normal of the readings' plane with the sign of the sensor's axis nearest it.
     pub down: [f64; 3],
     /// Whether `down` came from the accelerometer.
     pub down_from_gravity: bool,

@@ -24,7 +24,7 @@ pub enum Error {
     },
     /// The data do not describe an ellipsoid (for example a cap too small or too noisy).
     NotEllipsoid,
-    /// Too few pairs of compass and reference headings, or not in every quadrant, for a
+    /// Too few pairs of compass and reference headings, or not in every 45°, for a
     /// deviation curve (`heading::deviation`).
     TooFewHeadings {
         /// Pairs with both headings.
@@ -84,8 +84,8 @@ impl fmt::Display for Error {
             ),
             Error::TooFewHeadings { pairs } => write!(
                 f,
-                "{pairs} pairs of compass and reference heading do not reach every quadrant: a deviation curve \
-                 needs the vehicle pointed through a full circle while the reference is known"
+                "{pairs} pairs of compass and reference heading do not reach every 45° of heading: a deviation \
+                 curve needs the vehicle pointed through a full circle while the reference is known"
             ),
             Error::NotStill { spread } => write!(
                 f,

@@ -67,6 +67,13 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         }
     };
     let forward = super::heading::forward(&args.forward)?;
+    if doc.get("deviation").is_some() && (forward - magfit::nalgebra::Vector3::x()).norm() > 1e-12 {
+        return Err(CliError::input(
+            "--forward",
+            None,
+            format!("{name}'s deviation curve is that of the heading of +x: leave out --forward"),
+        ));
+    }
     let declination = super::site(&args.site)?.map(|w| w.field.declination_deg);
     let gravity = match (args.accel.accel_reads, doc["accelerometer"]["reads"].as_str()) {
         (Some(r), _) => r == crate::args::AccelReads::Down,
@@ -152,7 +159,8 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
 fn planar_alignment(doc: &serde_json::Value) -> Option<magfit::nalgebra::Matrix3<f64>> {
     let rows: [[f64; 3]; 3] = serde_json::from_value(doc["planar"]["alignment"]["matrix"].clone()).ok()?;
     let r = magfit::nalgebra::Matrix3::from_fn(|i, j| rows[i][j]);
-    ((r.transpose() * r - magfit::nalgebra::Matrix3::identity()).norm() < 1e-6).then_some(r)
+    ((r.transpose() * r - magfit::nalgebra::Matrix3::identity()).norm() < 1e-6 && r.determinant() > 0.0)
+        .then_some(r)
 }
 
 /// `columns` of a `magfit fit` JSON, as a column choice and as text.

@@ -12,7 +12,7 @@ use std::fmt::Write;
 struct QuickReport {
     source: String,
     columns: [String; 3],
-    accelerometer: [String; 3],
+    accelerometer: crate::output::AccelerometerJson,
     samples: usize,
     offset: [f64; 3],
     matrix: [[f64; 3]; 3],
@@ -75,7 +75,19 @@ pub fn run(args: &QuickArgs) -> Result<String, CliError> {
     let report = QuickReport {
         source: samples.source.clone(),
         columns: samples.columns.clone(),
-        accelerometer: acc.columns.clone(),
+        accelerometer: crate::output::AccelerometerJson {
+            columns: acc.columns.clone(),
+            reads: if acc.reads == crate::args::AccelReads::Down { "down" } else { "up" }.into(),
+            gravity: magfit::heading::still::gravity(
+                &acc.readings
+                    .iter()
+                    .map(|r| r.unwrap_or(magfit::nalgebra::Vector3::repeat(f64::NAN)))
+                    .collect::<Vec<_>>(),
+            )
+            .unwrap_or(0.0),
+            still: downs.len(),
+            calibration: acc.calibration,
+        },
         samples: q.samples,
         offset: v(&c.offset),
         matrix: std::array::from_fn(|i| std::array::from_fn(|j| c.matrix[(i, j)])),
@@ -91,6 +103,7 @@ pub fn run(args: &QuickArgs) -> Result<String, CliError> {
             "the field nearly spherical (soft iron small): matrix the identity".into(),
             format!("its scale right: |calibrated| reads the site's F, {} {unit}", crate::output::sig(field)),
             format!("the yaw known to ±{}° (1σ)", args.yaw_sd),
+            "the magnetometer's axes the accelerometer's".into(),
         ],
         wmm,
     };
@@ -102,7 +115,7 @@ pub fn run(args: &QuickArgs) -> Result<String, CliError> {
         report.source,
         report.samples,
         report.columns.join(", "),
-        report.accelerometer.join(", ")
+        report.accelerometer.columns.join(", ")
     );
     let _ = writeln!(
         text,

@@ -15,6 +15,10 @@ pub const DEFAULT_LIMIT_DEG: f64 = 2.0;
 /// An arc of heading without a sample larger than this rejects the drive, degrees.
 pub const GAP_LIMIT_DEG: f64 = 60.0;
 
+/// A residual over this share of the horizontal field is no ellipse: a field that changed
+/// under way, or a fit of too little of a circle.
+pub const RESIDUAL_LIMIT: f64 = 0.1;
+
 /// Turning less than this either way is "the same way every time", degrees.
 const ONE_WAY_DEG: f64 = 90.0;
 
@@ -82,8 +86,15 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
     };
     let field = args.known.field.or(site_field);
     let options = PlanarOptions { inclination_deg: inclination, field, ..Default::default() };
-    let fit =
-        fit_planar(&samples.points, downs.as_deref(), &options).map_err(|e| super::fit_error(&samples, e))?;
+    let fit = fit_planar(&samples.points, downs.as_deref(), &options).map_err(|e| match e {
+        // Said in turns: nothing of the 3-D path's "rotate the sensor".
+        magfit::Error::Identical => CliError::input(
+            &samples.source,
+            None,
+            "all samples are the same point: the vehicle did not turn; drive at least one full circle".into(),
+        ),
+        e => super::fit_error(&samples, e),
+    })?;
     if let Some(w) = wmm.as_mut() {
         let _ = super::site_lines(w, fit.calibration.field, units);
     }
@@ -98,14 +109,22 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
     let mut reasons = Vec::new();
     let mut verdict = Verdict::Accept;
     let predicted = fit.predicted_heading_error_deg;
-    if fit.largest_gap_deg > GAP_LIMIT_DEG {
+    if fit.largest_gap_deg.is_nan() || fit.largest_gap_deg > GAP_LIMIT_DEG {
         verdict = Verdict::Reject;
         reasons.push(format!(
             "an arc of {:.0}° of heading has no sample: drive another full circle, slowly",
             fit.largest_gap_deg
         ));
     }
-    if predicted > limit {
+    if fit.residual_rms.is_nan() || fit.residual_rms > RESIDUAL_LIMIT {
+        verdict = Verdict::Reject;
+        reasons.push(format!(
+            "the readings do not follow one ellipse (residual {:.1} % of the horizontal field): drive full \
+             circles slowly, away from steel and running motors",
+            fit.residual_rms * 100.0
+        ));
+    }
+    if predicted.is_nan() || predicted > limit {
         verdict = Verdict::Reject;
         reasons.push(format!(
             "the predicted heading error {predicted:.2}° is over {limit}°: drive two more full circles, slowly \
@@ -140,7 +159,10 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
     if fit.down_from_gravity {
         estimated.push("the axes' coupling and the magnetometer's rotation on the accelerometer (from the pitch and roll)".into());
     } else {
-        assumed.push("the turning axis: the data's plane".to_string());
+        assumed.push(
+            "the turning axis: the data's plane, the sensor's axis nearest it down (a north-east-down body frame)"
+                .to_string(),
+        );
     }
     assumed.push(match (inclination, field) {
         (Some(i), _) => {
@@ -149,9 +171,15 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         (None, _) => "the offset along the turning axis: no vertical field".into(),
     });
     assumed.push("the scale along the turning axis: the plane's".into());
-    assumed.push(match field {
-        Some(f) => format!("the field's strength: {}", crate::output::sig(f)),
-        None => "the field's strength: none (determinant 1)".into(),
+    assumed.push(match (field, inclination) {
+        (Some(f), Some(_)) => format!("the field's strength: {}", crate::output::sig(f)),
+        (Some(f), None) => {
+            format!(
+                "the horizontal field's strength: {} (no inclination to give the vertical)",
+                crate::output::sig(f)
+            )
+        }
+        (None, _) => "the field's strength: none (determinant 1)".into(),
     });
     let deviation = match args.heading_column {
         Some(name) => Some(deviation(&samples, file, name, &fit, downs.as_deref())?),
@@ -178,7 +206,7 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
             tilt_deg: fit.tilt_deg,
             down: [fit.down.x, fit.down.y, fit.down.z],
             down_from_gravity: fit.down_from_gravity,
-            accelerometer: acc.map(|a| a.columns),
+            accelerometer: acc.as_ref().map(|a| a.columns.clone()),
             largest_gap_deg: fit.largest_gap_deg,
             turned_deg: fit.turned_deg,
             residual_rms: fit.residual_rms,
@@ -192,6 +220,19 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         },
         wmm,
         deviation,
+        accelerometer: acc.map(|a| crate::output::AccelerometerJson {
+            gravity: magfit::heading::still::gravity(
+                &a.readings
+                    .iter()
+                    .map(|r| r.unwrap_or(magfit::nalgebra::Vector3::repeat(f64::NAN)))
+                    .collect::<Vec<_>>(),
+            )
+            .unwrap_or(0.0),
+            still: a.readings.iter().filter(|r| r.is_some()).count(),
+            reads: if a.reads == crate::args::AccelReads::Down { "down" } else { "up" }.into(),
+            columns: a.columns,
+            calibration: a.calibration,
+        }),
     };
     Ok((report, units))
 }

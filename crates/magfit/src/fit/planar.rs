@@ -83,19 +83,22 @@ pub fn level_tilt_deg(downs: &[Option<Vector3<f64>>]) -> Option<f64> {
 /// level turn's readings lie on one plane but for the noise, a tumble's fill a volume.
 pub const LEVEL_THICKNESS: f64 = 0.08;
 
-/// The readings' thickness normal to their plane against their spread in it, `√(λ₃/λ₂)`.
+/// The readings' thickness normal to their plane against their spread in it, `√(λ₃/λ₂)`
+/// (infinite for a point or a line).
 pub fn thickness(samples: &[Vector3<f64>]) -> f64 {
     if samples.len() < 3 {
-        return 0.0;
+        return f64::INFINITY;
     }
     let mean = samples.iter().sum::<Vector3<f64>>() / samples.len() as f64;
     let scatter = samples.iter().fold(Matrix3::zeros(), |m, s| m + (s - mean) * (s - mean).transpose());
     let mut values: Vec<f64> = crate::math::sym_eigenvalues(&scatter).iter().copied().collect();
     values.sort_by(f64::total_cmp);
-    if values[1] > 0.0 {
+    // A point or a line is no plane of turning: infinitely thick, for this purpose.
+    let size = mean.norm_squared() + values[2];
+    if values[1] > 1e-12 * values[2] && values[2] > 1e-18 * size {
         sqrt(values[0].max(0.0) / values[1])
     } else {
-        0.0
+        f64::INFINITY
     }
 }
 
@@ -123,7 +126,8 @@ pub struct PlanarFit {
     pub calibration: Calibration,
     /// The turning axis in the sensor's axes (unit): down when it came from gravity.
     pub down: Vector3<f64>,
-    /// Whether `down` came from gravity (else from the data's plane, its sign unknown).
+    /// Whether `down` came from gravity (else from the data's plane, its sign that of the
+    /// sensor's axis nearest it: that axis is taken as down).
     pub down_from_gravity: bool,
     /// RMS angle of the samples' down from the turning axis (with gravity), or of the
     /// readings from their plane (without), degrees.
@@ -375,13 +379,24 @@ pub fn fit_planar(
         scatter += d * d.transpose();
     }
     let (values, vectors) = sym_eigen(&(scatter / n_samples as f64));
-    // The turning axis: gravity's mean, else the data's thinnest direction.
+    // Each down, unit and finite, or none.
+    let valid = |d: &Vector3<f64>| d.try_normalize(1e-12).filter(|u| u.iter().all(|v| v.is_finite()));
+    // The turning axis: gravity's mean, else the data's thinnest direction, its sign that of
+    // the sensor's axis nearest it (the sensor's z down, as in a north-east-down body frame).
     let gravity = downs.and_then(|d| {
-        let sum: Vector3<f64> = d.iter().flatten().sum();
+        let sum: Vector3<f64> = d.iter().flatten().filter_map(valid).sum();
         sum.try_normalize(1e-9)
     });
     let smallest = (0..3).min_by(|&a, &b| values[a].total_cmp(&values[b])).unwrap_or(0);
-    let n = gravity.unwrap_or_else(|| vectors.column(smallest).into_owned());
+    let n = gravity.unwrap_or_else(|| {
+        let v = vectors.column(smallest).into_owned();
+        let k = v.iamax();
+        if v[k] < 0.0 {
+            -v
+        } else {
+            v
+        }
+    });
     let basis = basis_of(&n);
     let in_plane = |d: &Vector3<f64>| {
         let b = basis.transpose() * d;
@@ -396,7 +411,8 @@ pub fn fit_planar(
         .map(|i| {
             downs
                 .and_then(|d| d.get(i).copied().flatten())
-                .map_or(Vector3::z(), |d| (basis.transpose() * d).normalize())
+                .and_then(|d| valid(&d))
+                .map_or(Vector3::z(), |d| basis.transpose() * d)
         })
         .collect();
     let tilt_deg = match gravity {
@@ -432,7 +448,8 @@ pub fn fit_planar(
     let level = (0..starts)
         .map(|k| {
             let mut t = level;
-            t[9] = (k as f64 * 30.0).to_radians();
+            // −180…150°: the prior on ρ is on its angle, not on a turn past it.
+            t[9] = (k as f64 * 30.0 - 180.0).to_radians();
             t
         })
         .min_by(|a, b| frame.rss(a, &all).total_cmp(&frame.rss(b, &all)))

@@ -14,12 +14,12 @@ use crate::Error;
 use alloc::vec::Vec;
 use nalgebra::{SMatrix, SVector};
 
-/// Pairs needed at least, and the headings they must spread over.
+/// Pairs needed at least.
 pub const MIN_PAIRS: usize = 10;
 
-/// The headings every this many degrees that the pairs must reach (one in each of four
-/// quadrants at least).
-const QUADRANT_DEG: f64 = 90.0;
+/// The pairs must reach every sector of this many degrees: the twice-a-turn terms need
+/// the intercardinal headings as well as the cardinal ones.
+const SECTOR_DEG: f64 = 45.0;
 
 /// A fitted deviation curve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,12 +64,12 @@ pub fn fit_deviation(compass_deg: &[f64], reference_deg: &[f64]) -> Result<Devia
         .filter(|(c, r)| c.is_finite() && r.is_finite())
         .map(|(&c, &r)| (c, wrap_deg(r - c)))
         .collect();
-    let mut quadrants = [false; 4];
+    let mut sectors = [false; 8];
     for (c, _) in &pairs {
-        let q = (((c % 360.0) + 360.0) % 360.0 / QUADRANT_DEG) as usize;
-        quadrants[q.min(3)] = true;
+        let q = (((c % 360.0) + 360.0) % 360.0 / SECTOR_DEG) as usize;
+        sectors[q.min(7)] = true;
     }
-    if pairs.len() < MIN_PAIRS || quadrants.iter().any(|q| !q) {
+    if pairs.len() < MIN_PAIRS || sectors.iter().any(|q| !q) {
         return Err(Error::TooFewHeadings { pairs: pairs.len() });
     }
     let row = |c: f64| {
