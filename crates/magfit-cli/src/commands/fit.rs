@@ -48,7 +48,7 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         true => None,
     };
     // An accelerometer that stayed level: a vehicle's turns.
-    if acc.as_ref().is_some_and(super::vehicle::level) && input.file != "-" {
+    if acc.as_ref().is_some_and(|a| super::vehicle::level_drive(a, &samples)) && input.file != "-" {
         return vehicle(args, input, "level accelerometer");
     }
     // Readings on one plane without an accelerometer: level turns too.

@@ -28,10 +28,12 @@ fn downs_of(a: &super::heading::Accelerometer) -> Vec<Option<magfit::nalgebra::V
     a.readings.iter().map(|r| r.and_then(|r| (r * sign).try_normalize(1e-12))).collect()
 }
 
-/// Whether the accelerometer stayed level: a drive, not a tumble.
-pub fn level(a: &super::heading::Accelerometer) -> bool {
-    magfit::fit::planar::level_tilt_deg(&downs_of(a))
-        .is_some_and(|t| t <= magfit::fit::planar::LEVEL_TILT_DEG)
+/// Whether the accelerometer stayed level and the readings lie near one plane: a drive,
+/// not a tumble (nor readings that turned over while the accelerometer did not).
+pub fn level_drive(a: &super::heading::Accelerometer, samples: &crate::input::Samples) -> bool {
+    use magfit::fit::planar::{level_tilt_deg, thickness, LEVEL_DRIVE_THICKNESS, LEVEL_TILT_DEG};
+    level_tilt_deg(&downs_of(a)).is_some_and(|t| t <= LEVEL_TILT_DEG)
+        && thickness(&samples.points) <= LEVEL_DRIVE_THICKNESS
 }
 
 /// Whether readings without an accelerometer lie on one plane: enough of them for the

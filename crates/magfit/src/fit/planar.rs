@@ -83,6 +83,11 @@ pub fn level_tilt_deg(downs: &[Option<Vector3<f64>>]) -> Option<f64> {
 /// level turn's readings lie on one plane but for the noise, a tumble's fill a volume.
 pub const LEVEL_THICKNESS: f64 = 0.08;
 
+/// With an accelerometer that stays level, readings thicker than this are no level drive
+/// (a sensor turned over while its accelerometer read otherwise): a drive's pitch and roll
+/// of a few degrees thicken its plane to a fraction of this.
+pub const LEVEL_DRIVE_THICKNESS: f64 = 0.35;
+
 /// The readings' thickness normal to their plane against their spread in it, `√(λ₃/λ₂)`
 /// (infinite for a point or a line).
 pub fn thickness(samples: &[Vector3<f64>]) -> f64 {
