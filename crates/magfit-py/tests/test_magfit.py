@@ -37,8 +37,8 @@ SETS = [
 ]
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([MAGFIT, *args], capture_output=True, text=True)
+def cli(*args: str, stdin: str = "") -> subprocess.CompletedProcess:
+    return subprocess.run([MAGFIT, *args], capture_output=True, text=True, input=stdin)
 
 
 def samples_of(path: pathlib.Path, columns: list) -> np.ndarray:
@@ -188,7 +188,9 @@ def test_the_command_line_says_the_same() -> None:
         flat = pathlib.Path(d) / "plane.csv"
         flat.write_text("x,y,z\n" + "".join(f"{x},{y},{z}\n" for x, y, z in plane()))
         for path, samples in ((few, np.zeros((5, 3)) + np.array([[i, 2 * i, i * i] for i in range(5)])), (flat, plane())):
-            out = cli("fit", str(path))
+            # From a file the command line takes readings on one plane for a vehicle's level
+            # turns; from standard input it cannot read them twice and says what fit() says.
+            out = cli("fit", "-", stdin=path.read_text())
             assert out.returncode == 2
             with pytest.raises(magfit.MagfitError) as caught:
                 magfit.fit(samples)
