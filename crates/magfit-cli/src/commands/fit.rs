@@ -47,23 +47,11 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
         false => super::heading::accelerometer(&samples, &input.file, &args.accel, Some(&args.gyro))?,
         true => None,
     };
-    // An accelerometer that stayed level: a vehicle's turns.
-    if acc.as_ref().is_some_and(|a| super::vehicle::level_drive(a, &samples)) && input.file != "-" {
-        return vehicle(args, input, "level accelerometer");
+    // A vehicle's level turns, chosen by themselves.
+    if let Some(why) = super::vehicle::chosen(acc.as_ref(), &samples, accel, &input.file) {
+        return vehicle(args, input, why);
     }
-    // Readings on one plane without an accelerometer: level turns too.
-    if !accel && acc.is_none() && input.file != "-" && super::vehicle::planar(&samples) {
-        return vehicle(args, input, "planar data");
-    }
-    if args.heading_column.is_some() {
-        return Err(CliError::input(
-            "--heading-column",
-            None,
-            "the deviation curve is made on the level-turn path, and this recording was turned over: \
-             --vehicle for a vehicle's level turns"
-                .into(),
-        ));
-    }
+    super::vehicle::no_deviation_here(args.heading_column.as_deref())?;
     // The gyroscope calibrates a magnetometer, not an accelerometer.
     let gyro = if accel { super::heading::no_gyro() } else { args.gyro.clone() };
     let calibrated = super::calibrate_keeping(&mut samples, &input.file, &gyro, &options, acc.is_some())?;

@@ -36,6 +36,39 @@ pub fn level_drive(a: &super::heading::Accelerometer, samples: &crate::input::Sa
         && thickness(&samples.points) <= LEVEL_DRIVE_THICKNESS
 }
 
+/// Why `fit` or `judge` takes the level-turn path by itself, if it does: an accelerometer
+/// that stayed level beside readings near one plane, or readings on one plane without an
+/// accelerometer. Never for standard input, which cannot be read again, nor for
+/// `--sensor accel`.
+pub fn chosen(
+    acc: Option<&super::heading::Accelerometer>,
+    samples: &crate::input::Samples,
+    sensor_accel: bool,
+    file: &str,
+) -> Option<&'static str> {
+    if sensor_accel || file == "-" {
+        return None;
+    }
+    match acc {
+        Some(a) => level_drive(a, samples).then_some("level accelerometer"),
+        None => planar(samples).then_some("planar data"),
+    }
+}
+
+/// `--heading-column` off the level-turn path: the error that says where it belongs.
+pub fn no_deviation_here(heading_column: Option<&str>) -> Result<(), CliError> {
+    match heading_column {
+        Some(_) => Err(CliError::input(
+            "--heading-column",
+            None,
+            "the deviation curve is made on the level-turn path, and this recording was turned over: \
+             --vehicle for a vehicle's level turns"
+                .into(),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Whether readings without an accelerometer lie on one plane: enough of them for the
 /// level-turn fit, and thin, in columns that were not a guess (three columns of something
 /// else on a plane are no level turns).
