@@ -311,3 +311,23 @@ pub fn tilted_heading_error(
     }
     libm::sqrt(sum / n)
 }
+
+/// Area under the ROC curve of a score separating the bad (`true`) from the good: the
+/// share of (bad, good) pairs it ranks bad above good, ties counted half.
+pub fn auc(scored: &[(f64, bool)]) -> f64 {
+    let bad: Vec<f64> = scored.iter().filter(|s| s.1).map(|s| s.0).collect();
+    let good: Vec<f64> = scored.iter().filter(|s| !s.1).map(|s| s.0).collect();
+    let mut wins = 0.0;
+    for b in &bad {
+        for g in &good {
+            wins += if b > g {
+                1.0
+            } else if b == g {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    wins / (bad.len() * good.len()) as f64
+}

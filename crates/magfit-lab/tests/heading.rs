@@ -4,7 +4,7 @@
 
 use magfit::heading::{align, predicted_error_deg, predicted_error_tilted_deg, still_pairs};
 use magfit::nalgebra::{Matrix3, Rotation3, Unit};
-use magfit_lab::heading::{level_heading_error, tilted_heading_error, Imu};
+use magfit_lab::heading::{auc, level_heading_error, tilted_heading_error, Imu};
 use magfit_lab::sim::{random_distortion, Coverage, Random, Simulation};
 
 const GRAVITY: f64 = 9.80665;
@@ -85,25 +85,6 @@ fn a_swapped_pair_of_axes_is_named() {
     let (_, _, a) = calibrate_and_align(&imu(Coverage::Full, 300, 7, mpu)).expect("aligns");
     assert_eq!(a.axes.as_deref(), Some("+y,+x,-z"));
     assert!(!a.mirrored() && a.angle_deg < 4.0, "{}", a.angle_deg);
-}
-
-/// Area under the ROC curve of `score` separating the bad (`true`) from the good.
-fn auc(scored: &[(f64, bool)]) -> f64 {
-    let bad: Vec<f64> = scored.iter().filter(|s| s.1).map(|s| s.0).collect();
-    let good: Vec<f64> = scored.iter().filter(|s| !s.1).map(|s| s.0).collect();
-    let mut wins = 0.0;
-    for b in &bad {
-        for g in &good {
-            wins += if b > g {
-                1.0
-            } else if b == g {
-                0.5
-            } else {
-                0.0
-            };
-        }
-    }
-    wins / (bad.len() * good.len()) as f64
 }
 
 #[test]

@@ -3,27 +3,9 @@
 
 use magfit::fit::planar::{fit_planar, PlanarOptions};
 use magfit::nalgebra::{Rotation3, Vector3};
+use magfit_lab::heading::auc;
 use magfit_lab::sim::{random_distortion, Random};
 use magfit_lab::vehicle::Drive;
-
-/// Share of (bad, good) pairs the score ranks bad above good.
-fn auc(scored: &[(f64, bool)]) -> f64 {
-    let bad: Vec<f64> = scored.iter().filter(|s| s.1).map(|s| s.0).collect();
-    let good: Vec<f64> = scored.iter().filter(|s| !s.1).map(|s| s.0).collect();
-    let mut wins = 0.0;
-    for b in &bad {
-        for g in &good {
-            wins += if b > g {
-                1.0
-            } else if b == g {
-                0.5
-            } else {
-                0.0
-            };
-        }
-    }
-    wins / (bad.len() * good.len()) as f64
-}
 
 fn downs(acc: &[Vector3<f64>]) -> Vec<Option<Vector3<f64>>> {
     acc.iter().map(|a| (-a).try_normalize(1e-9)).collect()

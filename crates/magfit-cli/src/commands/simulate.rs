@@ -178,20 +178,30 @@ pub fn run(args: &SimulateArgs) -> Result<String, CliError> {
                     writeln!(w, "{:.*},{:.*},{:.*}", decimals, h.x, decimals, h.y, decimals, h.z)?;
                 }
             }
-            Some((acc, heading)) => {
-                writeln!(w, "x,y,z,ax,ay,az,ref_heading_deg")?;
-                for ((h, a), r) in out.samples.iter().zip(acc).zip(heading) {
-                    writeln!(
-                        w,
-                        "{:.*},{:.*},{:.*},{:.5},{:.5},{:.5},{r:.4}",
-                        decimals, h.x, decimals, h.y, decimals, h.z, a.x, a.y, a.z
-                    )?;
-                }
-            }
+            Some((acc, heading)) => write_imu(w, &out.samples, acc, heading, decimals)?,
         }
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// The magnetometer, the accelerometer and the true heading, a row each.
+fn write_imu(
+    w: &mut dyn std::io::Write,
+    readings: &[Vector3<f64>],
+    acc: &[Vector3<f64>],
+    heading: &[f64],
+    decimals: usize,
+) -> std::io::Result<()> {
+    writeln!(w, "x,y,z,ax,ay,az,ref_heading_deg")?;
+    for ((h, a), r) in readings.iter().zip(acc).zip(heading) {
+        writeln!(
+            w,
+            "{:.*},{:.*},{:.*},{:.5},{:.5},{:.5},{r:.4}",
+            decimals, h.x, decimals, h.y, decimals, h.z, a.x, a.y, a.z
+        )?;
+    }
+    Ok(())
 }
 
 /// `--drive TURNS`: a vehicle's level turns (`magfit_lab::vehicle`), the readings, the
@@ -248,15 +258,7 @@ fn drive(
     }
     let decimals = (6 - args.field.log10().floor() as i32).clamp(0, 17) as usize;
     super::stream(args.output.as_deref(), |w| {
-        writeln!(w, "x,y,z,ax,ay,az,ref_heading_deg")?;
-        for ((h, a), r) in driven.readings.iter().zip(&driven.acc).zip(&driven.heading_deg) {
-            writeln!(
-                w,
-                "{:.*},{:.*},{:.*},{:.5},{:.5},{:.5},{r:.4}",
-                decimals, h.x, decimals, h.y, decimals, h.z, a.x, a.y, a.z
-            )?;
-        }
-        Ok(())
+        write_imu(w, &driven.readings, &driven.acc, &driven.heading_deg, decimals)
     })?;
     Ok(String::new())
 }
