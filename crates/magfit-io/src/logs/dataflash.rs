@@ -19,7 +19,7 @@
 //! bytes and stops at a cut-off message without saying so, and a calibration must not
 //! lose readings silently.
 
-use super::Reading;
+use super::{Reading, Track};
 use crate::Error;
 
 /// The two bytes that open every message.
@@ -198,6 +198,7 @@ struct Inverse {
 pub(super) fn readings(
     bytes: &[u8],
     source: &str,
+    track: &mut Track,
 ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
     let fail = |at: usize, what: String| Error::input(source, None, format!("byte {at}: {what}"));
     let mut formats: Vec<Option<Format>> = vec![None; 256];
@@ -292,6 +293,8 @@ pub(super) fn readings(
             let u = inverse * magfit::nalgebra::Vector3::from([0, 1, 2].map(|k| field[k] - motor[k]));
             let raw = [0, 1, 2].map(|k| u[k] / undo.scale - offsets[k]);
             readings.push(Reading { time: t * mag.time.1, instance, device: undo.device, field: raw });
+        } else {
+            vehicle(f, payload, track);
         }
         at += length;
     }
@@ -314,4 +317,64 @@ pub(super) fn readings(
         ));
     }
     Ok((readings, "mG", notes))
+}
+
+/// Seconds from the Unix epoch to the GPS epoch (1980-01-06), and the leap seconds GPS
+/// time runs ahead of UTC by (since 2017).
+const GPS_EPOCH_UNIX: f64 = 315_964_800.0;
+const GPS_LEAP_S: f64 = 18.0;
+
+/// The vehicle's attitude (`ATT`), position and UTC time (`GPS`, first receiver, 3-D fix)
+/// and current (`BAT`, first battery; `CURR` in older logs).
+fn vehicle(f: &Format, payload: &[u8], track: &mut Track) {
+    if !matches!(f.name.as_str(), "ATT" | "GPS" | "BAT" | "CURR") {
+        return;
+    }
+    let value = |label: &str| {
+        f.fields
+            .iter()
+            .find(|(l, _, _)| l == label)
+            .and_then(|(_, c, o)| Some((*c, number(*c, payload.get(*o..)?)?)))
+    };
+    let v = |label: &str| value(label).map(|(_, x)| x);
+    let Some(t) = v("TimeUS").map(|t| t * 1e-6).or_else(|| v("TimeMS").map(|t| t * 1e-3)) else { return };
+    match f.name.as_str() {
+        "ATT" => {
+            if let (Some(r), Some(p), Some(y)) = (v("Roll"), v("Pitch"), v("Yaw")) {
+                // ZYX Euler angles, body to north-east-down.
+                let q = magfit::nalgebra::UnitQuaternion::from_euler_angles(
+                    r.to_radians(),
+                    p.to_radians(),
+                    y.to_radians(),
+                );
+                track.attitude.push((t, [q.w, q.i, q.j, q.k]));
+            }
+        }
+        "GPS" => {
+            if v("I").is_some_and(|i| i != 0.0) || v("Status").is_none_or(|s| s < 3.0) {
+                return;
+            }
+            if let (Some(lat), Some(lng)) = (v("Lat"), v("Lng")) {
+                track.position.push((t, [lat * 1e-7, lng * 1e-7, v("Alt").unwrap_or(0.0)]));
+            }
+            if let (Some(week), Some(ms)) = (v("GWk"), v("GMS")) {
+                if week > 0.0 {
+                    track.utc.push((t, GPS_EPOCH_UNIX + week * 604_800.0 + ms * 1e-3 - GPS_LEAP_S));
+                }
+            }
+        }
+        _ => {
+            if v("Instance").or_else(|| v("Inst")).is_some_and(|i| i != 0.0) {
+                return;
+            }
+            // Amperes: `CURR` of older logs kept centiamperes in an integer.
+            let current = match value("Curr") {
+                Some((b'h' | b'H' | b'i', c)) => Some(c / 100.0),
+                other => other.map(|(_, c)| c),
+            };
+            if let Some(c) = current.filter(|c| c.is_finite()) {
+                track.current.push((t, c));
+            }
+        }
+    }
 }

@@ -2,7 +2,7 @@
 //! PX4's own `px4-ulog` crate, one record at a time so that a broken record is named by
 //! its byte offset.
 
-use super::Reading;
+use super::{Reading, Track};
 use crate::Error;
 use px4_ulog::stream_parser::{DataMessage, LogParser, ParameterMessage};
 
@@ -21,16 +21,22 @@ const TOPICS: [(&str, [&str; 3]); 3] = [
 pub(super) fn readings(
     bytes: &[u8],
     source: &str,
+    track: &mut Track,
 ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
     let mut found: [Vec<Reading>; 3] = Default::default();
     let mut ids: Vec<(String, i32)> = Vec::new();
     let mut notes = Vec::new();
+    // Positions from the estimator, else from the GPS.
+    let mut gps: Vec<(f64, [f64; 3])> = Vec::new();
     {
         let mut on_data = |m: &DataMessage| {
-            if let Some(k) = TOPICS.iter().position(|(t, _)| *t == m.flattened_format.message_name()) {
+            let name = m.flattened_format.message_name();
+            if let Some(k) = TOPICS.iter().position(|(t, _)| *t == name) {
                 if let Some(r) = reading(m, TOPICS[k].1) {
                     found[k].push(r);
                 }
+            } else if m.multi_id.value() == 0 {
+                vehicle(m, name, track, &mut gps);
             }
         };
         let mut on_parameter = |p: &ParameterMessage| {
@@ -82,6 +88,9 @@ pub(super) fn readings(
             }
             at = end;
         }
+    }
+    if track.position.is_empty() {
+        track.position = gps;
     }
     let Some(k) = found.iter().position(|f| !f.is_empty()) else {
         return Ok((Vec::new(), "gauss", notes));
@@ -159,4 +168,68 @@ fn reading(m: &DataMessage, axes: [&str; 3]) -> Option<Reading> {
         device,
         field: [float(axes[0])? as f64, float(axes[1])? as f64, float(axes[2])? as f64],
     })
+}
+
+/// Any numeric field, widened to `f64`.
+fn number(m: &DataMessage, name: &str) -> Option<f64> {
+    let f = m.flattened_format;
+    macro_rules! try_as {
+        ($($t:ty),*) => {
+            $(if let Ok(p) = f.get_field_parser::<$t>(name) {
+                return Some(p.parse(m.data) as f64);
+            })*
+        };
+    }
+    try_as!(f32, f64, i32, u32, u64, i64, i16, u16, u8, i8);
+    None
+}
+
+/// The vehicle's attitude, position, current and UTC time, from the topics that hold them.
+fn vehicle(m: &DataMessage, name: &str, track: &mut Track, gps: &mut Vec<(f64, [f64; 3])>) {
+    let Some(time) = number(m, "timestamp_sample").or_else(|| number(m, "timestamp")) else { return };
+    let t = time * 1e-6;
+    match name {
+        "vehicle_attitude" => {
+            let q = [number(m, "q[0]"), number(m, "q[1]"), number(m, "q[2]"), number(m, "q[3]")];
+            if let [Some(w), Some(x), Some(y), Some(z)] = q {
+                if (w * w + x * x + y * y + z * z - 1.0).abs() < 0.01 {
+                    track.attitude.push((t, [w, x, y, z]));
+                }
+            }
+        }
+        "vehicle_global_position" => {
+            if let (Some(lat), Some(lon), Some(alt)) = (number(m, "lat"), number(m, "lon"), number(m, "alt"))
+            {
+                if lat.is_finite() && lon.is_finite() && (lat, lon) != (0.0, 0.0) {
+                    track.position.push((t, [lat, lon, alt]));
+                }
+            }
+        }
+        "sensor_gps" | "vehicle_gps_position" if number(m, "fix_type").is_some_and(|f| f >= 3.0) => {
+            {
+                // Degrees as doubles in newer logs, 1e-7 degrees and millimetres in older ones.
+                let p = match (number(m, "latitude_deg"), number(m, "longitude_deg")) {
+                    (Some(lat), Some(lon)) => Some([lat, lon, number(m, "altitude_msl_m").unwrap_or(0.0)]),
+                    _ => match (number(m, "lat"), number(m, "lon")) {
+                        (Some(lat), Some(lon)) => {
+                            Some([lat * 1e-7, lon * 1e-7, number(m, "alt").unwrap_or(0.0) * 1e-3])
+                        }
+                        _ => None,
+                    },
+                };
+                if let Some(p) = p {
+                    gps.push((t, p));
+                }
+                if let Some(utc) = number(m, "time_utc_usec").filter(|&u| u > 1e15) {
+                    track.utc.push((t, utc * 1e-6));
+                }
+            }
+        }
+        "battery_status" => {
+            if let Some(c) = number(m, "current_a").filter(|c| c.is_finite() && *c >= 0.0) {
+                track.current.push((t, c));
+            }
+        }
+        _ => {}
+    }
 }

@@ -12,6 +12,7 @@
 //! (the paper's eq. 5) with Levenberg–Marquardt (`refine.rs`), guarded against the
 //! runaway that partial coverage invites.
 
+pub mod attitude;
 mod axis;
 pub mod balanced;
 mod ellipsoid;

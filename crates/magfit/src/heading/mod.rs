@@ -18,6 +18,7 @@
 
 pub mod align;
 pub mod deviation;
+pub mod rotation;
 pub mod still;
 
 use nalgebra::{Matrix3, Vector3};
