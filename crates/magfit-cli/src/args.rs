@@ -349,10 +349,40 @@ pub struct FitArgs {
     /// magnetic north: the compass's deviation curve against it, on the level-turn path.
     #[arg(long, value_name = "NAME")]
     pub heading_column: Option<String>,
+    /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
+    /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
+    /// World Magnetic Model's field at the site (docs/attitude.md).
+    #[arg(long)]
+    pub attitude: bool,
+    /// With --attitude: the model (default: the richest the log determines).
+    #[arg(long, value_enum, requires = "attitude")]
+    pub attitude_model: Option<AttitudeModelArg>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
     pub sensor: Sensor,
+}
+
+/// The attitude-aided fit's models (`--attitude-model`).
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AttitudeModelArg {
+    /// Offsets (and the motor term), the scale taken as right.
+    Offsets,
+    /// Offsets and a scale per axis.
+    Scale,
+    /// Offsets and the full matrix.
+    SoftIron,
+}
+
+impl AttitudeModelArg {
+    pub fn model(self) -> magfit::fit::attitude::AttitudeModel {
+        use magfit::fit::attitude::AttitudeModel;
+        match self {
+            AttitudeModelArg::Offsets => AttitudeModel::Offsets,
+            AttitudeModelArg::Scale => AttitudeModel::Scale,
+            AttitudeModelArg::SoftIron => AttitudeModel::SoftIron,
+        }
+    }
 }
 
 /// A gyroscope beside the magnetometer, for a calibration that needs no sphere and that
@@ -514,6 +544,14 @@ pub struct JudgeArgs {
     /// magnetic north: the compass's deviation curve against it, on the level-turn path.
     #[arg(long, value_name = "NAME")]
     pub heading_column: Option<String>,
+    /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
+    /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
+    /// World Magnetic Model's field at the site (docs/attitude.md).
+    #[arg(long)]
+    pub attitude: bool,
+    /// With --attitude: the model (default: the richest the log determines).
+    #[arg(long, value_enum, requires = "attitude")]
+    pub attitude_model: Option<AttitudeModelArg>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
@@ -781,6 +819,18 @@ pub struct SimulateArgs {
     /// The drive's pitch and roll, degrees (amplitude of their slow swings).
     #[arg(long, value_name = "DEG", default_value_t = 2.0, requires = "drive")]
     pub tilt: f64,
+    /// With --drive: write the vehicle's attitude too (q_w, q_x, q_y, q_z: body to
+    /// north-east-down, from true north with a site), as a flight log's are read.
+    #[arg(long, requires = "drive")]
+    pub attitude: bool,
+    /// With --drive: the field the motors' current adds, units of the field per ampere on
+    /// the magnetometer's x, y, z; the current (5–35 A) is written as current_a.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_triple, allow_hyphen_values = true, requires = "drive")]
+    pub motor_field: Option<[f64; 3]>,
+    /// With --drive: write the GPS course (gps_course_deg, from true north) with this noise,
+    /// degrees (1σ).
+    #[arg(long, value_name = "DEG", requires = "drive")]
+    pub course_noise: Option<f64>,
     /// A site: the field's strength (µT) and inclination are the World Magnetic Model's
     /// there, instead of --field and --inclination; its declination goes into --truth.
     #[command(flatten)]

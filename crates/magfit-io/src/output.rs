@@ -1269,3 +1269,364 @@ impl PlanarReport {
         s
     }
 }
+
+/// The attitude-aided calibration's document (`fit --attitude`; docs/attitude.md):
+/// against the field the vehicle's own attitude says the compass should have read.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct AttitudeReport {
+    /// Input file.
+    pub source: String,
+    /// The magnetometer's columns.
+    pub columns: [String; 3],
+    /// The magnetometer of a file of several (`--instance`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance: Option<usize>,
+    /// Its device id, when the file gives one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device_id: Option<u64>,
+    /// Samples fitted (those with an attitude).
+    pub samples: usize,
+    /// Hard-iron offset, input units (the readings' axes).
+    pub offset: [f64; 3],
+    /// Correction matrix, rows: symmetric positive definite, its scale the site's field.
+    pub matrix: [[f64; 3]; 3],
+    /// Calibrated field magnitude, input units: the site's F.
+    pub field: f64,
+    /// `accept` or `reject`.
+    pub verdict: Verdict,
+    /// Why, and what to do.
+    pub reasons: Vec<String>,
+    /// The heading error the parameters' uncertainty makes, degrees RMS over level
+    /// attitudes and every heading.
+    pub predicted_heading_error_deg: f64,
+    /// The fit.
+    pub attitude: AttitudeJson,
+    /// The site the expected field is the World Magnetic Model's at.
+    pub wmm: WmmJson,
+}
+
+/// The `attitude` object.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct AttitudeJson {
+    /// `offsets`, `scale` or `soft_iron`.
+    pub model: String,
+    /// The attitude's columns (W, X, Y, Z).
+    pub attitude_columns: Vec<String>,
+    /// Where the site came from: `--lat --lon`, or the log's positions (their mean).
+    pub site_from: String,
+    /// The standard rotation (ArduPilot's and PX4's number and name) nearest the readings'
+    /// axes against the body's.
+    pub rotation: RotationJson,
+    /// The angle between the alignment found and that rotation, degrees.
+    pub rotation_off_deg: f64,
+    /// The rotation search, best first (three), each with its residual.
+    pub candidates: Vec<RotationCandidateJson>,
+    /// The alignment as a quaternion `w, x, y, z` (the readings' calibrated axes to the
+    /// body's).
+    pub alignment: [f64; 4],
+    /// The motor term: input units per ampere of `column`, the readings' axes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor: Option<MotorJson>,
+    /// Every parameter fitted, with its standard error.
+    pub parameters: Vec<ParameterJson>,
+    /// The richer models' parameters the log leaves undetermined.
+    pub undetermined: Vec<String>,
+    /// Weighted RMS of the vector residual, a share of the field.
+    pub residual_rms: f64,
+    /// Share of 100 equal-area cells the expected field's direction reached in the body
+    /// frame.
+    pub coverage: f64,
+    /// The largest angle of the expected field's direction from its mean, degrees.
+    pub spread_deg: f64,
+    /// The heading error the parameters' uncertainty makes, degrees RMS over level
+    /// attitudes and every heading.
+    pub heading_uncertainty_deg: f64,
+    /// The heading the calibrated readings give against the expected field's at the
+    /// vehicle's own attitudes, averaged per direction cell, RMS over the cells, degrees:
+    /// what the model leaves.
+    pub heading_residual_deg: f64,
+}
+
+/// A standard rotation.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RotationJson {
+    /// `COMPASS_ORIENT`, `CAL_MAGn_ROT`.
+    pub number: u8,
+    /// `ROTATION_` less the prefix.
+    pub name: String,
+}
+
+/// One candidate of the rotation search.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RotationCandidateJson {
+    pub number: u8,
+    pub name: String,
+    /// The scale model's weighted residual with it, a share of the field.
+    pub residual_rms: f64,
+}
+
+/// The motor term.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct MotorJson {
+    /// The column of current (amperes).
+    pub column: String,
+    /// Input units per ampere, x, y, z (the readings' axes).
+    pub per_ampere: [f64; 3],
+    /// The column's range, amperes.
+    pub range: [f64; 2],
+}
+
+/// One fitted parameter.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct ParameterJson {
+    pub name: String,
+    pub value: f64,
+    pub standard_error: f64,
+    pub determined: bool,
+}
+
+impl AttitudeReport {
+    /// The rotation's matrix `Q` (the readings' axes to the body's).
+    fn q(&self) -> magfit::nalgebra::Matrix3<f64> {
+        magfit::heading::rotation::STANDARD
+            .iter()
+            .find(|s| s.number == self.attitude.rotation.number)
+            .map_or(magfit::nalgebra::Matrix3::identity(), |s| s.matrix())
+    }
+
+    /// A [`FitReport`] of the parts every format shares, the offset and matrix turned by
+    /// `q` (the identity: the readings' axes).
+    fn as_fit_report(&self, q: &magfit::nalgebra::Matrix3<f64>) -> FitReport {
+        use magfit::nalgebra::{Matrix3, Vector3};
+        let p = Matrix3::from_fn(|i, j| self.matrix[i][j]);
+        let turned = q * p * q.transpose();
+        let offset = q * Vector3::from(self.offset);
+        FitReport {
+            source: self.source.clone(),
+            columns: self.columns.clone(),
+            column_note: "the vehicle's attitude".into(),
+            samples: self.samples,
+            model: "attitude",
+            refined: false,
+            offset: [offset.x, offset.y, offset.z],
+            matrix: [0, 1, 2].map(|i| [0, 1, 2].map(|j| turned[(i, j)])),
+            field: self.field,
+            residual_rms: self.attitude.residual_rms,
+            residual_rms_units: self.attitude.residual_rms * self.field,
+            warnings: Vec::new(),
+            predicted_error: None,
+            fuzzy_error: 0.0,
+            coverage: self.attitude.coverage,
+            verdict: self.verdict,
+            reasons: self.reasons.clone(),
+            missing_directions: Vec::new(),
+            outliers: None,
+            prediction: None,
+            inclination: None,
+            gyro: None,
+            rests: None,
+            instance: self.instance,
+            device_id: self.device_id,
+            wmm: None,
+            heading: None,
+            sensor: None,
+        }
+    }
+
+    /// C header and Rust constants: the readings' axes (the motor term and the rotation in
+    /// comments).
+    pub fn c_header(&self) -> String {
+        self.as_fit_report(&magfit::nalgebra::Matrix3::identity()).c_header()
+    }
+
+    pub fn rust_source(&self) -> String {
+        self.as_fit_report(&magfit::nalgebra::Matrix3::identity()).rust_source()
+    }
+
+    /// ArduPilot: the orientation first (`COMPASS_ORIENT`, turning the readings into the
+    /// body's axes), then in the body frame `OFS = −Q·b`, the matrix `Q·P·Qᵀ`, and the motor
+    /// term `COMPASS_MOT = −Q·P·k` (mG per ampere, added after the matrix, with
+    /// `COMPASS_MOTCT` 2: current), as `AP_Compass_Backend::correct_field` applies them.
+    pub fn ardupilot_params(&self, gauss_per_unit: f64) -> String {
+        use magfit::nalgebra::{Matrix3, Vector3};
+        let q = self.q();
+        let mut s = self.as_fit_report(&q).ardupilot_params(gauss_per_unit);
+        let n = match self.instance.unwrap_or(0) {
+            0 => String::new(),
+            k => (k + 1).to_string(),
+        };
+        let r = &self.attitude.rotation;
+        let _ = writeln!(
+            s,
+            "COMPASS_ORIENT{n},{}\n# ROTATION_{}: the readings' axes to the body's, as the log held them (an ArduPilot \
+             log's MAG is already turned by the COMPASS_ORIENT in force: 0 keeps it; anything else combines with it); \
+             {:.1}° of mounting beyond it is left to AHRS_TRIM",
+            r.number, r.name, self.attitude.rotation_off_deg
+        );
+        if let Some(m) = &self.attitude.motor {
+            let p = Matrix3::from_fn(|i, j| self.matrix[i][j]);
+            let mot = -(q * p * Vector3::from(m.per_ampere)) * gauss_per_unit * 1000.0;
+            for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+                let _ = writeln!(s, "COMPASS_MOT{n}_{axis},{}", pfloat(mot[k]));
+            }
+            let _ = writeln!(s, "COMPASS_MOTCT,2");
+        }
+        s
+    }
+
+    /// PX4: `CAL_MAGn_ROT` the rotation, offset and matrix in the readings' axes, and the
+    /// power compensation `CAL_MAGn_{X,Y,Z}COMP = −1000·k` (gauss per kA, added to the
+    /// reading before the offset, with `CAL_MAG_COMP_TYP` 2: current), as
+    /// `calibration::Magnetometer::Correct` applies them.
+    pub fn px4_params(&self, gauss_per_unit: f64) -> String {
+        let n = self.instance.unwrap_or(0);
+        let mut s = self.as_fit_report(&magfit::nalgebra::Matrix3::identity()).px4_params(gauss_per_unit);
+        let r = &self.attitude.rotation;
+        let _ = writeln!(
+            s,
+            "1\t1\tCAL_MAG{n}_ROT\t{}\t6\n# ROTATION_{}: the readings' axes (sensor_mag's) to the body's; {:.1}° of \
+             mounting beyond it is left to SENS_BOARD_*_OFF",
+            r.number, r.name, self.attitude.rotation_off_deg
+        );
+        if let Some(m) = &self.attitude.motor {
+            for (k, axis) in ["X", "Y", "Z"].iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "1\t1\tCAL_MAG{n}_{axis}COMP\t{}\t9",
+                    pfloat(-1000.0 * m.per_ampere[k] * gauss_per_unit)
+                );
+            }
+            let _ = writeln!(s, "1\t1\tCAL_MAG_COMP_TYP\t2\t6");
+        }
+        s
+    }
+
+    /// ROS: the readings' axes.
+    pub fn ros_params(&self, gauss_per_unit: f64) -> String {
+        self.as_fit_report(&magfit::nalgebra::Matrix3::identity()).ros_params(gauss_per_unit)
+    }
+
+    /// The document, pretty-printed.
+    pub fn json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("plain data serialises") + "\n"
+    }
+
+    /// For people.
+    pub fn text(&self) -> String {
+        let a = &self.attitude;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{}: {} samples with the vehicle's attitude, columns {}, attitude {}{}",
+            self.source,
+            self.samples,
+            self.columns.join(", "),
+            a.attitude_columns.join(", "),
+            a.motor.as_ref().map_or(String::new(), |m| format!(", current {}", m.column))
+        );
+        let w = &self.wmm;
+        let _ = writeln!(
+            s,
+            "site      WMM at {:.4}° {} {:.4}° {}, {:.0} m, {} ({}): F {:.0} nT, inclination {:.2}°, declination {:.2}°",
+            w.latitude_deg.abs(),
+            if w.latitude_deg >= 0.0 { "N" } else { "S" },
+            w.longitude_deg.abs(),
+            if w.longitude_deg >= 0.0 { "E" } else { "W" },
+            w.altitude_m,
+            w.date,
+            a.site_from,
+            w.field.field_nt,
+            w.field.inclination_deg,
+            w.field.declination_deg
+        );
+        let what = match a.model.as_str() {
+            "offsets" => "offsets",
+            "scale" => "offsets and a scale per axis",
+            _ => "offsets and soft iron",
+        };
+        let _ = writeln!(
+            s,
+            "model     attitude-aided: {what}{}",
+            if a.motor.is_some() { ", and the field of the motor current" } else { "" }
+        );
+        let others: Vec<String> = a
+            .candidates
+            .iter()
+            .skip(1)
+            .take(2)
+            .map(|c| format!("{} ({}) {}", c.name, c.number, pct(c.residual_rms)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "rotation  {} ({}), {:.1}° off it{}",
+            a.rotation.name,
+            a.rotation.number,
+            a.rotation_off_deg,
+            match a.candidates.first() {
+                Some(best) => format!(": residual {}; next {}", pct(best.residual_rms), others.join(", ")),
+                None => String::new(),
+            }
+        );
+        let _ = writeln!(s, "offset    {}", row(&self.offset));
+        for (k, r) in self.matrix.iter().enumerate() {
+            let _ = writeln!(s, "{}{}", if k == 0 { "matrix    " } else { "          " }, row(r));
+        }
+        if let Some(m) = &a.motor {
+            let _ = writeln!(
+                s,
+                "motor     {} per ampere ({} {:.1}–{:.1} A)",
+                row(&m.per_ampere),
+                m.column,
+                m.range[0],
+                m.range[1]
+            );
+        }
+        let _ = writeln!(s, "field     {} (the site's F)", num(self.field).trim_start());
+        let _ = writeln!(
+            s,
+            "residual  {} of the field (each direction in the body frame weighted alike)",
+            pct(a.residual_rms)
+        );
+        let _ = writeln!(
+            s,
+            "coverage  the field's direction in the body frame reached {:.0} % of the sphere, {:.0}° from its mean at most",
+            a.coverage * 100.0,
+            a.spread_deg
+        );
+        if !a.undetermined.is_empty() {
+            // Grouped by model: "soft iron: offset x, matrix xz, …".
+            let mut groups: Vec<(String, Vec<String>)> = Vec::new();
+            for u in &a.undetermined {
+                let (model, what) = u.split_once(": ").unwrap_or((u.as_str(), ""));
+                let model = model.replace('_', " ");
+                match groups.iter_mut().find(|(m, _)| *m == model) {
+                    Some((_, w)) => w.push(what.to_string()),
+                    None => groups.push((model, vec![what.to_string()])),
+                }
+            }
+            for (k, (model, what)) in groups.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "{}{model} model: {} undetermined ({})",
+                    if k == 0 { "undetermined " } else { "             " },
+                    what.len(),
+                    what.join(", ")
+                );
+            }
+        }
+        let e = self.predicted_heading_error_deg;
+        let _ = writeln!(
+            s,
+            "heading   {} RMS predicted (the parameters' uncertainty {:.2}° over level attitudes and every heading; \
+             what the model leaves at the attitudes flown {:.2}°)",
+            if e <= 90.0 { format!("{e:.2}°") } else { "more than 90°".into() },
+            a.heading_uncertainty_deg,
+            a.heading_residual_deg
+        );
+        let _ = writeln!(s, "verdict   {}", coloured_verdict(self.verdict));
+        for r in &self.reasons {
+            let _ = writeln!(s, "          {r}");
+        }
+        s
+    }
+}

@@ -7,7 +7,7 @@
 
 use crate::sim::{DistortionParts, Random};
 use magfit::heading::{heading, wrap_deg};
-use magfit::nalgebra::{Matrix3, Rotation3, Vector3};
+use magfit::nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 /// Standard gravity, m/s².
 pub const G: f64 = 9.80665;
@@ -33,6 +33,14 @@ pub struct Drive {
     pub parts: DistortionParts,
     /// The magnetometer's axes against the vehicle's (magnetometer → vehicle).
     pub mount: Matrix3<f64>,
+    /// The field the motors' current adds, input units per ampere (magnetometer axes);
+    /// the current swings between 5 and 35 A.
+    pub motor_field: Vector3<f64>,
+    /// The site's declination, degrees east: the attitude's yaw and the GPS course are
+    /// from true north.
+    pub declination_deg: f64,
+    /// The GPS course's noise, degrees (1σ).
+    pub course_noise_deg: f64,
     /// Seed.
     pub seed: u64,
 }
@@ -46,6 +54,13 @@ pub struct Driven {
     pub acc: Vec<Vector3<f64>>,
     /// The true heading of the vehicle's forward axis, degrees from magnetic north.
     pub heading_deg: Vec<f64>,
+    /// The vehicle's attitude, body (forward, right, down) to north-east-down (true north).
+    pub attitude: Vec<UnitQuaternion<f64>>,
+    /// The motors' current, amperes.
+    pub current: Vec<f64>,
+    /// The GPS course, degrees from true north, with its noise (a car's course is its
+    /// heading: no sideslip).
+    pub course_deg: Vec<f64>,
 }
 
 impl Drive {
@@ -62,6 +77,9 @@ impl Drive {
             field: 50.0,
             parts,
             mount: Matrix3::identity(),
+            motor_field: Vector3::zeros(),
+            declination_deg: 0.0,
+            course_noise_deg: 0.0,
             seed,
         }
     }
@@ -86,7 +104,14 @@ impl Drive {
             rng.range(0.0, core::f64::consts::TAU),
         );
         let world = self.world();
-        let mut out = Driven { readings: Vec::new(), acc: Vec::new(), heading_deg: Vec::new() };
+        let mut out = Driven {
+            readings: Vec::new(),
+            acc: Vec::new(),
+            heading_deg: Vec::new(),
+            attitude: Vec::new(),
+            current: Vec::new(),
+            course_deg: Vec::new(),
+        };
         for k in 0..self.samples {
             let f = k as f64 / self.samples as f64;
             let tau = core::f64::consts::TAU;
@@ -98,10 +123,23 @@ impl Drive {
                 Rotation3::from_euler_angles(roll.to_radians(), pitch.to_radians(), yaw.to_radians());
             let field_vehicle = to_world.inverse() * world;
             let noise = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * (self.noise * self.field);
-            out.readings.push(distortion.reading(&(self.mount.transpose() * field_vehicle)) + noise);
+            // The throttle follows the manoeuvres: a slow swing and a faster one.
+            let current = 20.0 + 10.0 * libm::sin(tau * 3.0 * f) + 5.0 * libm::sin(tau * 17.0 * f + 1.0);
+            let motor = self.motor_field * current;
+            out.readings.push(distortion.reading(&(self.mount.transpose() * field_vehicle)) + motor + noise);
             let down = to_world.inverse() * Vector3::z();
             out.acc.push(-down * G + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * self.acc_noise);
             out.heading_deg.push(yaw.rem_euclid(360.0));
+            let true_yaw = (yaw + self.declination_deg).to_radians();
+            out.attitude.push(UnitQuaternion::from_euler_angles(
+                roll.to_radians(),
+                pitch.to_radians(),
+                true_yaw,
+            ));
+            out.current.push(current);
+            let course_noise =
+                if self.course_noise_deg > 0.0 { rng.normal() * self.course_noise_deg } else { 0.0 };
+            out.course_deg.push((yaw + self.declination_deg + course_noise).rem_euclid(360.0));
         }
         out
     }

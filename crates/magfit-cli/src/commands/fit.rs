@@ -32,6 +32,9 @@ fn run_one(args: &FitArgs, input: &crate::args::InputArgs) -> Result<String, Cli
     if found.len() >= 2 {
         return several(args, input, &found);
     }
+    if args.attitude {
+        return super::attitude::run(args, input, samples);
+    }
     let mut known = args.known;
     if accel {
         let g = super::heading::as_accelerometer(&mut samples, &input.file, &args.accel, &args.gyro)?;

@@ -1,6 +1,7 @@
 //! One module per subcommand: parse nothing, compute nothing; call the core and print.
 
 pub mod apply;
+pub mod attitude;
 pub mod clean;
 pub mod evaluate;
 pub mod experiment;
@@ -570,6 +571,16 @@ fn ordinal(year: i32, month: u8, day: u8) -> u16 {
 /// Today's date (UTC), from the system clock.
 fn today() -> (i32, u8, u8) {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    date_of_unix(secs)
+}
+
+/// The UTC date `secs` seconds after 1970-01-01, as `YYYY-MM-DD`.
+pub fn date_text(secs: u64) -> String {
+    let (y, m, d) = date_of_unix(secs);
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+fn date_of_unix(secs: u64) -> (i32, u8, u8) {
     let mut days = (secs / 86_400) as i64;
     let mut year = 1970;
     loop {

@@ -193,13 +193,56 @@ fn write_imu(
     heading: &[f64],
     decimals: usize,
 ) -> std::io::Result<()> {
-    writeln!(w, "x,y,z,ax,ay,az,ref_heading_deg")?;
-    for ((h, a), r) in readings.iter().zip(acc).zip(heading) {
-        writeln!(
+    write_drive(w, readings, acc, heading, decimals, None)
+}
+
+/// What a drive writes beyond the IMU: the attitude, the current, the GPS course.
+struct Extra<'a> {
+    attitude: Option<&'a [magfit::nalgebra::UnitQuaternion<f64>]>,
+    current: Option<&'a [f64]>,
+    course: Option<&'a [f64]>,
+}
+
+fn write_drive(
+    w: &mut dyn std::io::Write,
+    readings: &[Vector3<f64>],
+    acc: &[Vector3<f64>],
+    heading: &[f64],
+    decimals: usize,
+    extra: Option<&Extra<'_>>,
+) -> std::io::Result<()> {
+    let mut header = "x,y,z,ax,ay,az,ref_heading_deg".to_string();
+    if let Some(e) = extra {
+        if e.attitude.is_some() {
+            header += ",q_w,q_x,q_y,q_z";
+        }
+        if e.current.is_some() {
+            header += ",current_a";
+        }
+        if e.course.is_some() {
+            header += ",gps_course_deg";
+        }
+    }
+    writeln!(w, "{header}")?;
+    for (k, ((h, a), r)) in readings.iter().zip(acc).zip(heading).enumerate() {
+        write!(
             w,
             "{:.*},{:.*},{:.*},{:.5},{:.5},{:.5},{r:.4}",
             decimals, h.x, decimals, h.y, decimals, h.z, a.x, a.y, a.z
         )?;
+        if let Some(e) = extra {
+            if let Some(q) = e.attitude {
+                let q = q[k].quaternion();
+                write!(w, ",{:.7},{:.7},{:.7},{:.7}", q.w, q.i, q.j, q.k)?;
+            }
+            if let Some(c) = e.current {
+                write!(w, ",{:.3}", c[k])?;
+            }
+            if let Some(c) = e.course {
+                write!(w, ",{:.3}", c[k])?;
+            }
+        }
+        writeln!(w)?;
     }
     Ok(())
 }
@@ -231,8 +274,20 @@ fn drive(
         field: args.field,
         parts,
         mount,
+        motor_field: Vector3::from(args.motor_field.unwrap_or([0.0; 3])),
+        declination_deg: declination.unwrap_or(0.0),
+        course_noise_deg: args.course_noise.unwrap_or(0.0),
         seed: args.seed,
     };
+    if !(vehicle.course_noise_deg.is_finite() && (0.0..=90.0).contains(&vehicle.course_noise_deg)) {
+        return Err(bad(
+            "--course-noise",
+            format!("must be between 0 and 90 degrees, got {}", vehicle.course_noise_deg),
+        ));
+    }
+    if !vehicle.motor_field.iter().all(|v| v.is_finite()) {
+        return Err(bad("--motor-field", "must be three numbers".into()));
+    }
     let driven = vehicle.run();
     if let Some(path) = &args.truth {
         let distortion = parts.distortion(args.field);
@@ -250,6 +305,7 @@ fn drive(
             "distortion": distortion,
             "misalignment": rows(&mount),
             "declination_deg": declination,
+            "motor_field": args.motor_field,
         });
         super::write_file(
             path,
@@ -257,8 +313,14 @@ fn drive(
         )?;
     }
     let decimals = (6 - args.field.log10().floor() as i32).clamp(0, 17) as usize;
+    let extra = Extra {
+        attitude: args.attitude.then_some(&driven.attitude[..]),
+        current: args.motor_field.map(|_| &driven.current[..]),
+        course: args.course_noise.map(|_| &driven.course_deg[..]),
+    };
+    let wanted = extra.attitude.is_some() || extra.current.is_some() || extra.course.is_some();
     super::stream(args.output.as_deref(), |w| {
-        write_imu(w, &driven.readings, &driven.acc, &driven.heading_deg, decimals)
+        write_drive(w, &driven.readings, &driven.acc, &driven.heading_deg, decimals, wanted.then_some(&extra))
     })?;
     Ok(String::new())
 }

@@ -133,9 +133,18 @@ pub struct AttitudeFit {
     pub undetermined: Vec<String>,
     /// Weighted RMS of the vector residual, a share of the field.
     pub residual: f64,
+    /// The heading error predicted, degrees RMS: `√(uncertainty² + residual²)` of the two
+    /// below.
+    pub predicted_heading_error_deg: f64,
     /// The heading error the parameters' uncertainty makes, degrees RMS over level
     /// attitudes and every heading.
-    pub predicted_heading_error_deg: f64,
+    pub heading_uncertainty_deg: f64,
+    /// What the model leaves: the heading of the calibrated readings against the expected
+    /// field's at the vehicle's own attitudes, averaged within each direction cell (so that
+    /// the noise averages out where a cell holds many samples), RMS over the cells,
+    /// degrees. A model too poor for the compass shows here, which no parameter's
+    /// uncertainty shows.
+    pub heading_residual_deg: f64,
     /// Share of [`COVERAGE_CELLS`] equal-area cells the expected field's direction reached
     /// in the body frame.
     pub coverage: f64,
@@ -502,7 +511,9 @@ pub fn fit_attitude(
     let (u, p) = super::oriented::polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
     let (standard, angle) = nearest(&u);
     let mean_current = current.map_or(0.0, |c| c.iter().sum::<f64>() / n as f64);
-    let predicted = predicted_heading_error(model, &q, &solved, field, mean_current);
+    let uncertainty = predicted_heading_error(model, &q, &solved, field, mean_current);
+    let residual_deg = heading_residual(readings, attitudes, expected, current, &solved, &m_inv);
+    let predicted = sqrt(uncertainty * uncertainty + residual_deg * residual_deg);
     Ok(AttitudeFit {
         model,
         // The calibrated field is the expected one: the site's strength, in input units.
@@ -515,10 +526,47 @@ pub fn fit_attitude(
         undetermined,
         residual: solved.residual,
         predicted_heading_error_deg: predicted,
+        heading_uncertainty_deg: uncertainty,
+        heading_residual_deg: residual_deg,
         coverage,
         spread_deg,
         samples: n,
     })
+}
+
+/// [`AttitudeFit::heading_residual_deg`].
+fn heading_residual(
+    readings: &[Vector3<f64>],
+    attitudes: &[UnitQuaternion<f64>],
+    expected: &[Vector3<f64>],
+    current: Option<&[f64]>,
+    solved: &Solved,
+    m_inv: &Matrix3<f64>,
+) -> f64 {
+    let grid = EqualAreaGrid::new(WEIGHT_CELLS);
+    let k = solved.motor.unwrap_or_else(Vector3::zeros);
+    let mut cells = alloc::vec![(0.0, 0.0, 0usize); grid.len()];
+    for i in 0..readings.len() {
+        let down = attitudes[i].inverse() * Vector3::z();
+        let c = m_inv * (readings[i] - solved.offset - k * current.map_or(0.0, |c| c[i]));
+        let (Some(h), Some(t)) = (
+            crate::heading::heading(&down, &c, &Vector3::x()),
+            crate::heading::heading(&down, &expected[i], &Vector3::x()),
+        ) else {
+            continue;
+        };
+        let e = crate::heading::wrap_deg(h - t).to_radians();
+        let cell = &mut cells[grid.cell(&expected[i].normalize())];
+        cell.0 += libm::sin(e);
+        cell.1 += libm::cos(e);
+        cell.2 += 1;
+    }
+    let means: Vec<f64> =
+        cells.iter().filter(|c| c.2 > 0).map(|c| libm::atan2(c.0, c.1).to_degrees()).collect();
+    match means.is_empty() {
+        true => f64::INFINITY,
+        false => sqrt(means.iter().map(|m| m * m).sum::<f64>() / means.len() as f64),
+    }
 }
 
 /// The heading error the parameters' covariance makes, degrees RMS over level attitudes
