@@ -202,7 +202,7 @@ fn a_real_px4_flight_finds_its_compass_at_the_configured_rotation_and_cannot_vou
     let left = doc["attitude"]["heading_residual_deg"].as_f64().unwrap();
     assert!((3.0..8.0).contains(&left), "{left}");
     let why = doc["reasons"][0].as_str().unwrap();
-    assert!(why.contains("disagree") && why.contains("log the compass faster (79 readings here)"), "{why}");
+    assert!(why.contains("disagree") && why.contains("; log the compass faster (79 readings here)"), "{why}");
     // Magnetometer 1 (CAL_MAG1_ROT −1: disabled by the vehicle) is a third of the field off
     // what the attitude says.
     let out = magfit(&["fit", LOG, "--attitude", "--instance", "1", "--format", "json"]);

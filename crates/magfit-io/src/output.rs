@@ -1563,7 +1563,11 @@ impl AttitudeReport {
             a.rotation.number,
             a.rotation_off_deg,
             match a.candidates.first() {
-                Some(best) => format!(": residual {}; next {}", pct(best.residual_rms), others.join(", ")),
+                Some(best) => format!(
+                    " (the search, with a scale per axis: residual {}; next {})",
+                    pct(best.residual_rms),
+                    others.join(", ")
+                ),
                 None => String::new(),
             }
         );

@@ -152,7 +152,7 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
             // What the model leaves, not what the log leaves unknown.
             true => format!(
                 "the heading error predicted, {shown}, exceeds the limit {limit}°: the calibrated compass and the \
-                 attitude disagree by {:.2}° of heading at the attitudes flown; {}",
+                 attitude disagree by {:.2}° of heading at the attitudes flown; {}{}",
                 fit.heading_residual_deg,
                 match fit.model {
                     AttitudeModel::SoftIron => {
@@ -160,13 +160,13 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
                     }
                     _ => format!(
                         "the {} model leaves soft iron out because the log does not determine it: bank and pitch to \
-                         ±30° through every heading{}",
-                        fit.model.name(),
-                        match fit.samples < FEW_READINGS {
-                            true => format!(", and log the compass faster ({} readings here)", fit.samples),
-                            false => String::new(),
-                        }
+                         ±30° through every heading",
+                        fit.model.name()
                     ),
+                },
+                match fit.samples < FEW_READINGS {
+                    true => format!("; log the compass faster ({} readings here)", fit.samples),
+                    false => String::new(),
                 }
             ),
             false => format!(

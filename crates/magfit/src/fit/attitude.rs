@@ -25,8 +25,10 @@
 //! errors count each cell as one sample (`σ²(XᵀWX)⁻¹` with `ΣW` the cells occupied), which
 //! is conservative: the attitude's own errors are correlated in time. A parameter whose
 //! standard error is over [`DETERMINED`] (of the field for offsets and the motor term at the
-//! logged range, of one for the matrix) is undetermined: the richest model with none
-//! undetermined is chosen.
+//! logged range, of one for the matrix) is undetermined, and named. Of the models whose
+//! every parameter is within [`USABLE`], the one with the least heading error predicted is
+//! chosen: a poorer model leaves its misfit (which the motor term, when the current follows
+//! the manoeuvres, would otherwise absorb), a richer one its uncertainty.
 //!
 //! The calibration: `calibrated = P·(m − b − k·c)`, with `M⁻¹ = U·P` split into its rotation
 //! `U` (the readings' axes to the body's, the mounting) and its symmetric positive definite
@@ -50,6 +52,10 @@ pub const COVERAGE_CELLS: usize = 100;
 /// field for an offset (and for the motor term over the logged range of current), of one
 /// for an element of the matrix.
 pub const DETERMINED: f64 = 0.01;
+
+/// A parameter is loosely determined when its standard error is at most this (same
+/// scales as [`DETERMINED`]).
+pub const USABLE: f64 = 0.1;
 
 /// The samples a fit needs at least.
 pub const MIN_SAMPLES: usize = 20;
@@ -108,6 +114,9 @@ pub struct Parameter {
     pub standard_error: f64,
     /// Whether the log determines it ([`DETERMINED`]).
     pub determined: bool,
+    /// Whether it is at least loosely determined ([`USABLE`]): a model is chosen only when
+    /// all of its parameters are.
+    pub usable: bool,
 }
 
 /// An attitude-aided calibration.
@@ -258,6 +267,26 @@ struct Solved {
     axes: [(Vec<f64>, DMatrix<f64>); 3],
 }
 
+/// A model fitted and judged.
+struct Judged {
+    model: AttitudeModel,
+    solved: Solved,
+    m_inv: Matrix3<f64>,
+    uncertainty: f64,
+    residual: f64,
+}
+
+impl Judged {
+    fn predicted(&self) -> f64 {
+        let p = sqrt(self.uncertainty * self.uncertainty + self.residual * self.residual);
+        if p.is_nan() {
+            f64::INFINITY
+        } else {
+            p
+        }
+    }
+}
+
 /// The offset, `M` and the motor term of `model` from each axis's coefficients: soft iron
 /// `[b, M row, k]`, scale `[b, D, k]`, offsets `[b, k]` (`k` when `motor`).
 fn assemble(
@@ -325,6 +354,7 @@ impl Design<'_> {
                 value,
                 standard_error: se,
                 determined: se <= DETERMINED * scale,
+                usable: se <= USABLE * scale,
             });
         };
         let c = |i: usize| self.current.map_or(0.0, |c| c[i]);
@@ -483,37 +513,47 @@ pub fn fit_attitude(
     };
     let q = rotation.matrix();
     let mut undetermined = Vec::new();
-    let (model, solved) = match options.model {
-        Some(model) => (model, design.fit(model, &q).ok_or(Error::ReferenceUndetermined)?),
+    let mean_current = current.map_or(0.0, |c| c.iter().sum::<f64>() / n as f64);
+    // Each model's calibration and the heading error predicted for it.
+    let judged = |model: AttitudeModel| -> Option<Judged> {
+        let solved = design.fit(model, &q)?;
+        let m_inv = solved.m.try_inverse()?;
+        let uncertainty = predicted_heading_error(model, &q, &solved, field, mean_current);
+        let residual = heading_residual(readings, attitudes, expected, current, &solved, &m_inv);
+        Some(Judged { model, solved, m_inv, uncertainty, residual })
+    };
+    let models = [AttitudeModel::SoftIron, AttitudeModel::Scale, AttitudeModel::Offsets];
+    let chosen = match options.model {
+        Some(model) => judged(model).ok_or(Error::ReferenceUndetermined)?,
         None => {
-            let mut chosen = None;
-            for model in [AttitudeModel::SoftIron, AttitudeModel::Scale, AttitudeModel::Offsets] {
-                let Some(s) = design.fit(model, &q) else {
-                    undetermined
-                        .push(alloc::format!("{} (the attitudes do not determine it at all)", model.name()));
-                    continue;
-                };
-                if model == AttitudeModel::Offsets || s.parameters.iter().all(|p| p.determined) {
-                    chosen = Some((model, s));
-                    break;
-                }
-                undetermined.extend(
-                    s.parameters
-                        .iter()
-                        .filter(|p| !p.determined)
-                        .map(|p| alloc::format!("{}: {}", model.name(), p.name)),
-                );
-            }
-            chosen.ok_or(Error::ReferenceUndetermined)?
+            // The model with the least heading error predicted among those whose every
+            // parameter is at least loosely determined (the offsets always are): a poorer
+            // model leaves its misfit, a richer one its uncertainty.
+            let all: Vec<Judged> = models.iter().filter_map(|&m| judged(m)).collect();
+            all.into_iter()
+                .filter(|j| j.model == AttitudeModel::Offsets || j.solved.parameters.iter().all(|p| p.usable))
+                .min_by(|a, b| a.predicted().total_cmp(&b.predicted()))
+                .ok_or(Error::ReferenceUndetermined)?
         }
     };
-    let m_inv = solved.m.try_inverse().ok_or(Error::ReferenceUndetermined)?;
+    // What the log leaves undetermined, in the chosen model and the richer ones.
+    let rank = |m: AttitudeModel| models.iter().position(|&x| x == m).unwrap_or(0);
+    for &model in models.iter().filter(|&&m| rank(m) <= rank(chosen.model)) {
+        match design.fit(model, &q) {
+            None => undetermined
+                .push(alloc::format!("{} (the attitudes do not determine it at all)", model.name())),
+            Some(s) => undetermined.extend(
+                s.parameters
+                    .iter()
+                    .filter(|p| !p.determined)
+                    .map(|p| alloc::format!("{}: {}", model.name(), p.name)),
+            ),
+        }
+    }
+    let Judged { model, solved, m_inv, uncertainty, residual: residual_deg } = chosen;
+    let predicted = sqrt(uncertainty * uncertainty + residual_deg * residual_deg);
     let (u, p) = super::oriented::polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
     let (standard, angle) = nearest(&u);
-    let mean_current = current.map_or(0.0, |c| c.iter().sum::<f64>() / n as f64);
-    let uncertainty = predicted_heading_error(model, &q, &solved, field, mean_current);
-    let residual_deg = heading_residual(readings, attitudes, expected, current, &solved, &m_inv);
-    let predicted = sqrt(uncertainty * uncertainty + residual_deg * residual_deg);
     Ok(AttitudeFit {
         model,
         // The calibrated field is the expected one: the site's strength, in input units.
