@@ -79,7 +79,54 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         (Some(r), _) => r == crate::args::AccelReads::Down,
         (None, reads) => reads == Some("down"),
     };
-    let alignment = super::heading::alignment_of(&doc).or_else(|| planar_alignment(&doc));
+    let alignment = super::heading::alignment_of(&doc)
+        .or_else(|| planar_alignment(&doc))
+        .or_else(|| attitude_alignment(&doc));
+    // An attitude-aided calibration: its motor term against the file's current, and the
+    // vehicle's attitude for the heading's down.
+    let motor = serde_json::from_value::<[f64; 3]>(doc["attitude"]["motor"]["per_ampere"].clone())
+        .ok()
+        .zip(doc["attitude"]["motor"]["column"].as_str().map(str::to_string));
+    let layout = &samples.layout;
+    let has = |name: &str| {
+        layout
+            .header
+            .as_ref()
+            .is_some_and(|h| h.iter().any(|n| n.trim_matches('"').eq_ignore_ascii_case(name)))
+    };
+    let current: Option<(magfit::nalgebra::Vector3<f64>, Vec<Option<f64>>, f64)> = match &motor {
+        Some((k, column)) if has(column) => {
+            let c =
+                input::read_columns(&samples, &args.input.file, &[Column::Name(column.clone())])?.remove(0);
+            let known: Vec<f64> = c.iter().flatten().copied().collect();
+            let mean = known.iter().sum::<f64>() / known.len().max(1) as f64;
+            Some(((*k).into(), c, mean))
+        }
+        Some((_, column)) => {
+            eprintln!(
+                "magfit: warning: {name}: its motor term needs the current ({column}), which {source} does not \
+                 have: applied without it"
+            );
+            None
+        }
+        None => None,
+    };
+    let attitude_downs: Option<Vec<Option<magfit::nalgebra::Vector3<f64>>>> =
+        match (doc.get("attitude").is_some(), &acc) {
+            (true, None) if super::attitude::ATTITUDE_COLUMNS.iter().all(|c| has(c)) => {
+                let names = super::attitude::ATTITUDE_COLUMNS.map(|c| Column::Name(c.to_string()));
+                let q = input::read_columns(&samples, &args.input.file, &names)?;
+                Some(
+                    (0..samples.points.len())
+                        .map(|k| {
+                            super::rotation(q[0][k], q[1][k], q[2][k], q[3][k])
+                                .map(|r| r.inverse() * magfit::nalgebra::Vector3::z())
+                        })
+                        .collect(),
+                )
+            }
+            _ => None,
+        };
     // A deviation curve against a known heading corrects the compass's heading.
     let deviation = serde_json::from_value::<[f64; 5]>(doc["deviation"]["coefficients_deg"].clone())
         .ok()
@@ -102,7 +149,6 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         );
     }
     let alignment = alignment.unwrap_or_else(magfit::nalgebra::Matrix3::identity);
-    let layout = &samples.layout;
     // The other columns (time, say) are kept, before the calibrated ones.
     let others: Vec<usize> = (0..layout.fields).filter(|i| !layout.columns.contains(i)).collect();
     super::stream(args.output.as_deref(), |out| {
@@ -114,7 +160,7 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
             })
             .collect();
         head.extend(["x", "y", "z", "magnitude"].map(String::from));
-        if acc.is_some() || fixed_down.is_some() {
+        if acc.is_some() || fixed_down.is_some() || attitude_downs.is_some() {
             head.push("heading_deg".into());
             if declination.is_some() {
                 head.push("true_heading_deg".into());
@@ -123,7 +169,11 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         writeln!(out, "{}", head.join(","))?;
         let rows = input::data_rows(&bytes, &samples);
         for (k, (p, row)) in samples.points.iter().zip(rows).enumerate() {
-            let c = cal.apply(p);
+            // A row without a current takes the file's mean.
+            let c = match &current {
+                Some((motor, amps, mean)) => cal.apply(&(p - motor * amps[k].unwrap_or(*mean))),
+                None => cal.apply(p),
+            };
             if !others.is_empty() {
                 let fields = layout.split(&row);
                 for &i in &others {
@@ -131,10 +181,11 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
                 }
             }
             write!(out, "{},{},{},{}", c.x, c.y, c.z, c.norm())?;
-            let down = match (&acc, fixed_down) {
-                (Some(acc), _) => Some(acc.readings[k].map(|a| a * if gravity { 1.0 } else { -1.0 })),
-                (None, Some(d)) => Some(Some(d)),
-                (None, None) => None,
+            let down = match (&acc, fixed_down, &attitude_downs) {
+                (Some(acc), _, _) => Some(acc.readings[k].map(|a| a * if gravity { 1.0 } else { -1.0 })),
+                (None, Some(d), _) => Some(Some(d)),
+                (None, None, Some(downs)) => Some(downs[k]),
+                (None, None, None) => None,
             };
             if let Some(down) = down {
                 let h = down
@@ -151,6 +202,14 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         Ok(())
     })?;
     Ok(String::new())
+}
+
+/// The rotation an attitude-aided calibration found from the magnetometer's calibrated axes
+/// to the vehicle's body (`attitude.alignment`, a quaternion w, x, y, z).
+fn attitude_alignment(doc: &serde_json::Value) -> Option<magfit::nalgebra::Matrix3<f64>> {
+    let [w, x, y, z]: [f64; 4] = serde_json::from_value(doc["attitude"]["alignment"].clone()).ok()?;
+    let q = magfit::nalgebra::UnitQuaternion::from_quaternion(magfit::nalgebra::Quaternion::new(w, x, y, z));
+    Some(q.to_rotation_matrix().into_inner())
 }
 
 /// The rotation a level-turn calibration found between the magnetometer and the
