@@ -233,3 +233,52 @@ fn a_file_without_an_attitude_or_units_is_a_one_line_error() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lat --lon"));
 }
+
+#[test]
+fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_fit() {
+    use magfit_lab::vehicle::Drive;
+    // A flight at 47.37 N 8.54 E on 2025-06-01, its compass wired ROTATION_YAW_90, written
+    // as ArduPilot logs it (MAG in milligauss, ATT, GPS, BAT).
+    let site = magfit::site::Site {
+        latitude_deg: 47.37,
+        longitude_deg: 8.54,
+        altitude_m: 400.0,
+        year: 2025,
+        day: 152,
+    };
+    let wmm = site.field().unwrap();
+    let mut rng = magfit_lab::sim::Random::new(11);
+    let parts = magfit_lab::sim::random_distortion(&mut rng, wmm.field_nt / 100.0);
+    let mut drive = Drive::new(3000, 5.0, parts, 11);
+    drive.field = wmm.field_nt / 100.0; // milligauss
+    drive.inclination_deg = wmm.inclination_deg;
+    drive.declination_deg = wmm.declination_deg;
+    drive.tilt_deg = 30.0;
+    drive.noise = 0.003;
+    drive.mount = magfit::heading::rotation::STANDARD[2].matrix();
+    drive.motor_field = Vector3::new(0.6, -0.4, 1.1); // mG per ampere
+    let driven = drive.run();
+    let flight = magfit_lab::logs::Flight {
+        attitude: &driven.attitude,
+        position: [47.37, 8.54, 400.0],
+        current: &driven.current,
+        utc_s: 1_748_779_200.0, // 2025-06-01 12:00 UTC
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("flight.bin");
+    std::fs::write(&log, magfit_lab::logs::dataflash_flight(&driven.readings, &flight)).unwrap();
+    let out = magfit(&["fit", log.to_str().unwrap(), "--attitude", "--format", "json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["wmm"]["date"], "2025-06-01");
+    assert!((doc["wmm"]["altitude_m"].as_f64().unwrap() - 400.0).abs() < 0.5);
+    assert_eq!(doc["attitude"]["rotation"]["name"], "YAW_90");
+    assert_eq!(doc["attitude"]["model"], "soft_iron");
+    assert_eq!(doc["verdict"], "accept", "{}", doc["reasons"]);
+    // The offset within 3 mG (of 483), the motor term within 0.05 mG/A (the current is
+    // logged every 0.2 s and interpolated).
+    let offset = vector(&doc["offset"]) - parts.offset;
+    assert!(offset.norm() < 3.0, "{offset}");
+    let motor = vector(&doc["attitude"]["motor"]["per_ampere"]) - drive.motor_field;
+    assert!(motor.norm() < 0.05, "{motor}");
+}

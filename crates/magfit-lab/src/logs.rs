@@ -149,6 +149,87 @@ pub fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> Vec<u8> {
     out
 }
 
+/// What a flight logged beside its compass, each at the compass's samples: the attitude
+/// (body to north-east-down), the position (degrees, metres), the battery's current
+/// (amperes), and the GPS's UTC time of the first sample (seconds since 1970).
+pub struct Flight<'a> {
+    pub attitude: &'a [nalgebra::UnitQuaternion<f64>],
+    pub position: [f64; 3],
+    pub current: &'a [f64],
+    pub utc_s: f64,
+}
+
+/// A DataFlash log of a flight as ArduPilot writes it: `MAG` (raw readings in milligauss,
+/// no correction in force), `ATT` (roll and pitch in centidegrees, yaw 0–360°), `GPS` (a
+/// 3-D fix, its week and milliseconds) and `BAT`, at 10 ms steps.
+pub fn dataflash_flight(readings: &[Vector3<f64>], flight: &Flight<'_>) -> Vec<u8> {
+    fn fixed(text: &str, n: usize) -> Vec<u8> {
+        let mut b = text.as_bytes().to_vec();
+        b.resize(n, 0);
+        b
+    }
+    let fmt = |kind: u8, length: u8, name: &str, format: &str, labels: &str| {
+        let mut m = vec![0xA3, 0x95, 0x80, kind, length];
+        m.extend(fixed(name, 4));
+        m.extend(fixed(format, 16));
+        m.extend(fixed(labels, 64));
+        m
+    };
+    let mut out = fmt(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+    out.extend(fmt(
+        65,
+        35,
+        "MAG",
+        "QBhhhhhhhhhBI",
+        "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S",
+    ));
+    out.extend(fmt(70, 23, "ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw"));
+    out.extend(fmt(71, 34, "GPS", "QBBIHBcLLe", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt"));
+    out.extend(fmt(72, 20, "BAT", "QBff", "TimeUS,Inst,Volt,Curr"));
+    // GPS time: weeks and milliseconds since 1980-01-06, 18 s ahead of UTC.
+    let gps = flight.utc_s - 315_964_800.0 + 18.0;
+    for (i, r) in readings.iter().enumerate() {
+        let t = 2_000_000 + i as u64 * 10_000;
+        out.extend([0xA3, 0x95, 65]);
+        out.extend(t.to_le_bytes());
+        out.push(0);
+        for x in r.iter().map(|v| v.round() as i16).chain([0i16; 6]) {
+            out.extend(x.to_le_bytes());
+        }
+        out.push(1);
+        out.extend(0u32.to_le_bytes());
+        let (roll, pitch, yaw) = flight.attitude[i].euler_angles();
+        let centi = |a: f64| (a.to_degrees() * 100.0).round() as i16;
+        out.extend([0xA3, 0x95, 70]);
+        out.extend(t.to_le_bytes());
+        for x in [0, centi(roll), 0, centi(pitch)] {
+            out.extend(x.to_le_bytes());
+        }
+        out.extend(0u16.to_le_bytes());
+        out.extend(((yaw.to_degrees().rem_euclid(360.0) * 100.0).round() as u16).to_le_bytes());
+        if i % 20 == 0 {
+            let now = gps + i as f64 * 0.01;
+            let week = (now / 604_800.0).floor();
+            out.extend([0xA3, 0x95, 71]);
+            out.extend(t.to_le_bytes());
+            out.extend([0, 3]);
+            out.extend((((now - week * 604_800.0) * 1000.0).round() as u32).to_le_bytes());
+            out.extend((week as u16).to_le_bytes());
+            out.push(12);
+            out.extend(90i16.to_le_bytes());
+            out.extend(((flight.position[0] * 1e7).round() as i32).to_le_bytes());
+            out.extend(((flight.position[1] * 1e7).round() as i32).to_le_bytes());
+            out.extend(((flight.position[2] * 100.0).round() as i32).to_le_bytes());
+            out.extend([0xA3, 0x95, 72]);
+            out.extend(t.to_le_bytes());
+            out.push(0);
+            out.extend(16.0f32.to_le_bytes());
+            out.extend((flight.current[i] as f32).to_le_bytes());
+        }
+    }
+    out
+}
+
 /// A MagneticField message in ROS 1's serialisation: header (seq, stamp, frame), the
 /// field (tesla), its covariance.
 fn ros1_magnetic_field(seq: u32, t: f64, v: &Vector3<f64>) -> Vec<u8> {
