@@ -687,6 +687,18 @@ pub struct ReportArgs {
     pub gyro: GyroFlags,
     #[command(flatten)]
     pub accel: AccelFlags,
+    /// A vehicle that turns level: the level-turn calibration's report, with the ellipse in
+    /// the plane of turning (docs/vehicle.md). Chosen by itself as `fit` chooses it.
+    #[arg(long)]
+    pub vehicle: bool,
+    /// On the level-turn path: a column of known headings, and the deviation curve against
+    /// it drawn.
+    #[arg(long, value_name = "NAME")]
+    pub heading_column: Option<String>,
+    /// On the level-turn path: reject when the heading error predicted is over this,
+    /// degrees (default 2).
+    #[arg(long, value_name = "DEG")]
+    pub max_heading_error: Option<f64>,
 }
 
 #[derive(Args, Debug)]

@@ -390,3 +390,48 @@ pub fn magnitude_series(along: &[(usize, f64, bool)], n: usize, stretches: &[(us
     }
     svg
 }
+
+/// The deviation curve: each pair's deviation (the reference's heading less the compass's)
+/// against the compass's heading, and the fitted curve through them, degrees.
+pub fn deviation_curve(pairs: &[(f64, f64)], curve: &[(f64, f64)]) -> String {
+    let title = "deviation against the compass's heading";
+    let values = pairs.iter().chain(curve).map(|p| p.1).filter(|v| v.is_finite());
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !(lo.is_finite() && hi.is_finite()) {
+        return svg_fallback(title);
+    }
+    let pad = 0.1 * (hi - lo).max(1.0);
+    let (lo, hi) = (lo - pad, hi + pad);
+    let hi = lo + (hi - lo) / (1.0 - legend_share(2, 220.0));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (820, 320)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0f64..360f64, lo..hi)
+        else {
+            return svg_fallback(title);
+        };
+        let _ = chart
+            .configure_mesh()
+            .x_desc("compass heading, degrees")
+            .y_desc("deviation, degrees")
+            .x_labels(13)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .draw();
+        let blue = RGBColor(30, 90, 200);
+        let _ = chart
+            .draw_series(thin(pairs).map(|p| Circle::new(p, 1, blue.mix(0.5).filled())))
+            .map(|s| s.label("pairs").legend(move |(x, y)| Circle::new((x + 7, y), 3, blue.filled())));
+        let _ = chart
+            .draw_series(LineSeries::new(curve.to_vec(), BLACK.stroke_width(2)))
+            .map(|s| s.label("δ(ψ)").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK)));
+        legend(&mut chart);
+        let _ = root.present();
+    }
+    svg
+}

@@ -243,3 +243,37 @@ fn data_no_calibration_fits_still_get_a_report_that_says_why() {
     assert!(text.contains("No calibration is shown because none can be fitted"), "{text}");
     assert_eq!(select(&doc, "figure#fig-projections svg").len(), 1);
 }
+
+#[test]
+fn a_vehicles_report_draws_the_ellipse_of_its_turns_and_its_deviation_curve() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("flat.csv");
+    let site = ["--lat", "52.51", "--lon", "13.33", "--date", "2025-06-01"];
+    let mut sim =
+        vec!["simulate", "--drive", "1.5", "--tilt", "0", "--random-distortion", "--misalignment", "0,0,30"];
+    sim.extend(["-n", "1500", "--seed", "5", "-o", csv.to_str().unwrap()]);
+    sim.extend(site);
+    assert!(magfit(&sim).status.success());
+    let svg_dir = dir.path().join("svg");
+    let mut extra = vec!["--heading-column", "ref_heading_deg", "--svg", svg_dir.to_str().unwrap()];
+    extra.extend(site);
+    let (text, doc) = report(dir.path(), csv.to_str().unwrap(), &extra);
+    // The level-turn path, judged in turns.
+    assert!(text.contains("the level-turn path (the accelerometer stayed level)"));
+    assert!(!text.contains("tumbl") && !text.contains("rotate the sensor"));
+    assert_eq!(select(&doc, "#verdict.accept").len(), 1);
+    // The ellipse (two panels: raw with its fitted ellipse, calibrated with its circle) and
+    // the deviation curve, inline and as files.
+    for id in ["#fig-ellipse svg", "#fig-deviation svg"] {
+        assert_eq!(select(&doc, id).len(), 1, "{id}");
+    }
+    assert!(svg_dir.join("ellipse.svg").exists() && svg_dir.join("deviation.svg").exists());
+    // The card: twelve headings, each near the −29.3° the compass was turned by (less the
+    // simulated 30°: the compass's yaw on the vehicle).
+    let card: Vec<f64> = select(&doc, "table.card td:nth-child(2)")
+        .iter()
+        .map(|td| td.text().collect::<String>().trim_end_matches('°').parse().unwrap())
+        .collect();
+    assert_eq!(card.len(), 12);
+    assert!(card.iter().all(|d| (d + 29.3).abs() < 0.5), "{card:?}");
+}

@@ -149,13 +149,15 @@ pub fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> Vec<u8> {
     out
 }
 
-/// What a flight logged beside its compass, each at the compass's samples: the attitude
-/// (body to north-east-down), the position (degrees, metres), the battery's current
-/// (amperes), and the GPS's UTC time of the first sample (seconds since 1970).
+/// What a flight logged beside its compass, each at the compass's samples.
 pub struct Flight<'a> {
+    /// The attitude, body to north-east-down.
     pub attitude: &'a [nalgebra::UnitQuaternion<f64>],
+    /// Latitude, longitude (degrees), height (metres).
     pub position: [f64; 3],
+    /// The battery's current, amperes.
     pub current: &'a [f64],
+    /// The GPS's UTC time at the first sample, seconds since 1970.
     pub utc_s: f64,
 }
 

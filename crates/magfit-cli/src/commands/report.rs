@@ -30,6 +30,19 @@ fn streaming_spread(values: impl Iterator<Item = f64>) -> f64 {
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let inclination = super::inclination(&args.field_flags)?;
     let mut samples = super::read_input(&args.input)?;
+    // A vehicle's level turns, asked for or chosen by themselves as `fit` chooses them.
+    let why = match args.vehicle {
+        true => Some("--vehicle"),
+        false => {
+            let acc =
+                super::heading::accelerometer(&samples, &args.input.file, &args.accel, Some(&args.gyro))?;
+            super::vehicle::chosen(acc.as_ref(), &samples, false, &args.input.file)
+        }
+    };
+    if let Some(why) = why {
+        return vehicle(args, why);
+    }
+    super::vehicle::no_deviation_here(args.heading_column.as_deref())?;
     let options =
         magfit::Options { inlier_flags: true, ..args.judge.pipeline(args.known, args.window.window) };
     // The plots draw every sample, so the pipeline gets a copy.
@@ -390,6 +403,172 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         }
     }
     Ok(format!("{}: {} — wrote {}\n", samples.source, verdict_word(overall.verdict), args.output.display()))
+}
+
+/// The report of a vehicle's level turns: the verdict in turns, the calibration, what the
+/// turns determine and what is assumed, the ellipse in the plane of turning (raw, with the
+/// fitted ellipse; calibrated, with its circle) and, with `--heading-column`, the
+/// deviation curve through the pairs.
+fn vehicle(args: &ReportArgs, why: &'static str) -> Result<String, CliError> {
+    use magfit::nalgebra::{Matrix3, Vector3};
+    let (report, _) = super::vehicle::calibrate(&super::vehicle::VehicleArgs {
+        input: &args.input,
+        known: args.known,
+        field_flags: &args.field_flags,
+        accel: &args.accel,
+        gyro: &args.gyro,
+        max_heading_error: args.max_heading_error,
+        heading_column: args.heading_column.as_deref(),
+        chosen_by: why,
+    })?;
+    let samples = super::read_input(&args.input)?;
+    let acc = super::heading::accelerometer(&samples, &args.input.file, &args.accel, Some(&args.gyro))?;
+    let downs = acc.as_ref().map(super::vehicle::downs_of);
+    let p = &report.planar;
+    let cal = Calibration {
+        offset: Vector3::from(report.offset),
+        matrix: Matrix3::from_fn(|i, j| report.matrix[i][j]),
+        field: report.field,
+    };
+    let alignment = Matrix3::from_fn(|i, j| p.alignment.matrix[i][j]);
+    let down = Vector3::from(p.down).normalize();
+    // A basis of the plane of turning, in the accelerometer's axes.
+    let seed = if down.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let a = (seed - down * seed.dot(&down)).normalize();
+    let b = down.cross(&a);
+    let calibrated: Vec<Vector3<f64>> = samples.points.iter().map(|m| alignment * cal.apply(m)).collect();
+    let horizontal = |c: &Vector3<f64>| c - down * c.dot(&down);
+    let n = calibrated.len().max(1) as f64;
+    let h_mean = calibrated.iter().map(|c| horizontal(c).norm()).sum::<f64>() / n;
+    let v_mean = calibrated.iter().map(|c| c.dot(&down)).sum::<f64>() / n;
+    // The raw readings in the plane the same basis turns into the magnetometer's axes.
+    let inverse = cal.matrix.try_inverse().unwrap_or_else(Matrix3::identity);
+    let (ra, rb) = (alignment.transpose() * a, alignment.transpose() * b);
+    let ellipse: Vec<(f64, f64)> = (0..=72)
+        .map(|k| {
+            let t = (k * 5) as f64;
+            let c = (a * t.to_radians().cos() + b * t.to_radians().sin()) * h_mean + down * v_mean;
+            let raw = cal.offset + inverse * (alignment.transpose() * c);
+            (raw.dot(&ra), raw.dot(&rb))
+        })
+        .collect();
+    let circle: Vec<(f64, f64)> = (0..=72)
+        .map(|k| ((k * 5) as f64).to_radians())
+        .map(|t| (h_mean * t.cos(), h_mean * t.sin()))
+        .collect();
+    let panels = vec![
+        Panel {
+            title: "raw, in the plane of turning".into(),
+            points: samples.points.iter().map(|m| (m.dot(&ra), m.dot(&rb))).collect(),
+            rejected: Vec::new(),
+            outline: ellipse,
+            colour: RGBColor(200, 40, 40),
+            axes: ["raw, along the plane's first axis".into(), "raw, along its second".into()],
+        },
+        Panel {
+            title: "calibrated, horizontal".into(),
+            points: calibrated.iter().map(|c| (horizontal(c).dot(&a), horizontal(c).dot(&b))).collect(),
+            rejected: Vec::new(),
+            outline: circle,
+            colour: RGBColor(30, 90, 200),
+            axes: ["calibrated, input units".into(), "calibrated, input units".into()],
+        },
+    ];
+    let mut svgs: Vec<(&str, String)> = Vec::new();
+    let mut html = Html::new(&format!("magfit report: {}", samples.source));
+    html.raw(&verdict_block(report.verdict, &report.reasons, report.samples, &samples.source));
+    html.section("calibration", "Level-turn calibration");
+    html.text(&format!(
+        "calibrated = matrix · (raw − offset), in the input's units (columns {}); the level-turn path ({}), docs/vehicle.md.",
+        samples.columns.join(", "),
+        match why {
+            "--vehicle" => "--vehicle",
+            "level accelerometer" => "the accelerometer stayed level",
+            _ => "the samples lie on one plane",
+        }
+    ));
+    let sig = crate::output::sig;
+    let mut rows =
+        vec![vec!["offset".into(), sig(report.offset[0]), sig(report.offset[1]), sig(report.offset[2])]];
+    for (k, r) in report.matrix.iter().enumerate() {
+        rows.push(vec![format!("matrix row {}", k + 1), sig(r[0]), sig(r[1]), sig(r[2])]);
+    }
+    html.table("calibration", &["", "x", "y", "z"], &rows);
+    html.table(
+        "planar",
+        &["", "level turns"],
+        &[
+            vec!["field".into(), sig(report.field)],
+            vec!["estimated".into(), p.estimated.join(", ")],
+            vec!["assumed".into(), p.assumed.join("; ")],
+            vec![
+                "turned".into(),
+                format!("{:.0}° clockwise, {:.0}° anticlockwise", p.turned_deg[0], p.turned_deg[1]),
+            ],
+            vec!["largest gap in heading".into(), format!("{:.0}°", p.largest_gap_deg)],
+            vec!["residual".into(), format!("{} of the horizontal field", pct(p.residual_rms))],
+            vec![
+                "heading".into(),
+                format!(
+                    "{:.2}° RMS predicted over level turns, every heading",
+                    report.predicted_heading_error_deg
+                ),
+            ],
+        ],
+    );
+    html.section("ellipse", "The plane of turning");
+    let svg = plot::projections(&panels, 2);
+    html.figure(
+        "fig-ellipse",
+        &svg,
+        "Left: the raw readings in the plane of turning and the ellipse fitted to them. Right: calibrated, their horizontal part on the circle of the mean horizontal field.",
+    );
+    svgs.push(("ellipse", svg));
+    if let Some(d) = &report.deviation {
+        let column = crate::input::Column::Name(d.column.clone());
+        let reference = crate::input::read_columns(&samples, &args.input.file, &[column])?.remove(0);
+        let pairs: Vec<(f64, f64)> = calibrated
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| {
+                let down = downs.as_ref().and_then(|d| d[i]).unwrap_or(down);
+                let psi = magfit::heading::heading(&down, c, &Vector3::x())?;
+                Some((psi, magfit::heading::wrap_deg(reference[i]? - psi)))
+            })
+            .collect();
+        let curve_at = |psi: f64| {
+            let [ca, cb, cc, cd, ce] = d.coefficients_deg;
+            let r = psi.to_radians();
+            ca + cb * r.sin() + cc * r.cos() + cd * (2.0 * r).sin() + ce * (2.0 * r).cos()
+        };
+        let curve: Vec<(f64, f64)> = (0..=360).map(|k| (k as f64, curve_at(k as f64))).collect();
+        html.section("deviation", "Deviation curve");
+        html.text(&format!(
+            "Against {}: {:.2}° RMS after the curve δ(ψ) = A + B sin ψ + C cos ψ + D sin 2ψ + E cos 2ψ (before {:.2}°, {} pairs).",
+            d.column, d.residual_rms_deg, d.before_rms_deg, d.pairs
+        ));
+        let svg = plot::deviation_curve(&pairs, &curve);
+        html.figure("fig-deviation", &svg, "The reference's heading less the compass's at each pair, and the fitted curve: apply adds it to heading_deg.");
+        svgs.push(("deviation", svg));
+        let card: Vec<Vec<String>> =
+            d.card.iter().map(|[h, v]| vec![format!("{h:03.0}°"), format!("{v:+.2}°")]).collect();
+        html.table("card", &["compass heading", "deviation"], &card);
+    }
+    let text = html.finish();
+    super::write_file(&args.output, &text)?;
+    if let Some(dir) = &args.svg {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::input(&dir.display().to_string(), None, format!("cannot create: {e}")))?;
+        for (name, svg) in &svgs {
+            super::write_file(&dir.join(format!("{name}.svg")), svg)?;
+        }
+    }
+    Ok(format!(
+        "{}: {} — wrote {} (level turns)\n",
+        samples.source,
+        verdict_word(report.verdict),
+        args.output.display()
+    ))
 }
 
 /// The report of data no calibration can be fitted to: the verdict and why, and the raw

@@ -23,7 +23,7 @@ pub const RESIDUAL_LIMIT: f64 = 0.1;
 const ONE_WAY_DEG: f64 = 90.0;
 
 /// The downs of an accelerometer's readings (unit; `None` where it gave none).
-fn downs_of(a: &super::heading::Accelerometer) -> Vec<Option<magfit::nalgebra::Vector3<f64>>> {
+pub fn downs_of(a: &super::heading::Accelerometer) -> Vec<Option<magfit::nalgebra::Vector3<f64>>> {
     let sign = if a.reads == crate::args::AccelReads::Down { 1.0 } else { -1.0 };
     a.readings.iter().map(|r| r.and_then(|r| (r * sign).try_normalize(1e-12))).collect()
 }
