@@ -349,12 +349,17 @@ pub struct FitArgs {
     /// magnetic north: the compass's deviation curve against it, on the level-turn path.
     #[arg(long, value_name = "NAME")]
     pub heading_column: Option<String>,
+    /// The --heading-column is from true north (a GPS course): the site's declination
+    /// (--lat --lon) turns it to magnetic.
+    #[arg(long, requires = "heading_column")]
+    pub heading_true: bool,
     /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
     /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
     /// World Magnetic Model's field at the site (docs/attitude.md).
     #[arg(long)]
     pub attitude: bool,
-    /// With --attitude: the model (default: the richest the log determines).
+    /// With --attitude: the model (default: the one with the least heading error predicted
+    /// among those the log determines).
     #[arg(long, value_enum, requires = "attitude")]
     pub attitude_model: Option<AttitudeModelArg>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
@@ -544,14 +549,10 @@ pub struct JudgeArgs {
     /// magnetic north: the compass's deviation curve against it, on the level-turn path.
     #[arg(long, value_name = "NAME")]
     pub heading_column: Option<String>,
-    /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
-    /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
-    /// World Magnetic Model's field at the site (docs/attitude.md).
-    #[arg(long)]
-    pub attitude: bool,
-    /// With --attitude: the model (default: the richest the log determines).
-    #[arg(long, value_enum, requires = "attitude")]
-    pub attitude_model: Option<AttitudeModelArg>,
+    /// The --heading-column is from true north (a GPS course): the site's declination
+    /// (--lat --lon) turns it to magnetic.
+    #[arg(long, requires = "heading_column")]
+    pub heading_true: bool,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
@@ -695,6 +696,10 @@ pub struct ReportArgs {
     /// it drawn.
     #[arg(long, value_name = "NAME")]
     pub heading_column: Option<String>,
+    /// The --heading-column is from true north (a GPS course): the site's declination
+    /// (--lat --lon) turns it to magnetic.
+    #[arg(long, requires = "heading_column")]
+    pub heading_true: bool,
     /// On the level-turn path: reject when the heading error predicted is over this,
     /// degrees (default 2).
     #[arg(long, value_name = "DEG")]

@@ -255,3 +255,37 @@ fn the_quick_calibration_finds_the_offsets_of_a_still_vehicle() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out).contains("--lat and --lon"), "{}", text(&out));
 }
+
+#[test]
+fn a_gps_course_from_true_north_gives_the_deviation_with_the_declination_taken_off() {
+    let dir = tempfile::tempdir().unwrap();
+    // The compass turned 30° on the vehicle; the GPS course from true north with 1° of noise.
+    let csv = simulate(
+        dir.path(),
+        "course.csv",
+        "1.5",
+        "0",
+        &["--misalignment", "0,0,30", "--course-noise", "1", "--seed", "5"],
+    );
+    let deviation = |extra: &[&str]| -> Value {
+        let mut args = vec!["fit", &csv, "--heading-column", "gps_course_deg", "--format", "json"];
+        args.extend_from_slice(&SITE);
+        args.extend_from_slice(extra);
+        let out = magfit(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        serde_json::from_slice::<Value>(&out.stdout).unwrap()["deviation"].clone()
+    };
+    let a = |d: &Value| d["coefficients_deg"][0].as_f64().unwrap();
+    let magnetic = deviation(&["--heading-true"]);
+    let as_given = deviation(&[]);
+    // The compass's yaw on the vehicle, within 1° of −30°; without --heading-true it is off
+    // by the site's declination (4.98° east at 52.51 N 13.33 E).
+    assert!((a(&magnetic) + 30.0).abs() < 1.5, "{}", magnetic);
+    assert!((a(&as_given) - a(&magnetic) - 4.98).abs() < 0.02, "{} {}", a(&as_given), a(&magnetic));
+    // The residual: the compass's noise and the course's, each about 1–2°.
+    assert!(magnetic["residual_rms_deg"].as_f64().unwrap() < 2.5, "{magnetic}");
+    // A course from true north without a site is a one-line error.
+    let out = magfit(&["fit", &csv, "--heading-column", "gps_course_deg", "--heading-true"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--lat --lon"));
+}

@@ -199,6 +199,7 @@ fn vehicle(
         gyro: &args.gyro,
         max_heading_error: args.max_heading_error,
         heading_column: args.heading_column.as_deref(),
+        heading_true: args.heading_true,
         chosen_by,
     })?;
     let format = args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, format_of));

@@ -76,6 +76,7 @@ fn run_one(args: &JudgeArgs, input: &crate::args::InputArgs) -> Result<(String, 
             gyro: &args.gyro,
             max_heading_error: args.max_heading_error,
             heading_column: args.heading_column.as_deref(),
+            heading_true: args.heading_true,
             chosen_by,
         })?;
         let accepted = report.verdict == Verdict::Accept;

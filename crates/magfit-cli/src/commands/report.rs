@@ -419,6 +419,7 @@ fn vehicle(args: &ReportArgs, why: &'static str) -> Result<String, CliError> {
         gyro: &args.gyro,
         max_heading_error: args.max_heading_error,
         heading_column: args.heading_column.as_deref(),
+        heading_true: args.heading_true,
         chosen_by: why,
     })?;
     let samples = super::read_input(&args.input)?;

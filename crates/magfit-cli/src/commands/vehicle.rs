@@ -89,6 +89,8 @@ pub struct VehicleArgs<'a> {
     pub max_heading_error: Option<f64>,
     /// `--heading-column`.
     pub heading_column: Option<&'a str>,
+    /// `--heading-true`: that column is from true north.
+    pub heading_true: bool,
     /// Why this path: `--vehicle`, an accelerometer that stayed level, or planar data.
     pub chosen_by: &'static str,
 }
@@ -216,8 +218,20 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         }
         (None, _) => "the field's strength: none (determinant 1)".into(),
     });
+    // A reference from true north (a GPS course) less the declination is from magnetic north.
+    let declination = match (args.heading_true, &wmm) {
+        (false, _) => 0.0,
+        (true, Some(w)) => w.field.declination_deg,
+        (true, None) => {
+            return Err(CliError::input(
+                "--heading-true",
+                None,
+                "a heading from true north needs the site's declination: give --lat --lon".into(),
+            ))
+        }
+    };
     let deviation = match args.heading_column {
-        Some(name) => Some(deviation(&samples, file, name, &fit, downs.as_deref())?),
+        Some(name) => Some(deviation(&samples, file, name, &fit, downs.as_deref(), declination)?),
         None => None,
     };
     let rows = |m: &magfit::nalgebra::Matrix3<f64>| -> [[f64; 3]; 3] {
@@ -280,6 +294,7 @@ fn deviation(
     name: &str,
     fit: &magfit::fit::planar::PlanarFit,
     downs: Option<&[Option<magfit::nalgebra::Vector3<f64>>]>,
+    declination: f64,
 ) -> Result<crate::output::DeviationJson, CliError> {
     let column = crate::input::Column::Name(name.to_string());
     let reference = crate::input::read_columns(samples, file, &[column])?.remove(0);
@@ -293,7 +308,7 @@ fn deviation(
             magfit::heading::heading(&down, &m, &magfit::nalgebra::Vector3::x()).unwrap_or(f64::NAN)
         })
         .collect();
-    let reference: Vec<f64> = reference.iter().map(|r| r.unwrap_or(f64::NAN)).collect();
+    let reference: Vec<f64> = reference.iter().map(|r| r.map_or(f64::NAN, |r| r - declination)).collect();
     let curve = magfit::heading::deviation::fit_deviation(&compass, &reference)
         .map_err(|e| CliError::input(&samples.source, None, format!("--heading-column {name}: {e}")))?;
     Ok(crate::output::DeviationJson {
