@@ -178,7 +178,11 @@ fn a_level_drive_names_what_its_attitudes_leave_undetermined() {
     );
     assert!(doc["attitude"]["coverage"].as_f64().unwrap() < 0.3);
     let t = text(&magfit(&[&["fit", &csv, "--attitude", "--units", "uT"][..], &SITE].concat()));
-    assert!(t.contains("undetermined") && t.contains("bank and pitch"), "{t}");
+    // A vehicle that stayed level is pointed to the level-turn path, not told to bank.
+    assert!(
+        t.contains("undetermined") && t.contains("--vehicle fits its level turns") && !t.contains("bank and"),
+        "{t}"
+    );
 }
 
 #[test]

@@ -144,6 +144,19 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
             format!("must be a positive number of degrees, got {limit}"),
         ));
     }
+    // A vehicle that cannot bank is told so, not told to bank: 95 % of its attitudes within
+    // the level-turn path's 20° of level.
+    let mut tilts: Vec<f64> =
+        attitudes.iter().map(|q| (q * Vector3::z()).angle(&Vector3::z()).to_degrees()).collect();
+    tilts.sort_by(f64::total_cmp);
+    let tilt = tilts[(tilts.len() * 95 / 100).min(tilts.len() - 1)];
+    let more = match tilt <= magfit::fit::planar::LEVEL_TILT_DEG {
+        true => format!(
+            "the vehicle stayed within {tilt:.0}° of level, where no attitude shows the vertical soft iron: for a \
+             vehicle that cannot bank, --vehicle fits its level turns and says what it assumes"
+        ),
+        false => "bank and pitch to ±30° through every heading".to_string(),
+    };
     let mut reasons = Vec::new();
     let predicted = fit.predicted_heading_error_deg;
     if predicted.is_nan() || predicted > limit {
@@ -159,8 +172,7 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
                         "the attitude's yaw may be this compass's own, the readings may lag it, or iron moved".to_string()
                     }
                     _ => format!(
-                        "the {} model leaves soft iron out because the log does not determine it: bank and pitch to \
-                         ±30° through every heading",
+                        "the {} model leaves soft iron out because the log does not determine it: {more}",
                         fit.model.name()
                     ),
                 },
@@ -170,9 +182,8 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
                 }
             ),
             false => format!(
-                "the heading error predicted, {shown}, exceeds the limit {limit}°: fly more of the attitudes — bank \
-                 and pitch to ±30° through every heading (the field's direction in the body frame reached {:.0} % of \
-                 the sphere)",
+                "the heading error predicted, {shown}, exceeds the limit {limit}°: the field's direction in the body \
+                 frame reached {:.0} % of the sphere; {more}",
                 fit.coverage * 100.0
             ),
         });
@@ -196,8 +207,8 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
     let verdict = if reasons.is_empty() { Verdict::Accept } else { Verdict::Reject };
     if !fit.undetermined.is_empty() && verdict == Verdict::Accept {
         reasons.push(format!(
-            "the {} model was fitted: the log's attitudes leave the richer models' {} undetermined; bank and pitch \
-             further to fit them",
+            "the {} model was fitted: the log's attitudes leave {} parameters of it or of the richer models \
+             undetermined; {more}",
             fit.model.name().replace('_', " "),
             fit.undetermined.len()
         ));
