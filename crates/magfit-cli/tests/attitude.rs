@@ -232,6 +232,21 @@ fn a_file_without_an_attitude_or_units_is_a_one_line_error() {
     assert_eq!(out.status.code(), Some(2));
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("--units") && e.trim().lines().count() == 1, "{e}");
+    // Standard input cannot be read twice.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_magfit"))
+        .args([&["fit", "-", "--attitude", "--units", "uT"][..], &SITE].concat())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        let _ = child.stdin.take().unwrap().write_all(&std::fs::read(&csv).unwrap());
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("name the file"));
     // Without a site and without positions in the file.
     let out = magfit(&["fit", &csv, "--attitude", "--units", "uT"]);
     assert_eq!(out.status.code(), Some(2));

@@ -44,6 +44,15 @@ fn mean(values: &[Option<f64>]) -> Option<f64> {
 
 pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<String, CliError> {
     let source = samples.source.clone();
+    if file.file == "-" {
+        return Err(CliError::input(
+            &source,
+            None,
+            "--attitude reads the file's attitude columns beside the readings, which standard input cannot give \
+             twice: name the file"
+                .into(),
+        ));
+    }
     if !ATTITUDE_COLUMNS.iter().all(|c| has(&samples, c)) {
         return Err(CliError::input(
             &source,
