@@ -232,16 +232,23 @@ fn the_report_shows_what_was_left_out_and_where() {
 #[test]
 fn data_no_calibration_fits_still_get_a_report_that_says_why() {
     let dir = tempfile::tempdir().unwrap();
-    let plane = dir.path().join("plane.csv");
-    let sim = magfit(&["simulate", "--coverage", "plane", "-n", "300", "-o", plane.to_str().unwrap()]);
-    assert!(sim.status.success());
-    let (_, doc) = report(dir.path(), plane.to_str().unwrap(), &[]);
+    // Every sample the same point: no calibration, on either path.
+    let point = dir.path().join("point.csv");
+    std::fs::write(&point, "x,y,z\n".to_string() + &"12.5,-3.25,40\n".repeat(300)).unwrap();
+    let (_, doc) = report(dir.path(), point.to_str().unwrap(), &[]);
     assert!(select(&doc, "#verdict")[0].text().collect::<String>().starts_with("REJECT"));
     let reasons: String = select(&doc, "#reasons li").iter().map(|l| l.text().collect::<String>()).collect();
-    assert!(reasons.contains("single plane"), "{reasons}");
+    assert!(reasons.contains("same point"), "{reasons}");
     let text: String = doc.root_element().text().collect();
     assert!(text.contains("No calibration is shown because none can be fitted"), "{text}");
     assert_eq!(select(&doc, "figure#fig-projections svg").len(), 1);
+    // Readings on one plane take the level-turn path by themselves, as `fit` does.
+    let plane = dir.path().join("plane.csv");
+    let sim = magfit(&["simulate", "--coverage", "plane", "-n", "300", "-o", plane.to_str().unwrap()]);
+    assert!(sim.status.success());
+    let (text, doc) = report(dir.path(), plane.to_str().unwrap(), &[]);
+    assert!(text.contains("the level-turn path (the samples lie on one plane)"), "{text}");
+    assert_eq!(select(&doc, "#fig-ellipse svg").len(), 1);
 }
 
 #[test]
