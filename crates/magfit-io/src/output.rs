@@ -1106,6 +1106,61 @@ pub struct DeviationJson {
     pub card: Vec<[f64; 2]>,
 }
 
+/// What the documents of the other paths (level turns, the vehicle's attitude) give the
+/// firmware formats, which are written from a [`FitReport`].
+pub struct Parts<'a> {
+    pub source: &'a str,
+    pub columns: &'a [String; 3],
+    pub column_note: &'a str,
+    pub samples: usize,
+    pub model: &'static str,
+    pub offset: [f64; 3],
+    pub matrix: [[f64; 3]; 3],
+    pub field: f64,
+    /// A share of the field.
+    pub residual_rms: f64,
+    pub coverage: f64,
+    pub verdict: Verdict,
+    pub reasons: &'a [String],
+}
+
+impl FitReport {
+    /// A fit document of a calibration made by another path: nothing of the 3-D path's
+    /// judgement (prediction, outliers, missing directions, heading).
+    pub fn of_calibration(p: Parts<'_>) -> FitReport {
+        FitReport {
+            source: p.source.to_string(),
+            columns: p.columns.clone(),
+            column_note: p.column_note.to_string(),
+            samples: p.samples,
+            model: p.model,
+            refined: true,
+            offset: p.offset,
+            matrix: p.matrix,
+            field: p.field,
+            residual_rms: p.residual_rms,
+            residual_rms_units: p.residual_rms * p.field,
+            warnings: Vec::new(),
+            predicted_error: None,
+            fuzzy_error: 0.0,
+            coverage: p.coverage,
+            verdict: p.verdict,
+            reasons: p.reasons.to_vec(),
+            missing_directions: Vec::new(),
+            outliers: None,
+            prediction: None,
+            inclination: None,
+            gyro: None,
+            rests: None,
+            instance: None,
+            device_id: None,
+            wmm: None,
+            heading: None,
+            sensor: None,
+        }
+    }
+}
+
 /// The `planar` object.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct PlanarJson {
@@ -1159,36 +1214,20 @@ impl PlanarReport {
     /// The same calibration as a [`FitReport`], for the firmware formats (`model`
     /// `planar`; the residual is a share of the horizontal field).
     pub fn as_fit_report(&self) -> FitReport {
-        FitReport {
-            source: self.source.clone(),
-            columns: self.columns.clone(),
-            column_note: "level turns".into(),
+        FitReport::of_calibration(Parts {
+            source: &self.source,
+            columns: &self.columns,
+            column_note: "level turns",
             samples: self.samples,
             model: "planar",
-            refined: true,
             offset: self.offset,
             matrix: self.matrix,
             field: self.field,
             residual_rms: self.planar.residual_rms,
-            residual_rms_units: self.planar.residual_rms * self.field,
-            warnings: Vec::new(),
-            predicted_error: None,
-            fuzzy_error: 0.0,
             coverage: 1.0 - self.planar.largest_gap_deg / 360.0,
             verdict: self.verdict,
-            reasons: self.reasons.clone(),
-            missing_directions: Vec::new(),
-            outliers: None,
-            prediction: None,
-            inclination: None,
-            gyro: None,
-            rests: None,
-            instance: None,
-            device_id: None,
-            wmm: None,
-            heading: None,
-            sensor: None,
-        }
+            reasons: &self.reasons,
+        })
     }
 
     /// The document, pretty-printed.
@@ -1401,36 +1440,24 @@ impl AttitudeReport {
         let p = Matrix3::from_fn(|i, j| self.matrix[i][j]);
         let turned = q * p * q.transpose();
         let offset = q * Vector3::from(self.offset);
-        FitReport {
-            source: self.source.clone(),
-            columns: self.columns.clone(),
-            column_note: "the vehicle's attitude".into(),
+        let mut report = FitReport::of_calibration(Parts {
+            source: &self.source,
+            columns: &self.columns,
+            column_note: "the vehicle's attitude",
             samples: self.samples,
             model: "attitude",
-            refined: false,
             offset: [offset.x, offset.y, offset.z],
             matrix: [0, 1, 2].map(|i| [0, 1, 2].map(|j| turned[(i, j)])),
             field: self.field,
             residual_rms: self.attitude.residual_rms,
-            residual_rms_units: self.attitude.residual_rms * self.field,
-            warnings: Vec::new(),
-            predicted_error: None,
-            fuzzy_error: 0.0,
             coverage: self.attitude.coverage,
             verdict: self.verdict,
-            reasons: self.reasons.clone(),
-            missing_directions: Vec::new(),
-            outliers: None,
-            prediction: None,
-            inclination: None,
-            gyro: None,
-            rests: None,
-            instance: self.instance,
-            device_id: self.device_id,
-            wmm: None,
-            heading: None,
-            sensor: None,
-        }
+            reasons: &self.reasons,
+        });
+        report.refined = false;
+        report.instance = self.instance;
+        report.device_id = self.device_id;
+        report
     }
 
     /// C header and Rust constants: the readings' axes (the motor term and the rotation in

@@ -82,22 +82,26 @@ pub fn corrected(v: &Vehicle, raw: &Vector3<f64>, throttle: f64) -> ([i16; 3], [
     ([0, 1, 2].map(|k| f[k].round() as i16), [0, 1, 2].map(|k| mo[k].round() as i16))
 }
 
+/// `text`'s bytes, padded with NULs to `n` (DataFlash's fixed-width text).
+fn fixed(text: &str, n: usize) -> Vec<u8> {
+    let mut b = text.as_bytes().to_vec();
+    b.resize(n, 0);
+    b
+}
+
+/// A DataFlash `FMT` message: a layout's type, length, name, field types and labels.
+fn fmt(kind: u8, length: u8, name: &str, format: &str, labels: &str) -> Vec<u8> {
+    let mut m = vec![0xA3, 0x95, 0x80, kind, length];
+    m.extend(fixed(name, 4));
+    m.extend(fixed(format, 16));
+    m.extend(fixed(labels, 64));
+    m
+}
+
 /// A DataFlash log as ArduPilot writes it: the formats, the compass parameters, then
 /// `MAG` messages; `old` writes the older layout (`MAG`, `MAG2` without an instance field,
 /// the motor offsets named `MOfsX…`).
 pub fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> Vec<u8> {
-    fn fixed(text: &str, n: usize) -> Vec<u8> {
-        let mut b = text.as_bytes().to_vec();
-        b.resize(n, 0);
-        b
-    }
-    let fmt = |kind: u8, length: u8, name: &str, format: &str, labels: &str| {
-        let mut m = vec![0xA3, 0x95, 0x80, kind, length];
-        m.extend(fixed(name, 4));
-        m.extend(fixed(format, 16));
-        m.extend(fixed(labels, 64));
-        m
-    };
     let mut out = fmt(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
     out.extend(fmt(64, 31, "PARM", "QNf", "TimeUS,Name,Value"));
     if old {
@@ -165,18 +169,6 @@ pub struct Flight<'a> {
 /// no correction in force), `ATT` (roll and pitch in centidegrees, yaw 0–360°), `GPS` (a
 /// 3-D fix, its week and milliseconds) and `BAT`, at 10 ms steps.
 pub fn dataflash_flight(readings: &[Vector3<f64>], flight: &Flight<'_>) -> Vec<u8> {
-    fn fixed(text: &str, n: usize) -> Vec<u8> {
-        let mut b = text.as_bytes().to_vec();
-        b.resize(n, 0);
-        b
-    }
-    let fmt = |kind: u8, length: u8, name: &str, format: &str, labels: &str| {
-        let mut m = vec![0xA3, 0x95, 0x80, kind, length];
-        m.extend(fixed(name, 4));
-        m.extend(fixed(format, 16));
-        m.extend(fixed(labels, 64));
-        m
-    };
     let mut out = fmt(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
     out.extend(fmt(
         65,

@@ -30,16 +30,14 @@ fn streaming_spread(values: impl Iterator<Item = f64>) -> f64 {
 pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     let inclination = super::inclination(&args.field_flags)?;
     let mut samples = super::read_input(&args.input)?;
-    // A vehicle's level turns, asked for or chosen by themselves as `fit` chooses them.
-    let why = match args.vehicle {
-        true => Some("--vehicle"),
-        false => {
-            let acc =
-                super::heading::accelerometer(&samples, &args.input.file, &args.accel, Some(&args.gyro))?;
-            super::vehicle::chosen(acc.as_ref(), &samples, false, &args.input.file)
-        }
-    };
-    if let Some(why) = why {
+    if args.vehicle {
+        return vehicle(args, "--vehicle");
+    }
+    // Read before the readings are handed over, once: it chooses the level-turn path, and
+    // else gives the heading section.
+    let acc = super::heading::accelerometer(&samples, &args.input.file, &args.accel, Some(&args.gyro))?;
+    // A vehicle's level turns, chosen by themselves as `fit` chooses them.
+    if let Some(why) = super::vehicle::chosen(acc.as_ref(), &samples, false, &args.input.file) {
         return vehicle(args, why);
     }
     super::vehicle::no_deviation_here(args.heading_column.as_deref())?;
@@ -150,10 +148,8 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         html.text(&format!("Warning: {w}"));
     }
     // With an accelerometer: the still samples, the alignment, the dip, the heading error.
-    if let Some(acc) =
-        super::heading::accelerometer(&samples, &args.input.file, &args.accel, Some(&args.gyro))?
-    {
-        let h = super::heading::analyse(points, &acc, &cal, inclination, j.predicted_error);
+    if let Some(acc) = &acc {
+        let h = super::heading::analyse(points, acc, &cal, inclination, j.predicted_error);
         let wmm = super::site(&args.field_flags.site)?;
         let rows: Vec<Vec<String>> = super::heading::lines(&h, wmm.as_ref(), points.len())
             .lines()
@@ -393,16 +389,21 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
     html.table("fuzzy-rules", &["rule (X Y Z → error)", "firing strength", "in the paper"], &rows);
     html.text("Rules: S small, M middle, L large. The paper gives nine of the 27; the rest follow its monotone logic (see README).");
 
-    let text = html.finish();
-    super::write_file(&args.output, &text)?;
+    write_report(args, &html, &svgs)?;
+    Ok(format!("{}: {} — wrote {}\n", samples.source, verdict_word(overall.verdict), args.output.display()))
+}
+
+/// The report to `-o`, and with `--svg DIR` each figure as a file of its own.
+fn write_report(args: &ReportArgs, html: &Html, svgs: &[(&str, String)]) -> Result<(), CliError> {
+    super::write_file(&args.output, &html.finish())?;
     if let Some(dir) = &args.svg {
         std::fs::create_dir_all(dir)
             .map_err(|e| CliError::input(&dir.display().to_string(), None, format!("cannot create: {e}")))?;
-        for (name, svg) in &svgs {
+        for (name, svg) in svgs {
             super::write_file(&dir.join(format!("{name}.svg")), svg)?;
         }
     }
-    Ok(format!("{}: {} — wrote {}\n", samples.source, verdict_word(overall.verdict), args.output.display()))
+    Ok(())
 }
 
 /// The report of a vehicle's level turns: the verdict in turns, the calibration, what the
@@ -555,15 +556,7 @@ fn vehicle(args: &ReportArgs, why: &'static str) -> Result<String, CliError> {
             d.card.iter().map(|[h, v]| vec![format!("{h:03.0}°"), format!("{v:+.2}°")]).collect();
         html.table("card", &["compass heading", "deviation"], &card);
     }
-    let text = html.finish();
-    super::write_file(&args.output, &text)?;
-    if let Some(dir) = &args.svg {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| CliError::input(&dir.display().to_string(), None, format!("cannot create: {e}")))?;
-        for (name, svg) in &svgs {
-            super::write_file(&dir.join(format!("{name}.svg")), svg)?;
-        }
-    }
+    write_report(args, &html, &svgs)?;
     Ok(format!(
         "{}: {} — wrote {} (level turns)\n",
         samples.source,
