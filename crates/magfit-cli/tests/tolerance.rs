@@ -16,18 +16,9 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Bundled recordings (tests/data/real), read with the default columns.
-const BUNDLED: &[&str] = &[
-    "bazhin_mag_out/mag_out.txt",
-    "broad_30_stationary_magnet_C/mag.csv",
-    "broad_32_attached_magnet_1cm/mag.csv",
-    "caribou_timspi/imu_gnss_data.csv",
-    "ck_explorer_accmag/acc_mag_log.csv",
-    "hamagure_set1/data-set_1.csv",
-    "hamagure_set2/data-set_2.csv",
-    "qmc5883l_tomisuarez/noisy_raw_data.csv",
-    "wagonwheel_example/data.csv",
-];
+#[path = "common/recordings.rs"]
+mod recordings;
+use recordings::RECORDINGS as BUNDLED;
 
 /// Shared recordings (the data folder beside the repository, when there is one) that are
 /// not bundled.

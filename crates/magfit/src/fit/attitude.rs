@@ -267,10 +267,12 @@ struct Solved {
     axes: [(Vec<f64>, DMatrix<f64>); 3],
 }
 
-/// A model fitted and judged.
+/// A model fitted and judged: its place among the fits.
 struct Judged {
+    index: usize,
     model: AttitudeModel,
-    solved: Solved,
+    /// Every parameter at least loosely determined.
+    usable: bool,
     m_inv: Matrix3<f64>,
     uncertainty: f64,
     residual: f64,
@@ -515,31 +517,40 @@ pub fn fit_attitude(
     let mut undetermined = Vec::new();
     let mean_current = current.map_or(0.0, |c| c.iter().sum::<f64>() / n as f64);
     // Each model's calibration and the heading error predicted for it.
-    let judged = |model: AttitudeModel| -> Option<Judged> {
-        let solved = design.fit(model, &q)?;
-        let m_inv = solved.m.try_inverse()?;
-        let uncertainty = predicted_heading_error(model, &q, &solved, field, mean_current);
-        let residual = heading_residual(readings, attitudes, expected, current, &solved, &m_inv);
-        Some(Judged { model, solved, m_inv, uncertainty, residual })
-    };
     let models = [AttitudeModel::SoftIron, AttitudeModel::Scale, AttitudeModel::Offsets];
-    let chosen = match options.model {
-        Some(model) => judged(model).ok_or(Error::ReferenceUndetermined)?,
-        None => {
-            // The model with the least heading error predicted among those whose every
-            // parameter is at least loosely determined (the offsets always are): a poorer
-            // model leaves its misfit, a richer one its uncertainty.
-            let all: Vec<Judged> = models.iter().filter_map(|&m| judged(m)).collect();
-            all.into_iter()
-                .filter(|j| j.model == AttitudeModel::Offsets || j.solved.parameters.iter().all(|p| p.usable))
-                .min_by(|a, b| a.predicted().total_cmp(&b.predicted()))
-                .ok_or(Error::ReferenceUndetermined)?
-        }
-    };
-    // What the log leaves undetermined, in the chosen model and the richer ones.
     let rank = |m: AttitudeModel| models.iter().position(|&x| x == m).unwrap_or(0);
-    for &model in models.iter().filter(|&&m| rank(m) <= rank(chosen.model)) {
-        match design.fit(model, &q) {
+    // Each model fitted once (the one asked for and the richer ones): the choice and the
+    // list of what is undetermined read the same fits.
+    let mut fits: Vec<(AttitudeModel, Option<Solved>)> = models
+        .iter()
+        .filter(|&&m| options.model.is_none_or(|asked| rank(m) <= rank(asked)))
+        .map(|&m| (m, design.fit(m, &q)))
+        .collect();
+    let judged: Vec<Judged> = fits
+        .iter()
+        .enumerate()
+        .filter_map(|(index, (model, solved))| {
+            let solved = solved.as_ref()?;
+            let m_inv = solved.m.try_inverse()?;
+            let uncertainty = predicted_heading_error(*model, &q, solved, field, mean_current);
+            let residual = heading_residual(readings, attitudes, expected, current, solved, &m_inv);
+            let usable = *model == AttitudeModel::Offsets || solved.parameters.iter().all(|p| p.usable);
+            Some(Judged { index, model: *model, usable, m_inv, uncertainty, residual })
+        })
+        .collect();
+    let chosen = match options.model {
+        Some(model) => judged.into_iter().find(|j| j.model == model),
+        // The model with the least heading error predicted among those whose every
+        // parameter is at least loosely determined (the offsets always are): a poorer
+        // model leaves its misfit, a richer one its uncertainty.
+        None => {
+            judged.into_iter().filter(|j| j.usable).min_by(|a, b| a.predicted().total_cmp(&b.predicted()))
+        }
+    }
+    .ok_or(Error::ReferenceUndetermined)?;
+    // What the log leaves undetermined, in the chosen model and the richer ones.
+    for (model, solved) in fits.iter().filter(|(m, _)| rank(*m) <= rank(chosen.model)) {
+        match solved {
             None => undetermined
                 .push(alloc::format!("{} (the attitudes do not determine it at all)", model.name())),
             Some(s) => undetermined.extend(
@@ -550,7 +561,8 @@ pub fn fit_attitude(
             ),
         }
     }
-    let Judged { model, solved, m_inv, uncertainty, residual: residual_deg } = chosen;
+    let solved = fits.swap_remove(chosen.index).1.ok_or(Error::ReferenceUndetermined)?;
+    let Judged { model, m_inv, uncertainty, residual: residual_deg, .. } = chosen;
     let predicted = sqrt(uncertainty * uncertainty + residual_deg * residual_deg);
     let (u, p) = super::oriented::polar(&m_inv).ok_or(Error::ReferenceUndetermined)?;
     let (standard, angle) = nearest(&u);
