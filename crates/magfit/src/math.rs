@@ -104,13 +104,14 @@ pub(crate) fn diamond_angle(x: f64, y: f64) -> f64 {
     if !(l1 > 0.0) {
         return 0.0;
     }
-    let (x, y) = (x / l1, y / l1);
-    match (y >= 0.0, x >= 0.0) {
-        (true, true) => y,
-        (true, false) => 1.0 - x,
-        (false, false) => 2.0 - y,
-        (false, true) => 3.0 + x,
-    }
+    // Quadrant q counter-clockwise from +x, and the way into it: y/l1, −x/l1, −y/l1,
+    // x/l1, which are |y|/l1 or |x|/l1. Selected without branches: random directions
+    // made the quadrant's branch mispredict on every other sample.
+    let (y_neg, x_neg) = (y < 0.0, x < 0.0);
+    let odd = y_neg != x_neg;
+    let q = f64::from(2 * u8::from(y_neg) + u8::from(odd));
+    let along = if odd { x.abs() } else { y.abs() };
+    q + along / l1
 }
 
 /// Increasing boundaries inside `[lo, hi]`, with a table over that range so that a
@@ -153,6 +154,11 @@ impl Bounds {
     pub fn len(&self) -> usize {
         self.bounds.len()
     }
+
+    /// The boundaries, increasing.
+    pub fn bounds(&self) -> &[f64] {
+        &self.bounds
+    }
 }
 
 /// Equal azimuth bins, measured as `atan2(y, x) + π`: bin `j` of `m` covers
@@ -177,7 +183,18 @@ impl AzimuthBins {
     /// The bin of the direction `(x, y)`.
     #[inline]
     pub fn bin(&self, x: f64, y: f64) -> usize {
-        self.bounds.count_at_most(diamond_angle(-x, -y))
+        self.bin_of_diamond(diamond_angle(-x, -y))
+    }
+
+    /// The bin of the direction whose [`diamond_angle`] of `(−x, −y)` is `d`.
+    #[inline]
+    pub fn bin_of_diamond(&self, d: f64) -> usize {
+        self.bounds.count_at_most(d)
+    }
+
+    /// The interior boundaries' diamond angles, increasing.
+    pub fn bounds(&self) -> &[f64] {
+        self.bounds.bounds()
     }
 }
 
@@ -208,6 +225,37 @@ pub fn sphere_grid(n: usize) -> Vec<Vector3<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_diamond_angle_is_the_quadrant_formula_bit_for_bit() {
+        let by_quadrant = |x: f64, y: f64| {
+            let l1 = x.abs() + y.abs();
+            if !(l1 > 0.0) {
+                return 0.0;
+            }
+            let (x, y) = (x / l1, y / l1);
+            match (y >= 0.0, x >= 0.0) {
+                (true, true) => y,
+                (true, false) => 1.0 - x,
+                (false, false) => 2.0 - y,
+                (false, true) => 3.0 + x,
+            }
+        };
+        let values = [0.0, -0.0, 1e-300, -1e-300, 0.3, -0.3, 1.0, -1.0, 7.5e12, -2.0 / 3.0, f64::NAN];
+        for k in 0..200_000u64 {
+            let h = k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            let (x, y) = if k < (values.len() * values.len()) as u64 {
+                (values[k as usize % values.len()], values[k as usize / values.len()])
+            } else {
+                (
+                    ((h >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0,
+                    ((h >> 3) % 2001) as f64 / 1000.0 - 1.0,
+                )
+            };
+            let (a, b) = (diamond_angle(x, y), by_quadrant(x, y));
+            assert!(a == b || (a.is_nan() && b.is_nan()), "({x}, {y}): {a} against {b}");
+        }
+    }
 
     #[test]
     fn azimuth_bins_agree_with_atan2() {

@@ -11,6 +11,7 @@ pub(crate) const CHUNK: usize = 1 << 16;
 
 /// `map` of each chunk of `items` (with the index of its first item), the results
 /// combined in order by `combine`; `None` for no items.
+#[cfg_attr(feature = "pass-timing", track_caller)]
 pub(crate) fn fold_chunks<V: Sync, T: Send>(
     items: &[V],
     map: impl Fn(usize, &[V]) -> T + Sync + Send,
@@ -19,6 +20,8 @@ pub(crate) fn fold_chunks<V: Sync, T: Send>(
     if items.len() <= CHUNK {
         return (!items.is_empty()).then(|| map(0, items));
     }
+    #[cfg(feature = "pass-timing")]
+    let _pass = Probe::new(core::panic::Location::caller());
     #[cfg(feature = "parallel")]
     let parts: Vec<T> = {
         use rayon::prelude::*;
@@ -30,9 +33,12 @@ pub(crate) fn fold_chunks<V: Sync, T: Send>(
 }
 
 /// `f` of every item, in order.
+#[cfg_attr(feature = "pass-timing", track_caller)]
 pub(crate) fn map<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync + Send) -> Vec<U> {
     #[cfg(feature = "parallel")]
     if items.len() > CHUNK {
+        #[cfg(feature = "pass-timing")]
+        let _pass = Probe::new(core::panic::Location::caller());
         use rayon::prelude::*;
         return items.par_iter().with_min_len(CHUNK / 4).map(f).collect();
     }
@@ -49,4 +55,29 @@ pub(crate) fn map_each<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync
     }
     #[cfg(not(feature = "parallel"))]
     items.iter().map(f).collect()
+}
+
+/// With the `pass-timing` feature (for profiling, never in a release): each pass over
+/// more than one chunk prints its wall time and where it was called from to standard
+/// error when it ends.
+#[cfg(feature = "pass-timing")]
+struct Probe(&'static core::panic::Location<'static>, std::time::Instant);
+
+#[cfg(feature = "pass-timing")]
+impl Probe {
+    fn new(at: &'static core::panic::Location<'static>) -> Self {
+        Probe(at, std::time::Instant::now())
+    }
+}
+
+#[cfg(feature = "pass-timing")]
+impl Drop for Probe {
+    fn drop(&mut self) {
+        std::eprintln!(
+            "pass {:8.2} ms  {}:{}",
+            self.1.elapsed().as_secs_f64() * 1e3,
+            self.0.file(),
+            self.0.line()
+        );
+    }
 }

@@ -82,6 +82,7 @@ impl<'a> Frame<'a> {
 
     /// `map` of consecutive parts of the frame (see [`crate::par`]), the results combined
     /// in order; `map` is also told how many of the frame's points come before its part.
+    #[cfg_attr(feature = "pass-timing", track_caller)]
     pub fn fold_chunks_at<T: Send>(
         &self,
         map: impl Fn(&Frame<'_>, usize) -> T + Sync + Send,
@@ -121,6 +122,7 @@ impl<'a> Frame<'a> {
     }
 
     /// [`Frame::fold_chunks_at`] for maps that need not know where their part starts.
+    #[cfg_attr(feature = "pass-timing", track_caller)]
     pub fn fold_chunks<T: Send>(
         &self,
         map: impl Fn(&Frame<'_>) -> T + Sync + Send,

@@ -30,7 +30,7 @@ struct Cells {
 fn cells() -> &'static Cells {
     static CELLS: OnceBox<Cells> = OnceBox::new();
     CELLS.get_or_init(|| {
-        let grid = EqualAreaGrid::new(COVERAGE_CELLS);
+        let grid = EqualAreaGrid::with_lookup(COVERAGE_CELLS);
         let n = grid.len();
         let centres: Vec<Vector3<f64>> = (0..n).map(|c| grid.centre(c)).collect();
         let reach = libm::cos(1.6 * crate::math::sqrt(4.0 * PI / n as f64));

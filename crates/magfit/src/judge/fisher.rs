@@ -97,16 +97,17 @@ impl ClusterScores {
         Self::of_groups(samples, calibration, cells, super::coverage::COVERAGE_CELLS)
     }
 
-    /// [`ClusterScores::new`] with each sample's cell found in the same pass, by `cell`:
-    /// also which cells hold a sample (every sample counted, scored or not), so that the
-    /// coverage needs no pass and no list of cells of its own.
+    /// [`ClusterScores::new`] with each sample's cell found in the same pass, by
+    /// `cell(h, y)` of the sample `h` and its calibrated direction `y` (see
+    /// [`GroupScores::of`]): also which cells hold a sample (every sample counted, scored
+    /// or not), so that the coverage needs no pass and no list of cells of its own.
     pub fn with_cells(
         samples: &[Vector3<f64>],
         calibration: &Calibration,
-        cell: impl Fn(&Vector3<f64>) -> u16 + Sync + Send,
+        cell: impl Fn(&Vector3<f64>, &Vector3<f64>) -> u16 + Sync + Send,
     ) -> (Option<Self>, alloc::vec::Vec<bool>) {
-        let s = GroupScores::of(samples, calibration, super::coverage::COVERAGE_CELLS, |_, h| {
-            usize::from(cell(h))
+        let s = GroupScores::of(samples, calibration, super::coverage::COVERAGE_CELLS, |_, h, y| {
+            usize::from(cell(h, y))
         });
         match s {
             Some(mut s) => {
@@ -125,19 +126,22 @@ impl ClusterScores {
         group: &[G],
         groups: usize,
     ) -> Option<Self> {
-        GroupScores::of(samples, calibration, groups, |i, _| group.get(i).map_or(usize::MAX, |&g| g.into()))?
-            .directional()
+        GroupScores::of(samples, calibration, groups, |i, _, _| {
+            group.get(i).map_or(usize::MAX, |&g| g.into())
+        })?
+        .directional()
     }
 }
 
 impl GroupScores {
-    /// The scores of `samples` at `calibration`, sample `i` (`h`) in group `group(i, h)`:
+    /// The scores of `samples` at `calibration`, sample `i` (`h`) in group `group(i, h, y)`,
+    /// `y` its direction calibrated (`calibration.apply(h)` over the field, to rounding):
     /// many samples in chunks on every core. `None` for no samples.
     fn of(
         samples: &[Vector3<f64>],
         calibration: &Calibration,
         groups: usize,
-        group: impl Fn(usize, &Vector3<f64>) -> usize + Sync + Send,
+        group: impl Fn(usize, &Vector3<f64>, &Vector3<f64>) -> usize + Sync + Send,
     ) -> Option<Self> {
         if samples.is_empty() {
             return None;
@@ -155,10 +159,12 @@ impl GroupScores {
                 counted: 0,
             };
             for (k, h) in samples.iter().enumerate() {
-                let g = group(first + k, h);
+                let x = (h - calibration.offset) / radius;
+                let y = a * x;
+                let g = group(first + k, h, &y);
                 let Some(slot) = p.scores.get_mut(g) else { continue };
                 p.occupied[g] = true;
-                let Some((row, r)) = row(&a, &((h - calibration.offset) / radius)) else { continue };
+                let Some((row, r)) = row_at(&a, &x, &y) else { continue };
                 *slot += row * r;
                 p.sums[g] += row;
                 p.seen[g] = true;
@@ -239,8 +245,9 @@ pub fn predict_grouped(samples: &[Vector3<f64>], calibration: &Calibration, grou
 
 /// The Jacobian row and residual of one sample `x` (offset removed, in units of the
 /// radius) for the shape `a`, in the refinement's parameter order; `None` at the centre.
-fn row(a: &Matrix3<f64>, x: &Vector3<f64>) -> Option<(SMatrix<f64, 9, 1>, f64)> {
-    let y = a * x;
+/// `y = a·x` is given: the caller has it.
+#[inline]
+fn row_at(a: &Matrix3<f64>, x: &Vector3<f64>, y: &Vector3<f64>) -> Option<(SMatrix<f64, 9, 1>, f64)> {
     let norm = y.norm();
     if norm <= 0.0 {
         return None;

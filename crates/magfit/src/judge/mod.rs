@@ -221,8 +221,11 @@ pub(crate) fn assess(
         // The aided fit predicts its own error: only the coverage is wanted here.
         _ if gyro.is_some() => (None, coverage::occupied_cells(samples, direction)),
         (Some(information), Some(c)) => {
-            let (directional, occupied) =
-                fisher::ClusterScores::with_cells(samples, &c, |h| coverage::cell_of(&direction(h)));
+            // The pass's own calibrated direction when the cells are this fit's.
+            let own_cells = reference.is_none();
+            let (directional, occupied) = fisher::ClusterScores::with_cells(samples, &c, |h, y| {
+                coverage::cell_of(&if own_cells { *y } else { direction(h) })
+            });
             (information.predict(directional.as_ref()), occupied)
         }
         (_, c) => {
