@@ -1427,9 +1427,12 @@ mod tests {
         #[test]
         fn the_decimal_reader_agrees_with_the_standard_parser(
             sign in proptest::sample::select(vec!["", "-", "+"]),
-            int in "[0-9]{0,9}",
-            frac in proptest::option::of("[0-9]{0,9}"),
-            tail in proptest::sample::select(vec!["", ",", " ", "e5", "x", "\n"]),
+            int in "[0-9]{0,20}",
+            frac in proptest::option::of("[0-9]{0,17}"),
+            tail in proptest::sample::select(vec![
+                "", ",", " ", "e5", "x", "\n", ",-101.83799,23.1\n", "        ", "/.5.5.5.5", ":;/@`~",
+                "E-3,12345678", "\u{7f}\u{80}\u{ff}00000000",
+            ]),
         ) {
             let number = format!("{sign}{int}{}", frac.as_ref().map_or(String::new(), |f| format!(".{f}")));
             let text = format!("{number}{tail}");
@@ -1440,7 +1443,7 @@ mod tests {
                     let expect: f64 = number.parse().expect("a number the standard parser reads");
                     proptest::prop_assert_eq!(x.to_bits(), expect.to_bits(), "{}", text);
                 }
-                None => proptest::prop_assert!(digits == 0 || digits > 15 || tail.starts_with('e'), "{}", text),
+                None => proptest::prop_assert!(digits == 0 || digits > 15 || tail.starts_with(['e', 'E']), "{}", text),
             }
         }
     }
