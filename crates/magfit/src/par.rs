@@ -57,6 +57,19 @@ pub(crate) fn map_each<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync
     items.iter().map(f).collect()
 }
 
+/// `a()` and `b()`, side by side on two cores with the `parallel` feature (for two serial
+/// parts of work that do not depend on each other), one after the other without it.
+pub(crate) fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        (a(), b())
+    }
+}
+
 /// With the `pass-timing` feature (for profiling, never in a release): each pass over
 /// more than one chunk prints its wall time and where it was called from to standard
 /// error when it ends.

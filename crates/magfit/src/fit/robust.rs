@@ -132,7 +132,14 @@ pub fn fit_robust(
     if let Some(index) = samples.iter().position(|s| !s.iter().all(|v| v.is_finite())) {
         return Err(Error::NonFinite { index });
     }
-    let (mut found, excluded) = faults::glitches(samples);
+    // The robust estimate of every sample is made beside the glitch detectors (both are
+    // serial, and a large recording seldom has a glitch): it is the estimate wanted when
+    // they leave every sample in, and is made again of the rest when they do not.
+    let large = n > crate::par::CHUNK;
+    let ((mut found, excluded), estimate_of_all) = crate::par::join(
+        || faults::glitches(samples),
+        || large.then(|| robust_estimate(samples, options.model)),
+    );
     let kept = Kept::new(&excluded);
     // No copy when the glitch detectors left everything in (the common case).
     let kept_samples: alloc::borrow::Cow<'_, [Vector3<f64>]> = if kept.len() == n {
@@ -151,7 +158,11 @@ pub fn fit_robust(
     // closed form, which the runaway guard still consults, at the cost of one fit).
     // Should the estimate fail (too few samples near one surface), the plain fit starts.
     let mut inliers: Vec<bool> = excluded.iter().map(|e| !e).collect();
-    let mut guess = match robust_estimate(&kept_samples, options.model) {
+    let estimate = match estimate_of_all {
+        Some(e) if kept.len() == n => e,
+        _ => robust_estimate(&kept_samples, options.model),
+    };
+    let mut guess = match estimate {
         Ok(e) => e,
         Err(_) => fit(&kept_samples, options)?,
     };
