@@ -45,6 +45,32 @@ pub(crate) fn map<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync + Se
     items.iter().map(f).collect()
 }
 
+/// [`map`] into `out`, whose memory is used again (its contents are replaced).
+#[cfg_attr(feature = "pass-timing", track_caller)]
+pub(crate) fn map_into<V: Sync, U: Send>(items: &[V], out: &mut Vec<U>, f: impl Fn(&V) -> U + Sync + Send) {
+    out.clear();
+    #[cfg(feature = "parallel")]
+    if items.len() > CHUNK {
+        #[cfg(feature = "pass-timing")]
+        let _pass = Probe::new(core::panic::Location::caller());
+        use rayon::prelude::*;
+        items.par_iter().with_min_len(CHUNK / 4).map(f).collect_into_vec(out);
+        return;
+    }
+    out.extend(items.iter().map(f));
+}
+
+/// `f` applied to every item in place, in chunks on every core for many.
+pub(crate) fn update<V: Send>(items: &mut [V], f: impl Fn(&mut V) + Sync + Send) {
+    #[cfg(feature = "parallel")]
+    if items.len() > CHUNK {
+        use rayon::prelude::*;
+        items.par_chunks_mut(CHUNK).for_each(|c| c.iter_mut().for_each(&f));
+        return;
+    }
+    items.iter_mut().for_each(f);
+}
+
 /// `f` of every item, in order, each item on whichever core is free with the `parallel`
 /// feature (for few items of much work each: the windows of a recording).
 pub(crate) fn map_each<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync + Send) -> Vec<U> {
@@ -92,5 +118,30 @@ impl Drop for Probe {
             self.0.file(),
             self.0.line()
         );
+    }
+}
+
+/// A named stretch of work, for profiling: with the `pass-timing` feature it prints its
+/// wall time to standard error when it ends (as `phase … ms name`); without, nothing.
+pub(crate) struct Phase {
+    #[cfg(feature = "pass-timing")]
+    started: (&'static str, std::time::Instant),
+}
+
+impl Phase {
+    #[allow(unused_variables)]
+    pub(crate) fn new(name: &'static str) -> Self {
+        Phase {
+            #[cfg(feature = "pass-timing")]
+            started: (name, std::time::Instant::now()),
+        }
+    }
+}
+
+#[cfg(feature = "pass-timing")]
+impl Drop for Phase {
+    fn drop(&mut self) {
+        let (name, at) = self.started;
+        std::eprintln!("phase {:7.2} ms  {name}", at.elapsed().as_secs_f64() * 1e3);
     }
 }

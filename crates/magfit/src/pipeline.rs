@@ -184,15 +184,20 @@ fn run(
         let inliers = (options.inlier_flags && !options.robust).then(|| alloc::vec![true; n]);
         return Calibrated { judgement, windows, inliers };
     };
-    let windows =
-        windows_of(&samples, Some(&inliers), options.window, reference.as_ref(), judge_options, site);
+    let windows = {
+        let _phase = crate::par::Phase::new("windows");
+        windows_of(&samples, Some(&inliers), options.window, reference.as_ref(), judge_options, site)
+    };
+    let phase = crate::par::Phase::new("inliers gathered");
     let mut samples = samples;
     let mut keep = inliers.iter();
     samples.retain(|_| keep.next().copied().unwrap_or(true));
+    drop(phase);
     // The flags are not needed by the judgement: gone before its passes unless asked for.
     if !options.inlier_flags {
         inliers = Vec::new();
     }
+    let phase = crate::par::Phase::new("judgement");
     let mut judgement = judge::assess(
         &samples,
         (0, n),
@@ -200,6 +205,7 @@ fn run(
         judge_options,
         judge::Context { outliers: outliers.as_ref(), ..context() },
     );
+    drop(phase);
     judgement.outliers = outliers;
     Calibrated { judgement, windows, inliers: options.inlier_flags.then_some(inliers) }
 }

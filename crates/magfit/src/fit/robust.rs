@@ -136,6 +136,7 @@ pub fn fit_robust(
     // serial, and a large recording seldom has a glitch): it is the estimate wanted when
     // they leave every sample in, and is made again of the rest when they do not.
     let large = n > crate::par::CHUNK;
+    let phase = crate::par::Phase::new("glitches and robust start");
     let ((mut found, excluded), estimate_of_all) = crate::par::join(
         || faults::glitches(samples),
         || large.then(|| robust_estimate(samples, options.model)),
@@ -166,8 +167,12 @@ pub fn fit_robust(
         Ok(e) => e,
         Err(_) => fit(&kept_samples, options)?,
     };
+    drop(phase);
     let mut fits_inliers = false;
-    let mut c = classify(samples, &kept, &guess, robust.cutoff);
+    let mut c = {
+        let _phase = crate::par::Phase::new("classification");
+        classify(samples, &kept, &guess, robust.cutoff, Vec::new())
+    };
     drop(kept_samples);
     // Reject, refit, until the inliers stay the same (ten rounds at most; most settle in two).
     for _ in 0..10 {
@@ -182,17 +187,22 @@ pub fn fit_robust(
         if fits_inliers && changed <= SETTLED.max(n / 100_000) {
             break;
         }
-        // Refitting: this classification's residuals are not needed again, and they go
-        // before the copy of the inliers and the next classification's scratch come (on a
-        // million samples those were the peak of the process's memory).
-        c.scaled = Vec::new();
+        // Refitting: this classification's residuals are not needed again; their memory
+        // is the next classification's.
+        let scratch = core::mem::take(&mut c.scaled);
         // From the last estimate: the optimum of the inliers is near it. The inliers are
         // read in place (on a million samples a copy was 24 MB).
         let keep = (!next.iter().all(|&k| k)).then_some(next.as_slice());
-        guess = super::fit_kept(samples, keep, options, Some(&guess.calibration))?;
+        guess = {
+            let _phase = crate::par::Phase::new("refit");
+            super::fit_kept(samples, keep, options, Some(&guess.calibration))?
+        };
         fits_inliers = true;
         inliers = next;
-        c = classify(samples, &kept, &guess, robust.cutoff);
+        c = {
+            let _phase = crate::par::Phase::new("classification");
+            classify(samples, &kept, &guess, robust.cutoff, scratch)
+        };
     }
     let result = guess;
     // The weights take the place of the residuals they are made of when both count every
@@ -217,6 +227,7 @@ pub fn fit_robust(
         }
     });
     // Findings from the grouping that chose the inliers.
+    let _phase = crate::par::Phase::new("findings and drift");
     let final_c = classify_for_report(samples, &kept, &result, &c, &inliers);
     found.extend(final_c);
     found.extend(faults::drift(samples, &inliers, &result.calibration));
@@ -276,22 +287,36 @@ fn radial(fit: &FitResult, h: &Vector3<f64>) -> f64 {
     fit.calibration.apply(h).norm() / fit.calibration.field - 1.0
 }
 
-fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64) -> Classified {
-    let mut scaled: Vec<f64> = match &kept.list {
-        None => crate::par::map(samples, |h| radial(fit, h)),
-        Some(list) => crate::par::map(list, |&i| radial(fit, &samples[i])),
-    };
+/// Where the kept samples stand against `fit`. `scratch` (the last classification's
+/// residuals, or empty) is filled again: fresh memory costs a page fault per 4 KiB, a
+/// third of the residuals' pass on a million samples.
+fn classify(
+    samples: &[Vector3<f64>],
+    kept: &Kept,
+    fit: &FitResult,
+    cutoff: f64,
+    scratch: Vec<f64>,
+) -> Classified {
+    let mut scaled = scratch;
+    match &kept.list {
+        None => crate::par::map_into(samples, &mut scaled, |h| radial(fit, h)),
+        Some(list) => crate::par::map_into(list, &mut scaled, |&i| radial(fit, &samples[i])),
+    }
     let (med, scale) = centre_and_scale(&scaled);
     let scale = scale.max(SCALE_FLOOR);
-    for x in scaled.iter_mut() {
-        *x = (*x - med) / scale;
-    }
+    crate::par::update(&mut scaled, |x| *x = (*x - med) / scale);
     // In time order over every sample; glitches neither depart nor break a stretch's
     // residual run. Without glitches the series is the scaled residuals themselves.
-    let mut departing = alloc::vec![false; samples.len()];
-    for (i, &u) in kept.iter().zip(&scaled) {
-        departing[i] = u.abs() > cutoff;
-    }
+    let mut departing = match &kept.list {
+        None => crate::par::map(&scaled, |u| u.abs() > cutoff),
+        Some(list) => {
+            let mut departing = alloc::vec![false; samples.len()];
+            for (&i, &u) in list.iter().zip(&scaled) {
+                departing[i] = u.abs() > cutoff;
+            }
+            departing
+        }
+    };
     let series: alloc::borrow::Cow<'_, [f64]> = match &kept.list {
         None => alloc::borrow::Cow::Borrowed(&scaled),
         Some(list) => {
@@ -307,21 +332,11 @@ fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64)
     // not; the slowly varying residual of a real recording shrinks little, and its own
     // scale keeps it from counting. The means are made twice rather than held (8 MB of a
     // million samples): once for their scale, once to find the runs.
-    let clamped = |k: usize| scaled[k].clamp(-cutoff, cutoff);
-    let running = |each: &mut dyn FnMut(usize, f64)| {
-        let mut sum: f64 = (0..SMOOTH).map(clamped).sum();
-        for k in 0..=scaled.len() - SMOOTH {
-            if k > 0 {
-                sum += clamped(k + SMOOTH - 1) - clamped(k - 1);
-            }
-            each(k, sum / SMOOTH as f64);
-        }
-    };
     if scaled.len() > 4 * SMOOTH {
         let count = scaled.len() - SMOOTH + 1;
         let stride = count.div_ceil(MEDIAN_SAMPLES).max(1);
         let mut picked = Vec::with_capacity(count.div_ceil(stride));
-        running(&mut |k, m| {
+        running_means(&scaled, cutoff, |k, m| {
             if k % stride == 0 {
                 picked.push(m);
             }
@@ -331,7 +346,7 @@ fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64)
         // so that exact data's spikes do not make their neighbours depart.
         let spread = spread.max(1.0 / crate::math::sqrt(SMOOTH as f64));
         let mut run = 0;
-        running(&mut |k, m| {
+        running_means(&scaled, cutoff, |k, m| {
             run = if (m - med).abs() > cutoff * spread { run + 1 } else { 0 };
             if run >= SMOOTH {
                 // The run's windows all depart: their common samples are the disturbance
@@ -351,6 +366,21 @@ fn classify(samples: &[Vector3<f64>], kept: &Kept, fit: &FitResult, cutoff: f64)
     left_out.sort_unstable();
     left_out.dedup();
     Classified { scaled, scale, left_out, stretches }
+}
+
+/// The running means of [`SMOOTH`] consecutive `scaled` values, each clamped to
+/// `±cutoff`, handed to `each` with the index of the first: a sum kept up to date, one
+/// value in and one out per step. Generic in `each`, so that the step is not a call.
+#[inline]
+fn running_means(scaled: &[f64], cutoff: f64, mut each: impl FnMut(usize, f64)) {
+    let clamped = |k: usize| scaled[k].clamp(-cutoff, cutoff);
+    let mut sum: f64 = (0..SMOOTH).map(clamped).sum();
+    for k in 0..=scaled.len() - SMOOTH {
+        if k > 0 {
+            sum += clamped(k + SMOOTH - 1) - clamped(k - 1);
+        }
+        each(k, sum / SMOOTH as f64);
+    }
 }
 
 /// The spikes, disturbances and calibration changes at the final calibration, restricted
