@@ -136,6 +136,9 @@ impl Phase {
             started: (name, std::time::Instant::now()),
         }
     }
+
+    /// Ends the phase here rather than at the end of its scope.
+    pub(crate) fn end(self) {}
 }
 
 #[cfg(feature = "pass-timing")]

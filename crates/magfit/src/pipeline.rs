@@ -192,7 +192,7 @@ fn run(
     let mut samples = samples;
     let mut keep = inliers.iter();
     samples.retain(|_| keep.next().copied().unwrap_or(true));
-    drop(phase);
+    phase.end();
     // The flags are not needed by the judgement: gone before its passes unless asked for.
     if !options.inlier_flags {
         inliers = Vec::new();
@@ -205,7 +205,7 @@ fn run(
         judge_options,
         judge::Context { outliers: outliers.as_ref(), ..context() },
     );
-    drop(phase);
+    phase.end();
     judgement.outliers = outliers;
     Calibrated { judgement, windows, inliers: options.inlier_flags.then_some(inliers) }
 }

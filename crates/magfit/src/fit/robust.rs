@@ -167,7 +167,7 @@ pub fn fit_robust(
         Ok(e) => e,
         Err(_) => fit(&kept_samples, options)?,
     };
-    drop(phase);
+    phase.end();
     let mut fits_inliers = false;
     let mut c = {
         let _phase = crate::par::Phase::new("classification");
