@@ -94,8 +94,15 @@ pub fn thickness(samples: &[Vector3<f64>]) -> f64 {
     if samples.len() < 3 {
         return f64::INFINITY;
     }
-    let mean = samples.iter().sum::<Vector3<f64>>() / samples.len() as f64;
-    let scatter = samples.iter().fold(Matrix3::zeros(), |m, s| m + (s - mean) * (s - mean).transpose());
+    // In chunks on every core: `fit` asks this of every recording before choosing its path.
+    let sum = crate::par::fold_chunks(samples, |_, c| c.iter().sum::<Vector3<f64>>(), |a, b| a + b);
+    let mean = sum.unwrap_or_default() / samples.len() as f64;
+    let scatter = crate::par::fold_chunks(
+        samples,
+        |_, c| c.iter().fold(Matrix3::zeros(), |m, s| m + (s - mean) * (s - mean).transpose()),
+        |a, b| a + b,
+    )
+    .unwrap_or_default();
     let mut values: Vec<f64> = crate::math::sym_eigenvalues(&scatter).iter().copied().collect();
     values.sort_by(f64::total_cmp);
     // A point or a line is no plane of turning: infinitely thick, for this purpose.
