@@ -35,14 +35,9 @@ pub(crate) fn fold_chunks<V: Sync, T: Send>(
 /// `f` of every item, in order.
 #[cfg_attr(feature = "pass-timing", track_caller)]
 pub(crate) fn map<V: Sync, U: Send>(items: &[V], f: impl Fn(&V) -> U + Sync + Send) -> Vec<U> {
-    #[cfg(feature = "parallel")]
-    if items.len() > CHUNK {
-        #[cfg(feature = "pass-timing")]
-        let _pass = Probe::new(core::panic::Location::caller());
-        use rayon::prelude::*;
-        return items.par_iter().with_min_len(CHUNK / 4).map(f).collect();
-    }
-    items.iter().map(f).collect()
+    let mut out = Vec::new();
+    map_into(items, &mut out, f);
+    out
 }
 
 /// [`map`] into `out`, whose memory is used again (its contents are replaced).

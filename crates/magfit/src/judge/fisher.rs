@@ -98,9 +98,10 @@ impl ClusterScores {
     }
 
     /// [`ClusterScores::new`] with each sample's cell found in the same pass, by
-    /// `cell(h, y)` of the sample `h` and its calibrated direction `y` (see
-    /// [`GroupScores::of`]): also which cells hold a sample (every sample counted, scored
-    /// or not), so that the coverage needs no pass and no list of cells of its own.
+    /// `cell(h, y)` of the sample `h` and its calibrated direction `y`
+    /// (`calibration.apply(h)` over the field, to rounding): also which cells hold a sample
+    /// (every sample counted, scored or not), so that the coverage needs no pass and no
+    /// list of cells of its own.
     pub fn with_cells(
         samples: &[Vector3<f64>],
         calibration: &Calibration,
