@@ -569,6 +569,7 @@ fn help_and_the_documentation_agree_on_the_flags() {
         "--locked",
         "--test",
         "--nocapture",
+        "--features",
     ];
     for f in flags(&docs) {
         assert!(
