@@ -205,7 +205,7 @@ mod tests {
                 quick.lookup.iter().filter(|&&c| c != MIXED).count() as f64 / quick.lookup.len() as f64;
             assert!(n > 100 || decided > 0.85, "n {n}: {decided}");
             let mut directions = crate::sphere_grid(300_000);
-            // Directions on and beside every boundary, where a texel's rounding would show.
+            // Directions on and beside every zone boundary, where a texel's rounding would show.
             for zone in 1..plain.z_bounds.len() - 1 {
                 let z = plain.z_bounds[zone];
                 for k in 0..2000 {
