@@ -4,7 +4,7 @@
 use std::fmt;
 
 /// An error with the source and line it concerns.
-#[derive(Debug)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Error {
     source: String,
     line: Option<usize>,

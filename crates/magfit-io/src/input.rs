@@ -5,6 +5,7 @@
 //! comments; CRLF; a UTF-8 byte-order mark; `-` for standard input. Lines are parsed as
 //! they are read, so no copy of the text is held.
 
+use crate::source::{io_reason, Source};
 use crate::Error as CliError;
 use magfit::nalgebra::Vector3;
 use rayon::prelude::*;
@@ -136,22 +137,15 @@ impl Layout {
 /// The whole text of `path` (`-` is standard input), for commands that write rows back;
 /// a flight log's table ([`crate::logs`]).
 pub fn read_text(path: &str) -> Result<(String, Vec<u8>), CliError> {
-    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
-    let mut bytes = Vec::new();
-    let read = if path == "-" {
-        std::io::stdin().lock().read_to_end(&mut bytes)
-    } else {
-        File::open(path).and_then(|mut f| f.read_to_end(&mut bytes))
-    };
-    read.map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
-    if let Some(kind) = crate::logs::kind(&bytes) {
-        bytes = crate::logs::table(&bytes, kind, &source)?.text.into_bytes();
-    }
-    Ok((source, bytes))
+    let source = Source::from_arg(path);
+    Ok((source.name(), source.text()?))
 }
 
 /// `reader`, or the table of the flight log it holds and what reading it found.
-fn unlog(mut reader: Box<dyn Read>, source: &str) -> Result<(Box<dyn Read>, Vec<String>), CliError> {
+fn unlog<'a>(
+    mut reader: Box<dyn Read + 'a>,
+    source: &str,
+) -> Result<(Box<dyn Read + 'a>, Vec<String>), CliError> {
     let mut head = Vec::with_capacity(crate::logs::MAGIC_BYTES);
     (&mut reader)
         .take(crate::logs::MAGIC_BYTES as u64)
@@ -213,7 +207,7 @@ pub fn data_lines<'a>(
 /// moment). Anything else that is not a number is an error naming its line.
 pub fn read_columns(
     samples: &Samples,
-    path: &str,
+    from: &Source,
     columns: &[Column],
 ) -> Result<Vec<Vec<Option<f64>>>, CliError> {
     let index = |c: &Column| -> Result<usize, CliError> {
@@ -230,7 +224,7 @@ pub fn read_columns(
         }
     };
     let wanted: Vec<usize> = columns.iter().map(index).collect::<Result<_, _>>()?;
-    let (_, bytes) = read_text(path)?;
+    let bytes = from.text()?;
     let mut out: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(samples.points.len()); wanted.len()];
     for (line, row) in data_lines(&bytes, samples) {
         let fields = samples.layout.split(&row);
@@ -271,11 +265,11 @@ pub struct Instance {
     pub only: Option<(usize, i64)>,
 }
 
-/// The magnetometers of a file read as `samples` from `path`: several triplets of
+/// The magnetometers of a file read as `samples` from `from`: several triplets of
 /// magnetometer columns (`mag0_x…`, `mag1_x…`), or an instance column (`I`, `instance`)
 /// whose small whole values take turns in the rows (ArduPilot's `MAG` rows). Empty for
 /// one magnetometer, or when `--columns` chose.
-pub fn instances(samples: &Samples, path: &str) -> Vec<Instance> {
+pub fn instances(samples: &Samples, from: &Source) -> Vec<Instance> {
     let Some(header) = &samples.layout.header else { return Vec::new() };
     let triplets = named_triplets(header);
     if let Some(&(best, _)) = triplets.first() {
@@ -298,7 +292,7 @@ pub fn instances(samples: &Samples, path: &str) -> Vec<Instance> {
         ["i", "instance", "inst", "mag_instance"].contains(&h.as_str())
     });
     let Some(column) = named.filter(|c| !samples.layout.columns.contains(c)) else { return Vec::new() };
-    let Ok(values) = read_columns(samples, path, &[Column::Index(column + 1)]) else { return Vec::new() };
+    let Ok(values) = read_columns(samples, from, &[Column::Index(column + 1)]) else { return Vec::new() };
     let mut seen: Vec<i64> = Vec::new();
     for v in values[0].iter() {
         match v {
@@ -324,12 +318,12 @@ pub fn instances(samples: &Samples, path: &str) -> Vec<Instance> {
         .collect()
 }
 
-/// The device id of the magnetometer read as `samples` from `path`: the `device_id`
+/// The device id of the magnetometer read as `samples` from `from`: the `device_id`
 /// column (a flight log's table, [`crate::logs`]) when it holds one whole value.
-pub fn device_id(samples: &Samples, path: &str) -> Option<u64> {
+pub fn device_id(samples: &Samples, from: &Source) -> Option<u64> {
     let header = samples.layout.header.as_ref()?;
     let column = header.iter().position(|h| h.trim_matches('"').eq_ignore_ascii_case("device_id"))?;
-    let values = read_columns(samples, path, &[Column::Index(column + 1)]).ok()?;
+    let values = read_columns(samples, from, &[Column::Index(column + 1)]).ok()?;
     let first = (*values[0].first()?)?;
     let whole = first.fract() == 0.0 && first > 0.0 && first < u64::MAX as f64;
     (whole && values[0].iter().all(|v| *v == Some(first))).then_some(first as u64)
@@ -355,16 +349,17 @@ fn named_triplets(h: &[String]) -> Vec<(u8, [usize; 3])> {
 
 /// Read the samples of `path` (`-` is standard input).
 pub fn read(path: &str, columns: Option<&[Column; 3]>) -> Result<Samples, CliError> {
-    read_with(path, columns, false)
+    read_with(&Source::from_arg(path), columns, false)
 }
 
-/// [`read`], optionally skipping the data lines that cannot be read (see [`parse_with`]).
+/// Read the samples of `from`, optionally skipping the data lines that cannot be read
+/// (see [`parse_with`]).
 pub fn read_with(
-    path: &str,
+    from: &Source,
     columns: Option<&[Column; 3]>,
     skip_bad_lines: bool,
 ) -> Result<Samples, CliError> {
-    read_showing(path, columns, skip_bad_lines, &|file, _| Box::new(file))
+    read_showing(from, columns, skip_bad_lines, &|file, _| Box::new(file))
 }
 
 /// A reader of a file of `size` bytes that may show its progress.
@@ -372,22 +367,24 @@ pub type Progress<'a> = &'a dyn Fn(File, u64) -> Box<dyn Read>;
 
 /// [`read_with`], a large file read through `progress` (a progress bar on a terminal).
 pub fn read_showing(
-    path: &str,
+    from: &Source,
     columns: Option<&[Column; 3]>,
     skip_bad_lines: bool,
     progress: Progress<'_>,
 ) -> Result<Samples, CliError> {
-    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
-    let reader: Box<dyn Read> = if path == "-" {
-        Box::new(std::io::stdin().lock())
-    } else {
-        let file = File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
-        let size = file.metadata().map(|m| m.len()).unwrap_or(0);
-        // A progress bar only where reading takes a noticeable time (about 1 s per 100 MB).
-        if size >= LARGE_FILE {
-            progress(file, size)
-        } else {
-            Box::new(file)
+    let source = from.name();
+    let reader: Box<dyn Read + '_> = match from {
+        Source::Stdin => Box::new(std::io::stdin().lock()),
+        Source::Bytes { bytes, .. } => Box::new(&bytes[..]),
+        Source::File(path) => {
+            let file = File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
+            let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+            // A progress bar only where reading takes a noticeable time (about 1 s per 100 MB).
+            if size >= LARGE_FILE {
+                progress(file, size)
+            } else {
+                Box::new(file)
+            }
         }
     };
     let (reader, notes) = unlog(reader, &source)?;
@@ -398,14 +395,20 @@ pub fn read_showing(
 
 /// [`read_with`] of one magnetometer's rows (see [`Instance::only`]).
 pub fn read_selected(
-    path: &str,
+    from: &Source,
     columns: Option<&[Column; 3]>,
     skip_bad_lines: bool,
     only: (usize, i64),
 ) -> Result<Samples, CliError> {
-    let source = if path == "-" { "<stdin>".to_string() } else { path.to_string() };
-    let file = File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?;
-    let (reader, notes) = unlog(Box::new(file), &source)?;
+    let source = from.name();
+    let reader: Box<dyn Read + '_> = match from {
+        Source::Stdin => Box::new(std::io::stdin().lock()),
+        Source::Bytes { bytes, .. } => Box::new(&bytes[..]),
+        Source::File(path) => {
+            Box::new(File::open(path).map_err(|e| CliError::input(&source, None, io_reason(&e)))?)
+        }
+    };
+    let (reader, notes) = unlog(reader, &source)?;
     let mut samples = parse_selected(
         BufReader::with_capacity(1 << 16, reader),
         source,
@@ -415,14 +418,6 @@ pub fn read_selected(
     )?;
     samples.notes.splice(0..0, notes);
     Ok(samples)
-}
-
-fn io_reason(e: &std::io::Error) -> String {
-    match e.kind() {
-        std::io::ErrorKind::NotFound => "no such file".to_string(),
-        std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
-        _ => e.to_string(),
-    }
 }
 
 #[derive(Clone, Copy)]

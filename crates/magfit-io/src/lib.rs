@@ -3,6 +3,8 @@
 //! The one place that reads sample files and the one place that writes results, shared
 //! by the command line and the Python binding:
 //!
+//! * [`source`] — where the bytes come from: a path, standard input, or bytes in memory
+//!   with a file name.
 //! * [`input`] — CSV, TSV, semicolon or space separated text; the magnetometer's columns
 //!   chosen by name, by `--columns`, or guessed; every problem named with its file and
 //!   line ([`Error`]).
@@ -24,5 +26,7 @@ pub mod logs;
 pub mod motioncal;
 pub mod output;
 pub mod shapes;
+pub mod source;
 
 pub use error::Error;
+pub use source::Source;

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 
 /// The JSON document of `magfit fit` (also what `-o` writes and `apply` reads).
-#[derive(Serialize, Debug)]
+#[derive(Serialize, Debug, Clone)]
 pub struct FitReport {
     /// Input file (`<stdin>` for standard input).
     pub source: String,
@@ -733,7 +733,7 @@ impl JudgementJson {
 }
 
 /// The JSON document of `magfit judge`.
-#[derive(Serialize, Debug)]
+#[derive(Serialize, Debug, Clone)]
 pub struct JudgeReport {
     /// The input file (`<stdin>` for standard input).
     pub source: String,

@@ -27,7 +27,7 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
         "quat_w", "quat_x", "quat_y", "quat_z", "pos_x_m", "pos_y_m", "pos_z_m", "movement",
     ]));
     let has_gyro = samples.layout.header.as_ref().is_some_and(|h| h.iter().any(|n| n == "gyr_x"));
-    let t = input::read_columns(&samples, &file, &wanted)?;
+    let t = input::read_columns(&samples, &magfit_io::Source::from_arg(&file), &wanted)?;
     let times: Vec<f64> = t[0].iter().map(|v| v.unwrap_or(f64::NAN)).collect();
     let rotations: Vec<Option<UnitQuaternion<f64>>> =
         (0..times.len()).map(|i| super::rotation(t[1][i], t[2][i], t[3][i], t[4][i])).collect();
@@ -35,7 +35,11 @@ fn trial(path: &Path, args: &EvaluateArgs) -> Result<Trial, CliError> {
         (0..times.len()).map(|i| Some(Vector3::new(t[5][i]?, t[6][i]?, t[7][i]?))).collect();
     let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
     let gyro: Option<Vec<Vector3<f64>>> = if has_gyro {
-        let g = input::read_columns(&samples, &file, &names(&["gyr_x", "gyr_y", "gyr_z"]))?;
+        let g = input::read_columns(
+            &samples,
+            &magfit_io::Source::from_arg(&file),
+            &names(&["gyr_x", "gyr_y", "gyr_z"]),
+        )?;
         // A missing rate is not a rate of zero: the aided fit refuses it (and the blind stands).
         let rate = |k: usize, i: usize| g[k][i].unwrap_or(f64::NAN);
         Some((0..times.len()).map(|i| Vector3::new(rate(0, i), rate(1, i), rate(2, i))).collect())
@@ -82,7 +86,7 @@ fn heading_trial(path: &Path) -> Result<HeadingTrial, CliError> {
         "quat_w", "quat_x", "quat_y", "quat_z", "pos_x_m", "pos_y_m", "pos_z_m", "movement", "acc_x",
         "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z",
     ]));
-    let t = input::read_columns(&samples, &file, &wanted)?;
+    let t = input::read_columns(&samples, &magfit_io::Source::from_arg(&file), &wanted)?;
     let n = t[0].len();
     let times: Vec<f64> = t[0].iter().map(|v| v.unwrap_or(f64::NAN)).collect();
     let rotations: Vec<Option<UnitQuaternion<f64>>> =

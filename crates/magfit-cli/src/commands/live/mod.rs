@@ -314,7 +314,7 @@ fn save(path: &Path, format: Option<LiveSave>, name: &str, judgement: &Judgement
         return Err(CliError::input(name, None, "no calibration to save yet".into()));
     };
     let report = FitReport::new(name, &["x", "y", "z"].map(String::from), "live", fit, judgement);
-    let format = format.unwrap_or(match super::fit::format_of(path) {
+    let format = format.unwrap_or(match magfit_analysis::fit::format_of(path) {
         crate::args::FitFormat::C => LiveSave::C,
         crate::args::FitFormat::Rust => LiveSave::Rust,
         _ => LiveSave::Json,

@@ -1,22 +1,24 @@
 //! `magfit fit FILE --orientation W,X,Y,Z`: the calibration from a reference orientation
 //! (core: `magfit::fit::oriented`), beside the blind fit of the same file.
 
-use crate::args::{FitArgs, InputArgs};
-use crate::error::CliError;
-use crate::input;
-use crate::output::{BlindJson, OrientedReport};
+use crate::options::Options;
+use crate::reading::Input;
+use crate::Error as CliError;
 use magfit::fit::oriented::{fit_recording, OrientedOptions, Recording};
 use magfit::nalgebra::{UnitQuaternion, Vector3};
+use magfit_io::input;
+use magfit_io::output::{BlindJson, OrientedReport};
 
 /// The columns of `spec` (`what` names the flag in errors).
 fn columns(spec: &str, count: usize, what: &str) -> Result<Vec<input::Column>, CliError> {
     input::parse_column_list(spec, count).map_err(|m| CliError::input(what, None, m))
 }
 
-pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
+/// The calibration from the reference orientation of `file`, and the blind fit beside it.
+pub fn run(args: &Options, file: &Input) -> Result<OrientedReport, CliError> {
     let reference = &args.reference;
     let spec = reference.orientation.as_deref().unwrap_or_default();
-    let samples = super::read_input(file)?;
+    let samples = crate::reading::read_input(file)?;
     let source = samples.source.clone();
     let mut wanted = columns(spec, 4, "--orientation")?;
     if let Some(p) = &reference.position {
@@ -25,9 +27,9 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
     if let Some(c) = &reference.rows_where {
         wanted.extend(columns(c, 1, "--rows-where")?);
     }
-    let (times, table) = super::timed_columns(&samples, &file.file, "--orientation", wanted)?;
+    let (times, table) = crate::reading::timed_columns(&samples, &file.source, "--orientation", wanted)?;
     let rotations: Vec<Option<UnitQuaternion<f64>>> = (0..times.len())
-        .map(|i| super::rotation(table[0][i], table[1][i], table[2][i], table[3][i]))
+        .map(|i| crate::reading::rotation(table[0][i], table[1][i], table[2][i], table[3][i]))
         .collect();
     if rotations.iter().all(Option::is_none) {
         return Err(CliError::input(&source, None, format!("no row has a unit quaternion in {spec}")));
@@ -51,7 +53,7 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
     };
     let options = OrientedOptions { gradient: positions.is_some(), ..OrientedOptions::default() };
     let oriented = fit_recording(&recording, reference.lag.map(|ms| ms / 1e3), &options)
-        .map_err(|e| super::fit_error(&samples, e))?;
+        .map_err(|e| crate::reading::fit_error(&samples, e))?;
     let fit = &oriented.fit;
     // How stable this truth is: each half in time of the rows fitted, against the whole.
     let truth = magfit::Distortion::undone_by(&fit.calibration);
@@ -91,14 +93,5 @@ pub fn run(args: &FitArgs, file: &InputArgs) -> Result<String, CliError> {
         halves,
         blind,
     };
-    if let Some(path) = &args.output {
-        super::write_file(path, &report.json())?;
-    }
-    Ok(match args.format {
-        Some(crate::args::FitFormat::Json) => report.json(),
-        Some(crate::args::FitFormat::Text) | None => report.text(),
-        Some(_) => {
-            return Err(CliError::input("--format", None, "with --orientation: text or json".into()));
-        }
-    })
+    Ok(report)
 }

@@ -2,11 +2,13 @@
 //! tumble (core: `magfit::fit::planar`), with the accelerometer's tilt when there is one
 //! and the site's field for what a level turn cannot see.
 
-use crate::args::{AccelFlags, FieldFlags, GyroFlags, InputArgs, KnownField};
-use crate::error::CliError;
-use crate::output::{PlanarAlignmentJson, PlanarJson, PlanarReport};
+use crate::options::{AccelFlags, FieldFlags, GyroFlags, KnownField};
+use crate::reading::Input;
+use crate::Error as CliError;
 use magfit::fit::planar::{fit_planar, PlanarOptions};
 use magfit::judge::Verdict;
+use magfit_io::output::{PlanarAlignmentJson, PlanarJson, PlanarReport};
+use magfit_io::Source;
 
 /// The heading error a level-turn calibration is accepted at without `--max-heading-error`,
 /// degrees RMS.
@@ -23,14 +25,14 @@ pub const RESIDUAL_LIMIT: f64 = 0.1;
 const ONE_WAY_DEG: f64 = 90.0;
 
 /// The downs of an accelerometer's readings (unit; `None` where it gave none).
-pub fn downs_of(a: &super::heading::Accelerometer) -> Vec<Option<magfit::nalgebra::Vector3<f64>>> {
-    let sign = if a.reads == crate::args::AccelReads::Down { 1.0 } else { -1.0 };
+pub fn downs_of(a: &crate::accel::Accelerometer) -> Vec<Option<magfit::nalgebra::Vector3<f64>>> {
+    let sign = if a.reads == crate::options::AccelReads::Down { 1.0 } else { -1.0 };
     a.readings.iter().map(|r| r.and_then(|r| (r * sign).try_normalize(1e-12))).collect()
 }
 
 /// Whether the accelerometer stayed level and the readings lie near one plane: a drive,
 /// not a tumble (nor readings that turned over while the accelerometer did not).
-pub fn level_drive(a: &super::heading::Accelerometer, samples: &crate::input::Samples) -> bool {
+pub fn level_drive(a: &crate::accel::Accelerometer, samples: &magfit_io::input::Samples) -> bool {
     use magfit::fit::planar::{level_tilt_deg, thickness, LEVEL_DRIVE_THICKNESS, LEVEL_TILT_DEG};
     level_tilt_deg(&downs_of(a)).is_some_and(|t| t <= LEVEL_TILT_DEG)
         && thickness(&samples.points) <= LEVEL_DRIVE_THICKNESS
@@ -41,12 +43,12 @@ pub fn level_drive(a: &super::heading::Accelerometer, samples: &crate::input::Sa
 /// accelerometer. Never for standard input, which cannot be read again, nor for
 /// `--sensor accel`.
 pub fn chosen(
-    acc: Option<&super::heading::Accelerometer>,
-    samples: &crate::input::Samples,
+    acc: Option<&crate::accel::Accelerometer>,
+    samples: &magfit_io::input::Samples,
     sensor_accel: bool,
-    file: &str,
+    file: &Source,
 ) -> Option<&'static str> {
-    if sensor_accel || file == "-" {
+    if sensor_accel || file.is_stdin() {
         return None;
     }
     match acc {
@@ -72,7 +74,7 @@ pub fn no_deviation_here(heading_column: Option<&str>) -> Result<(), CliError> {
 /// Whether readings without an accelerometer lie on one plane: enough of them for the
 /// level-turn fit, and thin, in columns that were not a guess (three columns of something
 /// else on a plane are no level turns).
-pub fn planar(samples: &crate::input::Samples) -> bool {
+pub fn planar(samples: &magfit_io::input::Samples) -> bool {
     use magfit::fit::planar::{thickness, LEVEL_THICKNESS, MIN_SAMPLES};
     !samples.column_note.contains("a guess among")
         && samples.points.len() >= MIN_SAMPLES
@@ -81,7 +83,7 @@ pub fn planar(samples: &crate::input::Samples) -> bool {
 
 /// What the vehicle path needs of `fit`'s or `judge`'s flags.
 pub struct VehicleArgs<'a> {
-    pub input: &'a InputArgs,
+    pub input: &'a Input,
     pub known: KnownField,
     pub field_flags: &'a FieldFlags,
     pub accel: &'a AccelFlags,
@@ -95,11 +97,28 @@ pub struct VehicleArgs<'a> {
     pub chosen_by: &'static str,
 }
 
+impl<'a> VehicleArgs<'a> {
+    /// What the vehicle path takes of an analysis's options.
+    pub fn of(options: &'a crate::options::Options, input: &'a Input, chosen_by: &'static str) -> Self {
+        VehicleArgs {
+            input,
+            known: options.known,
+            field_flags: &options.field_flags,
+            accel: &options.accel,
+            gyro: &options.gyro,
+            max_heading_error: options.max_heading_error,
+            heading_column: options.heading_column.as_deref(),
+            heading_true: options.heading_true,
+            chosen_by,
+        }
+    }
+}
+
 /// The level-turn calibration of the file, judged, and the input's units when known.
-pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::args::Units>), CliError> {
-    let samples = super::read_input(args.input)?;
-    let file = &args.input.file;
-    let acc = super::heading::accelerometer(&samples, file, args.accel, Some(args.gyro))?;
+pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::options::Units>), CliError> {
+    let samples = crate::reading::read_input(args.input)?;
+    let file = &args.input.source;
+    let acc = crate::accel::accelerometer(&samples, file, args.accel, Some(args.gyro))?;
     let downs: Option<Vec<_>> = acc.as_ref().map(downs_of);
     if let Some(tilt) = downs.as_deref().and_then(magfit::fit::planar::level_tilt_deg) {
         if tilt > magfit::fit::planar::LEVEL_TILT_DEG {
@@ -113,9 +132,10 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
             ));
         }
     }
-    let mut wmm = super::site(&args.field_flags.site)?;
-    let inclination = super::inclination(args.field_flags)?.or(wmm.as_ref().map(|w| w.field.inclination_deg));
-    let units = super::units_of(args.field_flags.units, &samples).0;
+    let mut wmm = crate::site::site(&args.field_flags.site)?;
+    let inclination =
+        crate::site::inclination(args.field_flags)?.or(wmm.as_ref().map(|w| w.field.inclination_deg));
+    let units = crate::units::units_of(args.field_flags.units, &samples).0;
     // The site's F in the input's units, when they are known.
     let site_field = match (&wmm, units.and_then(|u| u.gauss())) {
         (Some(w), Some(gauss)) => Some(w.field.field_nt * 1e-5 / gauss),
@@ -130,10 +150,10 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
             None,
             "all samples are the same point: the vehicle did not turn; drive at least one full circle".into(),
         ),
-        e => super::fit_error(&samples, e),
+        e => crate::reading::fit_error(&samples, e),
     })?;
     if let Some(w) = wmm.as_mut() {
-        let _ = super::site_lines(w, fit.calibration.field, units);
+        let _ = crate::site::site_lines(w, fit.calibration.field, units);
     }
     let limit = args.max_heading_error.unwrap_or(DEFAULT_LIMIT_DEG);
     if !(limit.is_finite() && limit > 0.0) {
@@ -209,11 +229,11 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
     });
     assumed.push("the scale along the turning axis: the plane's".into());
     assumed.push(match (field, inclination) {
-        (Some(f), Some(_)) => format!("the field's strength: {}", crate::output::sig(f)),
+        (Some(f), Some(_)) => format!("the field's strength: {}", magfit_io::output::sig(f)),
         (Some(f), None) => {
             format!(
                 "the horizontal field's strength: {} (no inclination to give the vertical)",
-                crate::output::sig(f)
+                magfit_io::output::sig(f)
             )
         }
         (None, _) => "the field's strength: none (determinant 1)".into(),
@@ -269,7 +289,7 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         },
         wmm,
         deviation,
-        accelerometer: acc.map(|a| crate::output::AccelerometerJson {
+        accelerometer: acc.map(|a| magfit_io::output::AccelerometerJson {
             gravity: magfit::heading::still::gravity(
                 &a.readings
                     .iter()
@@ -278,7 +298,7 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
             )
             .unwrap_or(0.0),
             still: a.readings.iter().filter(|r| r.is_some()).count(),
-            reads: if a.reads == crate::args::AccelReads::Down { "down" } else { "up" }.into(),
+            reads: if a.reads == crate::options::AccelReads::Down { "down" } else { "up" }.into(),
             columns: a.columns,
             calibration: a.calibration,
         }),
@@ -289,15 +309,15 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
 /// The compass's heading of +x at every sample (tilt-compensated with the sample's down,
 /// else the turning axis) against the column `name`: the deviation curve and its card.
 fn deviation(
-    samples: &crate::input::Samples,
-    file: &str,
+    samples: &magfit_io::input::Samples,
+    file: &Source,
     name: &str,
     fit: &magfit::fit::planar::PlanarFit,
     downs: Option<&[Option<magfit::nalgebra::Vector3<f64>>]>,
     declination: f64,
-) -> Result<crate::output::DeviationJson, CliError> {
-    let column = crate::input::Column::Name(name.to_string());
-    let reference = crate::input::read_columns(samples, file, &[column])?.remove(0);
+) -> Result<magfit_io::output::DeviationJson, CliError> {
+    let column = magfit_io::input::Column::Name(name.to_string());
+    let reference = magfit_io::input::read_columns(samples, file, &[column])?.remove(0);
     let compass: Vec<f64> = samples
         .points
         .iter()
@@ -311,7 +331,7 @@ fn deviation(
     let reference: Vec<f64> = reference.iter().map(|r| r.map_or(f64::NAN, |r| r - declination)).collect();
     let curve = magfit::heading::deviation::fit_deviation(&compass, &reference)
         .map_err(|e| CliError::input(&samples.source, None, format!("--heading-column {name}: {e}")))?;
-    Ok(crate::output::DeviationJson {
+    Ok(magfit_io::output::DeviationJson {
         column: name.to_string(),
         coefficients_deg: curve.coefficients,
         residual_rms_deg: curve.residual_rms_deg,

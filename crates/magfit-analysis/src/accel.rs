@@ -2,13 +2,14 @@
 //! samples where the sensor was still, the two sensors' alignment, the dip and the
 //! heading error predicted. The mathematics is `magfit::heading`.
 
-use crate::args::{AccelFlags, AccelReads, GyroFlags};
-use crate::error::CliError;
-use crate::input::{self, Column};
-use crate::output::{AccelerometerJson, HeadingJson, WmmJson};
+use crate::options::{AccelFlags, AccelReads, GyroFlags};
+use crate::Error as CliError;
 use magfit::heading::{align, still};
 use magfit::nalgebra::{Matrix3, Vector3};
 use magfit::Calibration;
+use magfit_io::input::{self, Column};
+use magfit_io::output::{AccelerometerJson, HeadingJson, WmmJson};
+use magfit_io::Source;
 
 /// An accelerometer's readings, one per sample (`None`: empty), and a gyroscope's when
 /// the file has one.
@@ -38,7 +39,7 @@ fn axis_after(name: &str, stems: &[&str]) -> Option<char> {
 }
 
 /// The header's x, y, z columns named with one of `stems`, each axis once.
-fn named_axes(header: &[String], stems: &[&str]) -> Option<[usize; 3]> {
+pub(crate) fn named_axes(header: &[String], stems: &[&str]) -> Option<[usize; 3]> {
     let pick = |axis: char| {
         let mut found = header.iter().enumerate().filter(|(_, n)| axis_after(n, stems) == Some(axis));
         let first = found.next()?.0;
@@ -47,8 +48,9 @@ fn named_axes(header: &[String], stems: &[&str]) -> Option<[usize; 3]> {
     Some([pick('x')?, pick('y')?, pick('z')?])
 }
 
-const ACCEL: &[&str] = &["linear_acceleration", "accelerometer", "acceleration", "accel", "acc", "a"];
-const GYRO: &[&str] = &["angular_velocity", "gyroscope", "gyro", "gyr"];
+pub(crate) const ACCEL: &[&str] =
+    &["linear_acceleration", "accelerometer", "acceleration", "accel", "acc", "a"];
+pub(crate) const GYRO: &[&str] = &["angular_velocity", "gyroscope", "gyro", "gyr"];
 
 fn vectors(table: &[Vec<Option<f64>>], scale: f64) -> Vec<Option<Vector3<f64>>> {
     (0..table[0].len())
@@ -61,7 +63,7 @@ fn vectors(table: &[Vec<Option<f64>>], scale: f64) -> Vec<Option<Vector3<f64>>> 
 /// which samples are still.
 pub fn accelerometer(
     samples: &input::Samples,
-    file: &str,
+    file: &Source,
     flags: &AccelFlags,
     gyro: Option<&GyroFlags>,
 ) -> Result<Option<Accelerometer>, CliError> {
@@ -91,7 +93,7 @@ pub fn acc_calibration(path: &std::path::Path) -> Result<Calibration, CliError> 
 /// [`accelerometer`] with its readings calibrated by `calibration`.
 pub fn accelerometer_with(
     samples: &input::Samples,
-    file: &str,
+    file: &Source,
     flags: &AccelFlags,
     gyro: Option<&GyroFlags>,
     calibration: Option<Calibration>,
@@ -104,7 +106,7 @@ pub fn accelerometer_with(
             input::parse_column_list(spec, 3).map_err(|m| CliError::input("--acc-columns", None, m))?
         }
         None => match named_axes(header, ACCEL) {
-            Some(found) if file != "-" => found.iter().map(|&i| Column::Index(i + 1)).collect(),
+            Some(found) if !file.is_stdin() => found.iter().map(|&i| Column::Index(i + 1)).collect(),
             _ => return Ok(None),
         },
     };
@@ -136,7 +138,7 @@ pub fn accelerometer_with(
     };
     // A time column gives the still stretch's length in samples; without one (or with one
     // that does not increase), a few samples.
-    let min_run = super::timed_columns(samples, file, "time", Vec::new())
+    let min_run = crate::reading::timed_columns(samples, file, "time", Vec::new())
         .map_or(still::RUN_WITHOUT_TIMES, |(times, _)| still::min_run(&times));
     Ok(Some(Accelerometer {
         columns: [names[0].clone(), names[1].clone(), names[2].clone()],
@@ -188,7 +190,7 @@ pub const MIN_POSES: usize = 6;
 /// have: 9.80665 when they are in m/s², 1 when in g (`None`: another unit, counts).
 pub fn as_accelerometer(
     samples: &mut input::Samples,
-    file: &str,
+    file: &Source,
     flags: &AccelFlags,
     gyro: &GyroFlags,
 ) -> Result<Option<f64>, CliError> {
@@ -322,7 +324,7 @@ pub fn lines(h: &HeadingJson, wmm: Option<&WmmJson>, samples: usize) -> String {
         "accel     {}: {} of {samples} samples still (|a| within 2 % of {} for 0.25 s{}) and in the fitted field\n",
         a.columns.join(", "),
         h.accelerometer.still,
-        crate::output::sig(a.gravity),
+        magfit_io::output::sig(a.gravity),
         match (a.reads == "down", a.calibration.is_some()) {
             (true, true) => ", read as gravity, calibrated",
             (true, false) => ", read as gravity",
@@ -440,7 +442,7 @@ pub fn forward(spec: &str) -> Result<Vector3<f64>, CliError> {
     Ok(unit * sign)
 }
 
-pub use crate::output::ALIGNMENT_LIMIT_DEG as APPLY_LIMIT_DEG;
+pub use magfit_io::output::ALIGNMENT_LIMIT_DEG as APPLY_LIMIT_DEG;
 
 /// The alignment a calibration document holds, as `apply` turns the heading by it
 /// ([`align::Alignment::applied`]; `None`: it has none, or none known well enough).

@@ -2,15 +2,16 @@
 //! attitude says the compass should have read (core: `magfit::fit::attitude`), the World
 //! Magnetic Model's at the site turned into the body frame.
 
-use crate::args::{FitArgs, FitFormat, InputArgs};
-use crate::error::CliError;
-use crate::input::{self, Column};
-use crate::output::{
-    AttitudeJson, AttitudeReport, MotorJson, ParameterJson, RotationCandidateJson, RotationJson,
-};
+use crate::options::Options;
+use crate::reading::Input;
+use crate::Error as CliError;
 use magfit::fit::attitude::{fit_attitude, AttitudeModel, AttitudeOptions};
 use magfit::judge::Verdict;
 use magfit::nalgebra::{UnitQuaternion, Vector3};
+use magfit_io::input::{self, Column};
+use magfit_io::output::{
+    AttitudeJson, AttitudeReport, MotorJson, ParameterJson, RotationCandidateJson, RotationJson,
+};
 
 /// The attitude's columns, as the log readers write them.
 pub const ATTITUDE_COLUMNS: [&str; 4] = ["q_w", "q_x", "q_y", "q_z"];
@@ -42,9 +43,10 @@ fn mean(values: &[Option<f64>]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<String, CliError> {
+/// The attitude-aided calibration of `samples`, read from `file`, and Gauss per input unit.
+pub fn run(args: &Options, file: &Input, samples: input::Samples) -> Result<(AttitudeReport, f64), CliError> {
     let source = samples.source.clone();
-    if file.file == "-" {
+    if file.is_stdin() {
         return Err(CliError::input(
             &source,
             None,
@@ -62,7 +64,7 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
                 .into(),
         ));
     }
-    let units = super::units_of(args.field_flags.units, &samples).0;
+    let units = crate::units::units_of(args.field_flags.units, &samples).0;
     let Some(gauss) = units.and_then(|u| u.gauss()) else {
         return Err(CliError::input(
             "--units",
@@ -75,7 +77,7 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
     let optional = ["lat_deg", "lon_deg", "alt_m", "current_a", "utc_s"];
     let present: Vec<&str> = optional.iter().copied().filter(|c| has(&samples, c)).collect();
     wanted.extend(present.iter().map(|c| Column::Name(c.to_string())));
-    let table = input::read_columns(&samples, &file.file, &wanted)?;
+    let table = input::read_columns(&samples, &file.source, &wanted)?;
     if table[0].len() != samples.points.len() {
         return Err(CliError::input(
             &source,
@@ -108,10 +110,10 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
     };
     if site.date.is_none() {
         if let Some(utc) = column("utc_s").and_then(|c| mean(c)).filter(|u| *u > 0.0) {
-            site.date = Some(super::date_text(utc as u64));
+            site.date = Some(crate::site::date_text(utc as u64));
         }
     }
-    let wmm = super::site(&site)?.expect("the site has a latitude and a longitude");
+    let wmm = crate::site::site(&site)?.expect("the site has a latitude and a longitude");
     let f = &wmm.field;
     let (i, d) = (f.inclination_deg.to_radians(), f.declination_deg.to_radians());
     let field = Vector3::new(i.cos() * d.cos(), i.cos() * d.sin(), i.sin()) * (f.field_nt * 1e-5 / gauss);
@@ -121,7 +123,9 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
     let mut attitudes: Vec<UnitQuaternion<f64>> = Vec::new();
     let mut current = Vec::new();
     for (k, point) in samples.points.iter().enumerate() {
-        let Some(q) = super::rotation(table[0][k], table[1][k], table[2][k], table[3][k]) else { continue };
+        let Some(q) = crate::reading::rotation(table[0][k], table[1][k], table[2][k], table[3][k]) else {
+            continue;
+        };
         let c = current_column.map(|c| c[k]);
         if c.is_some_and(|c| c.is_none()) {
             continue;
@@ -142,10 +146,10 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
                     magfit::fit::attitude::MIN_SAMPLES
                 ),
             ),
-            e => super::fit_error(&samples, e),
+            e => crate::reading::fit_error(&samples, e),
         }
     })?;
-    let limit = args.max_heading_error.unwrap_or(super::vehicle::DEFAULT_LIMIT_DEG);
+    let limit = args.max_heading_error.unwrap_or(crate::vehicle::DEFAULT_LIMIT_DEG);
     if !(limit.is_finite() && limit > 0.0) {
         return Err(CliError::input(
             "--max-heading-error",
@@ -201,7 +205,7 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
         reasons.push(format!(
             "the readings are {} of the field from what the attitude says they should be: the attitude and the \
              compass disagree (a yaw steered by this very compass, a lag, iron that moved, or the wrong site)",
-            crate::output::pct(fit.residual)
+            magfit_io::output::pct(fit.residual)
         ));
     }
     let ambiguous =
@@ -230,7 +234,7 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
         source: source.clone(),
         columns: samples.columns.clone(),
         instance: samples.instance,
-        device_id: (file.file != "-").then(|| magfit_io::input::device_id(&samples, &file.file)).flatten(),
+        device_id: (!file.is_stdin()).then(|| magfit_io::input::device_id(&samples, &file.source)).flatten(),
         samples: fit.samples,
         offset: [c.offset.x, c.offset.y, c.offset.z],
         matrix: [0, 1, 2].map(|i| [0, 1, 2].map(|j| c.matrix[(i, j)])),
@@ -279,26 +283,5 @@ pub fn run(args: &FitArgs, file: &InputArgs, samples: input::Samples) -> Result<
         },
         wmm,
     };
-    let format =
-        args.format.unwrap_or_else(|| args.output.as_deref().map_or(FitFormat::Text, super::fit::format_of));
-    let gauss_per_unit = gauss;
-    let render = |format: FitFormat| -> String {
-        match format {
-            FitFormat::Text => report.text(),
-            FitFormat::Json => report.json(),
-            FitFormat::JsonLines => serde_json::to_string(&report).expect("plain data serialises") + "\n",
-            FitFormat::C => report.c_header(),
-            FitFormat::Rust => report.rust_source(),
-            FitFormat::Ardupilot => report.ardupilot_params(gauss_per_unit),
-            FitFormat::Px4 => report.px4_params(gauss_per_unit),
-            FitFormat::Ros => report.ros_params(gauss_per_unit),
-        }
-    };
-    match &args.output {
-        Some(path) => {
-            super::write_file(path, &render(format))?;
-            Ok(report.text())
-        }
-        None => Ok(render(format)),
-    }
+    Ok((report, gauss))
 }
