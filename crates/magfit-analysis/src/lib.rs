@@ -37,6 +37,7 @@ pub mod reading;
 pub mod recording;
 pub mod report;
 pub mod site;
+pub mod truth;
 pub mod units;
 pub mod vehicle;
 

@@ -437,7 +437,7 @@ pub struct Options {
     pub window: Option<usize>,
     /// A simulated truth to compare the calibration with (`fit`'s text says ε).
     #[serde(skip)]
-    pub truth: Option<crate::fit::Truth>,
+    pub truth: Option<crate::truth::Truth>,
 }
 
 impl Default for Options {

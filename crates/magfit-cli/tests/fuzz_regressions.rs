@@ -102,3 +102,26 @@ fn calibration_json_inputs_are_refused_or_usable() {
     // The real and the minimal calibrations; the others are refused.
     assert_eq!(usable, 2);
 }
+
+#[test]
+fn recording_inputs_give_an_answer_or_one_error_from_bytes() {
+    use magfit_analysis::{Input, Options};
+    let mut answered = 0;
+    for (name, data) in inputs("recording") {
+        let input = Input::new(magfit_io::Source::bytes(&name, data), Default::default());
+        if let Ok(r) = magfit_analysis::recording::read(&input) {
+            assert!(!r.magnetometers.is_empty(), "{name}");
+        }
+        match magfit_analysis::fit(&input, &Options::default()) {
+            Ok(answer) => {
+                assert!(answer.json().is_ok_and(|j| j.contains("\"source\"")), "{name}");
+                answered += 1;
+            }
+            // One line, naming the bytes' name.
+            Err(e) => {
+                assert!(e.to_string().starts_with(&name) && !e.to_string().contains('\n'), "{name}: {e}")
+            }
+        }
+    }
+    assert!(answered >= 1, "no input of the corpus was answered");
+}

@@ -24,6 +24,7 @@ mod error;
 pub mod input;
 pub mod logs;
 pub mod motioncal;
+pub mod names;
 pub mod output;
 pub mod shapes;
 pub mod source;

@@ -397,7 +397,7 @@ pub fn detect(lines: &[&str]) -> Shape {
     if sets.len() * 2 >= lines.len() {
         let mut best: Option<(&Vec<String>, usize)> = None;
         for s in &sets {
-            if crate::input::named_columns(s).is_some() {
+            if crate::names::named_columns(s).is_some() {
                 let count = sets.iter().filter(|t| *t == s).count();
                 if best.is_none_or(|(_, c)| count > c) {
                     best = Some((s, count));

@@ -33,7 +33,7 @@ pub fn options(args: &FitArgs) -> Result<magfit_analysis::Options, CliError> {
     let truth = match &args.truth {
         Some(path) => {
             let (name, text) = super::read_file(path, "")?;
-            Some(magfit_analysis::fit::Truth::parse(&name, &text)?)
+            Some(magfit_analysis::truth::Truth::parse(&name, &text)?)
         }
         None => None,
     };
