@@ -13,7 +13,7 @@
 //!
 //! let input = Input::new(Source::from_arg("tests/data/real/hamagure_set1/data-set_1.csv"), Default::default());
 //! let answer = fit(&input, &Options::default()).expect("a calibration");
-//! println!("{} path:\n{}", answer.path(), answer.text());
+//! println!("{} path:\n{}", answer.path(), answer.text().expect("its text"));
 //! ```
 //!
 //! * [`reading`] — the recording's magnetometer(s), more of its columns, its time;
