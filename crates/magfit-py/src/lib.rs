@@ -18,6 +18,8 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+mod analysis;
+
 create_exception!(
     magfit,
     MagfitError,
@@ -222,6 +224,28 @@ impl Calibration {
             field: r.field,
         };
         Calibration { calibration, summary, document: Document::Fitted(Box::new(report)) }
+    }
+
+    /// The calibration of a report's document (any path's: each has `offset`, `matrix`
+    /// and `field`), what it says of its fit taken where it says it.
+    pub(crate) fn of_document(doc: &Value) -> Option<Self> {
+        let calibration: magfit::Calibration = serde_json::from_value(doc.clone()).ok()?;
+        let number = |k: &str| doc.get(k).and_then(Value::as_f64);
+        let text = |k: &str| doc.get(k).and_then(Value::as_str).map(String::from);
+        let summary = Summary {
+            residual_rms: number("residual_rms"),
+            model: text("model"),
+            refined: doc.get("refined").and_then(Value::as_bool),
+            warnings: doc
+                .get("warnings")
+                .and_then(Value::as_array)
+                .map(|w| w.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+                .unwrap_or_default(),
+            samples: doc.get("samples").and_then(Value::as_u64),
+            verdict: text("verdict"),
+            predicted_error: number("predicted_error"),
+        };
+        Some(Calibration { calibration, summary, document: Document::Read(doc.clone()) })
     }
 
     /// The document as JSON values (for equality and dicts).
@@ -589,28 +613,12 @@ fn calibrate_with(
     Ok(py.detach(|| magfit::pipeline::calibrate_gyro(points, &g, options)))
 }
 
-/// Fit a calibration to samples, an (N, 3) array-like in any units.
-///
-/// As `magfit fit`: a robust fit that leaves out glitches, spikes and disturbed stretches
-/// (``robust=False`` fits every sample), refined geometrically unless ``refine=False``,
-/// and judged. ``field`` scales the matrix so that |calibrated| equals it. With ``times``
-/// (seconds), as ``magfit fit`` of a file with a time column: the rests thinned and
-/// compared (``rests`` in ``to_dict()``). With ``gyro`` as well (an (N, 3) array-like of
-/// angular rates, ``gyro_units`` rad/s or deg/s), as ``magfit fit --gyro``: calibrated with
-/// the gyroscope (`gyro` attribute).
-///
-/// >>> import magfit, numpy as np
-/// >>> samples, truth = magfit.simulate(samples=500, coverage="full", seed=1)
-/// >>> cal = magfit.fit(samples)
-/// >>> cal.verdict
-/// 'accept'
-/// >>> bool(magfit.vector_error(cal, truth) < 0.01)
-/// True
+/// `magfit.fit` of an array (see [`fit`]).
 #[pyfunction]
-#[pyo3(signature = (samples, model="ellipsoid", refine=true, field=None, robust=true, max_error=0.01,
+#[pyo3(name = "_fit_array", signature = (samples, model="ellipsoid", refine=true, field=None, robust=true, max_error=0.01,
                     times=None, gyro=None, gyro_units="rad/s"))]
 #[allow(clippy::too_many_arguments)]
-fn fit(
+fn fit_array(
     py: Python<'_>,
     samples: &Bound<'_, PyAny>,
     model: &str,
@@ -638,23 +646,12 @@ fn fit(
     Ok(Calibration::fitted(report))
 }
 
-/// Judge whether samples are good enough to calibrate from, and where to rotate next.
-///
-/// As `magfit judge`: the whole (on a robust fit unless ``robust=False``) and, with
-/// ``window=N``, consecutive windows of N samples; with ``gyro`` and ``times`` as in
-/// :func:`fit`. Raises only for input that is not samples; data no calibration fits are
-/// judged "reject" with the reason.
-///
-/// >>> import magfit
-/// >>> samples, _ = magfit.simulate(samples=400, coverage="cap:60", seed=2)
-/// >>> j = magfit.judge(samples)
-/// >>> j.verdict, j.missing_directions[0]["direction"].shape
-/// ('reject', (3,))
+/// `magfit.judge` of an array (see [`judge`]).
 #[pyfunction]
-#[pyo3(signature = (samples, window=None, field=None, max_error=0.01, robust=true, times=None, gyro=None,
+#[pyo3(name = "_judge_array", signature = (samples, window=None, field=None, max_error=0.01, robust=true, times=None, gyro=None,
                     gyro_units="rad/s"))]
 #[allow(clippy::too_many_arguments)]
-fn judge(
+fn judge_array(
     py: Python<'_>,
     samples: &Bound<'_, PyAny>,
     window: Option<usize>,
@@ -684,6 +681,92 @@ fn judge(
         overall: JudgementJson::new(&calibrated.judgement),
         windows: calibrated.windows.iter().map(JudgementJson::new).collect(),
     })
+}
+
+/// Fit a calibration to samples, an (N, 3) array-like in any units.
+///
+/// As `magfit fit`: a robust fit that leaves out glitches, spikes and disturbed stretches
+/// (``robust=False`` fits every sample), refined geometrically unless ``refine=False``,
+/// and judged. ``field`` scales the matrix so that |calibrated| equals it. With ``times``
+/// (seconds), as ``magfit fit`` of a file with a time column: the rests thinned and
+/// compared (``rests`` in ``to_dict()``). With ``gyro`` as well (an (N, 3) array-like of
+/// angular rates, ``gyro_units`` rad/s or deg/s), as ``magfit fit --gyro``: calibrated with
+/// the gyroscope (`gyro` attribute).
+///
+/// >>> import magfit, numpy as np
+/// >>> samples, truth = magfit.simulate(samples=500, coverage="full", seed=1)
+/// >>> cal = magfit.fit(samples)
+/// >>> cal.verdict
+/// 'accept'
+/// >>> bool(magfit.vector_error(cal, truth) < 0.01)
+/// True
+///
+/// Of a :class:`Recording` (``magfit.read``), the analysis ``magfit fit`` does, with the
+/// options of ``magfit fit`` under their names in snake_case (``units="uT"``,
+/// ``attitude=True``, ``orientation="q_w,q_x,q_y,q_z"``, …): returns a :class:`Report`
+/// whose ``to_json()`` is ``magfit fit --format json``'s document.
+#[pyfunction]
+#[pyo3(signature = (samples, *args, **options))]
+fn fit<'py>(
+    py: Python<'py>,
+    samples: &Bound<'py, PyAny>,
+    args: &Bound<'py, PyTuple>,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    match samples.downcast::<analysis::Recording>() {
+        Ok(recording) => {
+            analysis::no_positional(args, "fit")?;
+            Ok(Bound::new(py, analysis::fit(py, recording.get(), options)?)?.into_any())
+        }
+        Err(_) => array_call(py, "_fit_array", samples, args, options),
+    }
+}
+
+/// Judge whether samples are good enough to calibrate from, and where to rotate next.
+///
+/// As `magfit judge`: the whole (on a robust fit unless ``robust=False``) and, with
+/// ``window=N``, consecutive windows of N samples; with ``gyro`` and ``times`` as in
+/// :func:`fit`. Raises only for input that is not samples; data no calibration fits are
+/// judged "reject" with the reason.
+///
+/// >>> import magfit
+/// >>> samples, _ = magfit.simulate(samples=400, coverage="cap:60", seed=2)
+/// >>> j = magfit.judge(samples)
+/// >>> j.verdict, j.missing_directions[0]["direction"].shape
+/// ('reject', (3,))
+///
+/// Of a :class:`Recording`, the analysis ``magfit judge`` does, with its options under
+/// their names in snake_case (``window=N``, ``units``, ``vehicle``, …): returns a
+/// :class:`Report` whose ``to_json()`` is ``magfit judge --format json``'s document.
+#[pyfunction]
+#[pyo3(signature = (samples, *args, **options))]
+fn judge<'py>(
+    py: Python<'py>,
+    samples: &Bound<'py, PyAny>,
+    args: &Bound<'py, PyTuple>,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    match samples.downcast::<analysis::Recording>() {
+        Ok(recording) => {
+            analysis::no_positional(args, "judge")?;
+            Ok(Bound::new(py, analysis::judge(py, recording.get(), options)?)?.into_any())
+        }
+        Err(_) => array_call(py, "_judge_array", samples, args, options),
+    }
+}
+
+/// The array form of `fit` or `judge`, called with the arguments as given.
+fn array_call<'py>(
+    py: Python<'py>,
+    name: &str,
+    samples: &Bound<'py, PyAny>,
+    args: &Bound<'py, PyTuple>,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let function = py.import("magfit")?.getattr(name)?;
+    let mut all = vec![samples.clone()];
+    all.extend(args.iter());
+    function.call(PyTuple::new(py, all)?, options)
 }
 
 /// Simulate a rotating, distorted sensor: returns ``(samples, truth)``, samples an (N, 3)
@@ -791,6 +874,12 @@ fn magfit_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(judge, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_array, m)?)?;
+    m.add_function(wrap_pyfunction!(judge_array, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::read, m)?)?;
+    m.add_class::<analysis::Recording>()?;
+    m.add_class::<analysis::Magnetometer>()?;
+    m.add_class::<analysis::Report>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(vector_error, m)?)?;
     m.add_class::<Calibration>()?;
