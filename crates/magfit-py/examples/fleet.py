@@ -9,6 +9,8 @@ single-threaded workers (``LocalCluster(n_workers=2, threads_per_worker=1)``), o
 scheduler given with ``--scheduler`` (the same code; its workers need magfit installed and
 must see LOGS, or use ``--send-bytes`` to ship each log's bytes with its task).
 
+Each compass of a log with several is calibrated on its own (``instance=N``), so that one
+that cannot be calibrated (too few readings) leaves an ``error`` row and not a lost log.
 The table has one row per log and compass: file, vehicle, instance, device id, the path
 taken, offsets, matrix (row by row), verdict and predicted error, written as CSV.
 
@@ -47,13 +49,26 @@ COLUMNS = [
 ]
 
 
-def calibrate(log: Union[str, tuple[str, bytes]]) -> Union[magfit.Report, str]:
-    """On a worker: the report of one log (a path, or its name and bytes), or why not."""
+Answer = Union[magfit.Report, str]
+
+
+def calibrate(log: Union[str, tuple[str, bytes]]) -> list[tuple[Optional[int], Optional[int], Answer]]:
+    """On a worker: each compass of one log (a path, or its name and bytes) with its
+    instance, device id and report, or why it has none (a compass that cannot be
+    calibrated does not hide the others)."""
     try:
         recording = magfit.read(log) if isinstance(log, str) else magfit.read(log[1], name=log[0])
-        return magfit.fit(recording)
     except magfit.MagfitError as e:
-        return str(e)
+        return [(None, None, str(e))]
+    compasses = recording.magnetometers
+    out: list[tuple[Optional[int], Optional[int], Answer]] = []
+    for m in compasses:
+        try:
+            answer: Answer = magfit.fit(recording, instance=m.instance) if len(compasses) > 1 else magfit.fit(recording)
+        except magfit.MagfitError as e:
+            answer = str(e)
+        out.append((m.instance if len(compasses) > 1 else None, m.device_id, answer))
+    return out
 
 
 def tolerance(report: magfit.Report) -> Optional[float]:
@@ -65,18 +80,20 @@ def tolerance(report: magfit.Report) -> Optional[float]:
     return None
 
 
-def rows(file: str, vehicle: str, answer: Union[magfit.Report, str]) -> list[dict[str, Any]]:
+def rows(file: str, vehicle: str, compasses: list[tuple[Optional[int], Optional[int], Answer]]) -> list[dict[str, Any]]:
     """The table's rows of one log: one per compass."""
-    if isinstance(answer, str):
-        return [{"file": file, "vehicle": vehicle, "error": answer}]
     out = []
-    for part in answer.magnetometers or [answer]:
-        cal = part.calibration
-        row: dict[str, Any] = {
-            "file": file, "vehicle": vehicle, "instance": part.instance, "device_id": part.device_id,
-            "path": part.path, "verdict": part.verdict, "predicted_error": part.predicted_error,
-            "predicted_heading_error_deg": part.predicted_heading_error_deg, "_report": part,
-        }
+    for instance, device_id, answer in compasses:
+        row: dict[str, Any] = {"file": file, "vehicle": vehicle, "instance": instance, "device_id": device_id}
+        if isinstance(answer, str):
+            row["error"] = answer
+            out.append(row)
+            continue
+        cal = answer.calibration
+        row.update({
+            "path": answer.path, "verdict": answer.verdict, "predicted_error": answer.predicted_error,
+            "predicted_heading_error_deg": answer.predicted_heading_error_deg, "_report": answer,
+        })
         if cal is not None:
             row.update(zip(["offset_x", "offset_y", "offset_z"], cal.offset.tolist()))
             row.update(zip(COLUMNS[8:17], cal.matrix.ravel().tolist()))
@@ -107,7 +124,7 @@ def fleet(folder: pathlib.Path, client: Client, send_bytes: bool = False) -> lis
     """The table of every log under `folder`, calibrated on `client`'s cluster."""
     logs = sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in LOGS)
     tasks = [(str(p), p.read_bytes()) if send_bytes else str(p) for p in logs]
-    answers = client.gather(client.map(calibrate, tasks, pure=False))
+    answers = client.gather(client.map(calibrate, tasks, pure=False))  # type: ignore[no-untyped-call]
     table: list[dict[str, Any]] = []
     for p, answer in zip(logs, answers):
         vehicle = "/".join(p.relative_to(folder).parent.parts)
@@ -131,11 +148,12 @@ def main() -> None:
     ap.add_argument("-o", "--output", type=pathlib.Path, help="the CSV file (default: standard output)")
     args = ap.parse_args()
     if args.scheduler:
-        with Client(args.scheduler) as client:
+        with Client(args.scheduler) as client:  # type: ignore[no-untyped-call]
             table = fleet(args.logs, client, args.send_bytes)
     else:
-        with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
-            with Client(cluster) as client:
+        # (dask.distributed's constructors have no type annotations.)
+        with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:  # type: ignore[no-untyped-call]
+            with Client(cluster) as client:  # type: ignore[no-untyped-call]
                 table = fleet(args.logs, client, args.send_bytes)
     if args.output:
         with open(args.output, "w", newline="") as f:

@@ -11,7 +11,7 @@ import numpy as np
 import magfit
 
 root = pathlib.Path(__file__).resolve().parents[3]
-log = root / "tests/data/real/px4_pyulog/sample_log_small.ulg"
+log = root / "tests/data/real/px4_flight_review_ekf_failure/ekf_failure.ulg"
 
 recording = magfit.read(log)  # or magfit.read(data, name="flight.ulg") of bytes
 for m in recording.magnetometers:

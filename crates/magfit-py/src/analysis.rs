@@ -18,7 +18,10 @@ use std::sync::{Arc, Mutex};
 
 /// Run `work` with the interpreter released; a panic becomes a `MagfitError` (nothing
 /// unwinds into Python), an analysis error an `InputError` with the CLI's message.
-fn analyse<T: Send>(py: Python<'_>, work: impl FnOnce() -> Result<T, magfit_io::Error> + Send) -> PyResult<T> {
+fn analyse<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce() -> Result<T, magfit_io::Error> + Send,
+) -> PyResult<T> {
     match py.detach(|| catch_unwind(AssertUnwindSafe(work))) {
         Ok(Ok(value)) => Ok(value),
         Ok(Err(e)) => Err(InputError::new_err(e.to_string())),
@@ -278,7 +281,9 @@ pub fn read(
         Source::from_arg(&path)
     };
     let columns = match columns {
-        Some(c) => Some(column_list(c).ok_or_else(|| PyTypeError::new_err("columns: a str or a list of names"))?),
+        Some(c) => {
+            Some(column_list(c).ok_or_else(|| PyTypeError::new_err("columns: a str or a list of names"))?)
+        }
         None => None,
     };
     let flags = InputFlags { columns, skip_bad_lines, instance: None };
@@ -407,7 +412,9 @@ fn options(command: &str, flags: &InputFlags, kwargs: Option<&Bound<'_, PyDict>>
     }
     let check = |key: &str, valid: fn(&str) -> Result<_, String>| -> PyResult<()> {
         match given.get(key) {
-            Some(v) => valid(&v.to_string()).map(|_| ()).map_err(|e| MagfitError::new_err(format!("{key}: {e}"))),
+            Some(v) => {
+                valid(&v.to_string()).map(|_| ()).map_err(|e| MagfitError::new_err(format!("{key}: {e}")))
+            }
             None => Ok(()),
         }
     };

@@ -14,6 +14,7 @@ import pathlib
 import pickle
 import shutil
 import subprocess
+import sys
 from typing import Any, Optional
 
 import numpy as np
@@ -26,7 +27,8 @@ REAL = ROOT / "tests" / "data" / "real"
 MAGFIT = os.environ.get("MAGFIT_BIN") or shutil.which("magfit") or str(ROOT / "target" / "release" / "magfit")
 
 # The text shapes: every bundled table.
-TEXT = sorted(str(p.relative_to(REAL)) for p in REAL.glob("*/*") if p.suffix in (".csv", ".txt"))
+TEXT = sorted(str(p.relative_to(REAL)) for p in REAL.glob("*/*")
+              if p.suffix in (".csv", ".txt") and not p.name.startswith(("PROVENANCE", "LICENSE")))
 ULOGS = ["px4_pyulog/sample_log_small.ulg", "px4_pyulog/sample_px4_events.ulg",
          "px4_flight_review_ekf_failure/ekf_failure.ulg"]
 DATAFLASH = "ardusub_small/small.BIN"
@@ -40,6 +42,8 @@ CASES += [(f, {"attitude": True, "units": "gauss"}) for f in ULOGS]
 CASES += [
     (DATAFLASH, {}),
     (DATAFLASH, {"attitude": True, "units": "mG"}),
+    (DATAFLASH, {"attitude": True, "units": "mG", "lat": 47.6, "lon": -122.3, "date": "2020-01-01"}),
+    ("px4_flight_review_ekf_failure/ekf_failure.ulg", {"attitude": True, "units": "gauss", "instance": 1}),
     (DATAFLASH, {"instance": 1}),
     (ROSBAG, {}),
     (BROAD, {"orientation": "quat_w,quat_x,quat_y,quat_z"}),
@@ -88,7 +92,6 @@ def documents(text: str) -> Any:
 
 def compare(command: str, path: str, options: dict, recording: Any = None) -> Any:
     """Python's answer against the command line's: the same JSON, or the same error."""
-    recording = recording if recording is not None else magfit.read(path)
     analysis = magfit.fit if command == "fit" else magfit.judge
     out = cli(command, path, options, "json")
     if cli_error(out) and "magnetometers in this file" in (cli_error(out) or ""):
@@ -96,10 +99,10 @@ def compare(command: str, path: str, options: dict, recording: Any = None) -> An
     error = cli_error(out)
     if error is not None:
         with pytest.raises(magfit.InputError) as e:
-            analysis(recording, **options)
+            analysis(recording if recording is not None else magfit.read(path), **options)
         assert str(e.value) == error
         return None
-    report = analysis(recording, **options)
+    report = analysis(recording if recording is not None else magfit.read(path), **options)
     assert documents(report.to_json()) == documents(out.stdout)
     return report
 
@@ -126,16 +129,26 @@ def test_fit_is_the_command_lines(name: str, options: dict) -> None:
             assert cal.verdict == report.verdict == doc["verdict"]
 
 
+def answer(recording: magfit.Recording, **options: Any) -> str:
+    """The JSON of `fit`, or its error."""
+    try:
+        return magfit.fit(recording, **options).to_json()
+    except magfit.InputError as e:
+        return f"error: {e}"
+
+
 @pytest.mark.parametrize("name", [*ULOGS, DATAFLASH, ROSBAG, "hamagure_set1/data-set_1.csv", BROAD])
 def test_bytes_give_the_same_answer(name: str) -> None:
     path = str(REAL / name)
     options = {"orientation": "quat_w,quat_x,quat_y,quat_z"} if name == BROAD else {}
     from_bytes = magfit.read(pathlib.Path(path).read_bytes(), name=path)
     from_path = magfit.read(path)
+    assert from_bytes.source == from_path.source == path
     assert from_bytes.to_dict() == from_path.to_dict()
-    a = magfit.fit(from_bytes, **options)
-    assert a.to_json() == magfit.fit(from_path, **options).to_json()
+    assert answer(from_bytes, **options) == answer(from_path, **options)
     compare("fit", path, options, recording=from_bytes)
+    memory = magfit.read(memoryview(bytearray(pathlib.Path(path).read_bytes())), name=path)
+    assert answer(memory, **options) == answer(from_path, **options)
 
 
 JUDGE_CASES = [
@@ -166,8 +179,9 @@ def test_simulated_level_drive(tmp_path: pathlib.Path) -> None:
     compare("judge", str(drive), {})
 
 
-def test_two_compasses() -> None:
-    path = str(REAL / "px4_pyulog/sample_log_small.ulg")
+@pytest.mark.parametrize("name", [DATAFLASH, "px4_flight_review_ekf_failure/ekf_failure.ulg"])
+def test_two_compasses(name: str) -> None:
+    path = str(REAL / name)
     recording = magfit.read(path)
     assert len(recording.magnetometers) == 2
     assert all(m.device_id is not None for m in recording.magnetometers)
@@ -177,21 +191,30 @@ def test_two_compasses() -> None:
     assert [p.instance for p in parts] == [m.instance for m in recording.magnetometers]
     assert [p.device_id for p in parts] == [m.device_id for m in recording.magnetometers]
     assert report.to_dict()["magnetometers"] == [p.to_dict() for p in parts]
+    assert report.to_dict()["magnetometers"] == documents(report.to_json())
+    assert [c.offset.tolist() for c in report.calibrations] == [p.to_dict()["offset"] for p in parts]
+    assert any(n.startswith(f"note: {path}: read as") for n in report.notes)
 
 
 def test_recording_holds_the_sensors() -> None:
-    r = magfit.read(str(REAL / "px4_pyulog/sample_px4_events.ulg"))
+    r = magfit.read(str(REAL / "px4_flight_review_ekf_failure/ekf_failure.ulg"))
     n = len(r.readings)
-    assert r.readings.shape == (n, 3) and n > 100
+    assert r.readings.shape == (n, 3) and n > 50
     assert r.time is not None and r.time.shape == (n,) and np.all(np.diff(r.time) > 0)
+    assert r.time_column == "time_s" and r.units == "gauss"
     assert r.attitude is not None and r.attitude.shape == (n, 4)
-    assert r.accelerometer is not None and r.accelerometer.shape == (n, 3)
-    assert r.notes, "a flight log says what was read"
+    assert r.position is not None and r.position.shape == (n, 3)
+    assert r.current is not None and r.current.shape == (n,)
+    assert r.notes and r.notes[0].startswith("read as a PX4 ULog")
+    assert [m.instance for m in r.magnetometers] == [0, 1]
+    assert np.array_equal(r.magnetometers[0].readings, r.readings)
     assert r.magnetometers[0].columns == r.to_dict()["magnetometers"][0]["columns"]
     broad = magfit.read(str(REAL / BROAD))
     assert broad.magnetometers[0].columns == ["mag_x_uT", "mag_y_uT", "mag_z_uT"]
-    assert broad.magnetometers[0].column_note
+    assert broad.magnetometers[0].column_note == "chosen by their names"
     assert broad.time_column == "t_s"
+    assert broad.accelerometer is not None and broad.accelerometer.shape == (len(broad.readings), 3)
+    assert broad.gyroscope_columns == ["gyr_x", "gyr_y", "gyr_z"]
 
 
 def test_garbage_is_the_command_lines_error(tmp_path: pathlib.Path) -> None:
@@ -214,7 +237,7 @@ def test_garbage_is_the_command_lines_error(tmp_path: pathlib.Path) -> None:
 
 def test_options_are_checked() -> None:
     r = magfit.read(str(REAL / "hamagure_set1/data-set_1.csv"))
-    with pytest.raises(TypeError, match="unknown option 'unit'"):
+    with pytest.raises(TypeError, match='unknown option "unit"'):
         magfit.fit(r, unit="uT")
     with pytest.raises(TypeError, match="window"):
         magfit.fit(r, window=100)
@@ -235,10 +258,11 @@ def test_options_are_checked() -> None:
 
 
 def test_pickles() -> None:
-    r = magfit.read(str(REAL / "px4_pyulog/sample_log_small.ulg"))
+    r = magfit.read(str(REAL / DATAFLASH))
     again = pickle.loads(pickle.dumps(r))
     assert again.to_dict() == r.to_dict()
-    for report in (magfit.fit(r), magfit.judge(r), magfit.fit(r, instance=0, attitude=True, units="gauss")):
+    assert again.source == r.source
+    for report in (magfit.fit(r), magfit.judge(r), magfit.fit(r, attitude=True, units="mG", lat=47.6, lon=-122.3, date="2020-01-01")):
         back = pickle.loads(pickle.dumps(report))
         assert back == report
         assert back.to_json() == report.to_json() and back.text() == report.text()
@@ -252,3 +276,10 @@ def test_arrays_still_work() -> None:
     cal = magfit.fit(samples, "ellipsoid", True, None, True, 0.01)
     assert isinstance(cal, magfit.Calibration) and cal.verdict == "accept"
     assert isinstance(magfit.judge(samples, window=100), magfit.Judgement)
+
+
+def test_recording_example_runs() -> None:
+    example = ROOT / "crates" / "magfit-py" / "examples" / "recording.py"
+    out = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "error: x.ulg:" in out.stdout

@@ -27,11 +27,13 @@ def test_fleet_table(tmp_path: pathlib.Path) -> None:
         cells[0] = repr(float(cells[0]) + 0.2)
         shifted.append(",".join(cells))
     (rover / "c.csv").write_text("\n".join(shifted) + "\n")
-    # Vehicle "px4": its two logs (two compasses in one); a DataFlash log with no vehicle.
+    # Vehicle "px4": three logs (two compasses in the first and third); a DataFlash log
+    # with no vehicle; a file that is not a log.
     px4 = logs / "px4"
     px4.mkdir()
     shutil.copy(REAL / "px4_pyulog/sample_log_small.ulg", px4 / "1.ulg")
     shutil.copy(REAL / "px4_pyulog/sample_px4_events.ulg", px4 / "2.ulg")
+    shutil.copy(REAL / "px4_flight_review_ekf_failure/ekf_failure.ulg", px4 / "3.ulg")
     shutil.copy(REAL / "ardusub_small/small.BIN", logs / "sub.BIN")
     (logs / "broken.ulg").write_bytes(b"garbage")
 
@@ -43,7 +45,7 @@ def test_fleet_table(tmp_path: pathlib.Path) -> None:
     by = {(r["file"], r["instance"]): r for r in table}
 
     assert {r["file"] for r in table} == {"rover/a.csv", "rover/b.csv", "rover/c.csv", "px4/1.ulg",
-                                          "px4/2.ulg", "sub.BIN", "broken.ulg"}
+                                          "px4/2.ulg", "px4/3.ulg", "sub.BIN", "broken.ulg"}
     a, b, c = by[("rover/a.csv", "")], by[("rover/b.csv", "")], by[("rover/c.csv", "")]
     assert a["vehicle"] == "rover" and a["path"] == "sphere" and a["verdict"] in ("accept", "reject")
     assert float(a["predicted_error"]) > 0 and a["moved"] == ""
@@ -56,6 +58,11 @@ def test_fleet_table(tmp_path: pathlib.Path) -> None:
     first = [r for r in table if r["file"] == "px4/1.ulg"]
     assert len(first) == 2 and all(r["device_id"] and r["vehicle"] == "px4" for r in first)
     assert sorted(r["instance"] for r in first) == ["0", "1"]
+    # Its compasses have six readings each: an error row each, the log's others go on.
+    assert all("too few samples" in r["error"] and r["path"] == "" for r in first)
+    third = [r for r in table if r["file"] == "px4/3.ulg"]
+    assert sorted(r["instance"] for r in third) == ["0", "1"]
+    assert all(r["path"] and r["error"] == "" and r["device_id"] and r["m11"] for r in third)
     second = [r for r in table if r["file"] == "px4/2.ulg"]
     assert second and all(r["error"] == "" for r in second)
     sub = [r for r in table if r["file"] == "sub.BIN"]
