@@ -1,13 +1,14 @@
 """Calibrate a fleet's folder of flight logs with Dask, into one table.
 
-    python crates/magfit-py/examples/fleet.py LOGS [--scheduler tcp://HOST:8786] [-o fleet.csv]
+    python crates/magfit-py/examples/fleet.py LOGS [SCHEDULER] [-o fleet.csv] [--send-bytes]
 
 Every flight log under LOGS (ULog .ulg, DataFlash .bin, ROS .bag, MCAP, and text tables
 .csv/.txt) is read and calibrated by ``magfit.fit(magfit.read(path))`` — the analysis
 ``magfit fit`` does, path choice and all — on a Dask cluster: a local one of two
 single-threaded workers (``LocalCluster(n_workers=2, threads_per_worker=1)``), or the
-scheduler given with ``--scheduler`` (the same code; its workers need magfit installed and
-must see LOGS, or use ``--send-bytes`` to ship each log's bytes with its task).
+scheduler whose address is given (``tcp://HOST:8786``; the same code: its workers need
+magfit installed and must see LOGS, or ``--send-bytes`` ships each log's bytes with its
+task).
 
 Each compass of a log with several is calibrated on its own (``instance=N``), so that one
 that cannot be calibrated (too few readings) leaves an ``error`` row and not a lost log.
@@ -143,7 +144,7 @@ def write_csv(table: list[dict[str, Any]], out: Any) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("logs", type=pathlib.Path, help="the folder of flight logs (LOGS/<vehicle>/<log>)")
-    ap.add_argument("--scheduler", help="a Dask scheduler's address (default: a local cluster of 2)")
+    ap.add_argument("scheduler", nargs="?", help="a Dask scheduler's address (default: a local cluster of 2)")
     ap.add_argument("--send-bytes", action="store_true", help="ship each log's bytes to the workers")
     ap.add_argument("-o", "--output", type=pathlib.Path, help="the CSV file (default: standard output)")
     args = ap.parse_args()
