@@ -15,6 +15,11 @@
 //!   known readings, for the readers' tests and benches.
 //! * [`stopping`] — live stopping against MotionCal's rule ([`motioncal`]);
 //!   `magfit evaluate --stream`.
+//!
+//! The commands' documents (what `magfit simulate`, `evaluate`, `tune-fuzzy` and
+//! `experiment` read, write and print), behind plain options, so that the command line only
+//! parses flags and writes: [`simulate`](mod@simulate), [`evaluate_report`],
+//! [`reference_report`], [`stopping_report`], [`experiment_report`].
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -22,14 +27,19 @@
 extern crate alloc;
 
 pub mod evaluate;
+pub mod evaluate_report;
 pub mod experiment;
+pub mod experiment_report;
 pub mod heading;
 #[cfg(feature = "logs")]
 pub mod logs;
 pub mod magneto;
 pub mod motioncal;
 pub mod reference;
+pub mod reference_report;
 pub mod robustness;
 pub mod sim;
+pub mod simulate;
 pub mod stopping;
+pub mod stopping_report;
 pub mod vehicle;
