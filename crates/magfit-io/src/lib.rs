@@ -14,12 +14,15 @@
 //! * [`output`] — the documents of `magfit fit` and `magfit judge` (text and JSON) and the
 //!   firmware formats: C, Rust, ArduPilot, PX4, ROS.
 //! * [`motioncal`] — MotionCal's calibration packet, which the boards' sketches store.
+//! * [`live`] — a live calibration session: lines of a stream read as samples, the
+//!   stream's refits, the next instruction and when to stop, for every front end.
 //! * [`colour`] — the verdict's colour on a terminal, never in a file or a pipe.
 #![forbid(unsafe_code)]
 
 pub mod colour;
 mod error;
 pub mod input;
+pub mod live;
 pub mod logs;
 pub mod motioncal;
 pub mod output;

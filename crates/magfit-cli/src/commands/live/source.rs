@@ -28,6 +28,14 @@ pub enum Ending {
     Failed { line: usize, why: String },
 }
 
+/// How a front end ended.
+pub enum Stop {
+    /// The user quit, or `--auto-stop` stopped.
+    Quit,
+    /// The input ended.
+    Input(Ending),
+}
+
 /// An opened input.
 pub struct Source {
     /// What to call it in messages.

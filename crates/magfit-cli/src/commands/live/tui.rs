@@ -8,14 +8,14 @@
 //!
 //! Keys: q quit (saves), s save now, r reset, p pause.
 
-use super::source::{Ending, Event};
-use super::{Session, Stop, Update};
+use super::source::{Ending, Event, Stop};
 use crate::args::LiveArgs;
 use crate::error::CliError;
 use crate::output::{pct, sig};
 use magfit::judge::coverage::{coverage_grid, COVERAGE_CELLS};
 use magfit::judge::Verdict;
 use magfit::nalgebra::Vector3;
+use magfit_io::live::{Session, Update};
 use ratatui::crossterm::event::{self, KeyCode, KeyEventKind, KeyModifiers};
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Color, Modifier, Style};
@@ -42,8 +42,10 @@ struct Screen<'a> {
     here: Option<Vector3<f64>>,
 }
 
+/// The screen until the user quits or the input ends; `epoch` is the session's clock.
 pub(super) fn run(
     session: &mut Session,
+    epoch: Instant,
     events: &Receiver<Event>,
     args: &LiveArgs,
     name: &str,
@@ -51,7 +53,7 @@ pub(super) fn run(
 ) -> Result<Stop, CliError> {
     let mut terminal = ratatui::try_init()
         .map_err(|e| CliError::input("<terminal>", None, format!("cannot start the screen: {e}")))?;
-    let result = show(&mut terminal, session, events, args, name, output);
+    let result = show(&mut terminal, session, epoch, events, args, name, output);
     ratatui::restore();
     result
 }
@@ -59,17 +61,19 @@ pub(super) fn run(
 fn show(
     terminal: &mut ratatui::DefaultTerminal,
     session: &mut Session,
+    epoch: Instant,
     events: &Receiver<Event>,
     args: &LiveArgs,
     name: &str,
     output: Option<&Path>,
 ) -> Result<Stop, CliError> {
+    let now = || epoch.elapsed().as_secs_f64();
     let mut screen = Screen {
         name,
         output,
         message: None,
         ended: None,
-        update: session.update(),
+        update: session.update(now()),
         filled: filled(session),
         here: None,
     };
@@ -81,7 +85,7 @@ fn show(
             match events.try_recv() {
                 Ok(Event::Line(line)) => {
                     if session.line(&line) {
-                        screen.update = session.update();
+                        screen.update = session.update(now());
                         screen.filled = filled(session);
                         changed = true;
                         if args.auto_stop && screen.update.settled {
@@ -108,7 +112,7 @@ fn show(
         }
         screen.here = session.direction();
         if changed || drawn.elapsed() > Duration::from_millis(250) {
-            screen.update.rate_hz = session.rate();
+            screen.update.rate_hz = session.rate(now());
             terminal
                 .draw(|f| draw(f, &screen))
                 .map_err(|e| CliError::input("<terminal>", None, e.to_string()))?;
@@ -126,8 +130,8 @@ fn show(
             KeyCode::Char('c') if key.modifiers.contains(KeyModifiers::CONTROL) => break,
             KeyCode::Char('s') => {
                 // What the screen shows is what is saved: the latest refit's calibration.
-                screen.message = Some(match (output, session.stream.status()) {
-                    (Some(path), Some(j)) => match super::save(path, args.save_format, name, j) {
+                screen.message = Some(match (output, session.stream().status()) {
+                    (Some(path), Some(j)) => match super::save::save(path, args.save_format, name, j) {
                         Ok(()) => format!("saved to {}", path.display()),
                         Err(e) => e.to_string(),
                     },
@@ -136,15 +140,15 @@ fn show(
                 });
             }
             KeyCode::Char('r') => {
-                session.reset();
-                screen.update = session.update();
+                session.reset(now());
+                screen.update = session.update(now());
                 screen.filled = filled(session);
                 screen.message = Some("started again".into());
             }
             KeyCode::Char('p') => {
-                session.paused = !session.paused;
-                screen.update = session.update();
-                screen.message = Some(if session.paused { "paused" } else { "going on" }.into());
+                session.set_paused(!session.paused());
+                screen.update = session.update(now());
+                screen.message = Some(if session.paused() { "paused" } else { "going on" }.into());
             }
             _ => {}
         }
@@ -159,9 +163,9 @@ fn show(
 /// Which coverage cells hold a kept sample, by the latest calibration.
 fn filled(session: &Session) -> Vec<bool> {
     let mut filled = vec![false; COVERAGE_CELLS];
-    if let Some(cal) = session.stream.calibration() {
+    if let Some(cal) = session.stream().calibration() {
         let grid = coverage_grid();
-        for h in session.stream.kept() {
+        for h in session.stream().kept() {
             let c = cal.apply(h);
             if c.norm() > 0.0 {
                 filled[grid.cell(&c.normalize())] = true;
