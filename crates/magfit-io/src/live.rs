@@ -500,7 +500,7 @@ mod tests {
         assert!(session.reader().microtesla(), "Raw: lines are in µT");
         // Raw: lines round to 0.1 µT: the calibration is the truth's within that.
         let cal = session.stream().calibration().expect("a calibration");
-        let error = magfit::vector_error(cal, &truth);
+        let error = magfit::vector_error(&cal, &truth);
         assert!(error < 0.05, "ε {error}");
     }
 
