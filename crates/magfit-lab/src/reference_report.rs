@@ -55,8 +55,11 @@ fn names(list: &[&str]) -> Vec<Column> {
     list.iter().map(|n| Column::Name(n.to_string())).collect()
 }
 
+/// Columns of a file, one value per row (`None`: empty).
+type Table = Vec<Vec<Option<f64>>>;
+
 /// The recording's samples, and its time column first among `wanted`'s columns, read.
-fn read(file: &str, wanted: &[&str]) -> Result<(input::Samples, Vec<Vec<Option<f64>>>), Error> {
+fn read(file: &str, wanted: &[&str]) -> Result<(input::Samples, Table), Error> {
     let samples = input::read(file, None)?;
     let time = samples
         .layout
@@ -64,7 +67,7 @@ fn read(file: &str, wanted: &[&str]) -> Result<(input::Samples, Vec<Vec<Option<f
         .ok_or_else(|| Error::input(file, None, "a recording with a reference needs a time column".into()))?;
     let mut columns = vec![Column::Index(time + 1)];
     columns.extend(names(wanted));
-    let table = input::read_columns(&samples, file, &columns)?;
+    let table = input::read_columns(&samples, &magfit_io::Source::from_arg(file), &columns)?;
     Ok((samples, table))
 }
 
@@ -80,7 +83,11 @@ fn trial(path: &Path, o: &ReferenceOptions) -> Result<Trial, Error> {
         (0..times.len()).map(|i| Some(Vector3::new(t[5][i]?, t[6][i]?, t[7][i]?))).collect();
     let movement: Vec<bool> = t[8].iter().map(|m| m.is_some_and(|m| m != 0.0)).collect();
     let gyro: Option<Vec<Vector3<f64>>> = if has_gyro {
-        let g = input::read_columns(&samples, &file, &names(&["gyr_x", "gyr_y", "gyr_z"]))?;
+        let g = input::read_columns(
+            &samples,
+            &magfit_io::Source::from_arg(&file),
+            &names(&["gyr_x", "gyr_y", "gyr_z"]),
+        )?;
         // A missing rate is not a rate of zero: the aided fit refuses it (and the blind stands).
         let rate = |k: usize, i: usize| g[k][i].unwrap_or(f64::NAN);
         Some((0..times.len()).map(|i| Vector3::new(rate(0, i), rate(1, i), rate(2, i))).collect())
