@@ -8,7 +8,7 @@ pub mod args;
 pub mod commands;
 pub mod error;
 // The files' crate's modules, under the names the commands use.
-use magfit_io::{input, output};
+use magfit_io::output;
 pub mod terminal;
 // The report's figures, which `experiment` draws too.
 pub use magfit_analysis::report::plot;
