@@ -18,7 +18,7 @@
 //!
 //! * [`reading`] — the recording's magnetometer(s), more of its columns, its time;
 //! * [`recording`] — everything a recording holds, for a front end that shows it;
-//! * [`fit`], [`judge`], [`report`], [`apply`], [`clean`], [`quick`] — the analyses;
+//! * [`mod@fit`], [`mod@judge`], [`report`], [`apply`], [`clean`], [`quick`] — the analyses;
 //! * [`accel`], [`vehicle`], [`attitude`], [`oriented`] — the paths beside the sphere;
 //! * [`site`], [`units`] — the site's field and what the fitted field says of units;
 //! * [`options`] — what every front end may ask, under the command line's names.

@@ -396,7 +396,7 @@ pub struct InputFlags {
 }
 
 /// Everything `magfit fit`, `judge` and `report` are asked besides the file and the
-/// output: the options of [`crate::fit`], [`crate::judge`] and [`crate::report`], named
+/// output: the options of [`crate::fit()`], [`crate::judge()`] and [`crate::report`], named
 /// as the flags are (`--heading-column` is `heading_column`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default)]
