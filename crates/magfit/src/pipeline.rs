@@ -462,6 +462,7 @@ fn judge_aided(
         warnings: Vec::new(),
         sphere_field: None,
         information: None,
+        noise: None,
     };
     let check = GyroCheck {
         samples: aided.samples,

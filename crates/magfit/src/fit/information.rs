@@ -39,7 +39,15 @@ pub struct Prediction {
     pub consecutive: f64,
     /// From the cluster-robust covariance over coverage cells (0 when under two cells).
     pub directional: f64,
+    /// What of the noise bias may remain after its correction: [`BIAS_SHARE`] of the
+    /// correction's size (0 for a fit not corrected).
+    pub bias: f64,
 }
+
+/// The share of the noise-bias correction counted as what may remain of the bias: the
+/// noise estimate it rests on is the residual's, which counts whatever else the residual
+/// holds as noise, and the correction is exact only to first order in `σ²`.
+pub const BIAS_SHARE: f64 = 0.1;
 
 /// What the prediction needs of a fit, in this module's units (offset in units of the
 /// radius, `Ã` of determinant 1), at the fitted calibration: `JᵀJ`, the residual sum of
@@ -52,6 +60,8 @@ pub struct Information {
     clusters: usize,
     samples: usize,
     shape: Matrix3<f64>,
+    /// ε of the noise-bias correction the fit made (`debias.rs`), 0 for none.
+    correction: f64,
 }
 
 impl Information {
@@ -90,7 +100,14 @@ impl Information {
             clusters: samples.div_ceil(super::refine::CLUSTER),
             samples,
             shape: shape / g,
+            correction: 0.0,
         })
+    }
+
+    /// The same information for a fit whose noise bias was corrected by `correction`
+    /// (its ε): the prediction counts [`BIAS_SHARE`] of it.
+    pub(crate) fn with_correction(self, correction: f64) -> Self {
+        Information { correction, ..self }
     }
 
     /// The predicted ε, or `None` when the data do not determine the nine parameters;
@@ -119,8 +136,10 @@ impl Information {
             Some(d) => sandwich(&d.meat, d.groups)?,
             None => 0.0,
         };
-        let error = independent.max(consecutive).max(directional);
-        error.is_finite().then_some(Prediction { error, independent, consecutive, directional })
+        let bias = BIAS_SHARE * self.correction;
+        let spread = independent.max(consecutive).max(directional);
+        let error = sqrt(spread * spread + bias * bias);
+        error.is_finite().then_some(Prediction { error, independent, consecutive, directional, bias })
     }
 }
 

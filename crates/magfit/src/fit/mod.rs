@@ -12,9 +12,11 @@
 //! (the paper's eq. 5) with Levenberg–Marquardt (`refine.rs`), guarded against the
 //! runaway that partial coverage invites.
 
+mod als;
 pub mod attitude;
 mod axis;
 pub mod balanced;
+mod debias;
 mod ellipsoid;
 pub mod gyro;
 pub mod information;
@@ -210,6 +212,26 @@ pub struct FitResult {
     /// when this fit has one (the nine-parameter model, refined on every sample): the
     /// judgement's error prediction then costs no pass of its own.
     pub information: Option<information::Information>,
+    /// The sensor noise the fit estimated and the bias it removed (`None` without a
+    /// geometric refinement, or when the correction could not be made).
+    pub noise: Option<NoiseCorrection>,
+}
+
+/// The noise the fit estimated from its samples and the bias it removed for it
+/// (`debias.rs`, `als.rs`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct NoiseCorrection {
+    /// The noise σ per axis, input units, from the residual at the geometric optimum.
+    pub sigma: f64,
+    /// The noise σ per axis, input units, that makes the closed form's corrected moment
+    /// matrix singular (the adjusted least squares estimate), when that was the closed form.
+    pub sigma_closed_form: Option<f64>,
+    /// The full-sphere vector error ε between the geometric optimum and the corrected
+    /// fit: the size of the bias removed, as a fraction of the field.
+    pub correction: f64,
+    /// The geometric optimum before the correction (the maximum-likelihood fit).
+    pub optimum: Calibration,
 }
 
 /// Thinnest extent of the data, as a fraction of its RMS radius, below which the
@@ -343,7 +365,10 @@ pub(crate) fn fit_kept(
         .unwrap_or((0.0, 0.0, 0.0));
     let n = data.len() as f64;
     let mean = 1.0 + sum_t / n;
-    let field = options.field.unwrap_or(unit_field * mean);
+    // The mean magnitude is pulled up by the noise (by βᵢ, `debias.rs`); the field is
+    // that of the true points.
+    let beta = fitted.noise.as_ref().map_or(0.0, |b| b.geometric.magnitude_bias);
+    let field = options.field.unwrap_or(unit_field * (mean - beta));
     let reference = if options.field.is_some() { 1.0 } else { mean };
     // Σ (m/ref − 1)² = Σ (t + 1 − ref)² / ref², expanded.
     let shift = 1.0 - reference;
@@ -352,6 +377,20 @@ pub(crate) fn fit_kept(
     let calibration = Calibration::new(offset, matrix, field).map_err(|_| Error::NotEllipsoid)?;
     let sphere_field = sphere.map(|sp| data.scale / cbrt(sp.shape.determinant()) * (sum_sphere / n));
     let sphere_field = sphere_field.filter(|f| f.is_finite() && *f > 0.0);
+    let noise = fitted.noise.as_ref().and_then(|b| {
+        let u = b.uncorrected;
+        let det = u.shape.determinant();
+        let before =
+            Calibration::new(data.raw_point(&u.centre), u.shape / cbrt(det), data.scale / cbrt(det)).ok()?;
+        let correction = crate::vector_error(&before, &crate::Distortion::undone_by(&calibration));
+        Some(NoiseCorrection {
+            sigma: crate::math::sqrt(b.geometric.noise_variance) * data.scale,
+            sigma_closed_form: b.closed_form.map(|s2| crate::math::sqrt(s2) * data.scale),
+            correction,
+            optimum: before,
+        })
+        .filter(|c| c.correction.is_finite())
+    });
     Ok(FitResult {
         calibration,
         model: fitted.model,
@@ -362,7 +401,9 @@ pub(crate) fn fit_kept(
         sphere_field,
         information: fitted.last_pass.and_then(|pass| {
             information::Information::from_refinement(&pass, &e.shape, reference, data.len())
+                .map(|i| i.with_correction(noise.map_or(0.0, |c| c.correction)))
         }),
+        noise,
     })
 }
 
@@ -373,6 +414,15 @@ struct Fitted {
     warnings: Vec<Warning>,
     /// The refinement's last pass of the nine-parameter model over every sample.
     last_pass: Option<refine::NormalEquations<9>>,
+    /// The noise bias the geometric optimum was corrected for.
+    noise: Option<Noise>,
+}
+
+/// What [`refine::debias`] found, with the optimum it corrected.
+struct Noise {
+    geometric: refine::Debiased,
+    closed_form: Option<f64>,
+    uncorrected: Ellipsoid,
 }
 
 /// The closed form of `model` from the scatter matrix (no refinement, no guard).
@@ -380,7 +430,24 @@ pub(crate) fn closed_form(model: Model, s: &nalgebra::SMatrix<f64, 10, 10>) -> R
     match model {
         Model::Sphere => sphere::fit(s),
         Model::Axis => axis::fit(s),
-        Model::Ellipsoid | Model::Auto => Ok(ellipsoid::fit(s)?.ellipsoid),
+        Model::Ellipsoid | Model::Auto => Ok(ellipsoid_closed_form(s)?.0.ellipsoid),
+    }
+}
+
+/// The nine-parameter closed form: the adjusted least squares ellipsoid (`als.rs`),
+/// consistent under noise, when it is one and lies near the Li–Griffiths fit of the same
+/// scatter (by the refinement's runaway guard: on too little of the sphere the
+/// unconstrained quadric can wander); else the Li–Griffiths fit. With the ALS noise
+/// variance when that was used.
+fn ellipsoid_closed_form(
+    s: &nalgebra::SMatrix<f64, 10, 10>,
+) -> Result<(ellipsoid::LiGriffiths, Option<f64>), Error> {
+    let lg = ellipsoid::fit(s)?;
+    match als::fit(s) {
+        Some(a) if runaway(&lg.ellipsoid, &a.ellipsoid).is_none() => {
+            Ok((ellipsoid::LiGriffiths { ellipsoid: a.ellipsoid, k: 4.0 }, Some(a.noise_variance)))
+        }
+        _ => Ok((lg, None)),
     }
 }
 
@@ -392,19 +459,34 @@ fn fit_model(
     warm: Option<Ellipsoid>,
 ) -> Result<Fitted, Error> {
     let mut warnings = Vec::new();
+    let mut closed_noise = None;
     let start = match model {
         Model::Sphere => sphere::fit(s)?,
         Model::Axis => axis::fit(s)?,
         Model::Ellipsoid | Model::Auto => {
-            let lg = ellipsoid::fit(s)?;
+            let (lg, s2) = ellipsoid_closed_form(s)?;
             if lg.k > 4.0 {
                 warnings.push(Warning::ConstraintRelaxed { k: lg.k });
             }
+            closed_noise = s2;
             lg.ellipsoid
         }
     };
+    let fitted =
+        |ellipsoid, refined, warnings, last_pass, noise: Option<(refine::Debiased, Ellipsoid)>| Fitted {
+            model,
+            ellipsoid,
+            refined,
+            warnings,
+            last_pass,
+            noise: noise.map(|(geometric, uncorrected)| Noise {
+                geometric,
+                closed_form: closed_noise,
+                uncorrected,
+            }),
+        };
     if !refine_it {
-        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
+        return Ok(fitted(start, false, warnings, None, None));
     }
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
     let refined = if let Some(w) = warm.filter(|w| runaway(&start, w).is_none()) {
@@ -453,13 +535,19 @@ fn fit_model(
     };
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
-        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
+        return Ok(fitted(start, false, warnings, None, None));
     }
     if !refined.converged {
         warnings.push(Warning::RefinementNotConverged);
-        return Ok(Fitted { model, ellipsoid: start, refined: false, warnings, last_pass: None });
+        return Ok(fitted(start, false, warnings, None, None));
     }
-    Ok(Fitted { model, ellipsoid: refined.ellipsoid, refined: true, warnings, last_pass: refined.last_pass })
+    // The optimum's noise bias removed (`debias.rs`), unless that correction is itself a
+    // runaway (it is of the order of the noise variance: it never is on a shell).
+    match refine::debias(model, data, &refined.ellipsoid).filter(|d| runaway(&start, &d.ellipsoid).is_none())
+    {
+        Some(d) => Ok(fitted(d.ellipsoid, true, warnings, refined.last_pass, Some((d, refined.ellipsoid)))),
+        None => Ok(fitted(refined.ellipsoid, true, warnings, refined.last_pass, None)),
+    }
 }
 
 /// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated
@@ -538,7 +626,7 @@ mod tests {
 
     /// What refining on every sample straight from the closed form gives.
     fn every_sample(data: &Frame<'_>, s: &nalgebra::SMatrix<f64, 10, 10>) -> (Ellipsoid, refine::Refined) {
-        let start = ellipsoid::fit(s).unwrap().ellipsoid;
+        let start = ellipsoid_closed_form(s).unwrap().0.ellipsoid;
         let direct = refine::refine(Model::Ellipsoid, data, &start, refine::Budget::FROM_CLOSED_FORM, |e| {
             runaway(&start, e).is_some()
         });
@@ -554,10 +642,10 @@ mod tests {
         assert!(direct.converged);
         let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();
         assert!(fitted.refined && fitted.last_pass.is_some());
-        // Normalised units: 1 is about the field.
-        let gap = |e: &Ellipsoid| {
-            (e.centre - direct.ellipsoid.centre).amax().max((e.shape - direct.ellipsoid.shape).amax())
-        };
+        // Normalised units: 1 is about the field. The fit removes the optimum's noise bias:
+        // compare with the optimum of every sample so corrected.
+        let target = refine::debias(Model::Ellipsoid, &data, &direct.ellipsoid).unwrap().ellipsoid;
+        let gap = |e: &Ellipsoid| (e.centre - target.centre).amax().max((e.shape - target.shape).amax());
         assert!(gap(&fitted.ellipsoid) < 1e-6, "{:e}", gap(&fitted.ellipsoid));
         // The subset's own optimum is farther off, by about its statistical error: the
         // pass over every sample is what closes the gap.
@@ -569,7 +657,10 @@ mod tests {
             refine::Budget::FROM_CLOSED_FORM,
             |_| false,
         );
-        assert!(gap(&coarse.ellipsoid) > 1e-5, "{:e}", gap(&coarse.ellipsoid));
+        let off = (coarse.ellipsoid.centre - direct.ellipsoid.centre)
+            .amax()
+            .max((coarse.ellipsoid.shape - direct.ellipsoid.shape).amax());
+        assert!(off > 1e-5, "{off:e}");
     }
 
     #[test]

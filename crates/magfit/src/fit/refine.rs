@@ -488,3 +488,46 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights>(
     }
     Ended { ellipsoid: current, converged: false, last_pass: at }
 }
+
+/// The geometric fit's noise bias, removed: what [`debias`] returns.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Debiased {
+    /// The corrected ellipsoid.
+    pub ellipsoid: Ellipsoid,
+    /// `ŝ²`, the noise variance per axis in the frame's units, from the residual.
+    pub noise_variance: f64,
+    /// The mean of the magnitude's bias `βᵢ` over the samples (frame units, field 1).
+    pub magnitude_bias: f64,
+}
+
+/// The first-order noise bias of the geometric fit, removed (`debias.rs` has the
+/// derivation): one corrected Gauss–Newton step from the optimum `e` of
+/// `Σ (|A(x − b)| − 1)²`, `θ' = θ + (JᵀJ)⁻¹ (Σ cᵢ − Jᵀr)`, with `cᵢ = E[Jᵢ rᵢ]` to order
+/// `s²` and `s²` from the residual. `None` when `JᵀJ` is singular.
+pub(crate) fn debias(model: Model, points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
+    match model {
+        Model::Sphere => debias_for::<Sphere, 4>(points, e),
+        Model::Axis => debias_for::<Axis, 6>(points, e),
+        Model::Ellipsoid | Model::Auto => debias_for::<General, 9>(points, e),
+    }
+}
+
+fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
+    let n = points.len() as f64;
+    if points.len() <= N + 1 {
+        return None;
+    }
+    let at = accumulate::<P, N, Unweighted>(points, e, Unweighted);
+    // Σ |Aŷ|² is the trace of the offset block of JᵀJ: E[rᵢ²] = s² |Aŷᵢ|².
+    let gain = at.jtj[(0, 0)] + at.jtj[(1, 1)] + at.jtj[(2, 2)];
+    if !(gain > 0.0) {
+        return None;
+    }
+    let s2 = at.cost / gain * n / (n - N as f64);
+    let (c, beta) = super::debias::expected_scores::<N>(points, e, s2, P::matrix_part);
+    let step = at.jtj.cholesky()?.solve(&(c - at.jtr));
+    let p = P::pack(e) + step;
+    let ellipsoid = P::unpack(&p);
+    ellipsoid.shape.cholesky()?;
+    Some(Debiased { ellipsoid, noise_variance: s2, magnitude_bias: beta / n })
+}

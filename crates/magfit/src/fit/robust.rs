@@ -575,6 +575,7 @@ fn robust_estimate(kept: &[Vector3<f64>], model: Model) -> Result<FitResult, Err
         warnings: Vec::new(),
         sphere_field: None,
         information: None,
+        noise: None,
     })
 }
 

@@ -223,7 +223,12 @@ pub(crate) fn assess(
         (Some(information), Some(c)) => {
             // The pass's own calibrated direction when the cells are this fit's.
             let own_cells = reference.is_none();
-            let (directional, occupied) = fisher::ClusterScores::with_cells(samples, &c, |h, y| {
+            // The directional scores at the geometric optimum, before its noise bias was
+            // removed: at the corrected calibration the residual, binned by the noisy
+            // direction, holds a pattern of order σ² (noise along a stretched axis moves
+            // samples between cells with it) that the optimum absorbs and a misfit would not.
+            let at = fitted.as_ref().ok().and_then(|f| f.noise).map_or(c, |n| n.optimum);
+            let (directional, occupied) = fisher::ClusterScores::with_cells(samples, &at, |h, y| {
                 coverage::cell_of(&if own_cells { *y } else { direction(h) })
             });
             (information.predict(directional.as_ref()), occupied)
