@@ -50,7 +50,9 @@ fn closed_form_is_right_beyond_two_to_one() {
         let result = fit(&out.samples, &options).unwrap();
         let eps = vector_error(&result.calibration, &out.distortion);
         assert!(eps < 1e-3, "ratio {ratio}: ε = {eps}");
-        assert!(result.warnings.iter().any(|w| matches!(w, Warning::ConstraintRelaxed { .. })));
+        // The closed form is the adjusted least squares fit, which has no constraint to
+        // relax (the Li–Griffiths fit it falls back on relaxes its own: ellipsoid.rs).
+        assert!(!result.warnings.iter().any(|w| matches!(w, Warning::ConstraintRelaxed { .. })));
     }
 }
 
@@ -73,21 +75,36 @@ fn raw_counts_and_gauss_are_equally_accurate() {
     }
 }
 
+/// RMS of `|calibrated|` about its mean, relative to the mean.
+fn rms_about_mean(c: &magfit::Calibration, samples: &[Vector3<f64>]) -> f64 {
+    let m: Vec<f64> = samples.iter().map(|h| c.apply(h).norm()).collect();
+    let mean = m.iter().sum::<f64>() / m.len() as f64;
+    (m.iter().map(|x| (x / mean - 1.0).powi(2)).sum::<f64>() / m.len() as f64).sqrt()
+}
+
 #[test]
 fn refinement_beats_the_closed_form_on_full_coverage() {
-    let mut worse = 0;
+    // Both are consistent (the closed form is adjusted least squares, the refinement's
+    // optimum has its noise bias removed), so the refinement gains only its better
+    // weighting: over these 20 fits RMS ε 0.311 % against 0.312 % (at 6 % noise, 0.94 %
+    // against 0.96 %). It must not lose.
+    let (mut closed2, mut refined2) = (0.0, 0.0);
     for seed in 0..20 {
         let out = simulate(Coverage::Full, 1000, 0.02, seed);
         let closed = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
         let refined = fit(&out.samples, &FitOptions::default()).unwrap();
-        assert!(refined.residual_rms <= closed.residual_rms * (1.0 + 1e-9));
-        if vector_error(&refined.calibration, &out.distortion)
-            > vector_error(&closed.calibration, &out.distortion)
-        {
-            worse += 1;
-        }
+        // The geometric optimum (before its noise bias is removed) has the least residual.
+        let optimum = refined.noise.expect("a refined fit of noisy data is corrected").optimum;
+        assert!(rms_about_mean(&optimum, &out.samples) <= rms_about_mean(&closed.calibration, &out.samples));
+        closed2 += vector_error(&closed.calibration, &out.distortion).powi(2);
+        refined2 += vector_error(&refined.calibration, &out.distortion).powi(2);
     }
-    assert!(worse <= 5, "refinement was worse in {worse} of 20 cases");
+    assert!(
+        refined2 <= closed2,
+        "RMS ε refined {} closed {}",
+        (refined2 / 20.0).sqrt(),
+        (closed2 / 20.0).sqrt()
+    );
 }
 
 #[test]
@@ -222,5 +239,34 @@ proptest! {
         }
         let j = magfit::judge::judge(&samples, magfit::fit(&samples, &Default::default()), &Default::default());
         prop_assert!(j.fuzzy_error.is_finite());
+    }
+}
+
+#[test]
+fn noise_bias_is_removed_so_the_error_keeps_falling_with_n() {
+    // σ = 6 % of the field on full turns (as `magfit simulate --random-distortion --noise 3
+    // --coverage full` draws them): the geometric optimum is biased by 0.5–1 % whatever N
+    // (issue 38); the corrected fit falls with N as its variance does.
+    for seed in 1..=3u64 {
+        let mut errors = Vec::new();
+        for n in [10_000, 30_000] {
+            let mut s = Simulation::new(Coverage::Full, n, seed);
+            s.parts = random_distortion(&mut Random::new(seed ^ 0x6d61_6766_6974), s.field);
+            s.noise = 0.06 * s.field;
+            let out = s.run();
+            let r = fit(&out.samples, &FitOptions::default()).unwrap();
+            let noise = r.noise.expect("corrected");
+            let eps = vector_error(&r.calibration, &out.distortion);
+            let optimum = vector_error(&noise.optimum, &out.distortion);
+            // σ estimated within 2 % by the residual and by adjusted least squares.
+            assert!((noise.sigma / s.noise - 1.0).abs() < 0.02, "seed {seed}: σ {}", noise.sigma);
+            let als = noise.sigma_closed_form.expect("the ALS closed form");
+            assert!((als / s.noise - 1.0).abs() < 0.02, "seed {seed}: ALS σ {als}");
+            // The bias stays; the corrected error is below it at 10 000, far below at 30 000.
+            let share = if n == 10_000 { 0.7 } else { 0.3 };
+            assert!(optimum > 0.005 && eps < share * optimum, "seed {seed} n {n}: ε {eps} optimum {optimum}");
+            errors.push(eps);
+        }
+        assert!(errors[0] < 0.006 && errors[1] < 0.0025, "seed {seed}: {errors:?}");
     }
 }

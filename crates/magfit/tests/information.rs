@@ -21,20 +21,30 @@ fn the_refinements_information_gives_the_same_prediction() {
         for field in [None, Some(47.0)] {
             let f = fit(&out.samples, &FitOptions { field, ..FitOptions::default() }).unwrap();
             let Some(information) = f.information else { continue };
-            let own_pass = predict(&out.samples, &f.calibration).unwrap();
-            let directions: Vec<_> = out.samples.iter().map(|h| f.calibration.apply(h)).collect();
+            // The refinement's pass was made at the geometric optimum, before the noise
+            // bias was removed: compare with a pass of its own there.
+            let at = f.noise.map_or(f.calibration, |n| n.optimum);
+            let own_pass = predict(&out.samples, &at).unwrap();
+            let directions: Vec<_> = out.samples.iter().map(|h| at.apply(h)).collect();
             let cells = magfit::judge::coverage::cell_of_each(&directions);
-            let directional = ClusterScores::new(&out.samples, &f.calibration, &cells);
+            let directional = ClusterScores::new(&out.samples, &at, &cells);
             let reused = information.predict(directional.as_ref()).unwrap();
+            // The reused prediction adds a share of the correction (`bias`) to the same
+            // spread, in quadrature.
+            let spread = (reused.error.powi(2) - reused.bias.powi(2)).max(0.0).sqrt();
             // Equal but for the last, unevaluated step of at most 1e-7 of the field (the
             // cluster scores, sums of few terms, move by up to 1e-6 of themselves with it).
             for (a, b) in [
-                (reused.error, own_pass.error),
+                (spread, own_pass.error),
                 (reused.independent, own_pass.independent),
                 (reused.consecutive, own_pass.consecutive),
                 (reused.directional, own_pass.directional),
             ] {
-                assert!((a / b - 1.0).abs() < 1e-5, "seed {seed}: {reused:?} vs {own_pass:?}");
+                // A corrected fit's optimum is rebuilt from its normalised frame, with the
+                // field of the pass's mean magnitude: the parts then agree to 1.2e-4 of
+                // themselves at worst (seed 0, directional), not 1e-5.
+                let tolerance = if f.noise.is_some() { 3e-4 } else { 1e-5 };
+                assert!((a / b - 1.0).abs() < tolerance, "seed {seed}: {reused:?} vs {own_pass:?}");
             }
             checked += 1;
         }

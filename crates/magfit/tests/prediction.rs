@@ -51,7 +51,10 @@ fn the_consecutive_part_is_the_sandwich_over_runs_of_24_samples() {
     let runs: Vec<usize> = (0..out.samples.len()).map(|i| i / 24).collect();
     let grouped = predict_grouped(&out.samples, &f.calibration, &runs).unwrap();
     assert!((grouped / p.consecutive - 1.0).abs() < 1e-9, "{grouped} vs {p:?}");
-    assert_eq!(p.error, p.independent.max(p.consecutive).max(p.directional));
+    // The prediction is the 80 % point of ε under the largest of the three: above its
+    // RMS, below the one-degree-of-freedom bound (1.27×); no bias without a correction.
+    let largest = p.independent.max(p.consecutive).max(p.directional);
+    assert!(p.error > largest && p.error < 1.28 * largest && p.bias == 0.0, "{p:?}");
 }
 
 #[test]

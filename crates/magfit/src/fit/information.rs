@@ -31,9 +31,11 @@ pub struct ClusterScores {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Prediction {
-    /// What is predicted: the largest of the three.
+    /// What is predicted: the [`COVERAGE`] quantile of ε under the largest of the three
+    /// covariances ([`coverage_factor`] times its RMS), with the [`bias`](Self::bias)
+    /// added in quadrature.
     pub error: f64,
-    /// From `σ̂² (JᵀJ)⁻¹`: independent residuals.
+    /// RMS ε from `σ̂² (JᵀJ)⁻¹`: independent residuals.
     pub independent: f64,
     /// From the cluster-robust covariance over runs of consecutive samples.
     pub consecutive: f64,
@@ -119,14 +121,18 @@ impl Information {
         let n = self.samples as f64;
         let inverse = self.jtj.try_inverse()?;
         let sensitivity = projected_sensitivity(&self.shape) / GRID as f64;
+        // The RMS ε of a covariance, and the effective degrees of freedom of ε² under it.
         let spread = |covariance: &M9| {
-            let e = sqrt(sensitivity.component_mul(covariance).sum().max(0.0));
-            e.is_finite().then_some(e)
+            let m = sensitivity * covariance;
+            let mean = m.trace();
+            let e = sqrt(mean.max(0.0));
+            let dof = mean * mean / (m * m).trace();
+            e.is_finite().then_some((e, if dof.is_finite() && dof > 0.0 { dof } else { 1.0 }))
         };
         let sandwich = |meat: &M9, groups: usize| {
             let g = groups as f64;
             if groups < 2 {
-                return Some(0.0);
+                return Some((0.0, 1.0));
             }
             spread(&(inverse * meat * inverse * (g / (g - 1.0) * (n - 1.0) / (n - 9.0))))
         };
@@ -134,13 +140,39 @@ impl Information {
         let consecutive = sandwich(&self.meat, self.clusters)?;
         let directional = match directional {
             Some(d) => sandwich(&d.meat, d.groups)?,
-            None => 0.0,
+            None => (0.0, 1.0),
         };
         let bias = BIAS_SHARE * self.correction;
-        let spread = independent.max(consecutive).max(directional);
+        let largest = [independent, consecutive, directional].into_iter().fold((0.0, 1.0), |a, b| {
+            if b.0 > a.0 {
+                b
+            } else {
+                a
+            }
+        });
+        let spread = largest.0 * coverage_factor(largest.1);
         let error = sqrt(spread * spread + bias * bias);
+        let (independent, consecutive, directional) = (independent.0, consecutive.0, directional.0);
         error.is_finite().then_some(Prediction { error, independent, consecutive, directional, bias })
     }
+}
+
+/// The share of fits whose ε the prediction is to cover: the prediction is this quantile
+/// of ε, not its RMS.
+pub const COVERAGE: f64 = 0.8;
+
+/// `q / RMS` of ε at the quantile [`COVERAGE`] when ε² is a sum of `χ²₁` terms with
+/// `dof` effective degrees of freedom (Welch–Satterthwaite: `ν = (Σλ)² / Σλ²` of the
+/// eigenvalues `λ` of `D P D Σ`), by the Wilson–Hilferty cube-root approximation
+/// `χ²_ν(p) ≈ ν (1 − 2/9ν + z_p √(2/9ν))³` (within 2 % of the exact quantile at ν = 1,
+/// closer above), `z_0.8 = 0.8416`. About 1.27 for one dominant direction, 1.19 for six,
+/// tending to 1 as the error spreads over many.
+pub fn coverage_factor(dof: f64) -> f64 {
+    const Z: f64 = 0.841_621_233_572_914_3;
+    let nu = dof.max(1.0);
+    let c = 2.0 / (9.0 * nu);
+    let w = 1.0 - c + Z * sqrt(c);
+    sqrt((w * w * w).max(0.0))
 }
 
 /// `Dᵀ P D` over the grid: how parameter errors turn into ε² (summed over the grid).

@@ -380,8 +380,11 @@ pub(crate) fn fit_kept(
     let noise = fitted.noise.as_ref().and_then(|b| {
         let u = b.uncorrected;
         let det = u.shape.determinant();
+        // The optimum's field as a fit reports it: its mean magnitude (from the last pass).
+        let kappa = fitted.last_pass.as_ref().map_or(1.0, |p| 1.0 + p.sum / n);
         let before =
-            Calibration::new(data.raw_point(&u.centre), u.shape / cbrt(det), data.scale / cbrt(det)).ok()?;
+            Calibration::new(data.raw_point(&u.centre), u.shape / cbrt(det), data.scale / cbrt(det) * kappa)
+                .ok()?;
         let correction = crate::vector_error(&before, &crate::Distortion::undone_by(&calibration));
         Some(NoiseCorrection {
             sigma: crate::math::sqrt(b.geometric.noise_variance) * data.scale,
@@ -400,7 +403,14 @@ pub(crate) fn fit_kept(
         warnings: fitted.warnings,
         sphere_field,
         information: fitted.last_pass.and_then(|pass| {
-            information::Information::from_refinement(&pass, &e.shape, reference, data.len())
+            // The pass was made at the geometric optimum: for a corrected fit, its shape
+            // and mean magnitude are the optimum's, not the result's.
+            let (shape, kappa) = match &fitted.noise {
+                Some(b) if options.field.is_none() => (b.uncorrected.shape, 1.0 + pass.sum / n),
+                Some(b) => (b.uncorrected.shape, reference),
+                None => (e.shape, reference),
+            };
+            information::Information::from_refinement(&pass, &shape, kappa, data.len())
                 .map(|i| i.with_correction(noise.map_or(0.0, |c| c.correction)))
         }),
         noise,
@@ -542,13 +552,42 @@ fn fit_model(
         return Ok(fitted(start, false, warnings, None, None));
     }
     // The optimum's noise bias removed (`debias.rs`), unless that correction is itself a
-    // runaway (it is of the order of the noise variance: it never is on a shell).
-    match refine::debias(model, data, &refined.ellipsoid).filter(|d| runaway(&start, &d.ellipsoid).is_none())
+    // runaway, or larger than a bias of the noise can be (see `plausible_correction`).
+    match refine::debias(model, data, &refined.ellipsoid)
+        .filter(|d| runaway(&start, &d.ellipsoid).is_none() && plausible_correction(&refined.ellipsoid, d))
     {
         Some(d) => Ok(fitted(d.ellipsoid, true, warnings, refined.last_pass, Some((d, refined.ellipsoid)))),
         None => Ok(fitted(refined.ellipsoid, true, warnings, refined.last_pass, None)),
     }
 }
+
+/// How large a noise-bias correction may be, against the noise variance `s²` (frame
+/// units) and the spread of the eigenvalues of `A²` (A of determinant 1), which is what
+/// makes the noise anisotropic in the calibrated frame: ε ≤ [`MAX_CORRECTION`]·s²·spread,
+/// with the spread at least 0.25. On full coverage and random distortions the correction
+/// measured 2–4 s² (`docs/noise.md`); on a cap whose `JᵀJ` is nearly singular the
+/// first-order step is amplified along what the data do not determine (a correction of
+/// ε = 14 % at σ = 1 % was seen), and the first-order theory does not hold there.
+fn plausible_correction(optimum: &Ellipsoid, d: &refine::Debiased) -> bool {
+    let calibration = |e: &Ellipsoid| {
+        let g = cbrt(e.shape.determinant());
+        Calibration::new(e.centre, e.shape / g, 1.0 / g).ok()
+    };
+    let (Some(before), Some(after)) = (calibration(optimum), calibration(&d.ellipsoid)) else {
+        return false;
+    };
+    let eps = crate::vector_error(&before, &crate::Distortion::undone_by(&after));
+    let a = before.matrix;
+    let eig = sym_eigenvalues(&(a * a));
+    let g = cbrt(optimum.shape.determinant());
+    let g2 = g * g;
+    // s² in units of the field: the frame's over the optimum's radius squared.
+    let s2 = d.noise_variance * g2;
+    eps.is_finite() && eps <= MAX_CORRECTION * s2 * (eig[2] - eig[0]).max(0.25)
+}
+
+/// See [`plausible_correction`].
+const MAX_CORRECTION: f64 = 25.0;
 
 /// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated
 /// directions (by the closed-form fit) fall into equal-area cells, and each cell keeps an
