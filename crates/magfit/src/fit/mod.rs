@@ -454,7 +454,7 @@ fn ellipsoid_closed_form(
 ) -> Result<(ellipsoid::LiGriffiths, Option<f64>), Error> {
     let lg = ellipsoid::fit(s)?;
     match als::fit(s) {
-        Some(a) if runaway(&lg.ellipsoid, &a.ellipsoid).is_none() => {
+        Some(a) if near(&lg.ellipsoid, &a.ellipsoid) => {
             Ok((ellipsoid::LiGriffiths { ellipsoid: a.ellipsoid, k: 4.0 }, Some(a.noise_variance)))
         }
         _ => Ok((lg, None)),
@@ -560,6 +560,24 @@ fn fit_model(
         None => Ok(fitted(refined.ellipsoid, true, warnings, refined.last_pass, None)),
     }
 }
+
+/// Whether the ALS ellipsoid is near enough the Li–Griffiths one to replace it: ε
+/// between them at most [`MAX_CLOSED_FORM_CHANGE`]. The noise bias they differ by is of
+/// the order of the noise variance (6 % at σ = 8 % of the field on a 120° cap, the worst
+/// of the grid); a larger difference is the unconstrained quadric wandering (a
+/// magnet fixed to the sensor, where the residual is no noise, moved the offset by 18 %).
+fn near(lg: &Ellipsoid, als: &Ellipsoid) -> bool {
+    let calibration = |e: &Ellipsoid| {
+        let g = cbrt(e.shape.determinant());
+        Calibration::new(e.centre, e.shape / g, 1.0 / g).ok()
+    };
+    let (Some(a), Some(b)) = (calibration(lg), calibration(als)) else { return false };
+    let eps = crate::vector_error(&a, &crate::Distortion::undone_by(&b));
+    runaway(lg, als).is_none() && eps <= MAX_CLOSED_FORM_CHANGE
+}
+
+/// See [`near`].
+const MAX_CLOSED_FORM_CHANGE: f64 = 0.1;
 
 /// How large a noise-bias correction may be, against the noise variance `s²` (frame
 /// units) and the spread of the eigenvalues of `A²` (A of determinant 1), which is what
