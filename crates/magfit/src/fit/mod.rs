@@ -552,9 +552,10 @@ fn fit_model(
         return Ok(fitted(start, false, warnings, None, None));
     }
     // The optimum's noise bias removed (`debias.rs`), unless that correction is itself a
-    // runaway, or larger than a bias of the noise can be (see `plausible_correction`).
-    match refine::debias(model, data, &refined.ellipsoid)
-        .filter(|d| runaway(&start, &d.ellipsoid).is_none() && plausible_correction(&refined.ellipsoid, d))
+    // runaway. It is not bounded by the noise variance: on a cap, where `JᵀJ` is nearly
+    // singular, the optimum's bias is amplified as much as the correction (a 90° cap at
+    // σ = 2 % of the field: 4.9–9 % before, 0.2–1.9 % after; docs/noise.md).
+    match refine::debias(model, data, &refined.ellipsoid).filter(|d| runaway(&start, &d.ellipsoid).is_none())
     {
         Some(d) => Ok(fitted(d.ellipsoid, true, warnings, refined.last_pass, Some((d, refined.ellipsoid)))),
         None => Ok(fitted(refined.ellipsoid, true, warnings, refined.last_pass, None)),
@@ -562,9 +563,9 @@ fn fit_model(
 }
 
 /// Whether the ALS ellipsoid is near enough the Li–Griffiths one to replace it: ε
-/// between them at most [`MAX_CLOSED_FORM_CHANGE`]. The noise bias they differ by is of
-/// the order of the noise variance (6 % at σ = 8 % of the field on a 120° cap, the worst
-/// of the grid); a larger difference is the unconstrained quadric wandering (a
+/// between them at most [`MAX_CLOSED_FORM_CHANGE`]. The noise bias they differ by is
+/// amplified on partial coverage (9 % on a 90° cap at σ = 2 % of the field, the worst
+/// of the grids); a larger difference is the unconstrained quadric wandering (a
 /// magnet fixed to the sensor, where the residual is no noise, moved the offset by 18 %).
 fn near(lg: &Ellipsoid, als: &Ellipsoid) -> bool {
     let calibration = |e: &Ellipsoid| {
@@ -577,35 +578,7 @@ fn near(lg: &Ellipsoid, als: &Ellipsoid) -> bool {
 }
 
 /// See [`near`].
-const MAX_CLOSED_FORM_CHANGE: f64 = 0.1;
-
-/// How large a noise-bias correction may be, against the noise variance `s²` (frame
-/// units) and the spread of the eigenvalues of `A²` (A of determinant 1), which is what
-/// makes the noise anisotropic in the calibrated frame: ε ≤ [`MAX_CORRECTION`]·s²·spread,
-/// with the spread at least 0.25. On full coverage and random distortions the correction
-/// measured 2–4 s² (`docs/noise.md`); on a cap whose `JᵀJ` is nearly singular the
-/// first-order step is amplified along what the data do not determine (a correction of
-/// ε = 14 % at σ = 1 % was seen), and the first-order theory does not hold there.
-fn plausible_correction(optimum: &Ellipsoid, d: &refine::Debiased) -> bool {
-    let calibration = |e: &Ellipsoid| {
-        let g = cbrt(e.shape.determinant());
-        Calibration::new(e.centre, e.shape / g, 1.0 / g).ok()
-    };
-    let (Some(before), Some(after)) = (calibration(optimum), calibration(&d.ellipsoid)) else {
-        return false;
-    };
-    let eps = crate::vector_error(&before, &crate::Distortion::undone_by(&after));
-    let a = before.matrix;
-    let eig = sym_eigenvalues(&(a * a));
-    let g = cbrt(optimum.shape.determinant());
-    let g2 = g * g;
-    // s² in units of the field: the frame's over the optimum's radius squared.
-    let s2 = d.noise_variance * g2;
-    eps.is_finite() && eps <= MAX_CORRECTION * s2 * (eig[2] - eig[0]).max(0.25)
-}
-
-/// See [`plausible_correction`].
-const MAX_CORRECTION: f64 = 25.0;
+const MAX_CLOSED_FORM_CHANGE: f64 = 0.15;
 
 /// At most about [`REFINE_SAMPLES`] raw samples, spread over the sphere: the calibrated
 /// directions (by the closed-form fit) fall into equal-area cells, and each cell keeps an
