@@ -63,9 +63,22 @@ pub struct StreamRun {
 
 /// The simulated stream of a case and its truth.
 pub fn stream_samples(coverage: Coverage, seed: u64) -> (Vec<nalgebra::Vector3<f64>>, Distortion) {
+    stream_samples_at(coverage, seed, STREAM_NOISE)
+}
+
+/// The noise of [`stream_samples`], counts of a 500-count field (0.3 µT of 50 µT).
+pub const STREAM_NOISE: f64 = 3.0;
+
+/// [`stream_samples`] with noise `noise` counts (of the 500-count field: 10 counts is
+/// 1 µT of a 50 µT field).
+pub fn stream_samples_at(
+    coverage: Coverage,
+    seed: u64,
+    noise: f64,
+) -> (Vec<nalgebra::Vector3<f64>>, Distortion) {
     let mut s = Simulation::new(coverage, STREAM_SAMPLES, seed * 31 + 7);
     s.field = 500.0;
-    s.noise = 3.0;
+    s.noise = noise;
     s.parts = random_distortion(&mut Random::new(seed + 900), 500.0);
     let out = s.run();
     (out.samples, out.distortion)
@@ -74,7 +87,12 @@ pub fn stream_samples(coverage: Coverage, seed: u64) -> (Vec<nalgebra::Vector3<f
 /// Run one case through magfit's stream with `options` and through MotionCal's rule.
 /// Both rules read the whole stream, so that magfit's final calibration is measured too.
 pub fn run_stream(coverage: Coverage, seed: u64, options: StreamOptions) -> StreamRun {
-    let (samples, truth) = stream_samples(coverage, seed);
+    run_stream_at(coverage, seed, STREAM_NOISE, options)
+}
+
+/// [`run_stream`] at noise `noise` counts of the 500-count field ([`stream_samples_at`]).
+pub fn run_stream_at(coverage: Coverage, seed: u64, noise: f64, options: StreamOptions) -> StreamRun {
+    let (samples, truth) = stream_samples_at(coverage, seed, noise);
     let error = |c: Option<Calibration>| c.map_or(f64::INFINITY, |c| vector_error(&c, &truth));
     let mut stream = Stream::new(options);
     let mut motioncal = MotionCal::default();

@@ -161,10 +161,7 @@ pub(crate) fn fit(s: &M10) -> Option<Adjusted> {
     let eigen = SymmetricEigen::try_new(scaled, f64::EPSILON, crate::math::MAX_ITERATIONS)?;
     let k = eigen.eigenvalues.iamin();
     let w = eigen.eigenvectors.column(k);
-    let mut v = [0.0; 10];
-    for i in 0..10 {
-        v[i] = w[i] * d[i];
-    }
+    let v: [f64; 10] = core::array::from_fn(|i| w[i] * d[i]);
     let ellipsoid = quadric_to_ellipsoid(&v).ok()?;
     // A quadric whose quadratic part is not definite has no real `shape`; one of the
     // wrong sign has none either: `quadric_to_ellipsoid` refuses both.

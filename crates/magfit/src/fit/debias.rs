@@ -72,8 +72,8 @@ pub(crate) fn expected_scores<const N: usize>(
                     c[0] += db.x;
                     c[1] += db.y;
                     c[2] += db.z;
-                    for k in 3..N {
-                        c[k] += first[k] + second[k];
+                    for (k, (f, s)) in first.iter().zip(&second).enumerate().skip(3) {
+                        c[k] += f + s;
                     }
                     beta_sum += beta;
                 }
