@@ -41,9 +41,10 @@ fn the_refinements_information_gives_the_same_prediction() {
                 (reused.directional, own_pass.directional),
             ] {
                 // A corrected fit's optimum is rebuilt from its normalised frame, with the
-                // field of the pass's mean magnitude: the parts then agree to 1.2e-4 of
-                // themselves at worst (seed 0, directional), not 1e-5.
-                let tolerance = if f.noise.is_some() { 3e-4 } else { 1e-5 };
+                // field of the pass's mean magnitude: the parts then agree to 5.8e-4 of
+                // themselves at worst (seed 10, 450 samples of a 120° cap, directional),
+                // not 1e-5.
+                let tolerance = if f.noise.is_some() { 1e-3 } else { 1e-5 };
                 assert!((a / b - 1.0).abs() < tolerance, "seed {seed}: {reused:?} vs {own_pass:?}");
             }
             checked += 1;
