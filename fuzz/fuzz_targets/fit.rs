@@ -18,7 +18,12 @@ fuzz_target!(|data: &[u8]| {
     let Some((&flags, rest)) = data.split_first() else { return };
     let points = samples(rest);
     let model = [Model::Sphere, Model::Axis, Model::Ellipsoid, Model::Auto][usize::from(flags & 3)];
-    let options = FitOptions { model, refine: flags & 4 == 0, field: (flags & 8 != 0).then_some(50.0) };
+    let options = FitOptions {
+        model,
+        refine: flags & 4 == 0,
+        field: (flags & 8 != 0).then_some(50.0),
+        noise_correction: flags & 16 == 0,
+    };
     if let Ok(f) = magfit::fit(&points, &options) {
         assert!(f.calibration.field > 0.0 && f.residual_rms.is_finite());
     }

@@ -195,6 +195,7 @@ pub fn fit(input: &Input, options: &Options) -> Result<Answer, CliError> {
     let pipeline = magfit::Options {
         model: options.model,
         refine: !options.no_refine,
+        noise_correction: !options.no_noise_correction,
         ..options.judge.pipeline(known, None)
     };
     // Read before the readings are handed over (its check counts them).

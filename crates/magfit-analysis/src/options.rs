@@ -407,6 +407,9 @@ pub struct Options {
     pub model: magfit::Model,
     /// Keep the closed-form fit.
     pub no_refine: bool,
+    /// Leave the noise's bias in (the Li–Griffiths closed form and the plain geometric
+    /// optimum, as other tools fit).
+    pub no_noise_correction: bool,
     #[serde(flatten)]
     pub known: KnownField,
     #[serde(flatten)]
@@ -446,6 +449,7 @@ impl Default for Options {
             input: InputFlags::default(),
             model: magfit::Model::Ellipsoid,
             no_refine: false,
+            no_noise_correction: false,
             known: KnownField::default(),
             field_flags: FieldFlags::default(),
             judge: JudgeFlags::default(),

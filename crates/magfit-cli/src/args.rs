@@ -151,6 +151,10 @@ pub struct FitArgs {
     /// Keep the closed-form fit; skip the geometric (maximum-likelihood) refinement.
     #[arg(long)]
     pub no_refine: bool,
+    /// Leave the noise's bias in: the Li–Griffiths closed form and the plain
+    /// maximum-likelihood optimum, as other tools fit (docs/noise.md).
+    #[arg(long)]
+    pub no_noise_correction: bool,
     #[command(flatten)]
     pub known: KnownField,
     /// Output format: text, json, or c / rust source for a firmware. Without it: text on
@@ -312,9 +316,14 @@ pub struct EvaluateArgs {
     /// The stopping rule to measure (with --stream): the prediction's share of the limit.
     #[arg(long, value_name = "F", default_value_t = magfit::stream::SETTLE_MARGIN)]
     pub settle_margin: f64,
-    /// Samples the stream keeps (with --stream).
+    /// Samples the stream keeps (with --stream; default: a microcontroller's 600;
+    /// `magfit live` keeps 30 000).
     #[arg(long, value_name = "N", default_value_t = magfit::stream::CAPACITY)]
     pub capacity: usize,
+    /// The streams' noise σ (with --stream), counts of the 500-count field: 10 is 1 µT of
+    /// 50 µT.
+    #[arg(long, value_name = "COUNTS", default_value_t = magfit_lab::stopping::STREAM_NOISE)]
+    pub noise: f64,
     /// The first seed (with --stream; seeds run from it).
     #[arg(long, value_name = "S", default_value_t = 0)]
     pub first_seed: u64,
@@ -639,8 +648,9 @@ pub struct LiveArgs {
     /// How lines are read.
     #[arg(long, value_enum, default_value_t = LiveFormat::Auto)]
     pub line_format: LiveFormat,
-    /// Samples kept to cover the sphere (bounded memory, whatever the stream's length).
-    #[arg(long, value_name = "N", default_value_t = magfit::stream::CAPACITY)]
+    /// Samples kept to cover the sphere (bounded memory, whatever the stream's length):
+    /// by default every sample up to 30 000, what the batch fit would use.
+    #[arg(long, value_name = "N", default_value_t = magfit::stream::HOST_CAPACITY)]
     pub capacity: usize,
     /// The calibration file's format (default: by the extension of -o, as `fit -o`;
     /// JSON when it says none).
@@ -650,7 +660,7 @@ pub struct LiveArgs {
     #[arg(long, value_name = "K", default_value_t = magfit::stream::REFIT_EVERY)]
     pub refit_every: usize,
     /// Stop when it is good enough: two refits in a row accept, each predicting at most
-    /// half the limit.
+    /// 0.55 of the limit.
     #[arg(long)]
     pub auto_stop: bool,
     /// Write the last calibration here, as `fit -o` does (JSON, or C / Rust by extension);

@@ -137,7 +137,8 @@ fn fit_json(r: &Reference, extra: &[&str]) -> Value {
 fn closed_form_reproduces_the_reference_fits() {
     for r in &REFERENCES {
         // The references fitted every sample.
-        let v = fit_json(r, &["--model", "ellipsoid", "--no-refine", "--keep-outliers"]);
+        let v =
+            fit_json(r, &["--model", "ellipsoid", "--no-refine", "--no-noise-correction", "--keep-outliers"]);
         assert_eq!(v["samples"].as_u64(), Some(r.samples), "{}", r.file);
         assert_eq!(v["refined"], Value::Bool(false));
         let field = v["field"].as_f64().unwrap();
@@ -157,11 +158,24 @@ fn closed_form_reproduces_the_reference_fits() {
 
 #[test]
 fn refined_fit_spreads_no_more_than_the_closed_form() {
+    let rms = |v: &Value| v["residual_rms"].as_f64().unwrap();
     for r in &REFERENCES {
-        let closed = fit_json(r, &["--no-refine"]);
-        let refined = fit_json(r, &[]);
-        let (c, f) = (closed["residual_rms"].as_f64().unwrap(), refined["residual_rms"].as_f64().unwrap());
-        assert!(f <= c * (1.0 + 1e-12), "{}: refined {f} > closed form {c}", r.file);
+        let closed = rms(&fit_json(r, &["--no-refine", "--no-noise-correction"]));
+        let optimum = rms(&fit_json(r, &["--no-noise-correction"]));
+        assert!(optimum <= closed * (1.0 + 1e-12), "{}: refined {optimum} > closed form {closed}", r.file);
+        // The noise-corrected fit of the same samples is not the residual's minimum, but
+        // lies next to it: the bias it removes is of order σ²/F², a small share of σ/F.
+        let plain = fit_json(r, &["--no-noise-correction", "--keep-outliers"]);
+        if plain["refined"] == Value::Bool(false) {
+            continue; // refused on too little of the sphere: no optimum to compare with
+        }
+        let optimum = rms(&plain);
+        let corrected = rms(&fit_json(r, &["--keep-outliers"]));
+        assert!(
+            corrected >= optimum * (1.0 - 1e-12) && corrected <= optimum * 1.01,
+            "{}: corrected {corrected} against the optimum's {optimum}",
+            r.file
+        );
     }
     // About half the sphere: the refinement runs off and is refused, with a reason.
     let half = fit_json(&REFERENCES[3], &[]);
@@ -333,8 +347,9 @@ fn judge_json(file: &str, extra: &[&str]) -> (i32, Value) {
 
 #[test]
 fn judge_accepts_full_coverage_and_flags_half_a_sphere() {
-    // The recordings that cover at least 90 % of the sphere are accepted.
-    let mut full = 0;
+    // The recordings that cover at least 90 % of the sphere are accepted when their
+    // prediction is within the limit, and rejected for that alone when it is not.
+    let (mut full, mut accepted) = (0, 0);
     for r in REFERENCES.iter() {
         let file = real(r.file);
         let mut extra = vec![];
@@ -346,13 +361,26 @@ fn judge_accepts_full_coverage_and_flags_half_a_sphere() {
             continue;
         }
         full += 1;
-        assert_eq!(code, 0, "{}: {}", r.file, v["overall"]["reasons"]);
-        assert_eq!(v["overall"]["verdict"], "accept");
         assert_eq!(v["windows"], Value::Array(vec![]));
         let p = &v["overall"]["prediction"];
         let part = |k: &str| p[k].as_f64().unwrap();
-        assert_eq!(part("error"), part("independent").max(part("consecutive")).max(part("directional")));
+        // The prediction is the 80 % point of the largest part's spread (1–1.27× its RMS)
+        // with what may remain of the noise's bias.
+        let largest = part("independent").max(part("consecutive")).max(part("directional"));
+        let spread = (part("error").powi(2) - part("bias").powi(2)).sqrt();
+        assert!(spread >= largest && spread <= 1.28 * largest, "{}: {p}", r.file);
+        if part("error") <= 0.01 {
+            accepted += 1;
+            assert_eq!(code, 0, "{}: {}", r.file, v["overall"]["reasons"]);
+            assert_eq!(v["overall"]["verdict"], "accept");
+        } else {
+            assert_eq!(v["overall"]["verdict"], "reject");
+            let reasons = v["overall"]["reasons"].to_string();
+            assert!(reasons.contains("exceeds the limit"), "{}: {reasons}", r.file);
+        }
     }
+    // hamagure_set1's 3000 samples predict 1.12 %: the 80 % point of a 0.93 % RMS.
+    assert_eq!(accepted, 2, "qmc5883l and ck_explorer");
     assert_eq!(full, 3, "qmc5883l, ck_explorer and hamagure_set1 cover the sphere");
     // The 81 % of wagonwheel's 1139 samples hold a residual that varies from direction to
     // direction (lag-1 autocorrelation 0.95; its halves' fits differ from the whole's by
@@ -447,7 +475,7 @@ fn judge_takes_a_plane_for_level_turns_and_fit_reports_the_verdict() {
     let fit = fit_json(&REFERENCES[3], &[]);
     assert_eq!(fit["verdict"], "reject");
     assert!(fit["reasons"].as_array().unwrap().len() >= 2);
-    let fit = fit_json(&REFERENCES[2], &[]);
+    let fit = fit_json(&REFERENCES[1], &[]);
     assert_eq!(fit["verdict"], "accept");
     assert!(fit["predicted_error"].as_f64().unwrap() < 0.01);
 }
@@ -527,7 +555,7 @@ fn windows_judged_on_every_core_equal_those_judged_on_one() {
 
 #[test]
 fn colour_only_on_a_terminal_and_never_with_no_color() {
-    let file = real("hamagure_set1/data-set_1.csv");
+    let file = real("ck_explorer_accmag/acc_mag_log.csv");
     // Off a terminal: no escape codes, and no progress bars on standard error.
     let out = magfit(&["judge", &file]);
     assert!(!String::from_utf8_lossy(&out.stdout).contains('\x1b'));
@@ -566,19 +594,19 @@ fn evaluate_on_the_bundled_real_recordings() {
         .map(|r| r["path"].as_str().unwrap())
         .collect();
     // The accepted recordings covering at least 70 % of the sphere; never the half sphere.
-    assert_eq!(used.len(), 5, "{used:?}");
+    assert_eq!(used.len(), 3, "{used:?}");
     assert!(used.iter().all(|p| !p.contains("hamagure_set2") && !p.contains("broad_32")), "{used:?}");
     let skipped = recordings.iter().find(|r| r["path"].as_str().unwrap().contains("hamagure_set2")).unwrap();
     assert_eq!(skipped["note"], "its own verdict is reject");
-    assert_eq!(v["windows"].as_u64(), Some(300));
+    assert_eq!(v["windows"].as_u64(), Some(180));
     let auc = |name: &str| {
         v["judges"].as_array().unwrap().iter().find(|j| j["judge"] == name).unwrap()["roc_auc"]
             .as_f64()
             .unwrap()
     };
-    // Residuals taken as independent rank real windows far worse than the prediction that
-    // allows for their correlation (0.86 against 0.93 on 160 windows per recording).
-    assert!(auc("information-based") > auc("independent residuals") + 0.03, "{}", v["judges"]);
+    // Residuals taken as independent rank real windows worse than the prediction that
+    // allows for their correlation (0.95 against 0.97 on these 180 windows).
+    assert!(auc("information-based") > auc("independent residuals") + 0.02, "{}", v["judges"]);
     assert!(auc("information-based") > 0.9, "{}", v["judges"]);
     assert!(auc("half-log truths (ceiling)") > auc("information-based"));
     let verdict = &v["verdict"];
@@ -638,7 +666,8 @@ fn many_files_each_on_its_own_and_one_bad_file_does_not_stop_the_rest() {
     }
     // Without a failure: 1 when any verdict is reject (hamagure_set2), 0 when all accept.
     assert_eq!(magfit(&["judge", &a, &b]).status.code(), Some(1));
-    assert_eq!(magfit(&["judge", &a, &a]).status.code(), Some(0));
+    let c = real("ck_explorer_accmag/acc_mag_log.csv");
+    assert_eq!(magfit(&["judge", &c, &c]).status.code(), Some(0));
     let out = magfit(&["fit", &a, &b]);
     assert_eq!(out.status.code(), Some(0));
     let text = String::from_utf8(out.stdout).unwrap();

@@ -53,8 +53,12 @@ fn fit_inputs_give_a_usable_calibration_or_an_error() {
         let Some((&flags, rest)) = data.split_first() else { continue };
         let points = samples(rest);
         let model = magfit::Model::ALL[usize::from(flags & 3)];
-        let options =
-            magfit::FitOptions { model, refine: flags & 4 == 0, field: (flags & 8 != 0).then_some(50.0) };
+        let options = magfit::FitOptions {
+            model,
+            refine: flags & 4 == 0,
+            field: (flags & 8 != 0).then_some(50.0),
+            noise_correction: flags & 16 == 0,
+        };
         if let Ok(f) = magfit::fit(&points, &options) {
             assert!(f.calibration.field > 0.0 && f.residual_rms.is_finite(), "{name}");
             fitted += 1;

@@ -110,7 +110,9 @@ fn coverage_from_the_judgements_pass_is_exact() {
             magfit::judge::judge(&samples, magfit::fit(&samples, &Default::default()), &Default::default());
         // Every bundled set and the simulated one can be fitted: none is skipped unchecked.
         let fit = j.fit.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
-        let directions: Vec<_> = samples.iter().map(|h| fit.calibration.apply(h)).collect();
+        // The pass places samples by the geometric optimum (before its noise bias is removed).
+        let at = fit.noise.map_or(fit.calibration, |n| n.optimum);
+        let directions: Vec<_> = samples.iter().map(|h| at.apply(h)).collect();
         let (coverage, missing) = magfit::judge::coverage::coverage(&directions);
         assert_eq!(j.coverage, coverage, "{name}");
         assert_eq!(j.missing_directions, missing, "{name}");

@@ -184,7 +184,8 @@ fn the_report_renders_in_headless_chromium() {
     let dom = String::from_utf8_lossy(&dom.stdout);
     let parsed = Html::parse_document(&dom);
     assert_eq!(select(&parsed, "figure svg").len(), 6, "figures in the rendered DOM");
-    assert!(select(&parsed, "#verdict")[0].text().collect::<String>().starts_with("ACCEPT"));
+    // hamagure_set1's prediction (1.12 %) is over the limit.
+    assert!(select(&parsed, "#verdict")[0].text().collect::<String>().starts_with("REJECT"));
     let run = Command::new(chromium)
         .args(base)
         .arg(&user_dir)

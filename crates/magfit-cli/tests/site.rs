@@ -17,7 +17,7 @@ fn magfit(args: &[&str]) -> Output {
 
 /// BROAD's lab in Berlin (52.51° N, 13.33° E) in 2021: the model's field there is
 /// 49 824 nT, inclined 67.98°; the lab's own field, fitted from the bundled recording in
-/// µT, is 12 % weaker (a building's steel), which is within the model's margin.
+/// µT, is 13 % weaker (a building's steel), which is within the model's margin.
 #[test]
 fn the_site_is_shown_and_the_fitted_field_compared_with_it() {
     let file = real("broad_30_stationary_magnet_C/mag.csv");
@@ -33,7 +33,7 @@ fn the_site_is_shown_and_the_fitted_field_compared_with_it() {
     // The fitted field (µT, as the file says) over the model's; the calibration is then
     // scaled to the model's F, in µT.
     let ratio = w["field_ratio"].as_f64().unwrap();
-    assert!((ratio - 0.876).abs() < 0.001, "{ratio}");
+    assert!((ratio - 0.873).abs() < 0.001, "{ratio}");
     assert!((doc["field"].as_f64().unwrap() * 1000.0 - w["field_nt"].as_f64().unwrap()).abs() < 1e-6);
     let det = {
         let m = |i: usize, j: usize| doc["matrix"][i][j].as_f64().unwrap();

@@ -200,7 +200,11 @@ impl MotionCal {
         if self.kept.is_some() {
             self.age *= 1.02;
         }
-        let Ok(f) = fit(&self.buffer, &FitOptions { model, refine: false, field: None }) else { return };
+        let Ok(f) =
+            fit(&self.buffer, &FitOptions { model, refine: false, field: None, noise_correction: false })
+        else {
+            return;
+        };
         let cal = f.calibration;
         let b2 = cal.field * cal.field;
         let squares = self.buffer.iter().map(|h| {

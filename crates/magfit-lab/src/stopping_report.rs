@@ -2,7 +2,7 @@
 //! at the first accept and against MotionCal's rule, on the same simulated hand-held streams
 //! ([`crate::stopping`]) run on every core — and the document of it, JSON and text.
 
-use crate::stopping::{median_speedup, run_stream, stream_cases, summarise, RuleSummary, Stop, StreamRun};
+use crate::stopping::{median_speedup, run_stream_at, stream_cases, summarise, RuleSummary, Stop, StreamRun};
 use magfit::stream::{Settle, StreamOptions};
 use magfit_io::output::pct;
 use magfit_io::Error;
@@ -27,6 +27,8 @@ pub struct StoppingOptions {
     pub refit_every: usize,
     /// The limit on ε.
     pub max_error: f64,
+    /// The streams' noise σ, counts of the 500-count field (10: 1 µT of 50 µT).
+    pub noise: f64,
 }
 
 #[derive(Serialize)]
@@ -52,6 +54,8 @@ struct StreamJson {
 #[derive(Serialize)]
 struct StoppingJson {
     streams: usize,
+    noise: f64,
+    capacity: usize,
     max_error: f64,
     settle_refits: usize,
     settle_margin: f64,
@@ -82,6 +86,9 @@ pub fn stopping(o: &StoppingOptions) -> Result<StoppingReport, Error> {
     if !(o.settle_margin > 0.0 && o.settle_margin <= 1.0) {
         return Err(Error::input("--settle-margin", None, "must be in (0, 1]".into()));
     }
+    if !(o.noise >= 0.0 && o.noise <= 100.0) {
+        return Err(Error::input("--noise", None, "counts of the 500-count field, 0–100".into()));
+    }
     if o.capacity < 100 {
         return Err(Error::input("--capacity", None, "at least 100".into()));
     }
@@ -92,8 +99,10 @@ pub fn stopping(o: &StoppingOptions) -> Result<StoppingReport, Error> {
         ..StreamOptions::default()
     };
     options.judge.max_error = o.max_error;
-    let runs: Vec<StreamRun> =
-        stream_cases(o.first_seed, o.seeds).into_par_iter().map(|(c, s)| run_stream(c, s, options)).collect();
+    let runs: Vec<StreamRun> = stream_cases(o.first_seed, o.seeds)
+        .into_par_iter()
+        .map(|(c, s)| run_stream_at(c, s, o.noise, options))
+        .collect();
     let rules = [
         ("magfit live (stopping rule)", summarise(&runs, o.max_error, |r| r.settled)),
         ("magfit, first accept", summarise(&runs, o.max_error, |r| r.first_accept)),
@@ -110,6 +119,8 @@ impl StoppingReport {
         let pair = |s: Option<Stop>| s.map(|s| [s.samples as f64, s.error]);
         let json = StoppingJson {
             streams: self.runs.len(),
+            noise: o.noise,
+            capacity: o.capacity,
             max_error: o.max_error,
             settle_refits: o.settle_refits,
             settle_margin: o.settle_margin,
@@ -150,15 +161,18 @@ impl StoppingReport {
         let mut t = String::new();
         let _ = writeln!(
             t,
-            "{} simulated hand-held streams of {} samples (field 500 counts, noise 3; {} seeds of each coverage); \
-             stopping rule: {} refits in a row accept with a prediction ≤ {} × {}, a refit every {} samples",
+            "{} simulated hand-held streams of {} samples (field 500 counts, noise {}; {} seeds of each coverage); \
+             stopping rule: {} refits in a row accept with a prediction ≤ {} × {}, a refit every {} samples, \
+             {} samples kept",
             runs.len(),
             crate::stopping::STREAM_SAMPLES,
+            o.noise,
             o.seeds,
             o.settle_refits,
             o.settle_margin,
             pct(o.max_error),
             o.refit_every,
+            o.capacity,
         );
         let _ = writeln!(t);
         let _ = writeln!(

@@ -133,6 +133,7 @@ fn the_predicted_heading_error_ranks_and_sizes_the_actual_one() {
             ratios[ratios.len() * 9 / 10]
         );
         assert!(auc >= 0.85, "{what}: AUC {auc}");
-        assert!((0.6..=1.5).contains(&median), "{what}: median actual/predicted {median}");
+        // The prediction is the 80 % point of ε, not its RMS: the typical window sits below it.
+        assert!((0.5..=1.3).contains(&median), "{what}: median actual/predicted {median}");
     }
 }

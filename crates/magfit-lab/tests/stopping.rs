@@ -33,3 +33,41 @@ fn stopping_when_settled_is_rarely_early_never_far_off_and_soon() {
         }
     }
 }
+
+/// On noisy sensors, with every sample kept as `magfit live` keeps them on a computer
+/// ([`magfit::stream::HOST_CAPACITY`]), full turns and walks of 3000 samples, seeds 0–4:
+/// at σ 1 µT (2 % of the field) it stops no later than MotionCal's rule (the median of
+/// MotionCal's samples over magfit's at least 1); at σ 2 µT it stops on at least 4 in 5 of
+/// the streams whose batch fit is within 0.7 %; at every σ from 0.3 to 2 µT no stop is
+/// above 1 %.
+#[test]
+fn on_noisy_sensors_live_stops_where_the_batch_fit_is_good() {
+    use magfit::stream::HOST_CAPACITY;
+    use magfit_lab::stopping::{median_speedup, run_stream_at, stream_samples_at};
+    let options = StreamOptions { capacity: HOST_CAPACITY, ..StreamOptions::default() };
+    for noise in [3.0, 5.0, 10.0, 20.0] {
+        let (mut runs, mut good, mut stopped_on_good) = (Vec::new(), 0, 0);
+        for coverage in [Coverage::Full, Coverage::Walk] {
+            for seed in 0..5 {
+                let r = run_stream_at(coverage, seed, noise, options);
+                if let Some(s) = r.settled {
+                    assert!(s.error <= 0.01, "σ {noise}: {r:?}");
+                }
+                let (samples, truth) = stream_samples_at(coverage, seed, noise);
+                let batch = magfit::fit(&samples, &Default::default()).unwrap();
+                if magfit::vector_error(&batch.calibration, &truth) <= 0.007 {
+                    good += 1;
+                    stopped_on_good += usize::from(r.settled.is_some());
+                }
+                runs.push(r);
+            }
+        }
+        if noise == 10.0 {
+            let speedup = median_speedup(&runs).unwrap();
+            assert!(speedup >= 1.0, "σ 1 µT: {speedup}× MotionCal's samples");
+        }
+        if noise == 20.0 {
+            assert!(good >= 8 && stopped_on_good * 5 >= good * 4, "σ 2 µT: {stopped_on_good} of {good}");
+        }
+    }
+}

@@ -37,7 +37,7 @@ fn fits(c: &mut Criterion) {
         for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
             for refine in [false, true] {
                 let name = format!("{}/{}", model.name(), if refine { "refined" } else { "closed" });
-                let options = FitOptions { model, refine, field: None };
+                let options = FitOptions { model, refine, ..FitOptions::default() };
                 group.bench_with_input(BenchmarkId::new(name, n), &data, |b, d| {
                     b.iter(|| fit(black_box(d), &options).unwrap())
                 });

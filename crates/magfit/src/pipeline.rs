@@ -28,6 +28,8 @@ pub struct Options {
     pub model: Model,
     /// Refine the closed-form fit geometrically (default `true`).
     pub refine: bool,
+    /// Remove the noise's bias (default `true`; [`FitOptions::noise_correction`]).
+    pub noise_correction: bool,
     /// The judgement's options; its `field` is the known field strength of every fit.
     pub judge: JudgeOptions,
     /// Leave out glitches, spikes and disturbed stretches (default `true`).
@@ -43,6 +45,7 @@ impl Default for Options {
         Options {
             model: Model::Ellipsoid,
             refine: true,
+            noise_correction: true,
             judge: JudgeOptions::default(),
             robust: true,
             window: None,
@@ -54,7 +57,12 @@ impl Default for Options {
 impl Options {
     /// The options of the whole's fit.
     pub fn fit_options(&self) -> FitOptions {
-        FitOptions { model: self.model, refine: self.refine, field: self.judge.field }
+        FitOptions {
+            model: self.model,
+            refine: self.refine,
+            field: self.judge.field,
+            noise_correction: self.noise_correction,
+        }
     }
 }
 

@@ -117,17 +117,25 @@ pub struct Stream {
 /// [`SETTLE_MARGIN`] of the limit. Checking after every refit and stopping at the first
 /// accept picks the lucky draws. Measured by `magfit evaluate --stream --seeds 40` (360
 /// simulated hand-held streams, the lab's `magfit_lab::stopping`; docs/live.md has the rules
-/// tried): stopping at the first accept hands over 37 of 200 calibrations above 1 %
-/// (worst 2.0 %); this rule 0 of 166 (worst 0.86 %), 3.7× sooner than MotionCal's rule on
+/// tried): stopping at the first accept hands over 21 of 200 calibrations above 1 %
+/// (worst 2.5 %); this rule 0 of 162 (worst 0.86 %), 3.6× sooner than MotionCal's rule on
 /// the streams both stop on. Two refits in a row add little over one (most kept samples
-/// are shared): the margin does the work.
+/// are shared): the margin does the work. (The prediction is the 80 % point of the error,
+/// so the margin is over half the limit: 0.50 stops 146 streams, 0 above 1 %, 3.2× sooner.)
 pub const SETTLE_REFITS: usize = 2;
 /// See [`SETTLE_REFITS`].
-pub const SETTLE_MARGIN: f64 = 0.45;
+pub const SETTLE_MARGIN: f64 = 0.55;
 /// Samples kept by default: six per cell. Twice as many as three per cell lets a walk
 /// stop a fifth sooner at the same safety (the prediction falls with the samples kept);
 /// a refit of 600 costs 0.21 ms, still well under a millisecond.
 pub const CAPACITY: usize = 600;
+/// Samples a computer keeps (`magfit live`): every one of a calibration's few thousand,
+/// so that each refit is the batch fit of the stream (300 a cell once more come). On
+/// noisy sensors the 600 of [`CAPACITY`] are the limit: at σ 2 % of the field no stream
+/// of 3000 samples stopped with them, while with every sample kept 8 of 10 full and walk
+/// streams stopped, at 0.26–0.55 % (`magfit evaluate --stream --noise 20 --capacity
+/// 30000`, docs/live.md).
+pub const HOST_CAPACITY: usize = 30_000;
 /// A refit every this many samples by default: at 600 kept samples one costs about
 /// 0.21 ms (`cargo bench -p magfit --bench core -- stream`), and finer steps let a quick
 /// full turn stop sooner: two accepting refits from the 50th sample on come at 50 and 60

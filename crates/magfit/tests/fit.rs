@@ -230,7 +230,7 @@ proptest! {
             .collect();
         for model in [Model::Sphere, Model::Axis, Model::Ellipsoid, Model::Auto] {
             for refine in [false, true] {
-                if let Ok(r) = fit(&samples, &FitOptions { model, refine, field: None }) {
+                if let Ok(r) = fit(&samples, &FitOptions { model, refine, ..FitOptions::default() }) {
                     let c = r.calibration;
                     prop_assert!(c.offset.iter().chain(c.matrix.iter()).all(|v| v.is_finite()));
                     prop_assert!(c.field.is_finite() && c.field > 0.0);

@@ -41,6 +41,7 @@ pub fn options(args: &FitArgs) -> Result<magfit_analysis::Options, CliError> {
         input: args.input.flags.clone(),
         model: args.model,
         no_refine: args.no_refine,
+        no_noise_correction: args.no_noise_correction,
         known: args.known,
         field_flags: args.field_flags.clone(),
         judge: args.judge,

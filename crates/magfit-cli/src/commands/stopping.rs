@@ -14,6 +14,7 @@ pub fn run(args: &EvaluateArgs) -> Result<String, CliError> {
         capacity: args.capacity,
         refit_every: args.refit_every,
         max_error: args.max_error,
+        noise: args.noise,
     })?;
     Ok(if args.format == Format::Json { report.json() } else { report.text() })
 }

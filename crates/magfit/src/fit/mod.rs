@@ -118,11 +118,16 @@ pub struct FitOptions {
     /// A known field strength in input units: scales `matrix` so that `|calibrated|`
     /// equals it. Without it `matrix` has determinant 1.
     pub field: Option<f64>,
+    /// Remove the noise's bias (default `true`): the adjusted least squares closed form
+    /// (`als.rs`) and the corrected geometric optimum (`debias.rs`). Without it, the
+    /// Li–Griffiths closed form and the plain maximum-likelihood optimum, as other tools
+    /// fit.
+    pub noise_correction: bool,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { model: Model::Ellipsoid, refine: true, field: None }
+        FitOptions { model: Model::Ellipsoid, refine: true, field: None, noise_correction: true }
     }
 }
 
@@ -307,7 +312,7 @@ pub(crate) fn fit_kept(
             let n = data.len() as f64;
             let mut best: Option<(f64, Fitted)> = None;
             for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
-                let Ok(candidate) = fit_model(model, &data, &s, options.refine, None) else {
+                let Ok(candidate) = fit_model(model, &data, &s, options, None) else {
                     continue;
                 };
                 let rss = refine::cost(&data, &candidate.ellipsoid).max(f64::MIN_POSITIVE);
@@ -325,7 +330,7 @@ pub(crate) fn fit_kept(
                 centre: (c.offset - data.centre) / data.scale,
                 shape: c.matrix * (data.scale / c.field),
             });
-            fit_model(model, &data, &s, options.refine, warm)?
+            fit_model(model, &data, &s, options, warm)?
         }
     };
 
@@ -435,12 +440,13 @@ struct Noise {
     uncorrected: Ellipsoid,
 }
 
-/// The closed form of `model` from the scatter matrix (no refinement, no guard).
+/// The closed form of `model` from the scatter matrix (no refinement, no guard, no
+/// noise correction): what the robust fit's concentration steps choose their samples by.
 pub(crate) fn closed_form(model: Model, s: &nalgebra::SMatrix<f64, 10, 10>) -> Result<Ellipsoid, Error> {
     match model {
         Model::Sphere => sphere::fit(s),
         Model::Axis => axis::fit(s),
-        Model::Ellipsoid | Model::Auto => Ok(ellipsoid_closed_form(s)?.0.ellipsoid),
+        Model::Ellipsoid | Model::Auto => Ok(ellipsoid::fit(s)?.ellipsoid),
     }
 }
 
@@ -465,16 +471,17 @@ fn fit_model(
     model: Model,
     data: &Frame<'_>,
     s: &nalgebra::SMatrix<f64, 10, 10>,
-    refine_it: bool,
+    options: &FitOptions,
     warm: Option<Ellipsoid>,
 ) -> Result<Fitted, Error> {
+    let (refine_it, correct) = (options.refine, options.noise_correction);
     let mut warnings = Vec::new();
     let mut closed_noise = None;
     let start = match model {
         Model::Sphere => sphere::fit(s)?,
         Model::Axis => axis::fit(s)?,
         Model::Ellipsoid | Model::Auto => {
-            let (lg, s2) = ellipsoid_closed_form(s)?;
+            let (lg, s2) = if correct { ellipsoid_closed_form(s)? } else { (ellipsoid::fit(s)?, None) };
             if lg.k > 4.0 {
                 warnings.push(Warning::ConstraintRelaxed { k: lg.k });
             }
@@ -555,8 +562,8 @@ fn fit_model(
     // runaway. It is not bounded by the noise variance: on a cap, where `JᵀJ` is nearly
     // singular, the optimum's bias is amplified as much as the correction (a 90° cap at
     // σ = 2 % of the field: 4.9–9 % before, 0.2–1.9 % after; docs/noise.md).
-    match refine::debias(model, data, &refined.ellipsoid).filter(|d| runaway(&start, &d.ellipsoid).is_none())
-    {
+    let debiased = correct.then(|| refine::debias(model, data, &refined.ellipsoid)).flatten();
+    match debiased.filter(|d| runaway(&start, &d.ellipsoid).is_none()) {
         Some(d) => Ok(fitted(d.ellipsoid, true, warnings, refined.last_pass, Some((d, refined.ellipsoid)))),
         None => Ok(fitted(refined.ellipsoid, true, warnings, refined.last_pass, None)),
     }
@@ -670,7 +677,7 @@ mod tests {
         let s = moments::scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(direct.converged);
-        let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();
+        let fitted = fit_model(Model::Ellipsoid, &data, &s, &FitOptions::default(), None).unwrap();
         assert!(fitted.refined && fitted.last_pass.is_some());
         // Normalised units: 1 is about the field. The fit removes the optimum's noise bias:
         // compare with the optimum of every sample so corrected.
@@ -705,7 +712,7 @@ mod tests {
         let s = moments::scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(runaway(&start, &direct.ellipsoid).is_some());
-        let fitted = fit_model(Model::Ellipsoid, &data, &s, true, None).unwrap();
+        let fitted = fit_model(Model::Ellipsoid, &data, &s, &FitOptions::default(), None).unwrap();
         assert!(!fitted.refined);
         assert!(
             fitted.warnings.iter().any(|w| matches!(w, Warning::RefinementRejected { .. })),

@@ -175,6 +175,11 @@ pub fn fit_robust(
     };
     drop(kept_samples);
     // Reject, refit, until the inliers stay the same (ten rounds at most; most settle in two).
+    // The rounds classify by the plain optimum, as the closed form's concentration steps
+    // do: the noise correction is made once, of the inliers found. On partial coverage
+    // it is large, and a residual taken about it would hide a disturbed stretch (on
+    // hamagure_set2, a third of the sphere, 146 samples at +4.3 %).
+    let plain = FitOptions { noise_correction: false, ..*options };
     for _ in 0..10 {
         let mut next: Vec<bool> = excluded.iter().map(|e| !e).collect();
         for &i in &c.left_out {
@@ -195,7 +200,7 @@ pub fn fit_robust(
         let keep = (!next.iter().all(|&k| k)).then_some(next.as_slice());
         guess = {
             let _phase = crate::par::Phase::new("refit");
-            super::fit_kept(samples, keep, options, Some(&guess.calibration))?
+            super::fit_kept(samples, keep, &plain, Some(&guess.calibration))?
         };
         fits_inliers = true;
         inliers = next;
@@ -204,7 +209,13 @@ pub fn fit_robust(
             classify(samples, &kept, &guess, robust.cutoff, scratch)
         };
     }
-    let result = guess;
+    let result = if options.noise_correction {
+        let _phase = crate::par::Phase::new("refit");
+        let keep = (!inliers.iter().all(|&k| k)).then_some(inliers.as_slice());
+        super::fit_kept(samples, keep, options, Some(&guess.calibration))?
+    } else {
+        guess
+    };
     // The weights take the place of the residuals they are made of when both count every
     // sample (no glitch left out): on a million samples a second array was 8 MB.
     let scaled = core::mem::take(&mut c.scaled);
@@ -461,12 +472,15 @@ fn calibration_change(members: &[Vector3<f64>], fit: &FitResult, total: usize) -
     if members.len() < CHANGE_SAMPLES || (members.len() as f64) < CHANGE_SHARE * total as f64 {
         return None;
     }
-    let own = super::fit(members, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
+    let own =
+        super::fit(members, &FitOptions { model: Model::Sphere, refine: false, ..FitOptions::default() })
+            .ok()?;
     let field = fit.calibration.field;
     // In the calibrated frame, so that soft iron does not count as a change.
     let calibrated: Vec<Vector3<f64>> = members.iter().map(|h| fit.calibration.apply(h)).collect();
     let sphere =
-        super::fit(&calibrated, &FitOptions { model: Model::Sphere, refine: false, field: None }).ok()?;
+        super::fit(&calibrated, &FitOptions { model: Model::Sphere, refine: false, ..FitOptions::default() })
+            .ok()?;
     let radius_ratio = sphere.calibration.field / field;
     let moved = sphere.calibration.offset.norm() / field;
     let main_rms = sqrt(

@@ -189,7 +189,7 @@ pub(crate) fn assess(
         .or(reference.map(|c| c.field))
         .or(fitted.as_ref().ok().and_then(|f| f.sphere_field))
         .or_else(|| {
-            fit(samples, &FitOptions { model: Model::Sphere, refine: false, field: None })
+            fit(samples, &FitOptions { model: Model::Sphere, refine: false, ..FitOptions::default() })
                 .ok()
                 .map(|f| f.calibration.field)
         });
@@ -244,9 +244,7 @@ pub(crate) fn assess(
     // not accepted for its small statistical error.
     let lack_of_fit =
         fitted.as_ref().ok().filter(|f| matches!(f.model, Model::Sphere | Model::Axis)).and_then(|f| {
-            let full =
-                fit(samples, &FitOptions { model: Model::Ellipsoid, refine: true, field: options.field })
-                    .ok()?;
+            let full = fit(samples, &FitOptions { field: options.field, ..FitOptions::default() }).ok()?;
             let e = crate::vector_error(&f.calibration, &crate::Distortion::undone_by(&full.calibration));
             e.is_finite().then_some((f.model, e))
         });

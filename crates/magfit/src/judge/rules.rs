@@ -41,12 +41,12 @@ pub const PAPER_RULES: [([usize; 3], usize); 9] = [
 ];
 
 /// Membership breakpoints `(lo, mid, hi)` of X/648, Y/(6R), Z/(4/3πR³).
-/// Tuned by `magfit tune-fuzzy --windows 3000 --seed 1` (RMS log₁₀ error 0.573).
+/// Tuned by `magfit tune-fuzzy --windows 3000 --seed 1` (RMS log₁₀ error 0.579).
 pub const BREAKPOINTS: [[f64; 3]; 3] =
-    [[0.5556, 0.5787, 0.8426], [0.4263, 0.7650, 0.8452], [0.0215, 0.2476, 0.7791]];
+    [[0.8086, 0.8349, 0.8426], [0.5075, 0.7181, 0.9200], [0.0443, 0.2476, 0.9220]];
 
 /// log₁₀ ε of the outputs S, M, L (increasing, checked at compile time). Tuned by `magfit tune-fuzzy --windows 3000 --seed 1`.
-pub const OUTPUTS: [f64; 3] = [-2.7268, -1.7930, -0.5108];
+pub const OUTPUTS: [f64; 3] = [-2.6748, -1.7755, -0.5922];
 
 const _: () = assert!(OUTPUTS[0] < OUTPUTS[1] && OUTPUTS[1] < OUTPUTS[2]);
 
