@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The noise grid of issue 38: `magfit simulate --random-distortion` at field 50, then
+"""The noise grids: `magfit simulate --random-distortion` at field 50, then
 `magfit fit --truth`; prints actual vs predicted ε and the verdict per case, and the
 summary (accepted, accepted > 1 %, actual ≤ predicted among the accepted).
 

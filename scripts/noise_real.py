@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Before/after of issue 38 on real noisy recordings: `magfit fit FILE --format json`
+"""Before/after of the noise correction on real noisy recordings: `magfit fit FILE --format json`
 with two builds; prints offset, matrix and prediction changes, and the noise bias part.
 
     scripts/noise_real.py MAGFIT_BEFORE MAGFIT_AFTER FILE...

@@ -1,4 +1,4 @@
-//! Live stopping on noisy streams (issue 38): magfit's stream calibrator, keeping `CAP`
+//! Live stopping on noisy streams: magfit's stream calibrator, keeping `CAP`
 //! samples, beside MotionCal's rule, on full and walk streams of 3000 samples at σ 0.3,
 //! 0.5, 1 and 2 µT (3, 5, 10, 20 counts of a 500-count field), seeds 0–4; with the batch
 //! fit of the whole stream for comparison.
