@@ -100,7 +100,10 @@ fn motioncal_raw_lines_until_good_enough_then_stop_and_save() {
     assert!(last["samples"].as_u64().unwrap() < 8000);
     assert_eq!(u[u.len() - 2]["verdict"], "accept");
     assert!(u.iter().any(|x| x["verdict"] == "reject"));
-    assert!(u.iter().all(|x| x["kept"].as_u64().unwrap() <= 600));
+    // On a computer every sample is kept (up to 30 000): each refit is the batch fit.
+    let count = |x: &Value, k: &str| x[k].as_u64().unwrap();
+    assert!(u.iter().all(|x| count(x, "kept") <= count(x, "samples").min(30_000)));
+    assert!(count(last, "samples") <= 600 || count(last, "kept") > 600, "{last}");
     assert_eq!(last["bad_lines"], 2);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("2 lines were not readings (first: line 32"), "{err}");

@@ -51,7 +51,7 @@ fn the_site_is_shown_and_the_fitted_field_compared_with_it() {
         text.contains("site      WMM at 52.5100° N 13.3300° E, 0 m, 2021-03-01: F 49824 ± 145 nT"),
         "{text}"
     );
-    assert!(text.contains("is 12.4 % below the site's\n"), "{text}");
+    assert!(text.contains("is 12.7 % below the site's\n"), "{text}");
     assert!(
         text.contains("the calibration is scaled to it: |calibrated| = 49.82397 uT (49824 nT)"),
         "{text}"

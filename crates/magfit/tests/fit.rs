@@ -93,8 +93,9 @@ fn refinement_beats_the_closed_form_on_full_coverage() {
         let out = simulate(Coverage::Full, 1000, 0.02, seed);
         let closed = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
         let refined = fit(&out.samples, &FitOptions::default()).unwrap();
-        // The geometric optimum (before its noise bias is removed) has the least residual.
-        let optimum = refined.noise.expect("a refined fit of noisy data is corrected").optimum;
+        // The geometric optimum (before its noise bias is removed, when it was) has the
+        // least residual.
+        let optimum = refined.noise.map_or(refined.calibration, |n| n.optimum);
         assert!(rms_about_mean(&optimum, &out.samples) <= rms_about_mean(&closed.calibration, &out.samples));
         closed2 += vector_error(&closed.calibration, &out.distortion).powi(2);
         refined2 += vector_error(&refined.calibration, &out.distortion).powi(2);

@@ -62,8 +62,8 @@ pub struct Information {
     clusters: usize,
     samples: usize,
     shape: Matrix3<f64>,
-    /// ε of the noise-bias correction the fit made (`debias.rs`), 0 for none.
-    correction: f64,
+    /// What may remain of the noise's bias, as ε (`debias.rs`; 0 for none).
+    bias: f64,
 }
 
 impl Information {
@@ -102,14 +102,20 @@ impl Information {
             clusters: samples.div_ceil(super::refine::CLUSTER),
             samples,
             shape: shape / g,
-            correction: 0.0,
+            bias: 0.0,
         })
     }
 
     /// The same information for a fit whose noise bias was corrected by `correction`
     /// (its ε): the prediction counts [`BIAS_SHARE`] of it.
     pub(crate) fn with_correction(self, correction: f64) -> Self {
-        Information { correction, ..self }
+        Information { bias: BIAS_SHARE * correction, ..self }
+    }
+
+    /// The same information for a fit left uncorrected although its noise bias was
+    /// estimated at `bias` (its ε): the prediction counts all of it.
+    pub(crate) fn with_bias_left(self, bias: f64) -> Self {
+        Information { bias, ..self }
     }
 
     /// The predicted ε, or `None` when the data do not determine the nine parameters;
@@ -142,7 +148,7 @@ impl Information {
             Some(d) => sandwich(&d.meat, d.groups)?,
             None => (0.0, 1.0),
         };
-        let bias = BIAS_SHARE * self.correction;
+        let bias = self.bias;
         let largest = [independent, consecutive, directional].into_iter().fold((0.0, 1.0), |a, b| {
             if b.0 > a.0 {
                 b

@@ -399,7 +399,7 @@ pub(crate) fn fit_kept(
         })
         .filter(|c| c.correction.is_finite())
     });
-    Ok(FitResult {
+    let result = FitResult {
         calibration,
         model: fitted.model,
         refined: fitted.refined,
@@ -419,8 +419,25 @@ pub(crate) fn fit_kept(
                 .map(|i| i.with_correction(noise.map_or(0.0, |c| c.correction)))
         }),
         noise,
-    })
+    };
+    // A correction smaller than the fit's own statistical spread is not made: it would
+    // add the spread of its estimate for little gain (on clean data over a 60° band, 4 %
+    // to ε). The optimum is kept, and the prediction counts the whole bias estimated.
+    let spread = result.information.and_then(|i| i.predict(None)).map(|p| p.independent);
+    match (result.noise, spread) {
+        (Some(n), Some(spread)) if n.correction < MIN_CORRECTION * spread => {
+            let plain = FitOptions { noise_correction: false, ..*options };
+            let mut optimum = fit_kept(samples, keep, &plain, Some(&n.optimum))?;
+            optimum.information = optimum.information.map(|i| i.with_bias_left(n.correction));
+            Ok(optimum)
+        }
+        _ => Ok(result),
+    }
 }
+
+/// The noise correction is made when its size (ε) is at least this share of the fit's
+/// statistical spread (the RMS ε from independent residuals).
+const MIN_CORRECTION: f64 = 1.0;
 
 struct Fitted {
     model: Model,
