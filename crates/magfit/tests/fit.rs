@@ -84,28 +84,34 @@ fn rms_about_mean(c: &magfit::Calibration, samples: &[Vector3<f64>]) -> f64 {
 
 #[test]
 fn refinement_beats_the_closed_form_on_full_coverage() {
-    // Both are consistent (the closed form is adjusted least squares, the refinement's
-    // optimum has its noise bias removed), so the refinement gains only its better
-    // weighting: over these 20 fits RMS ε 0.311 % against 0.312 % (at 6 % noise, 0.94 %
-    // against 0.96 %). It must not lose.
-    let (mut closed2, mut refined2) = (0.0, 0.0);
+    // Without the noise correction the geometric optimum beats the Li–Griffiths closed
+    // form (its weighting). With it, the closed form is adjusted least squares
+    // (consistent) and the refinement's optimum is corrected only where the correction is
+    // at least its statistical spread: at N 1000 and σ 2 % it rarely is, and the optimum
+    // keeps a bias of about a quarter of its spread — over these 20 fits RMS ε 0.321 %
+    // against the consistent closed form's 0.312 % (corrected every time: 0.311 %). It
+    // may lose that much, no more.
+    let rms = |e: f64| (e / 20.0).sqrt();
+    let (mut lg2, mut ml2, mut als2, mut fit2) = (0.0, 0.0, 0.0, 0.0);
     for seed in 0..20 {
         let out = simulate(Coverage::Full, 1000, 0.02, seed);
-        let closed = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
+        let plain = FitOptions { noise_correction: false, ..Default::default() };
+        let lg = fit(&out.samples, &FitOptions { refine: false, ..plain }).unwrap();
+        let ml = fit(&out.samples, &plain).unwrap();
+        let als = fit(&out.samples, &FitOptions { refine: false, ..Default::default() }).unwrap();
         let refined = fit(&out.samples, &FitOptions::default()).unwrap();
-        // The geometric optimum (before its noise bias is removed, when it was) has the
-        // least residual.
-        let optimum = refined.noise.map_or(refined.calibration, |n| n.optimum);
-        assert!(rms_about_mean(&optimum, &out.samples) <= rms_about_mean(&closed.calibration, &out.samples));
-        closed2 += vector_error(&closed.calibration, &out.distortion).powi(2);
-        refined2 += vector_error(&refined.calibration, &out.distortion).powi(2);
+        // The geometric optimum has the least residual.
+        assert!(
+            rms_about_mean(&ml.calibration, &out.samples) <= rms_about_mean(&lg.calibration, &out.samples)
+        );
+        lg2 += vector_error(&lg.calibration, &out.distortion).powi(2);
+        ml2 += vector_error(&ml.calibration, &out.distortion).powi(2);
+        als2 += vector_error(&als.calibration, &out.distortion).powi(2);
+        fit2 += vector_error(&refined.calibration, &out.distortion).powi(2);
     }
-    assert!(
-        refined2 <= closed2,
-        "RMS ε refined {} closed {}",
-        (refined2 / 20.0).sqrt(),
-        (closed2 / 20.0).sqrt()
-    );
+    assert!(ml2 <= lg2, "RMS ε optimum {} Li–Griffiths {}", rms(ml2), rms(lg2));
+    assert!(fit2 <= ml2 * (1.0 + 1e-9), "RMS ε fit {} optimum {}", rms(fit2), rms(ml2));
+    assert!(rms(fit2) <= 1.04 * rms(als2), "RMS ε fit {} adjusted least squares {}", rms(fit2), rms(als2));
 }
 
 #[test]
