@@ -1,0 +1,137 @@
+// File mode in headless Chromium against the page served on 127.0.0.1: for every bundled
+// real recording the downloaded JSON is the CLI's (`magfit fit FILE --format json`,
+// compared as parsed JSON; JSON lines for a file of several magnetometers), the CLI's
+// error is the page's one-line alert, a bad file is named and the next one still works,
+// the firmware outputs are the CLI's, and screenshots of each width are saved.
+import { readdirSync, statSync, writeFileSync } from 'node:fs';
+import { basename, dirname, join } from 'node:path';
+import { artifacts, check, choose, done, download, magfit, open, repo, same } from './browser.mjs';
+
+const DATA = /\.(csv|txt|bin|log|ulg|bag|mcap|jsonl?)$/i;
+const real = join(repo, 'tests/data/real');
+const files = readdirSync(real)
+  .flatMap((d) => readdirSync(join(real, d)).map((f) => join(real, d, f)))
+  .filter((f) => statSync(f).isFile() && DATA.test(f) && !/PROVENANCE|LICENSE/.test(basename(f)))
+  .sort();
+
+/** The CLI's answer, run where the file is so that it names the file as the page does. */
+async function cliJson(file, extra = []) {
+  const cwd = dirname(file), name = basename(file);
+  const one = await magfit(['fit', name, '--format', 'json', ...extra], cwd);
+  if (one.code !== 2) return { kind: 'document', values: [JSON.parse(one.stdout)] };
+  const lines = await magfit(['fit', name, '--format', 'json-lines', ...extra], cwd);
+  if (lines.code !== 2) return { kind: 'lines', values: lines.stdout.trim().split('\n').map((l) => JSON.parse(l)) };
+  return { kind: 'error', message: one.stderr.trim().split('\n').pop().replace(/^magfit: error: /, '') };
+}
+
+const jsonButton = (page) => page.getByRole('button', { name: 'JSON', exact: true });
+const alertText = (page) => page.getByRole('alert').textContent();
+
+const session = await open();
+const { page } = session;
+await page.goto(session.url);
+check((await page.locator('#private').textContent()).includes('Nothing is uploaded'), 'the page says nothing is uploaded');
+
+for (const file of files) {
+  const name = file.slice(real.length + 1);
+  const want = await cliJson(file);
+  const state = await choose(page, file);
+  if (want.kind === 'error') {
+    const shown = state === 'error' ? await alertText(page) : '(an answer)';
+    check(shown === want.message, `${name}: the CLI's error is the page's alert: ${shown}`);
+    continue;
+  }
+  if (state !== 'answered') {
+    check(false, `${name}: the page answers (it said: ${await alertText(page)})`);
+    continue;
+  }
+  const got = await download(page, jsonButton(page));
+  const text = got.body.toString('utf8');
+  const values = want.kind === 'lines' ? text.trim().split('\n').map((l) => JSON.parse(l)) : [JSON.parse(text)];
+  const equal = values.length === want.values.length && values.every((v, k) => same(v, want.values[k]));
+  check(equal, `${name}: the downloaded JSON (${got.name}) equals magfit fit's (${want.kind}, ${values.length})`);
+  if (!equal) writeFileSync(join(artifacts, `${basename(file)}.page.json`), text);
+  const verdicts = await page.getByTestId('verdict').textContent();
+  check(/^(ACCEPT|REJECT)/.test(verdicts), `${name}: the verdict is shown: ${verdicts.slice(0, 60)}`);
+}
+
+// A bad file: the library's own one-line message, then the next file still works.
+const bad = join(artifacts, 'bad.csv');
+writeFileSync(bad, 'x,y,z\n1,2,3\n4,oops,6\n');
+const badCli = await cliJson(bad);
+check((await choose(page, bad)) === 'error', 'a bad file gives an error');
+const message = await alertText(page);
+check(message === badCli.message && message.startsWith('bad.csv:3'), `the alert names the problem as the CLI does: ${message}`);
+check(!message.includes('\n'), 'the message is one line');
+const good = join(real, 'hamagure_set1/data-set_1.csv');
+check((await choose(page, good)) === 'answered', 'after a bad file, a good file is answered');
+check(!(await page.getByRole('alert').isVisible()), 'and the alert is gone');
+const goodJson = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+check(same(goodJson, (await cliJson(good)).values[0]), 'and its JSON is the CLI\'s');
+
+// Options change the answer as the flags do, and the firmware outputs are the CLI's.
+const magnet = join(real, 'broad_30_stationary_magnet_C/mag.csv');
+await choose(page, magnet);
+await page.locator('#opt-units').selectOption('uT');
+await page.waitForFunction(() => document.body.dataset.state === 'answered');
+for (const [label, format] of [['ArduPilot .param', 'ardupilot'], ['PX4 .params', 'px4'], ['C header', 'c']]) {
+  const got = await download(page, page.getByRole('button', { name: label, exact: true }));
+  const cli = await magfit(['fit', 'mag.csv', '--units', 'uT', '--format', format], dirname(magnet));
+  check(got.body.toString('utf8') === cli.stdout, `${format} (--units uT) is the CLI's, byte for byte (${got.name})`);
+}
+const withUnits = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+const cliUnits = JSON.parse((await magfit(['fit', 'mag.csv', '--units', 'uT', '--format', 'json'], dirname(magnet))).stdout);
+check(same(withUnits, cliUnits), 'the JSON under --units uT is the CLI\'s');
+const packet = await download(page, page.getByRole('button', { name: 'MotionCal packet', exact: true }));
+check(packet.body.length === 68 && packet.body[0] === 117 && packet.body[1] === 84, 'MotionCal\'s packet: 68 bytes, its signature');
+const report = await download(page, page.getByRole('button', { name: 'HTML report', exact: true }));
+check(report.body.toString('utf8').startsWith('<!DOCTYPE html>') || report.body.toString('utf8').startsWith('<!doctype html>'), 'the HTML report');
+await page.locator('#opt-units').selectOption('');
+await page.waitForFunction(() => document.body.dataset.state === 'answered');
+
+// The site's field, typed: as --lat --lon --date.
+await page.locator('input[name="lat"]').fill('52.5');
+await page.locator('input[name="lon"]').fill('13.4');
+await page.locator('input[name="date"]').fill('2026-06-01');
+await page.locator('input[name="date"]').dispatchEvent('change');
+await page.waitForFunction(() => document.body.dataset.state === 'answered');
+const site = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+const cliSite = JSON.parse(
+  (await magfit(['fit', 'mag.csv', '--lat', '52.5', '--lon', '13.4', '--date', '2026-06-01', '--format', 'json'], dirname(magnet))).stdout,
+);
+check(same(site, cliSite), 'with the site typed, the JSON is the CLI\'s with --lat --lon --date');
+for (const n of ['lat', 'lon', 'date']) await page.locator(`input[name="${n}"]`).fill('');
+await page.locator('input[name="date"]').dispatchEvent('change');
+await page.waitForFunction(() => document.body.dataset.state === 'answered');
+
+// Screenshots of file mode: one magnetometer, several, an error; both widths.
+async function shots(tag) {
+  await choose(page, good);
+  await page.waitForTimeout(400);
+  await page.screenshot({ path: join(artifacts, `file-${tag}.png`), fullPage: true });
+  await choose(page, join(real, 'px4_flight_review_ekf_failure/ekf_failure.ulg'));
+  await page.waitForTimeout(400);
+  await page.screenshot({ path: join(artifacts, `file-several-${tag}.png`), fullPage: true });
+  await choose(page, bad);
+  await page.screenshot({ path: join(artifacts, `file-error-${tag}.png`) });
+}
+await shots('1280x800');
+await page.setViewportSize({ width: 390, height: 844 });
+await shots('390x844');
+const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+check(overflow <= 0, `at 390 px nothing is wider than the screen (${overflow} px over)`);
+
+check(session.problems.length === 0, `no page errors and no request elsewhere${session.problems.length ? ': ' + session.problems.join('; ') : ''}`);
+
+// Offline: once loaded, the page and its engine come from the service worker's cache.
+await page.setViewportSize({ width: 1280, height: 800 });
+await page.goto(session.url);
+await page.evaluate(() => navigator.serviceWorker.ready);
+await page.reload();
+await session.context.setOffline(true);
+await page.reload();
+check((await choose(page, good)) === 'answered', 'offline after the first load, a file is still answered');
+await session.context.setOffline(false);
+
+await session.close();
+done();
