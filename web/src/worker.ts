@@ -3,11 +3,13 @@
 // its size once and the page stays responsive while it is read and analysed.
 
 import init, { Live, Recording, lastPanic, models, version } from './pkg/magfit_wasm.js';
+import { standInForTextLayout } from './report-fonts';
 import type { Answered, LiveState, Timed, LiveUpdate, MissingDirection, Readings, Reply, Request, View } from './protocol';
 
 /** Bytes read per piece: small enough for a steady progress bar, large enough to be quick. */
 const PIECE = 8 * 1024 * 1024;
 
+standInForTextLayout();
 const ready = init();
 let recording: Recording | null = null;
 let live: Live | null = null;

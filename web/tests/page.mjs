@@ -3,7 +3,7 @@
 // compared as parsed JSON; JSON lines for a file of several magnetometers), the CLI's
 // error is the page's one-line alert, a bad file is named and the next one still works,
 // the firmware outputs are the CLI's, and screenshots of each width are saved.
-import { readdirSync, statSync, writeFileSync } from 'node:fs';
+import { readdirSync, readFileSync, statSync, writeFileSync } from 'node:fs';
 import { basename, dirname, join } from 'node:path';
 import { artifacts, check, choose, done, download, magfit, open, repo, same } from './browser.mjs';
 
@@ -21,7 +21,27 @@ async function cliJson(file, extra = []) {
   if (one.code !== 2) return { kind: 'document', values: [JSON.parse(one.stdout)] };
   const lines = await magfit(['fit', name, '--format', 'json-lines', ...extra], cwd);
   if (lines.code !== 2) return { kind: 'lines', values: lines.stdout.trim().split('\n').map((l) => JSON.parse(l)) };
-  return { kind: 'error', message: one.stderr.trim().split('\n').pop().replace(/^magfit: error: /, '') };
+  // Of several magnetometers, the error is the first one's that has no answer.
+  const said = (one.stderr.includes('--instance N picks one') ? lines : one).stderr;
+  return { kind: 'error', message: said.trim().split('\n').pop().replace(/^magfit: error: /, '') };
+}
+
+/** Numbers may differ by this relative amount (the platforms' libm), and nothing else. */
+const ROUNDING = 1e-9;
+let exact = 0, compared = 0;
+
+/** Where two JSON values differ: [path, relative difference] (Infinity: not numbers). */
+function differences(a, b, path = '') {
+  if (typeof a === 'number' && typeof b === 'number') {
+    const d = Math.abs(a - b) / Math.max(Math.abs(a), Math.abs(b), 1e-300);
+    return a === b ? [] : [[path, d]];
+  }
+  if (Array.isArray(a) && Array.isArray(b) && a.length === b.length) return a.flatMap((v, k) => differences(v, b[k], `${path}[${k}]`));
+  if (a && b && typeof a === 'object' && typeof b === 'object' && !Array.isArray(a) && !Array.isArray(b)) {
+    const keys = new Set([...Object.keys(a), ...Object.keys(b)]);
+    return [...keys].flatMap((k) => (k in a && k in b ? differences(a[k], b[k], `${path}.${k}`) : [[`${path}.${k}`, Infinity]]));
+  }
+  return JSON.stringify(a) === JSON.stringify(b) ? [] : [[path, Infinity]];
 }
 
 const jsonButton = (page) => page.getByRole('button', { name: 'JSON', exact: true });
@@ -48,12 +68,22 @@ for (const file of files) {
   const got = await download(page, jsonButton(page));
   const text = got.body.toString('utf8');
   const values = want.kind === 'lines' ? text.trim().split('\n').map((l) => JSON.parse(l)) : [JSON.parse(text)];
-  const equal = values.length === want.values.length && values.every((v, k) => same(v, want.values[k]));
-  check(equal, `${name}: the downloaded JSON (${got.name}) equals magfit fit's (${want.kind}, ${values.length})`);
+  const count = values.length === want.values.length;
+  const equal = count && values.every((v, k) => same(v, want.values[k]));
+  // Else the numbers that differ, and by how much: WebAssembly's sin, cos, atan2 … are
+  // Rust's libm, the CLI's the C library's; they may differ in the last bit.
+  const differ = count ? values.flatMap((v, k) => differences(v, want.values[k])) : [['(count)', Infinity]];
+  const worst = Math.max(0, ...differ.map(([, d]) => d));
+  check(equal || worst <= ROUNDING, `${name}: the downloaded JSON (${got.name}) equals magfit fit's (${want.kind}, ${values.length})` +
+    (equal ? '' : `, but for the last digits of ${differ.map(([p, d]) => `${p} (${d.toExponential(0)})`).join(', ')}`));
   if (!equal) writeFileSync(join(artifacts, `${basename(file)}.page.json`), text);
+  exact += equal ? 1 : 0;
+  compared++;
   const verdicts = await page.getByTestId('verdict').textContent();
   check(/^(ACCEPT|REJECT)/.test(verdicts), `${name}: the verdict is shown: ${verdicts.slice(0, 60)}`);
 }
+
+console.log(`     ${exact} of ${compared} documents byte-for-byte the same numbers; the rest within ${ROUNDING} (libm)`);
 
 // A bad file: the library's own one-line message, then the next file still works.
 const bad = join(artifacts, 'bad.csv');
@@ -84,8 +114,12 @@ const cliUnits = JSON.parse((await magfit(['fit', 'mag.csv', '--units', 'uT', '-
 check(same(withUnits, cliUnits), 'the JSON under --units uT is the CLI\'s');
 const packet = await download(page, page.getByRole('button', { name: 'MotionCal packet', exact: true }));
 check(packet.body.length === 68 && packet.body[0] === 117 && packet.body[1] === 84, 'MotionCal\'s packet: 68 bytes, its signature');
-const report = await download(page, page.getByRole('button', { name: 'HTML report', exact: true }));
-check(report.body.toString('utf8').startsWith('<!DOCTYPE html>') || report.body.toString('utf8').startsWith('<!doctype html>'), 'the HTML report');
+const report = (await download(page, page.getByRole('button', { name: 'HTML report', exact: true }))).body.toString('utf8');
+const cliReport = join(artifacts, 'mag-cli-report.html');
+await magfit(['report', 'mag.csv', '--units', 'uT', '-o', cliReport], dirname(magnet));
+const cliHtml = readFileSync(cliReport, 'utf8');
+check(/^<!doctype html>/i.test(report) && report.includes('</html>'), `the HTML report (${report.length} bytes; the CLI's ${cliHtml.length}${report === cliHtml ? ', the same' : ''})`);
+writeFileSync(join(artifacts, 'mag-page-report.html'), report);
 await page.locator('#opt-units').selectOption('');
 await page.waitForFunction(() => document.body.dataset.state === 'answered');
 

@@ -427,7 +427,7 @@ mod tests {
         assert!(r
             .render_format("c", Some(view.magnetometers[1].instance))
             .expect("a header")
-            .contains("offset"));
+            .contains("MAG_OFFSET"));
     }
 
     #[test]
