@@ -123,7 +123,7 @@ export class FileView {
         label: calibrated ? '|calibrated| / field' : '|raw|',
       }),
     );
-    const legend = el('p', 'legend', 'blue: the samples fitted; red: left out (spikes, disturbed stretches, shaded)');
+    const legend = el('p', 'legend', '3D: drag to turn, wheel or pinch to zoom; orange raw, blue calibrated (in units of the field), red caps the directions missing. |B|: blue the samples fitted, red those left out (disturbed stretches shaded).');
     card.appendChild(legend);
     return card;
   }

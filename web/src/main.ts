@@ -37,6 +37,9 @@ function clearError(): void {
 
 let current: { name: string; answer: Answered } | null = null;
 
+/** Counts the requests whose answers are shown: only the latest one's is. */
+let again = 0;
+
 const view = new FileView($('verdict'), $('magnetometers'), $('notes'), $('text'), (format, instance) =>
   void download(format, instance),
 );
@@ -119,6 +122,8 @@ function failed(e: unknown): void {
 
 async function openFile(file: File): Promise<void> {
   document.body.dataset.state = 'busy';
+  // A new file: an analysis of the last one still under way is not shown.
+  const mine = ++again;
   // A new file: its own magnetometers, the previous file's choice forgotten.
   const instance = $<HTMLSelectElement>('opt-instance');
   instance.replaceChildren(new Option('each', ''));
@@ -128,14 +133,12 @@ async function openFile(file: File): Promise<void> {
       { kind: 'open', file, name: file.name, options: options() },
       (p) => setProgress(p.phase, p.done, p.total),
     );
-    shown(file.name, answer);
+    if (mine === again) shown(file.name, answer);
   } catch (e) {
     current = null;
-    failed(e);
+    if (mine === again) failed(e);
   }
 }
-
-let again = 0;
 async function analyseAgain(): Promise<void> {
   if (!current) return;
   const mine = ++again;

@@ -28,6 +28,8 @@ export class CloudView {
     sphere: new THREE.Group(),
   };
   private frame = 0;
+  /** Framed once calibrated: later data (live mode) keep the view the user turned to. */
+  private framed = false;
   private resize: ResizeObserver;
 
   constructor(private host: HTMLElement) {
@@ -82,6 +84,16 @@ export class CloudView {
     replace(this.layers.raw, cloud(data.raw, scale, 0xe07020));
     replace(this.layers.calibrated, cloud(data.calibrated, scale, 0x2060d0));
     replace(this.layers.sphere, sphere(data.missing));
+    // Frame everything shown: the raw cloud may sit far off the origin (its offset).
+    const [centre, half] = bounds([data.raw, data.calibrated], scale);
+    if (!this.framed) {
+      this.framed = data.calibrated.length > 0;
+      this.controls?.target.copy(centre);
+      this.camera.position.copy(centre.clone().add(new THREE.Vector3(0.62, 0.45, 0.64).multiplyScalar(half * 3.2)));
+      this.camera.far = half * 40;
+      this.camera.updateProjectionMatrix();
+      this.controls?.update();
+    }
     this.draw();
   }
 
@@ -109,6 +121,26 @@ export class CloudView {
     this.renderer?.dispose();
     this.renderer?.forceContextLoss();
   }
+}
+
+/** The centre and the largest half-extent of the unit sphere and the clouds, scaled. */
+function bounds(clouds: Float32Array[], scale: number): [THREE.Vector3, number] {
+  const lo = new THREE.Vector3(-1, -1, -1), hi = new THREE.Vector3(1, 1, 1);
+  const p = new THREE.Vector3();
+  for (const xyz of clouds) {
+    const n = Math.floor(xyz.length / 3);
+    // A sample of the points is enough.
+    const step = Math.max(1, Math.floor(n / 5000));
+    for (let i = 0; i < n; i += step) {
+      p.set(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]).multiplyScalar(scale);
+      if (p.length() < 100) {
+        lo.min(p);
+        hi.max(p);
+      }
+    }
+  }
+  const size = hi.clone().sub(lo);
+  return [lo.clone().add(hi).multiplyScalar(0.5), Math.max(size.x, size.y, size.z) / 2];
 }
 
 function replace(group: THREE.Group, child: THREE.Object3D | null): void {

@@ -40,7 +40,7 @@ export function drawSeries(canvas: HTMLCanvasElement, s: Series): void {
     hi = Math.max(hi, magnitude[i]);
   }
   if (!(hi > lo)) { lo -= 0.01; hi += 0.01; }
-  const pad = { l: 48, r: 8, t: 8, b: 28 };
+  const pad = { l: 60, r: 10, t: 8, b: 28 };
   const w = cssWidth - pad.l - pad.r, h = cssHeight - pad.t - pad.b;
   const timed = s.times.length === n;
   const t0 = timed ? s.times[0] : 0, t1 = timed ? s.times[n - 1] : n - 1;
@@ -81,14 +81,16 @@ export function drawSeries(canvas: HTMLCanvasElement, s: Series): void {
   g.font = '11px system-ui, sans-serif';
   g.textAlign = 'right';
   g.textBaseline = 'middle';
-  for (const v of [lo, (lo + hi) / 2, hi]) g.fillText(v.toPrecision(4), pad.l - 4, yOf(v));
+  for (const v of [lo, (lo + hi) / 2, hi]) g.fillText(v.toPrecision(3), pad.l - 4, yOf(v));
   g.textAlign = 'center';
   g.textBaseline = 'top';
-  g.fillText(timed ? `${(t1 - t0).toFixed(1)} s` : `${n} samples`, pad.l + w / 2, pad.t + h + 6);
+  g.fillText(timed ? 'time, s' : 'sample', pad.l + w / 2, pad.t + h + 6);
   g.textAlign = 'left';
-  g.fillText(timed ? `${t0.toFixed(1)} s` : '0', pad.l, pad.t + h + 6);
+  g.fillText(timed ? t0.toFixed(1) : '0', pad.l, pad.t + h + 6);
+  g.textAlign = 'right';
+  g.fillText(timed ? t1.toFixed(1) : String(n - 1), pad.l + w, pad.t + h + 6);
   g.save();
-  g.translate(10, pad.t + h / 2);
+  g.translate(9, pad.t + h / 2);
   g.rotate(-Math.PI / 2);
   g.textAlign = 'center';
   g.fillText(s.label, 0, 0);

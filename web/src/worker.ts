@@ -109,9 +109,16 @@ function need<T>(value: T | null): T {
   return value;
 }
 
+// One request at a time, in order: a file being read in pieces is never analysed half-read.
+let queue: Promise<unknown> = Promise.resolve();
+
 self.onmessage = (event: MessageEvent<{ id: number; request: Request }>) => {
   const { id, request } = event.data;
-  handle(id, request).then(
+  queue = queue.then(() => run(id, request));
+};
+
+function run(id: number, request: Request): Promise<void> {
+  return handle(id, request).then(
     ([value, transfer]) => post({ id, kind: 'ok', value }, transfer),
     (e: unknown) => {
       // A panic leaves the engine unusable: the page starts a new worker.
@@ -120,7 +127,7 @@ self.onmessage = (event: MessageEvent<{ id: number; request: Request }>) => {
       post({ id, kind: 'error', message, fatal: panic !== undefined || e instanceof WebAssembly.RuntimeError });
     },
   );
-};
+}
 
 // The page asks for these once, at start.
 ready.then(() => post({ id: 0, kind: 'ok', value: { version: version(), models: JSON.parse(models()) } }));

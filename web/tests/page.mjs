@@ -44,6 +44,15 @@ function differences(a, b, path = '') {
   return JSON.stringify(a) === JSON.stringify(b) ? [] : [[path, Infinity]];
 }
 
+/** Change an option, and wait for the answer under it. */
+async function changed(page, action) {
+  await action();
+  await page.locator('#options-form').dispatchEvent('change');
+  // Each change analyses again; wait until the last one is shown.
+  await page.waitForTimeout(100);
+  await page.waitForFunction(() => document.body.dataset.state === 'answered', null, { timeout: 60_000 });
+}
+
 const jsonButton = (page) => page.getByRole('button', { name: 'JSON', exact: true });
 const alertText = (page) => page.getByRole('alert').textContent();
 
@@ -102,8 +111,7 @@ check(same(goodJson, (await cliJson(good)).values[0]), 'and its JSON is the CLI\
 // Options change the answer as the flags do, and the firmware outputs are the CLI's.
 const magnet = join(real, 'broad_30_stationary_magnet_C/mag.csv');
 await choose(page, magnet);
-await page.locator('#opt-units').selectOption('uT');
-await page.waitForFunction(() => document.body.dataset.state === 'answered');
+await changed(page, () => page.locator('#opt-units').selectOption('uT'));
 for (const [label, format] of [['ArduPilot .param', 'ardupilot'], ['PX4 .params', 'px4'], ['C header', 'c']]) {
   const got = await download(page, page.getByRole('button', { name: label, exact: true }));
   const cli = await magfit(['fit', 'mag.csv', '--units', 'uT', '--format', format], dirname(magnet));
@@ -120,23 +128,23 @@ await magfit(['report', 'mag.csv', '--units', 'uT', '-o', cliReport], dirname(ma
 const cliHtml = readFileSync(cliReport, 'utf8');
 check(/^<!doctype html>/i.test(report) && report.includes('</html>'), `the HTML report (${report.length} bytes; the CLI's ${cliHtml.length}${report === cliHtml ? ', the same' : ''})`);
 writeFileSync(join(artifacts, 'mag-page-report.html'), report);
-await page.locator('#opt-units').selectOption('');
-await page.waitForFunction(() => document.body.dataset.state === 'answered');
+await changed(page, () => page.locator('#opt-units').selectOption(''));
 
 // The site's field, typed: as --lat --lon --date.
-await page.locator('input[name="lat"]').fill('52.5');
-await page.locator('input[name="lon"]').fill('13.4');
-await page.locator('input[name="date"]').fill('2026-06-01');
-await page.locator('input[name="date"]').dispatchEvent('change');
-await page.waitForFunction(() => document.body.dataset.state === 'answered');
+await changed(page, async () => {
+  await page.locator('input[name="lat"]').fill('52.5');
+  await page.locator('input[name="lon"]').fill('13.4');
+  await page.locator('input[name="date"]').fill('2026-06-01');
+});
 const site = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
 const cliSite = JSON.parse(
   (await magfit(['fit', 'mag.csv', '--lat', '52.5', '--lon', '13.4', '--date', '2026-06-01', '--format', 'json'], dirname(magnet))).stdout,
 );
 check(same(site, cliSite), 'with the site typed, the JSON is the CLI\'s with --lat --lon --date');
-for (const n of ['lat', 'lon', 'date']) await page.locator(`input[name="${n}"]`).fill('');
-await page.locator('input[name="date"]').dispatchEvent('change');
-await page.waitForFunction(() => document.body.dataset.state === 'answered');
+await changed(page, async () => {
+  for (const n of ['lat', 'lon', 'date']) await page.locator(`input[name="${n}"]`).fill('');
+});
+await page.locator('input[name="date"]').blur();
 
 // Screenshots of file mode: one magnetometer, several, an error; both widths.
 async function shots(tag) {
