@@ -106,6 +106,7 @@ export class LiveMode {
       return;
     }
     this.reader = port.readable.getReader();
+    let gone: string | null = null;
     const timer = setInterval(() => void this.flush(), BATCH_MS);
     try {
       for (;;) {
@@ -119,20 +120,21 @@ export class LiveMode {
         this.pending.push(...lines);
       }
     } catch (e) {
-      if (!this.stopped) {
-        // An unplugged cable: what was read is kept.
-        const why = e instanceof Error ? e.message : String(e);
-        this.showError(
-          `the board is gone (${why}): the ${this.samples()} readings so far are kept — download the raw stream or the calibration`,
-        );
-        this.port = null;
-      }
+      // An unplugged cable: what was read is kept, and said once it is all in.
+      if (!this.stopped) gone = e instanceof Error ? e.message : String(e);
     } finally {
       clearInterval(timer);
       this.reader?.releaseLock();
       this.reader = null;
       await this.flush(true);
       this.stopped = true;
+      if (gone !== null) {
+        this.port = null;
+        const bytes = this.recorded.reduce((n, c) => n + c.length, 0);
+        this.showError(
+          `the board is gone (${gone}): the ${this.samples()} readings so far are kept (${bytes} bytes) — download the raw stream or the calibration`,
+        );
+      }
       this.buttons();
     }
   }

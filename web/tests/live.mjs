@@ -117,8 +117,13 @@ async function livePage(plan, viewport) {
   const message = await page.getByRole('alert').textContent();
   check(/gone/.test(message) && /kept/.test(message), `an unplug is said: ${message}`);
   const raw = await download(page, page.getByRole('button', { name: 'Raw stream', exact: true }));
-  const want = stream.split('\n').slice(0, unplugAfter).map((l) => l + '\r\n').join('');
-  check(raw.body.toString('utf8') === want, `the raw stream as recorded is kept (${raw.body.length} bytes, ${unplugAfter} lines)`);
+  const played = stream.split('\n').slice(0, unplugAfter).map((l) => l + '\r\n').join('');
+  const kept = raw.body.toString('utf8');
+  const lines = kept.split('\r\n').length - 1;
+  const readings = Number(/the (\d+) readings/.exec(message)?.[1]);
+  // A port that goes drops what it had not handed over yet: what was read is kept, whole.
+  check(kept.length > 0 && played.startsWith(kept) && lines === readings,
+    `the raw stream as recorded is kept: ${raw.body.length} bytes, the first ${lines} lines played, the ${readings} readings said`);
   await page.screenshot({ path: join(artifacts, 'live-unplugged-390x844.png'), fullPage: true });
   await s.close();
 }
