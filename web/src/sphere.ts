@@ -28,8 +28,8 @@ export class CloudView {
     sphere: new THREE.Group(),
   };
   private frame = 0;
-  /** Framed once calibrated: later data (live mode) keep the view the user turned to. */
-  private framed = false;
+  /** Once the user turns or zooms, new data (live mode) keep the view.  */
+  private turned = false;
   private resize: ResizeObserver;
 
   constructor(private host: HTMLElement) {
@@ -49,6 +49,7 @@ export class CloudView {
       host.appendChild(this.renderer.domElement);
       this.controls = new OrbitControls(this.camera, this.renderer.domElement);
       this.controls.addEventListener('change', () => this.draw());
+      this.controls.addEventListener('start', () => (this.turned = true));
       host.appendChild(this.toggles());
     }
     this.resize = new ResizeObserver(() => this.fit());
@@ -86,8 +87,7 @@ export class CloudView {
     replace(this.layers.sphere, sphere(data.missing));
     // Frame everything shown: the raw cloud may sit far off the origin (its offset).
     const [centre, half] = bounds([data.raw, data.calibrated], scale);
-    if (!this.framed) {
-      this.framed = data.calibrated.length > 0;
+    if (!this.turned) {
       this.controls?.target.copy(centre);
       this.camera.position.copy(centre.clone().add(new THREE.Vector3(0.62, 0.45, 0.64).multiplyScalar(half * 3.2)));
       this.camera.far = half * 40;
@@ -123,22 +123,24 @@ export class CloudView {
   }
 }
 
-/** The centre and the largest half-extent of the unit sphere and the clouds, scaled. */
+/** The centre and the largest half-extent of the unit sphere and the clouds, scaled; the
+ * clouds' 1st to 99th percentiles, so that a few wild readings do not shrink the view. */
 function bounds(clouds: Float32Array[], scale: number): [THREE.Vector3, number] {
-  const lo = new THREE.Vector3(-1, -1, -1), hi = new THREE.Vector3(1, 1, 1);
-  const p = new THREE.Vector3();
+  const axes: number[][] = [[], [], []];
   for (const xyz of clouds) {
     const n = Math.floor(xyz.length / 3);
     // A sample of the points is enough.
     const step = Math.max(1, Math.floor(n / 5000));
-    for (let i = 0; i < n; i += step) {
-      p.set(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]).multiplyScalar(scale);
-      if (p.length() < 100) {
-        lo.min(p);
-        hi.max(p);
-      }
-    }
+    for (let i = 0; i < n; i += step) for (let k = 0; k < 3; k++) axes[k].push(xyz[3 * i + k] * scale);
   }
+  const lo = new THREE.Vector3(-1, -1, -1), hi = new THREE.Vector3(1, 1, 1);
+  axes.forEach((values, k) => {
+    const finite = values.filter(Number.isFinite).sort((a, b) => a - b);
+    if (finite.length === 0) return;
+    const at = (q: number) => finite[Math.min(finite.length - 1, Math.floor(q * finite.length))];
+    lo.setComponent(k, Math.min(-1, at(0.01)));
+    hi.setComponent(k, Math.max(1, at(0.99)));
+  });
   const size = hi.clone().sub(lo);
   return [lo.clone().add(hi).multiplyScalar(0.5), Math.max(size.x, size.y, size.z) / 2];
 }
