@@ -146,6 +146,29 @@ await changed(page, async () => {
 });
 await page.locator('input[name="date"]').blur();
 
+// A vehicle's level turns (--vehicle), and a file dropped on the page instead of chosen.
+const wheel = join(real, 'wagonwheel_example/data.csv');
+await choose(page, wheel);
+await changed(page, () => page.locator('input[name="vehicle"]').check());
+const vehicle = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+const cliVehicle = JSON.parse((await magfit(['fit', 'data.csv', '--vehicle', '--format', 'json'], dirname(wheel))).stdout);
+check(differences(vehicle, cliVehicle).every(([, d]) => d <= ROUNDING), 'with Vehicle ticked, the JSON is magfit fit --vehicle\'s');
+await page.screenshot({ path: join(artifacts, 'file-vehicle-1280x800.png'), fullPage: true });
+await changed(page, () => page.locator('input[name="vehicle"]').uncheck());
+await page.evaluate(() => (document.body.dataset.state = 'choosing'));
+const dropped = await page.evaluateHandle(
+  ([name, text]) => {
+    const transfer = new DataTransfer();
+    transfer.items.add(new File([text], name));
+    return transfer;
+  },
+  ['dropped.csv', readFileSync(good, 'utf8')],
+);
+await page.dispatchEvent('#drop', 'drop', { dataTransfer: dropped });
+await page.waitForFunction(() => ['answered', 'error'].includes(document.body.dataset.state ?? ''));
+const droppedJson = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+check(droppedJson.source === 'dropped.csv' && same({ ...droppedJson, source: '' }, { ...goodJson, source: '' }), 'a dropped file is answered as a chosen one');
+
 // Screenshots of file mode: one magnetometer, several, an error; both widths.
 async function shots(tag) {
   await choose(page, good);
