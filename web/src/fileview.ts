@@ -52,7 +52,11 @@ export class FileView {
       nodes.push(el('span', 'each', ` ${all.length} magnetometers: ${all.map((m, k) => `${m.instance} ${words[k].toLowerCase()}`).join(', ')}`));
     } else {
       const d = all[0].document;
-      nodes.push(el('span', 'each', ` predicted error ${percent(d?.predicted_error)}${all[0].heading_error ? ` (${all[0].heading_error})` : ''} · ${path} fit`));
+      const heading = all[0].heading_error;
+      const error = typeof d?.predicted_error === 'number'
+        ? `predicted error ${percent(d.predicted_error)}${heading ? ` (${heading})` : ''}`
+        : heading ? `predicted heading error ${heading}` : '';
+      nodes.push(el('span', 'each', ` ${error} · ${path} fit`));
     }
     return nodes;
   }
@@ -75,7 +79,7 @@ export class FileView {
       dt.title = what;
       figures.append(dt, el('dd', undefined, value));
     };
-    figure('predicted error', percent(d.predicted_error), 'the vector error predicted over every direction, not only the recorded ones: |calibrated − true| / field');
+    if (typeof d.predicted_error === 'number') figure('predicted error', percent(d.predicted_error), 'the vector error predicted over every direction, not only the recorded ones: |calibrated − true| / field');
     if (m.heading_error) figure('heading error', m.heading_error, 'what that error means for a compass heading');
     if (typeof d.coverage === 'number') figure('coverage', `${Math.round(d.coverage * 100)} %`, "share of the sphere's directions holding a reading");
     if (typeof d.residual_rms === 'number') figure('residual', percent(d.residual_rms), 'RMS of |calibrated| / field − 1 over the samples fitted');

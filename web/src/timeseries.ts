@@ -84,11 +84,12 @@ export function drawSeries(canvas: HTMLCanvasElement, s: Series): void {
   for (const v of [lo, (lo + hi) / 2, hi]) g.fillText(v.toPrecision(3), pad.l - 4, yOf(v));
   g.textAlign = 'center';
   g.textBaseline = 'top';
+  // Times from the first sample's: a log's clock may count from 1970.
   g.fillText(timed ? 'time, s' : 'sample', pad.l + w / 2, pad.t + h + 6);
   g.textAlign = 'left';
-  g.fillText(timed ? t0.toFixed(1) : '0', pad.l, pad.t + h + 6);
+  g.fillText('0', pad.l, pad.t + h + 6);
   g.textAlign = 'right';
-  g.fillText(timed ? t1.toFixed(1) : String(n - 1), pad.l + w, pad.t + h + 6);
+  g.fillText(timed ? (t1 - t0).toFixed(1) : String(n - 1), pad.l + w, pad.t + h + 6);
   g.save();
   g.translate(9, pad.t + h / 2);
   g.rotate(-Math.PI / 2);
