@@ -102,6 +102,7 @@ export class FileView {
       }
       card.appendChild(list);
     }
+    if (d.deviation) card.appendChild(deviation(d.deviation));
     if (several) card.appendChild(this.buttons(m.instance));
 
     const views = el('div', 'views');
@@ -149,3 +150,29 @@ export class FileView {
     return bar;
   }
 }
+
+/** A vehicle's deviation card against its heading column: the curve, every 30°. */
+function deviation(dev: NonNullable<FitDocument['deviation']>): HTMLElement {
+  const box = el('div', 'deviation');
+  const [a, b, c, d, e] = dev.coefficients_deg;
+  box.appendChild(
+    el('p', undefined,
+      `Deviation against ${dev.column}: ${dev.residual_rms_deg.toFixed(2)}° RMS after the curve (${dev.before_rms_deg.toFixed(2)}° before, ${dev.pairs} pairs); ` +
+      `δ(ψ) = ${a.toFixed(2)}° ${sign(b)} sin ψ ${sign(c)} cos ψ ${sign(d)} sin 2ψ ${sign(e)} cos 2ψ, added to the compass's heading ψ.`),
+  );
+  const table = el('table', 'card-table');
+  const heads = el('tr'), values = el('tr');
+  heads.appendChild(el('th', undefined, 'compass'));
+  values.appendChild(el('th', undefined, 'deviation'));
+  for (const [heading, delta] of dev.card) {
+    heads.appendChild(el('td', undefined, `${heading.toFixed(0).padStart(3, '0')}°`));
+    values.appendChild(el('td', undefined, `${delta >= 0 ? '+' : ''}${delta.toFixed(2)}°`));
+  }
+  table.append(heads, values);
+  const scroll = el('div', 'card-scroll');
+  scroll.appendChild(table);
+  box.appendChild(scroll);
+  return box;
+}
+
+const sign = (x: number) => `${x >= 0 ? '+' : '−'} ${Math.abs(x).toFixed(2)}°`;

@@ -75,6 +75,8 @@ function options(): FitOptions {
     o.date = text('date') || new Date().toISOString().slice(0, 10);
   }
   if (data.get('vehicle')) o.vehicle = true;
+  if (text('heading_column')) o.heading_column = text('heading_column');
+  if (data.get('heading_true')) o.heading_true = true;
   if (data.get('attitude')) o.attitude = true;
   if (data.get('keep_outliers')) o.keep_outliers = true;
   return o;

@@ -12,6 +12,8 @@ export interface FitOptions {
   alt?: number;
   date?: string;
   vehicle?: boolean;
+  heading_column?: string;
+  heading_true?: boolean;
   attitude?: boolean;
   keep_outliers?: boolean;
 }
@@ -45,7 +47,14 @@ export interface FitDocument {
   reasons?: string[];
   missing_directions?: MissingDirection[];
   outliers?: { count: number; kinds: { kind: string; ranges: [number, number][]; description: string }[] } | null;
-  deviation?: unknown;
+  deviation?: {
+    column: string;
+    coefficients_deg: number[];
+    residual_rms_deg: number;
+    before_rms_deg: number;
+    pairs: number;
+    card: [number, number][];
+  } | null;
   [key: string]: unknown;
 }
 

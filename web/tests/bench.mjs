@@ -7,7 +7,7 @@ import { gzipSync } from 'node:zlib';
 import { readdirSync, readFileSync, statSync, writeFileSync } from 'node:fs';
 import { cpus } from 'node:os';
 import { join } from 'node:path';
-import { artifacts, cli, choose, magfit, open, web } from './browser.mjs';
+import { artifacts, cli, choose, magfit, open, repo as repoRoot, web } from './browser.mjs';
 
 const N = Number(process.env.BENCH_SAMPLES ?? 1_000_000);
 const RUNS = Number(process.env.BENCH_RUNS ?? 3);
@@ -53,6 +53,26 @@ const pageJson = JSON.parse(
 delete cliJson.source;
 delete pageJson.source;
 const same = JSON.stringify(cliJson) === JSON.stringify(pageJson);
+
+// A large DataFlash log (BENCH_LOG_MB, default 200; 0 skips it), written by the example.
+const logMb = Number(process.env.BENCH_LOG_MB ?? 200);
+let logRows = '';
+if (logMb > 0) {
+  const writer = join(process.env.CARGO_TARGET_DIR ?? join(repoRoot, 'target'), 'release/examples/dataflash_log');
+  const log = join(artifacts, `bench-${logMb}MB.bin`);
+  execFileSync(writer, [log, String(logMb)]);
+  const size = statSync(log).size / 1e6;
+  const started = process.hrtime.bigint();
+  execFileSync(cli, ['fit', log, '--format', 'json-lines'], { env: { ...process.env, RAYON_NUM_THREADS: '1' }, maxBuffer: 1 << 28 });
+  const nativeLog = Number(process.hrtime.bigint() - started) / 1e9;
+  await page.reload();
+  const t = Date.now();
+  const state = await choose(page, log);
+  const pageLog = (Date.now() - t) / 1000;
+  const said = state === 'answered' ? '' : ` (${await page.getByRole('alert').textContent()})`;
+  const timed = state === 'answered' ? await page.evaluate(() => window.magfit.engine.request({ kind: 'json', options: {} })) : null;
+  logRows = `| a DataFlash log, ${size.toFixed(0)} MB (2 compasses, MAG only: \`dataflash_log\` example) | native one thread ${nativeLog.toFixed(1)} s; the page ${pageLog.toFixed(1)} s${said}; the engine's fit alone ${timed ? (timed.ms / 1000).toFixed(1) : '—'} s; its memory then ${timed ? (timed.memoryBytes / 1e6).toFixed(0) : '—'} MB |\n`;
+}
 await session.close();
 
 const wasm = readdirSync(join(web, 'dist/assets')).find((f) => f.endsWith('.wasm'));
@@ -71,7 +91,7 @@ const table = `| measured (${RUNS} runs each, ${cpus().length} cores, ${new Date
 | Chromium, the page: read in pieces, analysed, shown | ${range(pageTimes)} |
 | the engine's memory after it (WebAssembly memory) | ${(memory / 1e6).toFixed(0)} MB |
 | the JSON of both | ${same ? 'the same (but for \`source\`, the file\'s path)' : 'DIFFERENT'} |
-| \`.wasm\` | ${(bytes.length / 1e6).toFixed(2)} MB raw, ${(gz / 1e3).toFixed(0)} KB gzip -9 |
+${logRows}| \`.wasm\` | ${(bytes.length / 1e6).toFixed(2)} MB raw, ${(gz / 1e3).toFixed(0)} KB gzip -9 |
 | the page's JavaScript (three.js included) | ${(jsGz / 1e3).toFixed(0)} KB gzip -9 |
 `;
 console.log(table);

@@ -155,6 +155,28 @@ const cliVehicle = JSON.parse((await magfit(['fit', 'data.csv', '--vehicle', '--
 check(differences(vehicle, cliVehicle).every(([, d]) => d <= ROUNDING), 'with Vehicle ticked, the JSON is magfit fit --vehicle\'s');
 await page.screenshot({ path: join(artifacts, 'file-vehicle-1280x800.png'), fullPage: true });
 await changed(page, () => page.locator('input[name="vehicle"]').uncheck());
+
+// A simulated drive with a GPS course: the deviation curve, as --heading-column gives it.
+const drive = join(artifacts, 'drive.csv');
+await magfit(['simulate', '--drive', '3', '--lat', '52.5', '--lon', '13.4', '--date', '2026-06-01', '--course-noise', '1', '-n', '2000', '-o', drive]);
+await choose(page, drive);
+await changed(page, async () => {
+  await page.locator('input[name="lat"]').fill('52.5');
+  await page.locator('input[name="lon"]').fill('13.4');
+  await page.locator('input[name="date"]').fill('2026-06-01');
+  await page.locator('input[name="heading_column"]').fill('gps_course_deg');
+  await page.locator('input[name="heading_true"]').check();
+});
+const curve = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+const cliCurve = JSON.parse((await magfit(['fit', 'drive.csv', '--lat', '52.5', '--lon', '13.4', '--date', '2026-06-01',
+  '--heading-column', 'gps_course_deg', '--heading-true', '--format', 'json'], artifacts)).stdout);
+check(curve.deviation && differences(curve, cliCurve).every(([, d]) => d <= ROUNDING), 'the deviation curve is magfit fit --heading-column\'s');
+check(await page.locator('.card-table').isVisible(), 'and its card is shown');
+await page.screenshot({ path: join(artifacts, 'file-deviation-1280x800.png'), fullPage: true });
+await changed(page, async () => {
+  for (const n of ['lat', 'lon', 'date', 'heading_column']) await page.locator(`input[name="${n}"]`).fill('');
+  await page.locator('input[name="heading_true"]').uncheck();
+});
 await page.evaluate(() => (document.body.dataset.state = 'choosing'));
 const dropped = await page.evaluateHandle(
   ([name, text]) => {
