@@ -110,6 +110,8 @@ export type Request =
   | { kind: 'analyse'; options: FitOptions }
   /** The JSON document alone, timed, and the engine's memory then (for the benchmarks). */
   | { kind: 'json'; options: FitOptions }
+  /** The engine's memory, bytes (it only grows: its peak). */
+  | { kind: 'memory' }
   | { kind: 'render'; format: string; instance: number }
   | { kind: 'motioncal'; instance: number }
   | { kind: 'report'; instance: number }

@@ -74,6 +74,8 @@ async function handle(id: number, request: Request): Promise<[unknown, Transfera
       const timed: Timed = { json, ms: performance.now() - started, memoryBytes: (await ready).memory.buffer.byteLength };
       return [timed, []];
     }
+    case 'memory':
+      return [(await ready).memory.buffer.byteLength, []];
     case 'render':
       return [need(recording).render(request.format, request.instance), []];
     case 'motioncal': {

@@ -63,15 +63,22 @@ if (logMb > 0) {
   execFileSync(writer, [log, String(logMb)]);
   const size = statSync(log).size / 1e6;
   const started = process.hrtime.bigint();
-  execFileSync(cli, ['fit', log, '--format', 'json-lines'], { env: { ...process.env, RAYON_NUM_THREADS: '1' }, maxBuffer: 1 << 28 });
+  // GNU time's -v gives the native peak memory (maximum resident set).
+  const { spawnSync } = await import('node:child_process');
+  const timedRun = spawnSync('/usr/bin/time', ['-v', cli, 'fit', log, '--format', 'json-lines'], {
+    env: { ...process.env, RAYON_NUM_THREADS: '1' }, maxBuffer: 1 << 28,
+  }).stderr;
   const nativeLog = Number(process.hrtime.bigint() - started) / 1e9;
+  const nativeRss = (Number(/Maximum resident set size \(kbytes\): (\d+)/.exec(String(timedRun))?.[1] ?? NaN) / 1e3).toFixed(0);
   await page.reload();
   const t = Date.now();
-  const state = await choose(page, log);
+  const state = await choose(page, log, 1_200_000);
   const pageLog = (Date.now() - t) / 1000;
   const said = state === 'answered' ? '' : ` (${await page.getByRole('alert').textContent()})`;
-  const timed = state === 'answered' ? await page.evaluate(() => window.magfit.engine.request({ kind: 'json', options: {} })) : null;
-  logRows = `| a DataFlash log, ${size.toFixed(0)} MB (2 compasses, MAG only: \`dataflash_log\` example) | native one thread ${nativeLog.toFixed(1)} s; the page ${pageLog.toFixed(1)} s${said}; the engine's fit alone ${timed ? (timed.ms / 1000).toFixed(1) : '—'} s; its memory then ${timed ? (timed.memoryBytes / 1e6).toFixed(0) : '—'} MB |\n`;
+  // The engine's memory only grows: its size now is the peak of reading and analysing.
+  const memoryLog = await page.evaluate(() => window.magfit.engine.request({ kind: 'memory' }));
+  const fitMs = Number(await page.evaluate(() => document.body.dataset.fitMs));
+  logRows = `| a DataFlash log, ${size.toFixed(0)} MB (2 compasses, MAG only: \`dataflash_log\` example) | native one thread ${nativeLog.toFixed(1)} s; the page ${pageLog.toFixed(1)} s${said} (the engine's analysis ${(fitMs / 1000).toFixed(1)} s of it); the engine's peak memory ${(memoryLog / 1e6).toFixed(0)} MB; native peak RSS ${nativeRss} MB |\n`;
 }
 await session.close();
 

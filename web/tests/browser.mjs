@@ -71,12 +71,10 @@ export async function open({ width = 1280, height = 800 } = {}) {
 }
 
 /** Choose `file` in the page's file input and wait for its answer or its error. */
-export async function choose(page, file) {
+export async function choose(page, file, timeout = 120_000) {
   await page.evaluate(() => (document.body.dataset.state = 'choosing'));
   await page.locator('input[type="file"]').setInputFiles(file);
-  await page.waitForFunction(() => ['answered', 'error'].includes(document.body.dataset.state ?? ''), null, {
-    timeout: 120_000,
-  });
+  await page.waitForFunction(() => ['answered', 'error'].includes(document.body.dataset.state ?? ''), null, { timeout });
   return page.evaluate(() => document.body.dataset.state);
 }
 
