@@ -36,6 +36,8 @@ function clearError(): void {
 }
 
 let current: { name: string; answer: Answered } | null = null;
+/** The last file chosen, answered or not: a changed option (Skip bad lines) reads it again. */
+let lastFile: File | null = null;
 
 /** Counts the requests whose answers are shown: only the latest one's is. */
 let again = 0;
@@ -79,6 +81,7 @@ function options(): FitOptions {
   if (data.get('heading_true')) o.heading_true = true;
   if (data.get('attitude')) o.attitude = true;
   if (data.get('keep_outliers')) o.keep_outliers = true;
+  if (data.get('skip_bad_lines')) o.skip_bad_lines = true;
   return o;
 }
 
@@ -117,12 +120,14 @@ function shown(name: string, answer: Answered): void {
 
 function failed(e: unknown): void {
   progress.hidden = true;
+  $('use-log-position').hidden = true;
   answerSection.hidden = true;
   showError(e instanceof Error ? e.message : String(e));
   document.body.dataset.state = 'error';
 }
 
 async function openFile(file: File): Promise<void> {
+  lastFile = file;
   document.body.dataset.state = 'busy';
   // A new file: an analysis of the last one still under way is not shown.
   const mine = ++again;
@@ -142,7 +147,10 @@ async function openFile(file: File): Promise<void> {
   }
 }
 async function analyseAgain(): Promise<void> {
-  if (!current) return;
+  if (!current) {
+    if (lastFile) await openFile(lastFile);
+    return;
+  }
   const mine = ++again;
   document.body.dataset.state = 'busy';
   setProgress('analysing', 0, 1);
