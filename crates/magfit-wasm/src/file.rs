@@ -1,5 +1,5 @@
 //! A recording dropped on the page: its bytes, filled in pieces as the browser reads the
-//! file, and the answer of [`magfit_analysis::fit`] to them under the page's options.
+//! file, and the answer of [`magfit_analysis::fit()`] to them under the page's options.
 //!
 //! The bytes are allocated once at the file's size and filled in place, so that a large
 //! log costs its size and one piece, not twice its size.

@@ -1,13 +1,13 @@
 //! # magfit-wasm — the page's engine
 //!
-//! The same analysis the command line runs ([`magfit_analysis::fit`], the live
+//! The same analysis the command line runs ([`magfit_analysis::fit()`], the live
 //! [`magfit_io::live::Session`]), compiled to `wasm32-unknown-unknown` and bound with
 //! wasm-bindgen. Conversion only: bytes and options (JSON, under the command line's
 //! names in snake_case) in; the library's own documents, texts and errors out, plus the
 //! readings as typed arrays for the page's plots. Nothing here decides a path, fits or
 //! judges.
 //!
-//! * [`file`] — a recording held in memory, filled in pieces, and its answer;
+//! * [`mod@file`] — a recording held in memory, filled in pieces, and its answer;
 //! * [`live`] — a live session fed line by line from a serial port.
 //!
 //! The page's worker owns one module instance; see `web/src/worker.ts`.
