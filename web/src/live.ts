@@ -222,15 +222,15 @@ export class LiveMode {
     const t1 = this.errors[this.errors.length - 1][0] || 1;
     const logs = this.errors.map(([, e]) => Math.log10(Math.max(1e-4, e * 100)));
     const lo = Math.min(-1, ...logs), hi = Math.max(1, ...logs);
-    const x = (t: number) => 40 + (t / t1) * (w - 50);
+    const x = (t: number) => 48 + (t / t1) * (w - 58);
     const y = (l: number) => 22 + (1 - (l - lo) / (hi - lo)) * (h - 40);
     g.strokeStyle = '#bbb';
-    for (const l of [-1, 0, 1]) {
+    for (const l of [-1, 0, 1, 2].filter((l) => l >= lo && l <= hi)) {
       g.beginPath();
-      g.moveTo(40, y(l));
+      g.moveTo(48, y(l));
       g.lineTo(w - 10, y(l));
       g.stroke();
-      g.fillText(`${10 ** l}`, 4, y(l) + 4);
+      g.fillText(`${10 ** l} %`, 4, y(l) + 4);
     }
     g.strokeStyle = '#2060d0';
     g.lineWidth = 2;
