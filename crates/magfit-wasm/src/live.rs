@@ -50,8 +50,12 @@ impl Live {
             "csv" => LineFormat::Csv,
             other => return Err(format!("no such line format: {other} (auto, raw, uni, xyz or csv)")),
         };
-        let stream =
-            StreamOptions { judge: options.judge.options(options.known), ..StreamOptions::default() };
+        // A browser is a computer: every sample kept, as `magfit live` keeps them.
+        let stream = StreamOptions {
+            capacity: magfit::stream::HOST_CAPACITY,
+            judge: options.judge.options(options.known),
+            ..StreamOptions::default()
+        };
         Ok(Live { session: Session::new(stream, LineReader::new(Some(format)), now), done: false })
     }
 

@@ -25,6 +25,26 @@ pub(crate) fn cos(x: f64) -> f64 {
     libm::cos(x)
 }
 
+/// `Rotation3::from_euler_angles(roll, pitch, yaw)` (R = R_z(yaw) R_y(pitch) R_x(roll)),
+/// with `libm`'s sine and cosine: nalgebra takes the platform's, which differ in the last
+/// bit between a native build and WebAssembly, and the page must print what the CLI does.
+pub(crate) fn euler_rotation(roll: f64, pitch: f64, yaw: f64) -> nalgebra::Rotation3<f64> {
+    let (sr, cr) = (sin(roll), cos(roll));
+    let (sp, cp) = (sin(pitch), cos(pitch));
+    let (sy, cy) = (sin(yaw), cos(yaw));
+    nalgebra::Rotation3::from_matrix_unchecked(Matrix3::new(
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    ))
+}
+
 /// Iterations any iterative decomposition may take. nalgebra's plain constructors iterate
 /// without a bound, and on extreme or non-finite entries never finish (the fuzzer found
 /// one); these bounded ones give up instead, far beyond what a finite matrix needs.

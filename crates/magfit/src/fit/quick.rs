@@ -14,7 +14,7 @@
 
 use crate::math::{cos, sin, sqrt};
 use crate::{Calibration, Error};
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::Vector3;
 
 /// Samples needed at least.
 pub const MIN_SAMPLES: usize = 10;
@@ -78,7 +78,7 @@ pub fn fit_quick(
     let expected_at = |roll: f64, pitch: f64, yaw: f64| {
         let i = options.inclination_deg.to_radians();
         let world = Vector3::new(cos(i), 0.0, sin(i)) * options.field;
-        Rotation3::from_euler_angles(roll, pitch, yaw).inverse() * world
+        crate::math::euler_rotation(roll, pitch, yaw).inverse() * world
     };
     let roll = libm::atan2(down.y, down.z);
     let pitch = libm::asin((-down.x).clamp(-1.0, 1.0));
@@ -108,6 +108,7 @@ pub fn fit_quick(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Rotation3;
 
     #[test]
     fn a_still_sensor_at_a_known_yaw_gives_its_offsets() {

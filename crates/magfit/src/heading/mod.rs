@@ -125,11 +125,8 @@ pub fn predicted_error_tilted_deg(
         for roll in tilts {
             for pitch in tilts {
                 let yaw = (k * 15) as f64;
-                let to_world = nalgebra::Rotation3::from_euler_angles(
-                    roll.to_radians(),
-                    pitch.to_radians(),
-                    yaw.to_radians(),
-                );
+                let to_world =
+                    crate::math::euler_rotation(roll.to_radians(), pitch.to_radians(), yaw.to_radians());
                 let (m, d) = (to_world.inverse() * field, to_world.inverse() * down);
                 let Some(h0) = heading(&d, &m, &Vector3::x()) else { continue };
                 let change = |m2: Vector3<f64>| {

@@ -3,7 +3,7 @@
 //! firmware turns it back with `v_body = Q · v_sensor`, `Q = R_z(yaw)·R_y(pitch)·R_x(roll)`
 //! (AP_Math `rotations.h`, `Vector3::rotate`; PX4 `conversion/rotation.h`).
 
-use nalgebra::{Matrix3, Rotation3};
+use nalgebra::Matrix3;
 
 /// One standard rotation: its number in both firmwares, its name without `ROTATION_`, and
 /// its roll, pitch and yaw in degrees.
@@ -21,7 +21,7 @@ impl StandardRotation {
     /// `Q`: sensor axes to body axes.
     pub fn matrix(&self) -> Matrix3<f64> {
         let [r, p, y] = self.euler_deg.map(f64::to_radians);
-        Rotation3::from_euler_angles(r, p, y).into_inner()
+        crate::math::euler_rotation(r, p, y).into_inner()
     }
 }
 
