@@ -79,11 +79,10 @@ for (const file of files) {
   const values = want.kind === 'lines' ? text.trim().split('\n').map((l) => JSON.parse(l)) : [JSON.parse(text)];
   const count = values.length === want.values.length;
   const equal = count && values.every((v, k) => same(v, want.values[k]));
-  // Else the numbers that differ, and by how much: WebAssembly's sin, cos, atan2 … are
-  // Rust's libm, the CLI's the C library's; they may differ in the last bit.
+  // Else the numbers that differ, and by how much (the core takes its sine, cosine … from
+  // libm on every platform, so that nothing should).
   const differ = count ? values.flatMap((v, k) => differences(v, want.values[k])) : [['(count)', Infinity]];
-  const worst = Math.max(0, ...differ.map(([, d]) => d));
-  check(equal || worst <= ROUNDING, `${name}: the downloaded JSON (${got.name}) equals magfit fit's (${want.kind}, ${values.length})` +
+  check(equal, `${name}: the downloaded JSON (${got.name}) equals magfit fit's (${want.kind}, ${values.length})` +
     (equal ? '' : `, but for the last digits of ${differ.map(([p, d]) => `${p} (${d.toExponential(0)})`).join(', ')}`));
   if (!equal) writeFileSync(join(artifacts, `${basename(file)}.page.json`), text);
   exact += equal ? 1 : 0;
@@ -92,7 +91,7 @@ for (const file of files) {
   check(/^(ACCEPT|REJECT)/.test(verdicts), `${name}: the verdict is shown: ${verdicts.slice(0, 60)}`);
 }
 
-console.log(`     ${exact} of ${compared} documents byte-for-byte the same numbers; the rest within ${ROUNDING} (libm)`);
+console.log(`     ${exact} of ${compared} documents with the same numbers as the CLI's`);
 
 // A bad file: the library's own one-line message, then the next file still works.
 const bad = join(artifacts, 'bad.csv');

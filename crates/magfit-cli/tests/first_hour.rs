@@ -570,6 +570,8 @@ fn help_and_the_documentation_agree_on_the_flags() {
         "--test",
         "--nocapture",
         "--features",
+        // Chromium's, in docs/web.md.
+        "--user-data-dir",
     ];
     for f in flags(&docs) {
         assert!(
