@@ -570,8 +570,9 @@ fn help_and_the_documentation_agree_on_the_flags() {
         "--test",
         "--nocapture",
         "--features",
-        // Chromium's, in docs/web.md.
+        // Chromium's, and `cargo install --version`, in docs/web.md.
         "--user-data-dir",
+        "--version",
     ];
     for f in flags(&docs) {
         assert!(
