@@ -4,6 +4,7 @@
 
 import { CloudView } from './sphere';
 import type { Engine } from './engine';
+import { save } from './save';
 import type { LiveOptions, LiveState } from './protocol';
 
 // The part of Web Serial used here (not yet in TypeScript's DOM library).
@@ -241,13 +242,13 @@ export class LiveMode {
   }
 
   private downloadRaw(): void {
-    save('magfit-live-raw.txt', new Blob(this.recorded as BlobPart[], { type: 'text/plain' }));
+    save('magfit-live-raw.txt', this.recorded as BlobPart[], 'text/plain');
   }
 
   private async downloadJson(): Promise<void> {
     try {
       const json = await this.engine.request<string>({ kind: 'live-json', name: 'serial port' });
-      save('magfit-live.json', new Blob([json], { type: 'application/json' }));
+      save('magfit-live.json', [json], 'application/json');
     } catch (e) {
       this.showError(e instanceof Error ? e.message : String(e));
     }
@@ -276,13 +277,3 @@ function fieldOf(xyz: Float32Array): number {
   return n ? sum / n : 1;
 }
 
-function save(name: string, blob: Blob): void {
-  const url = URL.createObjectURL(blob);
-  const a = document.createElement('a');
-  a.href = url;
-  a.download = name;
-  document.body.appendChild(a);
-  a.click();
-  a.remove();
-  setTimeout(() => URL.revokeObjectURL(url), 10_000);
-}

@@ -4,6 +4,7 @@ import './style.css';
 import { Engine } from './engine';
 import { FileView } from './fileview';
 import { LiveMode } from './live';
+import { save } from './save';
 import type { Answered, FitOptions } from './protocol';
 
 const $ = <T extends HTMLElement = HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -172,16 +173,6 @@ const extension: Record<string, string> = {
   text: '.txt',
 };
 
-function save(name: string, body: BlobPart, type: string): void {
-  const url = URL.createObjectURL(new Blob([body], { type }));
-  const a = document.createElement('a');
-  a.href = url;
-  a.download = name;
-  document.body.appendChild(a);
-  a.click();
-  a.remove();
-  setTimeout(() => URL.revokeObjectURL(url), 10_000);
-}
 
 async function download(format: string, instance: number): Promise<void> {
   if (!current) return;
@@ -191,16 +182,16 @@ async function download(format: string, instance: number): Promise<void> {
     if (format === 'json' && instance < 0) {
       // The document `magfit fit --format json` prints (JSON lines for several magnetometers).
       const several = current.answer.view.path === 'several';
-      save(base + (several ? '.jsonl' : '.json'), current.answer.view.json, 'application/json');
+      save(base + (several ? '.jsonl' : '.json'), [current.answer.view.json], 'application/json');
     } else if (format === 'motioncal') {
       const packet = await engine.request<Uint8Array>({ kind: 'motioncal', instance });
-      save(base + extension.motioncal, packet as Uint8Array<ArrayBuffer>, 'application/octet-stream');
+      save(base + extension.motioncal, [packet as Uint8Array<ArrayBuffer>], 'application/octet-stream');
     } else if (format === 'report') {
       const html = await engine.request<string>({ kind: 'report', instance });
-      save(base + extension.report, html, 'text/html');
+      save(base + extension.report, [html], 'text/html');
     } else {
       const body = await engine.request<string>({ kind: 'render', format, instance });
-      save(base + extension[format], body, format === 'json' ? 'application/json' : 'text/plain');
+      save(base + extension[format], [body], format === 'json' ? 'application/json' : 'text/plain');
     }
   } catch (e) {
     showError(e instanceof Error ? e.message : String(e));

@@ -66,13 +66,7 @@ fn distortion(field: f64, offset: [f64; 3], skew: f64) -> magfit::Distortion {
 
 fn vehicle(k: usize) -> Vehicle {
     [
-        Vehicle {
-            ofs: [-80.0, 35.0, 120.0],
-            dia: [1.02, 0.97, 1.01],
-            odi: [0.01, -0.02, 0.015],
-            scale: 1.03,
-            motor: [12.0, -6.0, 20.0],
-        },
+        Vehicle::EXAMPLE,
         Vehicle {
             ofs: [40.0, -10.0, -60.0],
             dia: [0.0, 0.0, 0.0],

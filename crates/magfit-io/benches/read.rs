@@ -59,13 +59,7 @@ fn logs(c: &mut Criterion) {
     let half = |k: usize, scale: f64| -> Vec<Vector3<f64>> {
         all.iter().skip(k).step_by(2).map(|h| h * scale).collect()
     };
-    let vehicle = Vehicle {
-        ofs: [-80.0, 35.0, 120.0],
-        dia: [1.02, 0.97, 1.01],
-        odi: [0.01, -0.02, 0.015],
-        scale: 1.03,
-        motor: [12.0, -6.0, 20.0],
-    };
+    let vehicle = Vehicle::EXAMPLE;
     // The simulator's field is 1: gauss for PX4 (×0.5), milligauss for ArduPilot (×500),
     // tesla for ROS (×5e-5).
     let logs = [

@@ -69,6 +69,18 @@ pub struct Vehicle {
     pub motor: [f64; 3],
 }
 
+impl Vehicle {
+    /// A vehicle with every correction in use: offsets, a matrix, a scale and motor
+    /// compensation (what the benchmarks and tests write logs of).
+    pub const EXAMPLE: Vehicle = Vehicle {
+        ofs: [-80.0, 35.0, 120.0],
+        dia: [1.02, 0.97, 1.01],
+        odi: [0.01, -0.02, 0.015],
+        scale: 1.03,
+        motor: [12.0, -6.0, 20.0],
+    };
+}
+
 /// ArduPilot's correction: `MAG = M · (s · (raw + OFS)) + MO`, no matrix when its
 /// diagonal is 0 and no scale outside 1/1.5…1.5.
 pub fn corrected(v: &Vehicle, raw: &Vector3<f64>, throttle: f64) -> ([i16; 3], [i16; 3]) {

@@ -12,13 +12,7 @@ fn main() {
     let megabytes: f64 = args.next().map_or(200.0, |m| m.parse().expect("megabytes"));
     // A MAG message is 35 bytes, one per compass per sample.
     let samples = (megabytes * 1e6 / 35.0 / 2.0) as usize;
-    let vehicle = Vehicle {
-        ofs: [-80.0, 35.0, 120.0],
-        dia: [1.02, 0.97, 1.01],
-        odi: [0.01, -0.02, 0.015],
-        scale: 1.03,
-        motor: [12.0, -6.0, 20.0],
-    };
+    let vehicle = Vehicle::EXAMPLE;
     // The simulator's field is 50: milligauss of a 500 mG field.
     let readings = |seed| {
         Simulation::new(Coverage::Walk, samples, seed).run().samples.iter().map(|h| h * 10.0).collect()
