@@ -285,7 +285,7 @@ fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_
     };
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("flight.bin");
-    std::fs::write(&log, magfit_lab::logs::dataflash_flight(&driven.readings, &flight)).unwrap();
+    std::fs::write(&log, magfit_lab::logs::dataflash_flight(&driven.readings, &flight).binary()).unwrap();
     let out = magfit(&["fit", log.to_str().unwrap(), "--attitude", "--format", "json"]);
     assert!(out.status.success(), "{}", text(&out));
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -300,4 +300,17 @@ fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_
     assert!(offset.norm() < 3.0, "{offset}");
     let motor = vector(&doc["attitude"]["motor"]["per_ampere"]) - drive.motor_field;
     assert!(motor.norm() < 0.05, "{motor}");
+    // Mission Planner's text export of the same log (`.log`): the same calibration, to the
+    // rounding of its degrees of latitude.
+    let exported = dir.path().join("flight.log");
+    std::fs::write(&exported, magfit_lab::logs::dataflash_flight(&driven.readings, &flight).text()).unwrap();
+    let out = magfit(&["fit", exported.to_str().unwrap(), "--attitude", "--format", "json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let from_text: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((vector(&from_text["offset"]) - vector(&doc["offset"])).norm() < 1e-6, "{from_text}");
+    for key in ["rotation", "model"] {
+        assert_eq!(from_text["attitude"][key], doc["attitude"][key], "{key}");
+    }
+    assert_eq!(from_text["wmm"]["date"], doc["wmm"]["date"]);
+    assert_eq!(from_text["verdict"], doc["verdict"]);
 }

@@ -188,7 +188,7 @@ fn a_dataflash_log_is_rebuilt_to_the_raw_field_before_it_is_fitted() {
     for old in [false, true] {
         let mags = [(&v0, turned(&truths[0], 600)), (&v1, turned(&truths[1], 600))];
         let path = dir.path().join(if old { "old.bin" } else { "new.bin" });
-        std::fs::write(&path, dataflash(&mags, old)).unwrap();
+        std::fs::write(&path, dataflash(&mags, old).binary()).unwrap();
         let (docs, err) = fit_all(&path);
         assert_eq!(docs.len(), 2, "{err}");
         for (k, doc) in docs.iter().enumerate() {
@@ -214,7 +214,7 @@ fn damaged_bytes_in_a_dataflash_log_are_skipped_and_named() {
     let dir = tempfile::tempdir().unwrap();
     let truth = distortion(480.0, [0.3, -0.6, 0.2], 0.04);
     let v = vehicle(0);
-    let whole = dataflash(&[(&v, turned(&truth, 600))], false);
+    let whole = dataflash(&[(&v, turned(&truth, 600))], false).binary();
     let mut damaged = whole.clone();
     let at = whole.len() / 2;
     let at = at + whole[at..].windows(3).position(|w| w == [0xA3, 0x95, 65]).unwrap();
@@ -225,6 +225,78 @@ fn damaged_bytes_in_a_dataflash_log_are_skipped_and_named() {
     assert_eq!(docs[0]["samples"], 599, "{err}");
     assert!(err.contains(&format!("35 damaged bytes at byte {at} are not a message: skipped")), "{err}");
     cut_anywhere(&path, &whole, (0..whole.len()).step_by(89).chain([1, 2, 3, 88, 89, 90]));
+}
+
+#[test]
+fn a_dataflash_log_exported_as_text_reads_as_the_binary_log_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let truths = [distortion(480.0, [0.3, -0.6, 0.2], 0.04), distortion(510.0, [-0.2, 0.1, 0.5], -0.03)];
+    let (v0, v1) = (vehicle(0), vehicle(1));
+    for old in [false, true] {
+        let mags = [(&v0, turned(&truths[0], 600)), (&v1, turned(&truths[1], 600))];
+        let log = dataflash(&mags, old);
+        let (bin, text) = (dir.path().join("log.bin"), dir.path().join("log.log"));
+        std::fs::write(&bin, log.binary()).unwrap();
+        std::fs::write(&text, log.text()).unwrap();
+        let ((from_bin, _), (from_text, err)) = (fit_all(&bin), fit_all(&text));
+        assert_eq!(from_text.len(), 2, "{err}");
+        for (k, (t, b)) in from_text.iter().zip(&from_bin).enumerate() {
+            for key in ["samples", "device_id", "offset", "matrix", "field", "predicted_error", "verdict"] {
+                assert_eq!(t[key], b[key], "old layout {old}, magnetometer {k}: {key}");
+            }
+            assert!(error_of(t, &truths[k]) < 0.005);
+        }
+        assert!(
+            err.contains("read as an ArduPilot DataFlash log as text (magnetometer 0: 600 readings"),
+            "{err}"
+        );
+        assert!(err.contains("rebuilt to the raw field for magnetometers 0, 1"), "{err}");
+    }
+    // The real log through pymavlink's decoding, written as Mission Planner exports it
+    // (scripts/dataflash-text.py): every document as the `.BIN`'s.
+    let (from_text, err) = fit_all(&real("ardusub_small/small.log"));
+    let (from_bin, _) = fit_all(&real("ardusub_small/small.BIN"));
+    assert_eq!(from_text.len(), 2, "{err}");
+    for (mut t, mut b) in from_text.into_iter().zip(from_bin) {
+        t["source"] = Value::Null;
+        b["source"] = Value::Null;
+        assert_eq!(t, b);
+    }
+}
+
+#[test]
+fn lines_of_a_text_dataflash_log_that_are_not_messages_are_skipped_and_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = distortion(480.0, [0.3, -0.6, 0.2], 0.04);
+    let v = vehicle(0);
+    let whole = dataflash(&[(&v, turned(&truth, 600))], false).text();
+    let mut lines: Vec<&str> = whole.lines().collect();
+    let first_mag = lines.iter().position(|l| l.starts_with("MAG,")).unwrap();
+    lines[first_mag + 10] = "MAG, 2100000, 0, -12";
+    lines.insert(first_mag + 20, "XKF9, 1, 2, 3");
+    let path = dir.path().join("damaged.log");
+    std::fs::write(&path, lines.join("\r\n")).unwrap();
+    let (docs, err) = fit_all(&path);
+    assert_eq!(docs[0]["samples"], 599, "{err}");
+    assert!(
+        err.contains(&format!(
+            "2 lines that are not messages of the log's formats (the first at line {}; line {}'s \"XKF9\" has no FMT line): skipped",
+            first_mag + 11,
+            first_mag + 21
+        )),
+        "{err}"
+    );
+    // A layout that cannot be read is the error, on its line.
+    let bad = whole.replacen("QBhhhhhhhhhBI", "QBhhhhhhhhhB?", 1);
+    std::fs::write(&path, &bad).unwrap();
+    let out = magfit(&["fit", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("damaged.log: line 3: a format line (FMT) that cannot be read"),
+        "{}",
+        stderr(&out)
+    );
+    cut_anywhere(&path, whole.as_bytes(), (0..whole.len()).step_by(97).chain([1, 2, 3, 4, 5]));
 }
 
 #[test]

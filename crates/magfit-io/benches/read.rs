@@ -67,7 +67,7 @@ fn logs(c: &mut Criterion) {
         (
             "dataflash_200k",
             Kind::DataFlash,
-            dataflash(&[(&vehicle, half(0, 500.0)), (&vehicle, half(1, 500.0))], false),
+            dataflash(&[(&vehicle, half(0, 500.0)), (&vehicle, half(1, 500.0))], false).binary(),
         ),
         (
             "rosbag_200k",

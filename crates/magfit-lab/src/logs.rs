@@ -94,6 +94,41 @@ pub fn corrected(v: &Vehicle, raw: &Vector3<f64>, throttle: f64) -> ([i16; 3], [
     ([0, 1, 2].map(|k| f[k].round() as i16), [0, 1, 2].map(|k| mo[k].round() as i16))
 }
 
+/// A field's value as ArduPilot stores it: an integer (centi-units and 1e-7 degrees as
+/// the stored integer), a float or text.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    /// An integer field (`bBhHiIqQ`, and the scaled `cCeEL` as stored).
+    I(i64),
+    /// A float field (`f`, `d`).
+    F(f64),
+    /// A text field (`nNZ`).
+    T(String),
+}
+
+/// A DataFlash log as its formats and messages, written either as the vehicle writes it
+/// (`.bin`) or as Mission Planner exports it (text `.log`: `FMT, 65, 35, MAG, …` lines,
+/// then `MAG, 2000000, 0, -120, …`, the scaled types written in their units).
+#[derive(Debug, Clone)]
+pub struct DataFlashLog {
+    /// Type, name, field types, labels.
+    formats: Vec<(u8, String, String, String)>,
+    messages: Vec<(u8, Vec<Cell>)>,
+}
+
+/// The bytes a DataFlash field type takes.
+fn width(c: char) -> usize {
+    match c {
+        'b' | 'B' | 'M' => 1,
+        'h' | 'H' | 'c' | 'C' => 2,
+        'i' | 'I' | 'f' | 'e' | 'E' | 'L' | 'n' => 4,
+        'd' | 'q' | 'Q' => 8,
+        'N' => 16,
+        'Z' => 64,
+        other => panic!("no DataFlash field type {other:?}"),
+    }
+}
+
 /// `text`'s bytes, padded with NULs to `n` (DataFlash's fixed-width text).
 fn fixed(text: &str, n: usize) -> Vec<u8> {
     let mut b = text.as_bytes().to_vec();
@@ -101,33 +136,99 @@ fn fixed(text: &str, n: usize) -> Vec<u8> {
     b
 }
 
-/// A DataFlash `FMT` message: a layout's type, length, name, field types and labels.
-fn fmt(kind: u8, length: u8, name: &str, format: &str, labels: &str) -> Vec<u8> {
-    let mut m = vec![0xA3, 0x95, 0x80, kind, length];
-    m.extend(fixed(name, 4));
-    m.extend(fixed(format, 16));
-    m.extend(fixed(labels, 64));
-    m
+impl Default for DataFlashLog {
+    fn default() -> Self {
+        let fmt = (0x80, "FMT".into(), "BBnNZ".into(), "Type,Length,Name,Format,Columns".into());
+        DataFlashLog { formats: vec![fmt], messages: Vec::new() }
+    }
+}
+
+impl DataFlashLog {
+    /// Adds the layout of messages of type `kind`.
+    pub fn format(&mut self, kind: u8, name: &str, types: &str, labels: &str) {
+        self.formats.push((kind, name.into(), types.into(), labels.into()));
+    }
+
+    /// Adds a message of type `kind`, one cell per field.
+    pub fn message(&mut self, kind: u8, cells: Vec<Cell>) {
+        self.messages.push((kind, cells));
+    }
+
+    fn types(&self, kind: u8) -> &str {
+        &self.formats.iter().find(|f| f.0 == kind).expect("a format for each message").2
+    }
+
+    /// As the vehicle writes it.
+    pub fn binary(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        for (kind, name, types, labels) in &self.formats {
+            let length = 3 + types.chars().map(width).sum::<usize>();
+            out.extend([0xA3, 0x95, 0x80, *kind, length as u8]);
+            out.extend(fixed(name, 4));
+            out.extend(fixed(types, 16));
+            out.extend(fixed(labels, 64));
+        }
+        for (kind, cells) in &self.messages {
+            out.extend([0xA3, 0x95, *kind]);
+            for (c, cell) in self.types(*kind).chars().zip(cells) {
+                match (c, cell) {
+                    ('b', Cell::I(v)) => out.push(*v as i8 as u8),
+                    ('B' | 'M', Cell::I(v)) => out.push(*v as u8),
+                    ('h' | 'c', Cell::I(v)) => out.extend((*v as i16).to_le_bytes()),
+                    ('H' | 'C', Cell::I(v)) => out.extend((*v as u16).to_le_bytes()),
+                    ('i' | 'e' | 'L', Cell::I(v)) => out.extend((*v as i32).to_le_bytes()),
+                    ('I' | 'E', Cell::I(v)) => out.extend((*v as u32).to_le_bytes()),
+                    ('q', Cell::I(v)) => out.extend(v.to_le_bytes()),
+                    ('Q', Cell::I(v)) => out.extend((*v as u64).to_le_bytes()),
+                    ('f', Cell::F(v)) => out.extend((*v as f32).to_le_bytes()),
+                    ('d', Cell::F(v)) => out.extend(v.to_le_bytes()),
+                    ('n' | 'N' | 'Z', Cell::T(t)) => out.extend(fixed(t, width(c))),
+                    other => panic!("a cell that is not of its field's type: {other:?}"),
+                }
+            }
+        }
+        out
+    }
+
+    /// As Mission Planner exports it: one line per message, the fields after its name.
+    pub fn text(&self) -> String {
+        let mut out = String::new();
+        for (kind, name, types, labels) in &self.formats {
+            let length = 3 + types.chars().map(width).sum::<usize>();
+            out += &format!("FMT, {kind}, {length}, {name}, {types}, {labels}\n");
+        }
+        for (kind, cells) in &self.messages {
+            out += &self.formats.iter().find(|f| f.0 == *kind).expect("a format").1;
+            for (c, cell) in self.types(*kind).chars().zip(cells) {
+                let text = match (c, cell) {
+                    ('c' | 'C' | 'e' | 'E', Cell::I(v)) => format!("{:.2}", *v as f64 / 100.0),
+                    ('L', Cell::I(v)) => format!("{:.7}", *v as f64 * 1e-7),
+                    ('f', Cell::F(v)) => format!("{}", *v as f32),
+                    (_, Cell::I(v)) => v.to_string(),
+                    (_, Cell::F(v)) => v.to_string(),
+                    (_, Cell::T(t)) => t.clone(),
+                };
+                out += ", ";
+                out += &text;
+            }
+            out.push('\n');
+        }
+        out
+    }
 }
 
 /// A DataFlash log as ArduPilot writes it: the formats, the compass parameters, then
 /// `MAG` messages; `old` writes the older layout (`MAG`, `MAG2` without an instance field,
 /// the motor offsets named `MOfsX…`).
-pub fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> Vec<u8> {
-    let mut out = fmt(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
-    out.extend(fmt(64, 31, "PARM", "QNf", "TimeUS,Name,Value"));
+pub fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> DataFlashLog {
+    let mut log = DataFlashLog::default();
+    log.format(64, "PARM", "QNf", "TimeUS,Name,Value");
     if old {
         let labels = "TimeUS,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOfsX,MOfsY,MOfsZ,Health,S";
-        out.extend(fmt(65, 34, "MAG", "QhhhhhhhhhBI", labels));
-        out.extend(fmt(66, 34, "MAG2", "QhhhhhhhhhBI", labels));
+        log.format(65, "MAG", "QhhhhhhhhhBI", labels);
+        log.format(66, "MAG2", "QhhhhhhhhhBI", labels);
     } else {
-        out.extend(fmt(
-            65,
-            35,
-            "MAG",
-            "QBhhhhhhhhhBI",
-            "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S",
-        ));
+        log.format(65, "MAG", "QBhhhhhhhhhBI", "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S");
     }
     for (k, (v, _)) in mags.iter().enumerate() {
         let n = if k == 0 { String::new() } else { (k + 1).to_string() };
@@ -139,30 +240,24 @@ pub fn dataflash(mags: &[(&Vehicle, Vec<Vector3<f64>>)], old: bool) -> Vec<u8> {
             params.push((format!("COMPASS_ODI{n}_{axis}"), v.odi[a]));
         }
         for (name, value) in params {
-            out.extend([0xA3, 0x95, 64]);
-            out.extend(1000u64.to_le_bytes());
-            out.extend(fixed(&name, 16));
-            out.extend((value as f32).to_le_bytes());
+            log.message(64, vec![Cell::I(1000), Cell::T(name), Cell::F(value as f32 as f64)]);
         }
     }
     for i in 0..mags[0].1.len() {
         let throttle = 0.5 + 0.5 * (i as f64 * 0.05).sin();
         for (k, (v, readings)) in mags.iter().enumerate() {
             let (field, mo) = corrected(v, &readings[i], throttle);
-            out.extend([0xA3, 0x95, if old { 65 + k as u8 } else { 65 }]);
-            out.extend((2_000_000 + i as u64 * 10_000).to_le_bytes());
+            let mut cells = vec![Cell::I(2_000_000 + i as i64 * 10_000)];
             if !old {
-                out.push(k as u8);
+                cells.push(Cell::I(k as i64));
             }
             let ofs = v.ofs.map(|o| o.round() as i16);
-            for x in field.iter().chain(ofs.iter()).chain(mo.iter()) {
-                out.extend(x.to_le_bytes());
-            }
-            out.push(1);
-            out.extend(0u32.to_le_bytes());
+            cells.extend(field.iter().chain(ofs.iter()).chain(mo.iter()).map(|x| Cell::I(*x as i64)));
+            cells.extend([Cell::I(1), Cell::I(0)]);
+            log.message(if old { 65 + k as u8 } else { 65 }, cells);
         }
     }
-    out
+    log
 }
 
 /// What a flight logged beside its compass, each at the compass's samples.
@@ -180,60 +275,50 @@ pub struct Flight<'a> {
 /// A DataFlash log of a flight as ArduPilot writes it: `MAG` (raw readings in milligauss,
 /// no correction in force), `ATT` (roll and pitch in centidegrees, yaw 0–360°), `GPS` (a
 /// 3-D fix, its week and milliseconds) and `BAT`, at 10 ms steps.
-pub fn dataflash_flight(readings: &[Vector3<f64>], flight: &Flight<'_>) -> Vec<u8> {
-    let mut out = fmt(0x80, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
-    out.extend(fmt(
-        65,
-        35,
-        "MAG",
-        "QBhhhhhhhhhBI",
-        "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S",
-    ));
-    out.extend(fmt(70, 23, "ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw"));
-    out.extend(fmt(71, 34, "GPS", "QBBIHBcLLe", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt"));
-    out.extend(fmt(72, 20, "BAT", "QBff", "TimeUS,Inst,Volt,Curr"));
+pub fn dataflash_flight(readings: &[Vector3<f64>], flight: &Flight<'_>) -> DataFlashLog {
+    let mut log = DataFlashLog::default();
+    log.format(65, "MAG", "QBhhhhhhhhhBI", "TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S");
+    log.format(70, "ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw");
+    log.format(71, "GPS", "QBBIHBcLLe", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt");
+    log.format(72, "BAT", "QBff", "TimeUS,Inst,Volt,Curr");
     // GPS time: weeks and milliseconds since 1980-01-06, 18 s ahead of UTC.
     let gps = flight.utc_s - 315_964_800.0 + 18.0;
     for (i, r) in readings.iter().enumerate() {
-        let t = 2_000_000 + i as u64 * 10_000;
-        out.extend([0xA3, 0x95, 65]);
-        out.extend(t.to_le_bytes());
-        out.push(0);
-        for x in r.iter().map(|v| v.round() as i16).chain([0i16; 6]) {
-            out.extend(x.to_le_bytes());
-        }
-        out.push(1);
-        out.extend(0u32.to_le_bytes());
+        let t = 2_000_000 + i as i64 * 10_000;
+        let mut mag = vec![Cell::I(t), Cell::I(0)];
+        mag.extend(r.iter().map(|v| v.round() as i64).chain([0; 6]).map(Cell::I));
+        mag.extend([Cell::I(1), Cell::I(0)]);
+        log.message(65, mag);
         let (roll, pitch, yaw) = flight.attitude[i].euler_angles();
-        let centi = |a: f64| (a.to_degrees() * 100.0).round() as i16;
-        out.extend([0xA3, 0x95, 70]);
-        out.extend(t.to_le_bytes());
-        for x in [0, centi(roll), 0, centi(pitch)] {
-            out.extend(x.to_le_bytes());
-        }
-        out.extend(0u16.to_le_bytes());
-        out.extend(((yaw.to_degrees().rem_euclid(360.0) * 100.0).round() as u16).to_le_bytes());
+        let centi = |a: f64| Cell::I((a.to_degrees() * 100.0).round() as i16 as i64);
+        let yaw = Cell::I((yaw.to_degrees().rem_euclid(360.0) * 100.0).round() as u16 as i64);
+        log.message(70, vec![Cell::I(t), Cell::I(0), centi(roll), Cell::I(0), centi(pitch), Cell::I(0), yaw]);
         if i % 20 == 0 {
             let now = gps + i as f64 * 0.01;
             let week = (now / 604_800.0).floor();
-            out.extend([0xA3, 0x95, 71]);
-            out.extend(t.to_le_bytes());
-            out.extend([0, 3]);
-            out.extend((((now - week * 604_800.0) * 1000.0).round() as u32).to_le_bytes());
-            out.extend((week as u16).to_le_bytes());
-            out.push(12);
-            out.extend(90i16.to_le_bytes());
-            out.extend(((flight.position[0] * 1e7).round() as i32).to_le_bytes());
-            out.extend(((flight.position[1] * 1e7).round() as i32).to_le_bytes());
-            out.extend(((flight.position[2] * 100.0).round() as i32).to_le_bytes());
-            out.extend([0xA3, 0x95, 72]);
-            out.extend(t.to_le_bytes());
-            out.push(0);
-            out.extend(16.0f32.to_le_bytes());
-            out.extend((flight.current[i] as f32).to_le_bytes());
+            let e7 = |d: f64| Cell::I((d * 1e7).round() as i32 as i64);
+            log.message(
+                71,
+                vec![
+                    Cell::I(t),
+                    Cell::I(0),
+                    Cell::I(3),
+                    Cell::I(((now - week * 604_800.0) * 1000.0).round() as u32 as i64),
+                    Cell::I(week as i64),
+                    Cell::I(12),
+                    Cell::I(90),
+                    e7(flight.position[0]),
+                    e7(flight.position[1]),
+                    Cell::I((flight.position[2] * 100.0).round() as i64),
+                ],
+            );
+            log.message(
+                72,
+                vec![Cell::I(t), Cell::I(0), Cell::F(16.0), Cell::F(flight.current[i] as f32 as f64)],
+            );
         }
     }
-    out
+    log
 }
 
 /// A MagneticField message in ROS 1's serialisation: header (seq, stamp, frame), the

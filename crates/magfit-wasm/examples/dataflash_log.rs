@@ -17,7 +17,7 @@ fn main() {
     let readings = |seed| {
         Simulation::new(Coverage::Walk, samples, seed).run().samples.iter().map(|h| h * 10.0).collect()
     };
-    let log = dataflash(&[(&vehicle, readings(1)), (&vehicle, readings(2))], false);
+    let log = dataflash(&[(&vehicle, readings(1)), (&vehicle, readings(2))], false).binary();
     std::fs::write(&out, &log).expect("written");
     println!("{out}: {} samples per compass, {:.1} MB", samples, log.len() as f64 / 1e6);
 }

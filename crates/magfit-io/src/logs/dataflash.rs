@@ -1,5 +1,15 @@
 //! ArduPilot's DataFlash log (<https://ardupilot.org/dev/docs/code-overview-adding-a-new-log-message.html>):
-//! messages `A3 95 type payload`, their layouts given by `FMT` messages in the log itself.
+//! messages `A3 95 type payload`, their layouts given by `FMT` messages in the log itself;
+//! or the same log as Mission Planner exports it as text (`.log`), one message per line,
+//! its name then its fields, the layouts in `FMT` lines:
+//!
+//! ```text
+//! FMT, 130, 45, MAG, QBhhhhhhhhhBI, TimeUS,I,MagX,MagY,MagZ,OfsX,OfsY,OfsZ,MOX,MOY,MOZ,Health,S
+//! MAG, 2000000, 0, -120, 35, 410, -80, 35, 120, 6, -3, 10, 1, 0
+//! ```
+//!
+//! The text holds each field in its unit (the centi-units of `c`, `C`, `e`, `E` divided,
+//! `L` in degrees), as [`number`] reads the binary one; both are read by one decoder.
 //!
 //! The `MAG` message holds the field *after* the vehicle's corrections
 //! (`AP_Compass_Backend::correct_field`, in the body frame, milligauss):
@@ -88,7 +98,7 @@ impl MagLayout {
 fn width(c: u8) -> Option<usize> {
     Some(match c {
         b'b' | b'B' | b'M' => 1,
-        b'h' | b'H' | b'c' | b'C' => 2,
+        b'h' | b'H' | b'c' | b'C' | b'g' => 2,
         b'i' | b'I' | b'f' | b'e' | b'E' | b'L' | b'n' => 4,
         b'd' | b'q' | b'Q' => 8,
         b'N' => 16,
@@ -97,7 +107,8 @@ fn width(c: u8) -> Option<usize> {
     })
 }
 
-/// A numeric field's value (`None` for text and arrays).
+/// A numeric field's value in its unit (`None` for text and arrays): the centi-units of
+/// `c`, `C`, `e`, `E` divided by 100, `L` (latitude, longitude) in degrees.
 fn number(c: u8, b: &[u8]) -> Option<f64> {
     let a = |n: usize| -> Option<&[u8]> { b.get(..n) };
     Some(match c {
@@ -107,16 +118,29 @@ fn number(c: u8, b: &[u8]) -> Option<f64> {
         b'H' => u16::from_le_bytes(a(2)?.try_into().ok()?) as f64,
         b'c' => i16::from_le_bytes(a(2)?.try_into().ok()?) as f64 / 100.0,
         b'C' => u16::from_le_bytes(a(2)?.try_into().ok()?) as f64 / 100.0,
-        b'i' | b'L' => i32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
+        b'i' => i32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
+        b'L' => i32::from_le_bytes(a(4)?.try_into().ok()?) as f64 * 1e-7,
         b'I' => u32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
         b'e' => i32::from_le_bytes(a(4)?.try_into().ok()?) as f64 / 100.0,
         b'E' => u32::from_le_bytes(a(4)?.try_into().ok()?) as f64 / 100.0,
         b'f' => f32::from_le_bytes(a(4)?.try_into().ok()?) as f64,
+        b'g' => half(u16::from_le_bytes(a(2)?.try_into().ok()?)),
         b'd' => f64::from_le_bytes(a(8)?.try_into().ok()?),
         b'q' => i64::from_le_bytes(a(8)?.try_into().ok()?) as f64,
         b'Q' => u64::from_le_bytes(a(8)?.try_into().ok()?) as f64,
         _ => return None,
     })
+}
+
+/// An IEEE 754 half-precision float (`g`).
+fn half(h: u16) -> f64 {
+    let (sign, exponent, fraction) = (if h >> 15 == 1 { -1.0 } else { 1.0 }, (h >> 10) & 0x1f, h & 0x3ff);
+    sign * match exponent {
+        0 => fraction as f64 * 2f64.powi(-24),
+        0x1f if fraction == 0 => f64::INFINITY,
+        0x1f => f64::NAN,
+        e => (1.0 + fraction as f64 / 1024.0) * 2f64.powi(e as i32 - 15),
+    }
 }
 
 /// Text up to its first NUL.
@@ -140,6 +164,59 @@ fn format(p: &[u8]) -> Option<(u8, Format)> {
     let mag = MagLayout::of(&name, &fields);
     (length >= 3 && at + 3 <= length && !name.is_empty())
         .then_some((kind, Format { name, length, fields, mag }))
+}
+
+/// A text `FMT` line's cells (after `FMT`: type, length, name, types, labels…) as a
+/// layout whose fields are the cells after the message's name; `None` when it is not one.
+fn text_format(cells: &[&str]) -> Option<Format> {
+    let (length, name, types) = (cells.get(1)?.parse().ok()?, cells.get(2)?, cells.get(3)?);
+    // (Some exporters leave the `Columns` label out of `FMT`'s own line.)
+    let labels = cells.get(4..)?;
+    if name.is_empty() || types.len() != labels.len() || types.bytes().any(|c| width(c).is_none()) {
+        return None;
+    }
+    let fields: Vec<_> =
+        types.bytes().zip(labels).enumerate().map(|(k, (c, l))| (l.to_string(), c, k)).collect();
+    let mag = MagLayout::of(name, &fields);
+    Some(Format { name: name.to_string(), length, fields, mag })
+}
+
+/// A message's fields, wherever they are: [`Field`]'s offset is the byte in a binary
+/// payload, or the cell in a text line.
+trait Fields {
+    fn number(&self, field: Field) -> Option<f64>;
+    fn text(&self, field: Field) -> Option<String>;
+}
+
+/// A binary message's payload.
+struct Payload<'a>(&'a [u8]);
+
+impl Fields for Payload<'_> {
+    fn number(&self, (c, o): Field) -> Option<f64> {
+        number(c, self.0.get(o..)?)
+    }
+    fn text(&self, (c, o): Field) -> Option<String> {
+        Some(text(self.0.get(o..o + width(c)?)?))
+    }
+}
+
+/// A text message's cells after its name.
+struct Cells<'a>(&'a [&'a str]);
+
+impl Fields for Cells<'_> {
+    fn number(&self, (c, k): Field) -> Option<f64> {
+        let cell = self.0.get(k)?;
+        // A `float` field read as one: its text, however short, is the same 32-bit value.
+        let v: f64 = match c {
+            b'f' => cell.parse::<f32>().ok()? as f64,
+            _ => cell.parse().ok()?,
+        };
+        // Some exporters write `L` as the stored integer rather than in degrees.
+        Some(if c == b'L' && !cell.contains('.') && v.abs() > 360.0 { v * 1e-7 } else { v })
+    }
+    fn text(&self, (_, k): Field) -> Option<String> {
+        self.0.get(k).map(|s| s.to_string())
+    }
 }
 
 /// The compass parameters in force, by name.
@@ -194,6 +271,85 @@ struct Inverse {
     device: u32,
 }
 
+/// What the messages of a log say, binary or text, as they are read in order.
+#[derive(Default)]
+struct Decoder {
+    parameters: Parameters,
+    /// Each compass's undoing, worked out again only when a parameter changes.
+    inverses: Vec<(u8, Inverse)>,
+    readings: Vec<Reading>,
+    /// Which compasses had a correction in force.
+    corrected: [bool; 3],
+    /// `MAG` messages whose correction cannot be undone.
+    singular: usize,
+}
+
+impl Decoder {
+    fn message(&mut self, f: &Format, m: &impl Fields, track: &mut Track) {
+        if f.name == "PARM" {
+            let find = |label: &str| f.fields.iter().find(|(l, _, _)| l == label).map(|(_, c, o)| (*c, *o));
+            let name = find("Name").filter(|(c, _)| *c == b'N').and_then(|n| m.text(n));
+            if let (Some(name), Some(v)) = (name, find("Value").and_then(|v| m.number(v))) {
+                if name.starts_with("COMPASS_") {
+                    self.parameters.set(name, v);
+                    self.inverses.clear();
+                }
+            }
+        } else if let Some(mag) = &f.mag {
+            let three = |f: [Field; 3]| Some([m.number(f[0])?, m.number(f[1])?, m.number(f[2])?]);
+            let instance = match mag.instance {
+                Which::Fixed(i) => i,
+                Which::Field(f) => m.number(f).map_or(0, |i| i as u8),
+            };
+            let (Some(t), Some(field)) = (m.number(mag.time.0), three(mag.field)) else { return };
+            let offsets = mag.offsets.and_then(three).unwrap_or([0.0; 3]);
+            let motor = mag.motor.and_then(three).unwrap_or([0.0; 3]);
+            let undo = match self.inverses.iter().find(|(i, _)| *i == instance) {
+                Some((_, u)) => *u,
+                None => {
+                    let u = self.parameters.inverse(instance);
+                    self.inverses.push((instance, u));
+                    u
+                }
+            };
+            if let Some(c) = self.corrected.get_mut(instance as usize) {
+                *c |= undo.corrects || offsets != [0.0; 3] || motor != [0.0; 3];
+            }
+            let Some(inverse) = undo.inverse else {
+                self.singular += 1;
+                return;
+            };
+            let u = inverse * magfit::nalgebra::Vector3::from([0, 1, 2].map(|k| field[k] - motor[k]));
+            let raw = [0, 1, 2].map(|k| u[k] / undo.scale - offsets[k]);
+            self.readings.push(Reading { time: t * mag.time.1, instance, device: undo.device, field: raw });
+        } else {
+            vehicle(f, m, track);
+        }
+    }
+
+    /// The readings, with the notes on what undoing the corrections did.
+    fn finish(self, mut notes: Vec<String>) -> (Vec<Reading>, &'static str, Vec<String>) {
+        if self.singular > 0 {
+            notes.push(format!(
+                "{} MAG messages left out: their COMPASS_DIA/ODI matrix has no inverse",
+                self.singular
+            ));
+        }
+        let which: Vec<String> =
+            (0u8..3).filter(|&k| self.corrected[k as usize]).map(|k| k.to_string()).collect();
+        if !which.is_empty() {
+            notes.push(format!(
+                "MAG holds the field the vehicle corrected: rebuilt to the raw field for magnetometer{} {} \
+                 with each message's offsets (OfsX…) and motor compensation (MOX…) and the logged COMPASS_DIA*, \
+                 COMPASS_ODI*, COMPASS_SCALE*: raw = M⁻¹ (MAG − MO) / SCALE − OFS",
+                if which.len() == 1 { "" } else { "s" },
+                which.join(", ")
+            ));
+        }
+        (self.readings, "mG", notes)
+    }
+}
+
 /// The raw magnetometer readings of a DataFlash log (in milligauss), and notes.
 pub(super) fn readings(
     bytes: &[u8],
@@ -202,12 +358,8 @@ pub(super) fn readings(
 ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
     let fail = |at: usize, what: String| Error::input(source, None, format!("byte {at}: {what}"));
     let mut formats: Vec<Option<Format>> = vec![None; 256];
-    let mut parameters = Parameters::default();
-    let mut inverses: Vec<(u8, Inverse)> = Vec::new();
-    let mut readings = Vec::new();
+    let mut decoder = Decoder::default();
     let mut notes = Vec::new();
-    let mut corrected = [false; 3];
-    let mut singular = 0usize;
     let mut at = 0;
     let mut damaged: Option<usize> = None;
     let mut skipped = 0usize;
@@ -241,60 +393,8 @@ pub(super) fn readings(
             let (kind, f) = format(payload)
                 .ok_or_else(|| fail(at, "a format message (FMT) that cannot be read".into()))?;
             formats[kind as usize] = Some(f);
-            at += length;
-            continue;
-        }
-        let f = layout.expect("a layout: length is not 0");
-        if f.name == "PARM" {
-            let value = |label: &str| {
-                f.fields.iter().find(|(l, _, _)| l == label).and_then(|(_, c, o)| number(*c, &payload[*o..]))
-            };
-            let name = f
-                .fields
-                .iter()
-                .find(|(l, c, _)| l == "Name" && *c == b'N')
-                .map(|(_, _, o)| text(&payload[*o..*o + 16]));
-            if let (Some(name), Some(v)) = (name, value("Value")) {
-                if name.starts_with("COMPASS_") {
-                    parameters.set(name, v);
-                    inverses.clear();
-                }
-            }
-        } else if let Some(mag) = &f.mag {
-            let get = |(c, o): Field| number(c, &payload[o..]);
-            let three = |f: [Field; 3]| Some([get(f[0])?, get(f[1])?, get(f[2])?]);
-            let instance = match mag.instance {
-                Which::Fixed(i) => i,
-                Which::Field(f) => get(f).map_or(0, |i| i as u8),
-            };
-            let (Some(t), Some(field)) = (get(mag.time.0), three(mag.field)) else {
-                at += length;
-                continue;
-            };
-            let offsets = mag.offsets.and_then(three).unwrap_or([0.0; 3]);
-            let motor = mag.motor.and_then(three).unwrap_or([0.0; 3]);
-            // Worked out again only when a parameter changes.
-            let undo = match inverses.iter().find(|(i, _)| *i == instance) {
-                Some((_, u)) => *u,
-                None => {
-                    let u = parameters.inverse(instance);
-                    inverses.push((instance, u));
-                    u
-                }
-            };
-            if let Some(c) = corrected.get_mut(instance as usize) {
-                *c |= undo.corrects || offsets != [0.0; 3] || motor != [0.0; 3];
-            }
-            let Some(inverse) = undo.inverse else {
-                singular += 1;
-                at += length;
-                continue;
-            };
-            let u = inverse * magfit::nalgebra::Vector3::from([0, 1, 2].map(|k| field[k] - motor[k]));
-            let raw = [0, 1, 2].map(|k| u[k] / undo.scale - offsets[k]);
-            readings.push(Reading { time: t * mag.time.1, instance, device: undo.device, field: raw });
         } else {
-            vehicle(f, payload, track);
+            decoder.message(layout.expect("a layout: length is not 0"), &Payload(payload), track);
         }
         at += length;
     }
@@ -303,20 +403,82 @@ pub(super) fn readings(
     } else if at < bytes.len() {
         notes.push(format!("the log ends inside a message at byte {at} (cut off): read up to it"));
     }
-    if singular > 0 {
-        notes.push(format!("{singular} MAG messages left out: their COMPASS_DIA/ODI matrix has no inverse"));
+    Ok(decoder.finish(notes))
+}
+
+/// Whether `head` opens a DataFlash log as text: its first line a `FMT` line.
+pub fn is_text(head: &[u8]) -> bool {
+    let head = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
+    let start = head.iter().position(|c| !c.is_ascii_whitespace()).unwrap_or(head.len());
+    head[start..].starts_with(b"FMT,")
+}
+
+/// The raw magnetometer readings of a DataFlash log exported as text (milligauss), and
+/// notes: lines that are not messages of the log's formats are skipped and counted.
+pub(super) fn text_readings(
+    bytes: &[u8],
+    source: &str,
+    track: &mut Track,
+) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    let mut formats: Vec<Format> = Vec::new();
+    let mut decoder = Decoder::default();
+    // Lines that are not messages: how many, the first, and the first of an unknown name.
+    let (mut bad, mut first_bad, mut unknown) = (0usize, 0usize, None::<(usize, String)>);
+    let mut cells: Vec<&str> = Vec::new();
+    for (k, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let number = k + 1;
+        let Ok(line) = std::str::from_utf8(line) else {
+            bad += 1;
+            first_bad = if first_bad == 0 { number } else { first_bad };
+            continue;
+        };
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        cells.clear();
+        cells.extend(line.split(',').map(str::trim));
+        let name = cells[0];
+        if name == "FMT" && cells.get(3) != Some(&"FMT") {
+            let f = text_format(&cells[1..]).ok_or_else(|| {
+                Error::input(source, None, format!("line {number}: a format line (FMT) that cannot be read"))
+            })?;
+            match formats.iter_mut().find(|g| g.name == f.name) {
+                Some(g) => *g = f,
+                None => formats.push(f),
+            }
+            continue;
+        }
+        if name == "FMT" {
+            continue;
+        }
+        match formats.iter().find(|f| f.name == name) {
+            Some(f) if cells.len() > f.fields.len() => decoder.message(f, &Cells(&cells[1..]), track),
+            Some(_) => {
+                bad += 1;
+                first_bad = if first_bad == 0 { number } else { first_bad };
+            }
+            None => {
+                if unknown.is_none() {
+                    unknown = Some((number, name.chars().take(16).collect()));
+                }
+                bad += 1;
+                first_bad = if first_bad == 0 { number } else { first_bad };
+            }
+        }
     }
-    let which: Vec<String> = (0u8..3).filter(|&k| corrected[k as usize]).map(|k| k.to_string()).collect();
-    if !which.is_empty() {
+    let mut notes = Vec::new();
+    if bad > 0 {
+        let unknown =
+            unknown.map_or(String::new(), |(n, name)| format!("; line {n}'s {name:?} has no FMT line"));
         notes.push(format!(
-            "MAG holds the field the vehicle corrected: rebuilt to the raw field for magnetometer{} {} \
-             with each message's offsets (OfsX…) and motor compensation (MOX…) and the logged COMPASS_DIA*, \
-             COMPASS_ODI*, COMPASS_SCALE*: raw = M⁻¹ (MAG − MO) / SCALE − OFS",
-            if which.len() == 1 { "" } else { "s" },
-            which.join(", ")
+            "{bad} line{} that {} not messages of the log's formats (the first at line {first_bad}{unknown}): skipped",
+            if bad == 1 { "" } else { "s" },
+            if bad == 1 { "is" } else { "are" },
         ));
     }
-    Ok((readings, "mG", notes))
+    Ok(decoder.finish(notes))
 }
 
 /// Seconds from the Unix epoch to the GPS epoch (1980-01-06), and the leap seconds GPS
@@ -326,15 +488,12 @@ const GPS_LEAP_S: f64 = 18.0;
 
 /// The vehicle's attitude (`ATT`), position and UTC time (`GPS`, first receiver, 3-D fix)
 /// and current (`BAT`, first battery; `CURR` in older logs).
-fn vehicle(f: &Format, payload: &[u8], track: &mut Track) {
+fn vehicle(f: &Format, m: &impl Fields, track: &mut Track) {
     if !matches!(f.name.as_str(), "ATT" | "GPS" | "BAT" | "CURR") {
         return;
     }
     let value = |label: &str| {
-        f.fields
-            .iter()
-            .find(|(l, _, _)| l == label)
-            .and_then(|(_, c, o)| Some((*c, number(*c, payload.get(*o..)?)?)))
+        f.fields.iter().find(|(l, _, _)| l == label).and_then(|(_, c, o)| Some((*c, m.number((*c, *o))?)))
     };
     let v = |label: &str| value(label).map(|(_, x)| x);
     let Some(t) = v("TimeUS").map(|t| t * 1e-6).or_else(|| v("TimeMS").map(|t| t * 1e-3)) else { return };
@@ -355,7 +514,7 @@ fn vehicle(f: &Format, payload: &[u8], track: &mut Track) {
                 return;
             }
             if let (Some(lat), Some(lng)) = (v("Lat"), v("Lng")) {
-                track.position.push((t, [lat * 1e-7, lng * 1e-7, v("Alt").unwrap_or(0.0)]));
+                track.position.push((t, [lat, lng, v("Alt").unwrap_or(0.0)]));
             }
             if let (Some(week), Some(ms)) = (v("GWk"), v("GMS")) {
                 if week > 0.0 {

@@ -14,8 +14,9 @@
 //! the time span, a cut-off end) comes back as notes for people.
 //!
 //! * PX4 ULog ([`ulog`]): `sensor_mag`, raw, in gauss, with each sensor's device id.
-//! * ArduPilot DataFlash ([`dataflash`]): `MAG` (or `MAG2`, `MAG3`), in milligauss,
-//!   rebuilt to the raw field from the corrections the vehicle applied.
+//! * ArduPilot DataFlash ([`dataflash`]), binary or exported as text: `MAG` (or `MAG2`,
+//!   `MAG3`), in milligauss, rebuilt to the raw field from the corrections the vehicle
+//!   applied.
 //! * ROS 1 bags and ROS 2 bags in MCAP ([`ros`]): every topic of `sensor_msgs/MagneticField`
 //!   (tesla) or `geometry_msgs/Vector3Stamped` (a unit of the driver's), one magnetometer
 //!   per topic.
@@ -48,6 +49,8 @@ pub enum Kind {
     Ulog,
     /// ArduPilot's DataFlash log (`.bin`).
     DataFlash,
+    /// The same log exported as text by Mission Planner (`.log`).
+    DataFlashText,
     /// A ROS 1 bag (`.bag`).
     RosBag,
     /// MCAP (`.mcap`), ROS 2's bag format.
@@ -60,6 +63,7 @@ impl Kind {
         match self {
             Kind::Ulog => "PX4 ULog",
             Kind::DataFlash => "ArduPilot DataFlash log",
+            Kind::DataFlashText => "ArduPilot DataFlash log as text",
             Kind::RosBag => "ROS 1 bag",
             Kind::Mcap => "MCAP file",
         }
@@ -69,7 +73,7 @@ impl Kind {
     pub fn a(self) -> String {
         match self {
             Kind::Ulog | Kind::RosBag => format!("a {}", self.name()),
-            Kind::DataFlash | Kind::Mcap => format!("an {}", self.name()),
+            Kind::DataFlash | Kind::DataFlashText | Kind::Mcap => format!("an {}", self.name()),
         }
     }
 }
@@ -84,6 +88,8 @@ pub fn kind(head: &[u8]) -> Option<Kind> {
     } else if head.starts_with(&[dataflash::HEAD[0], dataflash::HEAD[1], dataflash::FMT]) {
         // Every DataFlash log opens with the format of its format messages.
         Some(Kind::DataFlash)
+    } else if dataflash::is_text(head) {
+        Some(Kind::DataFlashText)
     } else if head.starts_with(ros::BAG) {
         Some(Kind::RosBag)
     } else if head.starts_with(ros::MCAP) {
@@ -228,6 +234,7 @@ pub fn table(bytes: &[u8], kind: Kind, source: &str) -> Result<Table, Error> {
     let (readings, unit, mut notes) = match kind {
         Kind::Ulog => ulog::readings(bytes, source, &mut track)?,
         Kind::DataFlash => dataflash::readings(bytes, source, &mut track)?,
+        Kind::DataFlashText => dataflash::text_readings(bytes, source, &mut track)?,
         Kind::RosBag => ros::bag(bytes, source)?,
         Kind::Mcap => ros::mcap(bytes, source)?,
     };
