@@ -43,8 +43,29 @@ fn mean(values: &[Option<f64>]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// The attitude-aided calibration of `samples`, read from `file`, and Gauss per input unit.
-pub fn run(args: &Options, file: &Input, samples: input::Samples) -> Result<(AttitudeReport, f64), CliError> {
+/// Why a recording takes the attitude-aided path without `--attitude` (`None`: it does
+/// not): a file (not standard input) with the attitude's columns, the site (its positions,
+/// or `--lat --lon`) and readings in a unit of the field, unless `--no-attitude`.
+pub fn chosen(args: &Options, file: &Input, samples: &input::Samples) -> Option<&'static str> {
+    let flags = &args.field_flags.site;
+    let site =
+        (flags.lat.is_some() && flags.lon.is_some()) || (has(samples, "lat_deg") && has(samples, "lon_deg"));
+    let unit = crate::units::units_of(args.field_flags.units, samples).0.is_some_and(|u| u.gauss().is_some());
+    let attitude = ATTITUDE_COLUMNS.iter().all(|c| has(samples, c));
+    (!args.no_attitude && !file.is_stdin() && attitude && site && unit).then_some(CHOSEN)
+}
+
+/// [`AttitudeJson::chosen_by`] when the log chose the path.
+pub const CHOSEN: &str = "the log's attitude and site";
+
+/// The attitude-aided calibration of `samples`, read from `file`, and Gauss per input unit;
+/// `chosen_by` says why (`--attitude`, or [`CHOSEN`]).
+pub fn run(
+    args: &Options,
+    file: &Input,
+    samples: input::Samples,
+    chosen_by: &str,
+) -> Result<(AttitudeReport, f64), CliError> {
     let source = samples.source.clone();
     if file.is_stdin() {
         return Err(CliError::input(
@@ -142,7 +163,8 @@ pub fn run(args: &Options, file: &Input, samples: input::Samples) -> Result<(Att
                 &source,
                 None,
                 format!(
-                    "{paired} readings have the vehicle's attitude beside them: the attitude-aided fit needs at least {}",
+                    "too few samples with the vehicle's attitude beside them: the attitude-aided fit needs at least {}, \
+                     got {paired}",
                     magfit::fit::attitude::MIN_SAMPLES
                 ),
             ),
@@ -171,7 +193,9 @@ pub fn run(args: &Options, file: &Input, samples: input::Samples) -> Result<(Att
         false => "bank and pitch to ±30° through every heading".to_string(),
     };
     let mut reasons = Vec::new();
-    let predicted = fit.predicted_heading_error_deg;
+    // A date outside the models: the declination's drift since is an error of the heading too.
+    let drift = wmm.field.declination_drift_deg.unwrap_or(0.0);
+    let predicted = fit.predicted_heading_error_deg.hypot(drift);
     if predicted.is_nan() || predicted > limit {
         let shown = if predicted <= 90.0 { format!("{predicted:.2}°") } else { "more than 90°".into() };
         reasons.push(match fit.heading_residual_deg > fit.heading_uncertainty_deg {
@@ -244,6 +268,7 @@ pub fn run(args: &Options, file: &Input, samples: input::Samples) -> Result<(Att
         predicted_heading_error_deg: predicted,
         attitude: AttitudeJson {
             model: fit.model.name().into(),
+            chosen_by: chosen_by.into(),
             attitude_columns: ATTITUDE_COLUMNS.iter().map(|c| c.to_string()).collect(),
             site_from: site_from.into(),
             rotation: RotationJson { number: fit.rotation.0.number, name: fit.rotation.0.name.into() },

@@ -3,7 +3,7 @@
 //! The path is chosen in this order, each saying why: a reference orientation
 //! (`orientation`), a vehicle's level turns (`vehicle`, or readings that lie on a plane,
 //! or a level accelerometer beside them), each of several magnetometers in turn, the
-//! vehicle's own attitude (`attitude`), else the sphere (the paper's ellipsoid fit,
+//! vehicle's own attitude (`attitude`, or a log that holds it and the site), else the sphere (the paper's ellipsoid fit,
 //! judged), with the accelerometer as the sensor when `sensor` says so.
 
 use crate::options::{FitFormat, Options, Sensor, Units};
@@ -183,8 +183,13 @@ pub fn fit(input: &Input, options: &Options) -> Result<Answer, CliError> {
         }
         return Ok(Answer::Several { source: input.source.name(), each });
     }
-    if options.attitude {
-        let (report, gauss) = crate::attitude::run(options, input, samples)?;
+    let attitude = match options.attitude {
+        true => Some("--attitude"),
+        false if accel => None,
+        false => crate::attitude::chosen(options, input, &samples),
+    };
+    if let Some(chosen_by) = attitude {
+        let (report, gauss) = crate::attitude::run(options, input, samples, chosen_by)?;
         return Ok(Answer::Attitude { report: Box::new(report), gauss });
     }
     let mut known = options.known;

@@ -6,7 +6,7 @@ use crate::reading::Input;
 use crate::Error as CliError;
 use magfit::judge::Verdict;
 use magfit_io::input::Instance;
-use magfit_io::output::{JudgeReport, JudgementJson, PlanarReport};
+use magfit_io::output::{AttitudeReport, JudgeReport, JudgementJson, PlanarReport};
 
 /// What `judge` answers.
 #[derive(Debug, Clone)]
@@ -16,6 +16,8 @@ pub enum Judged {
     Sphere { report: Box<JudgeReport>, columns: String, lines: String },
     /// A vehicle's level turns.
     Vehicle(Box<PlanarReport>),
+    /// A log's readings against its own attitude and the site's field.
+    Attitude(Box<AttitudeReport>),
     /// Each magnetometer of a file that holds several.
     Several { source: String, each: Vec<(Instance, Result<Judged, CliError>)> },
 }
@@ -26,6 +28,7 @@ impl Judged {
         match self {
             Judged::Sphere { report, .. } => report.overall.verdict == Verdict::Accept,
             Judged::Vehicle(report) => report.verdict == Verdict::Accept,
+            Judged::Attitude(report) => report.verdict == Verdict::Accept,
             Judged::Several { each, .. } => each.iter().all(|(_, j)| j.as_ref().is_ok_and(Judged::accepted)),
         }
     }
@@ -42,6 +45,11 @@ impl Judged {
                 Format::Text => report.text(),
                 Format::Json => report.json(),
                 Format::JsonLines => crate::fit::json_line(report),
+            },
+            Judged::Attitude(report) => match format {
+                Format::Text => report.text(),
+                Format::Json => report.json(),
+                Format::JsonLines => crate::fit::json_line(report.as_ref()),
             },
             Judged::Several { source, each } => {
                 if format == Format::Json {
@@ -119,6 +127,10 @@ pub fn judge_one(input: &Input, options: &Options) -> Result<Judged, CliError> {
         return vehicle("--vehicle");
     }
     let mut samples = crate::reading::read_input(input)?;
+    if let Some(chosen_by) = (!accel).then(|| crate::attitude::chosen(options, input, &samples)).flatten() {
+        let (report, _) = crate::attitude::run(options, input, samples, chosen_by)?;
+        return Ok(Judged::Attitude(Box::new(report)));
+    }
     let mut known = options.known;
     if accel {
         let g = crate::accel::as_accelerometer(&mut samples, &input.source, &options.accel, &options.gyro)?;

@@ -432,6 +432,8 @@ pub struct Options {
     pub heading_true: bool,
     /// The attitude-aided calibration.
     pub attitude: bool,
+    /// Not the attitude-aided calibration, even for a log that holds the attitude and the site.
+    pub no_attitude: bool,
     /// Its model.
     pub attitude_model: Option<AttitudeModelArg>,
     /// Which sensor to calibrate.
@@ -461,6 +463,7 @@ impl Default for Options {
             heading_column: None,
             heading_true: false,
             attitude: false,
+            no_attitude: false,
             attitude_model: None,
             sensor: Sensor::Mag,
             window: None,

@@ -133,6 +133,7 @@ pub fn site_lines(wmm: &mut WmmJson, field: f64, units: Option<Units>) -> String
         f.declination_deg,
         f.declination_uncertainty_deg
     );
+    text += &wmm.outside_models_line();
     let nt_per_unit = |u: Units| u.gauss().map(|g| g * 1e5);
     match units.and_then(nt_per_unit) {
         Some(nt) => {

@@ -199,11 +199,16 @@ pub struct FitArgs {
     /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
     /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
     /// World Magnetic Model's field at the site (docs/attitude.md).
-    #[arg(long)]
+    /// A log that holds the attitude and the site (its positions or --lat --lon) is
+    /// calibrated so by itself.
+    #[arg(long, conflicts_with = "no_attitude")]
     pub attitude: bool,
-    /// With --attitude: the model (default: the one with the least heading error predicted
-    /// among those the log determines).
-    #[arg(long, value_enum, requires = "attitude")]
+    /// Fit the sphere (the readings alone) even when the log holds the attitude and the site.
+    #[arg(long)]
+    pub no_attitude: bool,
+    /// With the attitude: the model (default: the one with the least heading error
+    /// predicted among those the log determines).
+    #[arg(long, value_enum, conflicts_with = "no_attitude")]
     pub attitude_model: Option<AttitudeModelArg>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
@@ -235,6 +240,9 @@ pub struct JudgeArgs {
     /// (with an accelerometer) is more than this many degrees.
     #[arg(long, value_name = "DEG")]
     pub max_heading_error: Option<f64>,
+    /// Judge the readings alone (the sphere) even when the log holds the attitude and the site.
+    #[arg(long)]
+    pub no_attitude: bool,
     /// A vehicle that turns level and cannot tumble: calibrate from level turns
     /// (docs/vehicle.md). Chosen by itself when the samples lie on one plane.
     #[arg(long)]

@@ -253,22 +253,18 @@ fn a_file_without_an_attitude_or_units_is_a_one_line_error() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lat --lon"));
 }
 
-#[test]
-fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_fit() {
-    use magfit_lab::vehicle::Drive;
-    // A flight at 47.37 N 8.54 E on 2025-06-01, its compass wired ROTATION_YAW_90, written
-    // as ArduPilot logs it (MAG in milligauss, ATT, GPS, BAT).
-    let site = magfit::site::Site {
-        latitude_deg: 47.37,
-        longitude_deg: 8.54,
-        altitude_m: 400.0,
-        year: 2025,
-        day: 152,
-    };
+/// A flight at 47.37 N 8.54 E from `utc_s` (seconds since 1970; the field the model gives
+/// on that day), its compass wired ROTATION_YAW_90, written as ArduPilot logs it (MAG in
+/// milligauss, ATT, GPS, BAT): the log, the distortion and the drive.
+fn ardupilot_flight(
+    utc_s: f64,
+    (year, day): (i32, u16),
+) -> (magfit_lab::logs::DataFlashLog, magfit_lab::sim::DistortionParts, magfit_lab::vehicle::Drive) {
+    let site = magfit::site::Site { latitude_deg: 47.37, longitude_deg: 8.54, altitude_m: 400.0, year, day };
     let wmm = site.field().unwrap();
     let mut rng = magfit_lab::sim::Random::new(11);
     let parts = magfit_lab::sim::random_distortion(&mut rng, wmm.field_nt / 100.0);
-    let mut drive = Drive::new(3000, 5.0, parts, 11);
+    let mut drive = magfit_lab::vehicle::Drive::new(3000, 5.0, parts, 11);
     drive.field = wmm.field_nt / 100.0; // milligauss
     drive.inclination_deg = wmm.inclination_deg;
     drive.declination_deg = wmm.declination_deg;
@@ -281,11 +277,17 @@ fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_
         attitude: &driven.attitude,
         position: [47.37, 8.54, 400.0],
         current: &driven.current,
-        utc_s: 1_748_779_200.0, // 2025-06-01 12:00 UTC
+        utc_s,
     };
+    (magfit_lab::logs::dataflash_flight(&driven.readings, &flight), parts, drive)
+}
+
+#[test]
+fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_fit() {
+    let (flight_log, parts, drive) = ardupilot_flight(1_748_779_200.0, (2025, 152)); // 2025-06-01 12:00 UTC
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("flight.bin");
-    std::fs::write(&log, magfit_lab::logs::dataflash_flight(&driven.readings, &flight).binary()).unwrap();
+    std::fs::write(&log, flight_log.binary()).unwrap();
     let out = magfit(&["fit", log.to_str().unwrap(), "--attitude", "--format", "json"]);
     assert!(out.status.success(), "{}", text(&out));
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -303,7 +305,7 @@ fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_
     // Mission Planner's text export of the same log (`.log`): the same calibration, to the
     // rounding of its degrees of latitude.
     let exported = dir.path().join("flight.log");
-    std::fs::write(&exported, magfit_lab::logs::dataflash_flight(&driven.readings, &flight).text()).unwrap();
+    std::fs::write(&exported, flight_log.text()).unwrap();
     let out = magfit(&["fit", exported.to_str().unwrap(), "--attitude", "--format", "json"]);
     assert!(out.status.success(), "{}", text(&out));
     let from_text: Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -313,4 +315,45 @@ fn an_ardupilot_log_of_a_flight_gives_its_attitude_site_date_and_current_to_the_
     }
     assert_eq!(from_text["wmm"]["date"], doc["wmm"]["date"]);
     assert_eq!(from_text["verdict"], doc["verdict"]);
+}
+
+#[test]
+fn a_flight_log_with_its_attitude_and_site_takes_the_attitude_path_by_itself_whatever_its_date() {
+    // Flown on 2016-06-01: before the bundled models (2020–2029).
+    let (flight_log, parts, _) = ardupilot_flight(1_464_782_400.0, (2016, 153));
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("flight.bin");
+    std::fs::write(&log, flight_log.binary()).unwrap();
+    let log = log.to_str().unwrap();
+    let out = magfit(&["fit", log, "--format", "json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["attitude"]["chosen_by"], "the log's attitude and site", "{doc}");
+    assert!((vector(&doc["offset"]) - parts.offset).norm() < 3.0);
+    // The field of the models' first day, its uncertainty grown by the drift since.
+    let w = &doc["wmm"];
+    assert_eq!((w["date"].as_str(), w["model_date"].as_str()), (Some("2016-06-01"), Some("2020-01-01")));
+    assert!((w["years_from_model"].as_f64().unwrap() - 3.58).abs() < 0.01, "{w}");
+    let drift = w["declination_drift_deg"].as_f64().unwrap();
+    assert!(drift > 0.2 && drift < 1.5, "{w}");
+    assert!(doc["predicted_heading_error_deg"].as_f64().unwrap() >= drift, "{doc}");
+    let shown = text(&magfit(&["fit", log]));
+    assert!(
+        shown.contains(
+            "model     attitude-aided (the log's attitude and site; --no-attitude fits the readings alone)"
+        ),
+        "{shown}"
+    );
+    assert!(
+        shown.contains(
+            "the models cover 2020-01-01 to 2029-12-31: the field is 2020-01-01's, 3.6 years from 2016-06-01"
+        ),
+        "{shown}"
+    );
+    // judge takes the same path; --no-attitude the readings alone.
+    let judged: Value = serde_json::from_slice(&magfit(&["judge", log, "--format", "json"]).stdout).unwrap();
+    assert_eq!(judged["attitude"]["chosen_by"], "the log's attitude and site");
+    let alone: Value =
+        serde_json::from_slice(&magfit(&["fit", log, "--no-attitude", "--format", "json"]).stdout).unwrap();
+    assert!(alone.get("attitude").is_none() && alone["model"] == "ellipsoid", "{alone}");
 }

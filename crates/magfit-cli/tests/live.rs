@@ -511,6 +511,87 @@ fn the_screen_shows_the_verdict_and_the_instruction_and_q_saves() {
     drop(cleanup);
 }
 
+/// The screen fits the terminal it has: at 80 × 24 one disc (h shows the other), from
+/// 100 × 30 both, larger at 160 × 48; nothing overlaps or is cut, every line inside the border.
+#[test]
+fn the_screen_is_laid_out_for_80_by_24_and_up() {
+    let tmux_here = Command::new("tmux").arg("-V").output().is_ok_and(|o| o.status.success());
+    if !tmux_here {
+        assert!(
+            std::env::var_os("MAGFIT_TMUX_TEST").is_none(),
+            "MAGFIT_TMUX_TEST is set but tmux is missing"
+        );
+        eprintln!("tmux is not installed: the terminal UI test is skipped");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("walk.txt"), raw_lines(&walk(3000, 8))).unwrap();
+    let socket = format!("magfit-sizes-{}", std::process::id());
+    let tmux = |args: &[&str]| {
+        let out = Command::new("tmux").args(["-L", &socket]).args(args).output().unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let cleanup = KillServer(socket.clone());
+    for (width, height, both) in [(80usize, 24usize, false), (100, 30, true), (160, 48, true)] {
+        let session = format!("s{width}");
+        let command = format!(
+            "cd {} && {} live walk.txt; sleep 60",
+            dir.path().display(),
+            env!("CARGO_BIN_EXE_magfit")
+        );
+        tmux(&[
+            "new-session",
+            "-d",
+            "-s",
+            &session,
+            "-x",
+            &width.to_string(),
+            "-y",
+            &height.to_string(),
+            &command,
+        ]);
+        let until = |what: &str| {
+            for _ in 0..200 {
+                let screen = tmux(&["capture-pane", "-p", "-t", &session]);
+                if screen.contains(what) {
+                    return screen;
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            panic!(
+                "{width}×{height}: never showed {what:?}:\n{}",
+                tmux(&["capture-pane", "-p", "-t", &session])
+            );
+        };
+        let screen = until("the input ended");
+        let lines: Vec<&str> = screen.lines().collect();
+        assert_eq!(lines.len(), height, "{width}×{height}:\n{screen}");
+        for line in &lines {
+            assert_eq!(line.chars().count(), width, "{width}×{height}: {line:?}");
+            let (first, last) = (line.chars().next().unwrap(), line.chars().last().unwrap());
+            assert!("│┌└".contains(first) && "│┐┘".contains(last), "{width}×{height}: {line:?}");
+        }
+        for whole in [
+            "+z hemisphere (from above)",
+            "samples   3000",
+            "% of the sphere",
+            "predicted 0.",
+            "ACCEPT — good enough, stop",
+            "▶ good enough: stop",
+            "q quit and save",
+        ] {
+            assert!(screen.contains(whole), "{width}×{height}: no {whole:?} on\n{screen}");
+        }
+        assert_eq!(screen.contains("−z hemisphere (from below)"), both, "{width}×{height}:\n{screen}");
+        if !both {
+            tmux(&["send-keys", "-t", &session, "h"]);
+            let held = until("holding the −z hemisphere");
+            assert!(held.contains("−z hemisphere (from below)") && !held.contains("+z hemisphere"), "{held}");
+        }
+    }
+    drop(cleanup);
+}
+
 /// Ends a tmux server when the test ends, passed or not.
 struct KillServer(String);
 

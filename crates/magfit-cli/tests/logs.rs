@@ -22,7 +22,12 @@ fn stderr(out: &Output) -> String {
 
 /// `magfit fit FILE --format json-lines`: one document per magnetometer, and standard error.
 fn fit_all(file: &Path) -> (Vec<Value>, String) {
-    let out = magfit(&["fit", file.to_str().unwrap(), "--format", "json-lines"]);
+    fit_all_with(file, &[])
+}
+
+/// [`fit_all`] with more flags.
+fn fit_all_with(file: &Path, flags: &[&str]) -> (Vec<Value>, String) {
+    let out = magfit(&[&["fit", file.to_str().unwrap(), "--format", "json-lines"], flags].concat());
     assert!(out.status.success(), "{}: {}", file.display(), stderr(&out));
     let docs = String::from_utf8(out.stdout.clone())
         .unwrap()
@@ -303,8 +308,12 @@ fn lines_of_a_text_dataflash_log_that_are_not_messages_are_skipped_and_named() {
 fn the_real_ulog_reads_to_the_calibration_of_pyulogs_export() {
     // pyulog's `ulog2csv -m sensor_mag` of the same log is the independent reader.
     let log = real("px4_pyulog/sample_px4_events.ulg");
-    let (docs, err) = fit_all(&log);
+    // The readings alone, as the export holds them (the log's attitude and positions would
+    // take the attitude-aided path).
+    let (docs, err) = fit_all_with(&log, &["--no-attitude"]);
     let (csv, _) = fit_all(&real("px4_pyulog/sample_px4_events_sensor_mag_0.csv"));
+    let (by_itself, _) = fit_all(&log);
+    assert_eq!(by_itself[0]["attitude"]["chosen_by"], "the log's attitude and site");
     assert_eq!(docs.len(), 1);
     assert_eq!(docs[0]["samples"], 31);
     assert_eq!(docs[0]["device_id"], 197388);
@@ -317,8 +326,13 @@ fn the_real_ulog_reads_to_the_calibration_of_pyulogs_export() {
     );
     // A bench log of 31 readings a second apart: rejected, for the real reason.
     assert_eq!(docs[0]["verdict"], "reject");
-    // Two magnetometers of six readings: too few, said of the first.
-    let out = magfit(&["fit", real("px4_pyulog/sample_log_small.ulg").to_str().unwrap()]);
+    // Two magnetometers of six readings: too few, said of the first, for the path taken.
+    let small = real("px4_pyulog/sample_log_small.ulg");
+    let out = magfit(&["fit", small.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let says = "too few samples with the vehicle's attitude beside them: the attitude-aided fit needs at least 20, got 6";
+    assert!(stderr(&out).contains(says), "{}", stderr(&out));
+    let out = magfit(&["fit", small.to_str().unwrap(), "--no-attitude"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("too few samples: the model needs at least 9, got 6"), "{}", stderr(&out));
 }

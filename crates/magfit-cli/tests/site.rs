@@ -82,11 +82,6 @@ fn a_site_outside_the_model_is_named_by_its_flag() {
     for (flags, flag, says) in [
         (vec!["--lat", "95", "--lon", "0"], "--lat", "latitude 95 is not between -90 and 90 degrees"),
         (
-            vec!["--lat", "50", "--lon", "0", "--date", "2035-01-01"],
-            "--date",
-            "date outside of model validity range",
-        ),
-        (
             vec!["--lat", "50", "--lon", "0", "--date", "2026-02-30"],
             "--date",
             "is not a date written YYYY-MM-DD",
@@ -99,6 +94,10 @@ fn a_site_outside_the_model_is_named_by_its_flag() {
         assert!(e.contains(&format!("magfit: error: {flag}: ")) && e.contains(says), "{flags:?}: {e}");
         assert_eq!(e.lines().count(), 1, "{e}");
     }
+    // A date after the models: the last day's field, the years between stated.
+    let out = magfit(&["fit", file.as_str(), "--lat", "50", "--lon", "0", "--date", "2035-01-01"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("the field is 2029-12-31's, 5.0 years from 2035-01-01"), "{text}");
     // --lat needs --lon.
     let out = magfit(&["fit", file.as_str(), "--lat", "50"]);
     assert_eq!(out.status.code(), Some(2));

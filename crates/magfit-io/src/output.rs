@@ -101,6 +101,21 @@ pub struct WmmJson {
     pub field_ratio: Option<f64>,
 }
 
+impl WmmJson {
+    /// The line that says the date is outside the bundled models (empty when it is not).
+    pub fn outside_models_line(&self) -> String {
+        let f = &self.field;
+        let (Some(model), Some(years)) = (&f.model_date, f.years_from_model) else { return String::new() };
+        let [(y0, _), (y1, _)] = magfit::site::MODEL_SPAN;
+        format!(
+            "          the models cover {y0}-01-01 to {y1}-12-31: the field is {model}'s, {years:.1} years from {}; \
+             each ± includes the field's drift over those years (declination {:.2}°)\n",
+            self.date,
+            f.declination_drift_deg.unwrap_or(0.0)
+        )
+    }
+}
+
 /// What the accelerometer beside the magnetometer gave: the still samples, the alignment
 /// of the two sensors, the dip and the heading error predicted (flattened into the fit
 /// and judge documents; docs/json.md).
@@ -1349,6 +1364,10 @@ pub struct AttitudeReport {
 pub struct AttitudeJson {
     /// `offsets`, `scale` or `soft_iron`.
     pub model: String,
+    /// Why this path: `--attitude`, or `the log's attitude and site` (taken by itself;
+    /// `--no-attitude` fits the sphere).
+    #[serde(default)]
+    pub chosen_by: String,
     /// The attitude's columns (W, X, Y, Z).
     pub attitude_columns: Vec<String>,
     /// Where the site came from: `--lat --lon`, or the log's positions (their mean).
@@ -1566,6 +1585,7 @@ impl AttitudeReport {
             w.field.inclination_deg,
             w.field.declination_deg
         );
+        s += &w.outside_models_line();
         let what = match a.model.as_str() {
             "offsets" => "offsets",
             "scale" => "offsets and a scale per axis",
@@ -1573,7 +1593,11 @@ impl AttitudeReport {
         };
         let _ = writeln!(
             s,
-            "model     attitude-aided: {what}{}",
+            "model     attitude-aided{}: {what}{}",
+            match a.chosen_by.as_str() {
+                "--attitude" | "" => String::new(),
+                why => format!(" ({why}; --no-attitude fits the readings alone)"),
+            },
             if a.motor.is_some() { ", and the field of the motor current" } else { "" }
         );
         let others: Vec<String> = a

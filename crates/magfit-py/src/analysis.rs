@@ -491,6 +491,7 @@ fn judge_state(judged: &magfit_analysis::Judged, source: &str) -> Result<State, 
     let (path, magnetometers) = match judged {
         Judged::Sphere { .. } => ("sphere", Vec::new()),
         Judged::Vehicle(_) => ("vehicle", Vec::new()),
+        Judged::Attitude(_) => ("attitude", Vec::new()),
         Judged::Several { each, .. } => (
             "several",
             each.iter()

@@ -13,8 +13,16 @@
 //! Noise: σ per axis from the successive differences of fresh readings (a reading equal
 //! to the one before is a repeat, not a new sample), σ = median |Δ| / (0.6745 · √2). A
 //! window of [`BLOCK_SECONDS`] is still when every axis's RMS about its mean is below
-//! [`STILL_SPREAD`] · σ, from at least [`MIN_BLOCK_READINGS`] fresh readings; a rest is a
-//! run of rows in still windows lasting at least [`MIN_REST_SECONDS`].
+//! [`STILL_SPREAD`] · σ, from at least [`MIN_BLOCK_READINGS`] fresh readings, and its
+//! direction holds within [`MAX_WOBBLE`]: the RMS spread of its readings about their mean
+//! over the field's size ([`radius`]: of the sphere fitted to every reading, or their median
+//! length). A rest
+//! is a run of rows in still windows lasting at least [`MIN_REST_SECONDS`].
+//!
+//! The second test is absolute because the first is not: with successive readings
+//! uncorrelated (a shuffled or resampled file, readings gathered from many recordings with
+//! a made-up clock) the successive differences grow with the motion, σ with them, and any
+//! window spreads less than twice σ.
 
 use crate::Calibration;
 use alloc::vec::Vec;
@@ -31,6 +39,15 @@ pub const STILL_SPREAD: f64 = 2.0;
 /// A window with fewer fresh readings than this is never still (at a low rate a turning
 /// sensor's few readings can spread as little as noise).
 pub const MIN_BLOCK_READINGS: usize = 10;
+
+/// A still window's readings spread about their mean by at most this fraction of the
+/// field's size ([`radius`]; RMS, a fraction of a radian: 0.06 is 3.4°). Real rests spread
+/// by their noise: 0.028–0.045 in the 165 rests of BROAD's 13 trials (`magfit-lab`'s example
+/// `rest_wobble`, docs/robust.md), each found with the bound as without it; the same
+/// trials shuffled (their times kept) spread 0.12–1.0 and none is a rest with it. A sensor
+/// noisier than about 3.5 % of the field per axis has no rest: every sample is fitted, as
+/// without a time column.
+pub const MAX_WOBBLE: f64 = 0.06;
 
 /// A rest lasts at least this long, seconds.
 pub const MIN_REST_SECONDS: f64 = 1.0;
@@ -80,12 +97,48 @@ pub fn noise(readings: &[Vector3<f64>]) -> Option<Vector3<f64>> {
 /// sums make it one pass: the readings are taken about their mean first, so that the
 /// sums of squares keep their precision.
 pub fn find(times: &[f64], readings: &[Vector3<f64>]) -> Vec<Rest> {
+    find_within(times, readings, MAX_WOBBLE)
+}
+
+/// The field's size a rest's wobble is measured against: the radius of the sphere fitted to
+/// `readings` (Kåsa: least squares of `|h − c|² − R²`, about their mean), or their median
+/// length when that is larger (readings that hardly turned fix no radius; the offset is
+/// rarely as large as the field). `None` without readings.
+pub fn radius(readings: &[Vector3<f64>]) -> Option<f64> {
+    let mut lengths: Vec<f64> = readings.iter().map(|h| h.norm()).collect();
+    let mid = lengths.len().checked_sub(1)? / 2;
+    let median = *lengths.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let r = kasa_radius(readings).unwrap_or(0.0).max(median);
+    (r.is_finite() && r > 0.0).then_some(r)
+}
+
+/// The radius of the sphere fitted to `readings` (Kåsa); `None` when they fix none.
+fn kasa_radius(readings: &[Vector3<f64>]) -> Option<f64> {
+    let n = readings.len() as f64;
+    let mean = readings.iter().fold(Vector3::zeros(), |a, h| a + h) / n;
+    // Unknowns (c, k) of 2 cᵀd + k = |d|², d = h − mean, k = R² − |c|².
+    let (mut a, mut b) = (nalgebra::Matrix4::<f64>::zeros(), nalgebra::Vector4::<f64>::zeros());
+    for h in readings {
+        let d = h - mean;
+        let row = nalgebra::Vector4::new(2.0 * d.x, 2.0 * d.y, 2.0 * d.z, 1.0);
+        a += row * row.transpose();
+        b += row * d.norm_squared();
+    }
+    let x = a.lu().solve(&b)?;
+    let r2 = x[3] + x.fixed_rows::<3>(0).norm_squared();
+    (r2.is_finite() && r2 > 0.0).then(|| crate::math::sqrt(r2))
+}
+
+/// [`find`] with the direction held within `max_wobble` of the radius
+/// (`f64::INFINITY`: the noise test alone).
+pub fn find_within(times: &[f64], readings: &[Vector3<f64>], max_wobble: f64) -> Vec<Rest> {
     let n = readings.len();
     let increasing = times.windows(2).all(|w| w[1] >= w[0]) && times.iter().all(|t| t.is_finite());
     if times.len() != n || !increasing || n < 2 {
         return Vec::new();
     }
     let Some(sigma) = noise(readings) else { return Vec::new() };
+    let wobble2 = radius(readings).map_or(f64::INFINITY, |r| (max_wobble * r).powi(2));
     let mean = readings.iter().fold(Vector3::zeros(), |a, h| a + h) / n as f64;
     // Running sums: s[i] of readings 0..i (about the mean), q[i] of their squares, f[i] of
     // fresh readings.
@@ -119,7 +172,8 @@ pub fn find(times: &[f64], readings: &[Vector3<f64>]) -> Vec<Rest> {
         let k = (end - start) as f64;
         let m = (s[end] - s[start]) / k;
         let var = (q[end] - q[start]) / k - m.component_mul(&m);
-        if (0..3).all(|i| crate::math::sqrt(var[i].max(0.0)) < STILL_SPREAD * sigma[i]) {
+        let still = (0..3).all(|i| crate::math::sqrt(var[i].max(0.0)) < STILL_SPREAD * sigma[i]);
+        if still && var.iter().map(|v| v.max(0.0)).sum::<f64>() <= wobble2 {
             marked[start.max(marked_to)..end].iter_mut().for_each(|x| *x = true);
             marked_to = end;
         }

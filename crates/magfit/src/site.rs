@@ -38,7 +38,7 @@ pub struct Site {
 }
 
 /// The model's field at a [`Site`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SiteField {
     /// Total intensity F, nanotesla.
@@ -53,12 +53,68 @@ pub struct SiteField {
     pub declination_deg: f64,
     /// D's 1σ uncertainty, degrees (larger near the magnetic poles).
     pub declination_uncertainty_deg: f64,
+    /// For a date outside the bundled models: the date the field is the model's at (the
+    /// nearest it covers, `YYYY-MM-DD`) and the years between. Each uncertainty above then
+    /// includes the field's secular change over those years, at the model's own rate there
+    /// ([`Site::field`]).
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub model_date: Option<alloc::string::String>,
+    /// The years between the date asked and [`SiteField::model_date`].
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub years_from_model: Option<f64>,
+    /// D's change over those years at the model's rate, degrees: the part of D's
+    /// uncertainty the years add, which a heading predicted against true north adds too.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub declination_drift_deg: Option<f64>,
 }
+
+/// The first and the last day the bundled models (WMM2020, WMM2025) cover, as year and day
+/// of the year.
+pub const MODEL_SPAN: [(i32, u16); 2] = [(2020, 1), (2029, 365)];
 
 impl Site {
     /// The model's field here; an error naming what is outside the model (a latitude
-    /// past ±90°, a date outside the bundled epochs, a height outside −1…850 km).
+    /// past ±90°, a height outside −1…850 km).
+    ///
+    /// A date outside [`MODEL_SPAN`] takes the field of its nearest day, and each
+    /// uncertainty grows by the secular change of the years between: the change the model
+    /// itself gives over the year next to that day, times the years, added in quadrature
+    /// (the core field drifts by up to about 0.2°/year in D and I and 100 nT/year in F).
     pub fn field(&self) -> Result<SiteField, Error> {
+        let date = Date::from_ordinal_date(self.year, self.day)
+            .map_err(|e| Error::Site(alloc::format!("no such date: {e}")))?;
+        let [first, last] = MODEL_SPAN.map(|(y, d)| Date::from_ordinal_date(y, d).expect("a date"));
+        if (first..=last).contains(&date) {
+            return self.model_field(date);
+        }
+        let (near, inside) = match date < first {
+            true => (first, first.replace_year(first.year() + 1)),
+            false => (last, last.replace_year(last.year() - 1)),
+        };
+        let inside = inside.map_err(|e| Error::Site(alloc::format!("{e}")))?;
+        let (f, g) = (self.model_field(near)?, self.model_field(inside)?);
+        let years = (date.to_julian_day() - near.to_julian_day()).abs() as f64 / 365.25;
+        let grow = |sigma: f64, per_year: f64| crate::math::sqrt(sigma * sigma + (per_year * years).powi(2));
+        let (y, m, d) = (near.year(), near.month() as u8, near.day());
+        Ok(SiteField {
+            field_uncertainty_nt: grow(f.field_uncertainty_nt, f.field_nt - g.field_nt),
+            inclination_uncertainty_deg: grow(
+                f.inclination_uncertainty_deg,
+                f.inclination_deg - g.inclination_deg,
+            ),
+            declination_uncertainty_deg: grow(
+                f.declination_uncertainty_deg,
+                f.declination_deg - g.declination_deg,
+            ),
+            model_date: Some(alloc::format!("{y:04}-{m:02}-{d:02}")),
+            years_from_model: Some(years),
+            declination_drift_deg: Some((f.declination_deg - g.declination_deg).abs() * years),
+            ..f
+        })
+    }
+
+    /// The bundled model's field here on `date`.
+    fn model_field(&self, date: Date) -> Result<SiteField, Error> {
         let bad = |what: alloc::string::String| Error::Site(what);
         if !(self.latitude_deg.is_finite() && (-90.0..=90.0).contains(&self.latitude_deg)) {
             return Err(bad(alloc::format!(
@@ -72,8 +128,6 @@ impl Site {
                 self.longitude_deg
             )));
         }
-        let date = Date::from_ordinal_date(self.year, self.day)
-            .map_err(|e| bad(alloc::format!("no such date: {e}")))?;
         let f = GeomagneticField::new(
             Length::new::<meter>(self.altitude_m as f32),
             Angle::new::<degree>(self.latitude_deg as f32),
@@ -91,6 +145,9 @@ impl Site {
             inclination_uncertainty_deg: deg(f.inclination_uncertainty()),
             declination_deg: deg(f.declination()),
             declination_uncertainty_deg: deg(f.declination_uncertainty()),
+            model_date: None,
+            years_from_model: None,
+            declination_drift_deg: None,
         })
     }
 }
@@ -149,7 +206,32 @@ mod tests {
     fn a_site_outside_the_model_is_named() {
         let site = Site { latitude_deg: 91.0, longitude_deg: 0.0, altitude_m: 0.0, year: 2026, day: 1 };
         assert!(alloc::format!("{}", site.field().unwrap_err()).contains("latitude 91"));
-        let site = Site { latitude_deg: 50.0, longitude_deg: 0.0, altitude_m: 0.0, year: 2035, day: 1 };
-        assert!(alloc::format!("{}", site.field().unwrap_err()).contains("date outside"));
+        let site = Site { latitude_deg: 50.0, longitude_deg: 0.0, altitude_m: 0.0, year: 2026, day: 400 };
+        assert!(alloc::format!("{}", site.field().unwrap_err()).contains("no such date"));
+    }
+
+    /// A date before the models: the field of their first day, its uncertainty grown by
+    /// the years between at the model's rate (in Zurich D moves about 0.2°/year, F about
+    /// 30 nT/year); after them, the last day's.
+    #[test]
+    fn a_date_outside_the_models_takes_the_nearest_with_the_drift_of_the_years_between() {
+        let at = |year, day| {
+            Site { latitude_deg: 47.37, longitude_deg: 8.54, altitude_m: 400.0, year, day }.field()
+        };
+        let first = at(2020, 1).unwrap();
+        let old = at(2016, 1).unwrap();
+        assert_eq!(old.model_date.as_deref(), Some("2020-01-01"));
+        assert!((old.years_from_model.unwrap() - 4.0).abs() < 0.01, "{old:?}");
+        assert_eq!((old.field_nt, old.declination_deg), (first.field_nt, first.declination_deg));
+        let grown = old.declination_uncertainty_deg - first.declination_uncertainty_deg;
+        let rate = (at(2021, 1).unwrap().declination_deg - first.declination_deg).abs();
+        assert!(rate > 0.05 && rate < 0.4, "{rate}");
+        let expected = (first.declination_uncertainty_deg.powi(2) + (4.0 * rate).powi(2)).sqrt();
+        assert!((old.declination_uncertainty_deg - expected).abs() < 0.01 * rate, "{old:?}");
+        assert!(grown > 0.0);
+        let late = at(2035, 1).unwrap();
+        assert_eq!(late.model_date.as_deref(), Some("2029-12-31"));
+        assert!((late.years_from_model.unwrap() - 5.0).abs() < 0.01);
+        assert_eq!(first.model_date, None);
     }
 }

@@ -101,3 +101,41 @@ fn times_that_do_not_fit_find_no_rests() {
     times.push(f64::NAN);
     assert!(magfit::rests::find(&times, &samples).is_empty());
 }
+
+/// Readings whose order says nothing (a shuffled file, readings gathered from many
+/// recordings with a made-up clock): successive differences as large as the motion make
+/// every window look still by the noise test alone; the direction's bound finds no rest,
+/// and every sample is fitted as without times. The real rests of the bundled BROAD trials
+/// are found as by the noise test alone.
+#[test]
+fn shuffled_readings_with_a_time_column_have_no_rests_and_real_rests_are_kept() {
+    let s = Simulation::new(Coverage::Walk, 3000, 7).run();
+    let mut samples = s.samples.clone();
+    let mut rng = Random::new(3);
+    for i in (1..samples.len()).rev() {
+        let j = ((rng.uniform() * (i + 1) as f64) as usize).min(i);
+        samples.swap(i, j);
+    }
+    let times: Vec<f64> = (0..samples.len()).map(|i| i as f64 / 100.0).collect();
+    // The noise test alone calls the whole 30 s a rest.
+    let loose = magfit::rests::find_within(&times, &samples, f64::INFINITY);
+    assert_eq!(loose.iter().map(|r| r.end - r.start).sum::<usize>(), 3000, "{loose:?}");
+    assert!(magfit::rests::find(&times, &samples).is_empty());
+    let timed = calibrate_timed(samples.clone(), &times, &Options::default());
+    assert_eq!(timed.judgement.rests, None);
+    assert_eq!(timed, calibrate(samples, &Options::default()));
+    for (file, rests) in [("broad_30_stationary_magnet_C/mag.csv", 4), ("broad_02_orientation/trial.csv", 0)]
+    {
+        let path = format!("{}/../../tests/data/real/{file}", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (mut times, mut readings) = (Vec::new(), Vec::new());
+        for line in text.lines().skip(1) {
+            let v: Vec<f64> = line.split(',').take(4).map(|c| c.parse().unwrap()).collect();
+            times.push(v[0]);
+            readings.push(Vector3::new(v[1], v[2], v[3]));
+        }
+        let found = magfit::rests::find(&times, &readings);
+        assert_eq!(found, magfit::rests::find_within(&times, &readings, f64::INFINITY), "{file}");
+        assert!(found.len() >= rests, "{file}: {found:?}");
+    }
+}

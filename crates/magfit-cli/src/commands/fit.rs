@@ -53,6 +53,7 @@ pub fn options(args: &FitArgs) -> Result<magfit_analysis::Options, CliError> {
         heading_column: args.heading_column.clone(),
         heading_true: args.heading_true,
         attitude: args.attitude,
+        no_attitude: args.no_attitude,
         attitude_model: args.attitude_model,
         sensor: args.sensor,
         window: None,

@@ -35,6 +35,7 @@ fn options(args: &JudgeArgs) -> magfit_analysis::Options {
         accel: args.accel.clone(),
         max_heading_error: args.max_heading_error,
         vehicle: args.vehicle,
+        no_attitude: args.no_attitude,
         heading_column: args.heading_column.clone(),
         heading_true: args.heading_true,
         sensor: args.sensor,

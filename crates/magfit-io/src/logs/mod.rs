@@ -33,7 +33,8 @@
 //! yaw); the position (`vehicle_global_position` or the GPS; `GPS` with a 3-D fix) and the
 //! battery's current (`battery_status`; `BAT` or `CURR`), interpolated in time; `utc_s`
 //! the GPS's UTC time, seconds since 1970. A cell is empty more than [`TRACK_GAP_S`] from
-//! the nearest message.
+//! the nearest message, but the position's: the nearest fix, however far (the site's field
+//! changes over kilometres).
 
 use crate::Error;
 use std::fmt::Write as _;
@@ -165,7 +166,11 @@ impl Track {
         });
         cells(out, q.as_ref().map(|q| &q[..]), 4, 6);
         if !self.position.is_empty() {
-            let p = around(&self.position, t).map(|(a, b, f)| [0, 1, 2].map(|k| a[k] + f * (b[k] - a[k])));
+            // The site's field changes over kilometres, not seconds: a reading far from every
+            // fix (before the first, in a gap) takes the nearest.
+            let p = around(&self.position, t)
+                .map(|(a, b, f)| [0, 1, 2].map(|k| a[k] + f * (b[k] - a[k])))
+                .or_else(|| nearest(&self.position, t));
             match p {
                 Some(p) => {
                     let _ = write!(out, ",{:.7},{:.7},{:.2}", p[0], p[1], p[2]);
@@ -188,6 +193,16 @@ impl Track {
             let _ = write!(out, ",{:.3}", utc + (t - at));
         }
     }
+}
+
+/// The value of the message nearest `t`, however far.
+fn nearest<T: Copy>(series: &[(f64, T)], t: f64) -> Option<T> {
+    let k = series.partition_point(|s| s.0 <= t);
+    [k.checked_sub(1), (k < series.len()).then_some(k)]
+        .into_iter()
+        .flatten()
+        .min_by(|&a, &b| (series[a].0 - t).abs().total_cmp(&(series[b].0 - t).abs()))
+        .map(|i| series[i].1)
 }
 
 /// The two messages around `t` (or the one within [`TRACK_GAP_S`] at an end) and the
@@ -254,7 +269,7 @@ pub fn table(bytes: &[u8], kind: Kind, source: &str) -> Result<Table, Error> {
     notes.insert(0, summary(kind, &readings));
     if !track.attitude.is_empty() {
         notes.push(format!(
-            "the vehicle's attitude ({} messages){}{}{} added as columns (fit --attitude reads them)",
+            "the vehicle's attitude ({} messages){}{}{} added as columns (the attitude-aided fit reads them)",
             track.attitude.len(),
             if track.position.is_empty() { "" } else { ", its position" },
             if track.current.is_empty() { "" } else { ", the battery's current" },
@@ -308,4 +323,27 @@ fn summary(kind: Kind, readings: &[Reading]) -> String {
     let (first, last) =
         readings.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.time), b.max(r.time)));
     format!("read as {} ({}; {:.1} s)", kind.a(), each.join("; "), last - first)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reading far from every fix still has the site: the nearest fix's position.
+    #[test]
+    fn the_position_is_the_nearest_fix_however_far() {
+        let track = Track {
+            attitude: vec![(0.0, [1.0, 0.0, 0.0, 0.0]), (100.0, [1.0, 0.0, 0.0, 0.0])],
+            position: vec![(50.0, [47.0, 8.0, 400.0]), (51.0, [47.5, 8.5, 410.0])],
+            ..Track::default()
+        };
+        let row = |t: f64| {
+            let mut out = String::new();
+            track.row(t, &mut out);
+            out
+        };
+        assert_eq!(row(0.0), ",1.000000,0.000000,0.000000,0.000000,47.0000000,8.0000000,400.00");
+        assert_eq!(row(50.5), ",,,,,47.2500000,8.2500000,405.00");
+        assert_eq!(row(100.0), ",1.000000,0.000000,0.000000,0.000000,47.5000000,8.5000000,410.00");
+    }
 }

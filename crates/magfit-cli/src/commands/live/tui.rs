@@ -6,7 +6,11 @@
 //! cells are: a character is filled when its direction's cell holds a kept sample. The
 //! marker is where the field points now in the sensor's frame.
 //!
-//! Keys: q quit (saves), s save now, r reset, p pause.
+//! The screen is laid out for the space it has ([`Fit::of`]): both discs beside the
+//! numbers when they fit at a readable size (a 100-column terminal), else the hemisphere the
+//! field points into now, larger (80 × 24), h to hold the other.
+//!
+//! Keys: q quit (saves), s save now, r reset, p pause, h the other hemisphere.
 
 use super::source::{Ending, Event, Stop};
 use crate::args::LiveArgs;
@@ -26,8 +30,53 @@ use std::path::Path;
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 
-/// Disc radius in rows; a disc is twice as wide in columns, as characters are tall.
-const RADIUS: i32 = 7;
+/// The largest disc radius in rows; a disc is twice as wide in columns, as characters are tall.
+const MAX_RADIUS: i32 = 10;
+
+/// Both discs are shown only from this radius on: smaller, one larger disc reads better.
+const MIN_RADIUS_OF_TWO: i32 = 5;
+
+/// The columns the numbers beside the discs take (the longest of their lines).
+const NUMBERS_WIDTH: u16 = 33;
+
+/// The screen's layout for the space inside its border.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Fit {
+    /// Disc radius in rows.
+    radius: i32,
+    /// Both hemispheres (else the one [`Screen::shown`] says).
+    both: bool,
+}
+
+impl Fit {
+    /// The largest layout that fits `width` × `height`: two discs from
+    /// [`MIN_RADIUS_OF_TWO`], else one.
+    fn of(width: u16, height: u16) -> Fit {
+        // The discs' block, the instruction (3), the gauge (1), a line of reasons.
+        let rows = |r: i32| top_rows(r) + 5;
+        let fits = |r: i32, both| discs_width(r, both) + NUMBERS_WIDTH <= width && rows(r) <= height;
+        let best = |both, from| (from..=MAX_RADIUS).rev().find(|&r| fits(r, both));
+        match best(true, MIN_RADIUS_OF_TWO) {
+            Some(radius) => Fit { radius, both: true },
+            None => Fit { radius: best(false, 2).unwrap_or(2), both: false },
+        }
+    }
+}
+
+/// Rows of the discs' block: the title, the +y label, the disc; at least the numbers' 11.
+fn top_rows(r: i32) -> u16 {
+    (2 * r as u16 + 4).max(12)
+}
+
+/// Columns of the discs' block: per disc a margin, the ±x labels and 4r + 1 cells.
+fn discs_width(r: i32, both: bool) -> u16 {
+    let one = 4 * r as u16 + 7;
+    if both {
+        2 * one + 1
+    } else {
+        one + 1
+    }
+}
 
 /// What the screen shows besides the session's numbers.
 struct Screen<'a> {
@@ -40,6 +89,18 @@ struct Screen<'a> {
     /// Per coverage cell, whether a kept sample lies in it.
     filled: Vec<bool>,
     here: Option<Vector3<f64>>,
+    /// The hemisphere held with h (0: +z, 1: −z); `None` follows the field.
+    held: Option<usize>,
+}
+
+impl Screen<'_> {
+    /// The hemisphere a single disc shows: the one held, else the one the field points into.
+    fn shown(&self) -> usize {
+        self.held.unwrap_or(match self.here {
+            Some(d) if d.z < 0.0 => 1,
+            _ => 0,
+        })
+    }
 }
 
 /// The screen until the user quits or the input ends; `epoch` is the session's clock.
@@ -76,6 +137,7 @@ fn show(
         update: session.update(now()),
         filled: filled(session),
         here: None,
+        held: None,
     };
     let mut drawn = Instant::now() - Duration::from_secs(1);
     loop {
@@ -145,6 +207,11 @@ fn show(
                 screen.filled = filled(session);
                 screen.message = Some("started again".into());
             }
+            KeyCode::Char('h') => {
+                screen.held = Some(1 - screen.shown());
+                let name = ["+z", "−z"][screen.shown()];
+                screen.message = Some(format!("holding the {name} hemisphere: h for the other"));
+            }
             KeyCode::Char('p') => {
                 session.set_paused(!session.paused());
                 screen.update = session.update(now());
@@ -177,22 +244,33 @@ fn filled(session: &Session) -> Vec<bool> {
 
 fn draw(f: &mut Frame, s: &Screen) {
     let area = f.area();
-    let outer = Block::bordered()
-        .title(format!(" magfit live — {} ", s.name))
-        .title_bottom(" q quit and save · s save · r reset · p pause ");
-    let inner = outer.inner(area);
+    let inner = Block::bordered().inner(area);
+    let fit = Fit::of(inner.width, inner.height);
+    let keys = match fit.both {
+        true => " q quit and save · s save · r reset · p pause ",
+        false => " q quit and save · s save · r reset · p pause · h other half ",
+    };
+    let outer = Block::bordered().title(format!(" magfit live — {} ", s.name)).title_bottom(keys);
     f.render_widget(outer, area);
     let [top, instruction, gauge, reasons] = Layout::vertical([
-        Constraint::Length(2 * RADIUS as u16 + 4),
+        Constraint::Length(top_rows(fit.radius)),
         Constraint::Length(3),
         Constraint::Length(1),
         Constraint::Min(1),
     ])
     .areas(inner);
-    let [discs, numbers] =
-        Layout::horizontal([Constraint::Length(8 * RADIUS as u16 + 18), Constraint::Min(20)]).areas(top);
-    f.render_widget(Paragraph::new(discs_text(s)), discs);
-    f.render_widget(Paragraph::new(numbers_text(s)), numbers);
+    let [discs, numbers] = Layout::horizontal([
+        Constraint::Length(discs_width(fit.radius, fit.both)),
+        Constraint::Min(NUMBERS_WIDTH),
+    ])
+    .areas(top);
+    let shown: &[usize] = match (fit.both, s.shown()) {
+        (true, _) => &[0, 1],
+        (false, 0) => &[0],
+        (false, _) => &[1],
+    };
+    f.render_widget(Paragraph::new(discs_text(s, fit.radius, shown)), discs);
+    f.render_widget(Paragraph::new(numbers_text(s)).wrap(Wrap { trim: false }), numbers);
     let u = &s.update;
     let style = if u.settled {
         Style::new().fg(Color::Green).add_modifier(Modifier::BOLD)
@@ -251,22 +329,20 @@ fn numbers_text(s: &Screen) -> Vec<Line<'static>> {
     ]
 }
 
-/// The two hemispheres side by side, with their axes named.
-fn discs_text(s: &Screen) -> Vec<Line<'static>> {
+/// The hemispheres `shown` (0: +z, 1: −z) side by side at radius `r`, their axes named.
+fn discs_text(s: &Screen, r: i32, shown: &[usize]) -> Vec<Line<'static>> {
     let grid = coverage_grid();
-    let r = RADIUS;
     let w = 2 * r;
-    let mut lines = vec![Line::from(format!(
-        "{:^width$}  {:^width$}",
-        "+z hemisphere (from above)",
-        "−z hemisphere (from below)",
-        width = (2 * w + 1) as usize + 2
-    ))];
-    let up = Span::styled(
-        format!("{:^width$}", "+y", width = (2 * w + 1) as usize + 4),
-        Style::new().fg(Color::DarkGray),
-    );
-    lines.push(Line::from(vec![Span::raw("  "), up.clone(), Span::raw("  "), up]));
+    // Each disc's block: a margin of 2, the labels (2 each) and 2w + 1 cells.
+    let width = (2 * w + 1) as usize + 6;
+    let titles = ["+z hemisphere (from above)", "−z hemisphere (from below)"];
+    let short = ["+z, from above", "−z, from below"];
+    let title = |d: usize| if titles[d].chars().count() + 2 <= width { titles[d] } else { short[d] };
+    let mut lines = vec![Line::from(
+        shown.iter().map(|&d| format!("  {:^width$}", title(d), width = width - 2)).collect::<String>(),
+    )];
+    let up = Span::styled(format!("{:^width$}", "+y", width = width - 2), Style::new().fg(Color::DarkGray));
+    lines.push(Line::from(shown.iter().flat_map(|_| [Span::raw("  "), up.clone()]).collect::<Vec<_>>()));
     // Where the marker falls: the disc, row and column of `here`.
     let marker = s.here.map(|d| {
         let (disc, sign) = if d.z >= 0.0 { (0, 1.0) } else { (1, -1.0) };
@@ -280,8 +356,8 @@ fn discs_text(s: &Screen) -> Vec<Line<'static>> {
     });
     for row in -r..=r {
         let mut spans = Vec::new();
-        for disc in 0..2 {
-            spans.push(Span::raw(if disc == 0 { "  " } else { "    " }));
+        for &disc in shown {
+            spans.push(Span::raw("  "));
             let label = |text: &'static str| Span::styled(text, Style::new().fg(Color::DarkGray));
             spans.push(if row == 0 { label(if disc == 0 { "-x" } else { "+x" }) } else { Span::raw("  ") });
             for col in -w..=w {
