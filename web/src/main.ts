@@ -80,7 +80,9 @@ function options(): FitOptions {
   if (data.get('vehicle')) o.vehicle = true;
   if (text('heading_column')) o.heading_column = text('heading_column');
   if (data.get('heading_true')) o.heading_true = true;
-  if (data.get('attitude')) o.attitude = true;
+  const attitude = text('attitude_path');
+  if (attitude === 'always') o.attitude = true;
+  if (attitude === 'never') o.no_attitude = true;
   if (data.get('keep_outliers')) o.keep_outliers = true;
   if (data.get('skip_bad_lines')) o.skip_bad_lines = true;
   return o;

@@ -15,6 +15,7 @@ export interface FitOptions {
   heading_column?: string;
   heading_true?: boolean;
   attitude?: boolean;
+  no_attitude?: boolean;
   keep_outliers?: boolean;
   skip_bad_lines?: boolean;
 }
