@@ -78,6 +78,7 @@ function options(): FitOptions {
     o.date = text('date') || new Date().toISOString().slice(0, 10);
   }
   if (data.get('vehicle')) o.vehicle = true;
+  if (text('mount')) o.mount = text('mount');
   if (text('heading_column')) o.heading_column = text('heading_column');
   if (data.get('heading_true')) o.heading_true = true;
   const attitude = text('attitude_path');

@@ -16,6 +16,7 @@ export interface FitOptions {
   heading_true?: boolean;
   attitude?: boolean;
   no_attitude?: boolean;
+  mount?: string;
   keep_outliers?: boolean;
   skip_bad_lines?: boolean;
 }

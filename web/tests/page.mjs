@@ -182,6 +182,34 @@ await changed(page, async () => {
   for (const n of ['lat', 'lon', 'date', 'heading_column']) await page.locator(`input[name="${n}"]`).fill('');
   await page.locator('input[name="heading_true"]').uncheck();
 });
+// A compass mounted upside down, level turns without an accelerometer: the page names the
+// mounting that fixes it, and with it chosen the JSON is magfit fit --mount's.
+const upsideFull = join(artifacts, 'upside-full.csv');
+await magfit(['simulate', '--drive', '1.5', '--tilt', '0', '--random-distortion', '-n', '1500', '--seed', '5',
+  '--misalignment', '180,0,0', '--lat', '52.51', '--lon', '13.33', '--date', '2025-06-01', '-o', upsideFull]);
+const upside = join(artifacts, 'upside.csv');
+writeFileSync(upside, readFileSync(upsideFull, 'utf8').trim().split('\n').map((l) => l.split(',').slice(0, 3).join(',')).join('\n') + '\n');
+await choose(page, upside);
+await changed(page, async () => {
+  await page.locator('input[name="lat"]').fill('52.51');
+  await page.locator('input[name="lon"]').fill('13.33');
+  await page.locator('input[name="date"]').fill('2025-06-01');
+});
+const upsideText = await page.locator('[data-testid="verdict"]').textContent();
+const mirrored = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+check(mirrored.verdict === 'reject' && mirrored.reasons.some((r) => r.includes('pass --mount ROLL_180')),
+  `upside down without its mounting: rejected, the mounting named (${upsideText.slice(0, 40)})`);
+await changed(page, () => page.locator('select[name="mount"]').selectOption('ROLL_180'));
+const mounted = JSON.parse((await download(page, jsonButton(page))).body.toString('utf8'));
+const cliMounted = JSON.parse((await magfit(['fit', 'upside.csv', '--lat', '52.51', '--lon', '13.33', '--date', '2025-06-01',
+  '--mount', 'ROLL_180', '--format', 'json'], artifacts)).stdout);
+check(mounted.verdict === 'accept' && mounted.planar.mount.name === 'ROLL_180' && same(mounted, cliMounted),
+  'with Mounting ROLL_180, the JSON is magfit fit --mount ROLL_180\'s');
+await changed(page, async () => {
+  await page.locator('select[name="mount"]').selectOption('');
+  for (const n of ['lat', 'lon', 'date']) await page.locator(`input[name="${n}"]`).fill('');
+});
+
 await page.evaluate(() => (document.body.dataset.state = 'choosing'));
 const dropped = await page.evaluateHandle(
   ([name, text]) => {

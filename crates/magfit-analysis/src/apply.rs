@@ -18,6 +18,8 @@ pub struct ApplyOptions {
     pub site: SiteFlags,
     /// The heading axis, `x`, `-y`, ….
     pub forward: String,
+    /// The compass's mounting (`--mount`), else the calibration's: the heading is of its x.
+    pub mount: Option<String>,
 }
 
 /// A calibration applied to a recording: its rows, ready to be written.
@@ -99,8 +101,22 @@ pub fn apply(file: &Input, args: &ApplyOptions) -> Result<Applied, CliError> {
             crate::accel::accelerometer_with(&samples, &file.source, &args.accel, None, calibration)?
         }
     };
-    let forward = crate::accel::forward(&args.forward)?;
-    if doc.get("deviation").is_some() && (forward - magfit::nalgebra::Vector3::x()).norm() > 1e-12 {
+    let mount = match args.mount.as_deref() {
+        Some(m) => Some(m.to_string()),
+        None => doc["planar"]["mount"]["name"].as_str().map(str::to_string),
+    };
+    let forward = match crate::options::mount(mount.as_deref())? {
+        Some(m) if args.forward.trim() != "x" => {
+            return Err(CliError::input(
+                "--forward",
+                None,
+                format!("the mounting ({}) says which axis is forward: leave out --forward", m.name),
+            ))
+        }
+        Some(m) => m.matrix().transpose() * Vector3::x(),
+        None => crate::accel::forward(&args.forward)?,
+    };
+    if doc.get("deviation").is_some() && args.forward.trim() != "x" {
         return Err(CliError::input(
             "--forward",
             None,

@@ -137,7 +137,8 @@ pub fn run(
     let wmm = crate::site::site(&site)?.expect("the site has a latitude and a longitude");
     let f = &wmm.field;
     let (i, d) = (f.inclination_deg.to_radians(), f.declination_deg.to_radians());
-    let field = Vector3::new(i.cos() * d.cos(), i.cos() * d.sin(), i.sin()) * (f.field_nt * 1e-5 / gauss);
+    let (cos, sin) = (libm::cos, libm::sin);
+    let field = Vector3::new(cos(i) * cos(d), cos(i) * sin(d), sin(i)) * (f.field_nt * 1e-5 / gauss);
     // The rows with an attitude (and a current, when the column is there).
     let current_column = column("current_a");
     let mut readings = Vec::new();

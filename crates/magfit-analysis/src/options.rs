@@ -430,6 +430,10 @@ pub struct Options {
     pub heading_column: Option<String>,
     /// That column is from true north.
     pub heading_true: bool,
+    /// The compass's mounting on the vehicle, in ArduPilot's rotation names (`COMPASS_ORIENT`:
+    /// `ROLL_180`, `YAW_90`, … or their numbers): which way is down on the level-turn path
+    /// and which axis is forward in its headings.
+    pub mount: Option<String>,
     /// The attitude-aided calibration.
     pub attitude: bool,
     /// Not the attitude-aided calibration, even for a log that holds the attitude and the site.
@@ -462,6 +466,7 @@ impl Default for Options {
             vehicle: false,
             heading_column: None,
             heading_true: false,
+            mount: None,
             attitude: false,
             no_attitude: false,
             attitude_model: None,
@@ -470,4 +475,20 @@ impl Default for Options {
             truth: None,
         }
     }
+}
+
+/// The standard rotation `--mount` names; an error naming the flag for any other.
+pub fn mount(
+    name: Option<&str>,
+) -> Result<Option<&'static magfit::heading::rotation::StandardRotation>, crate::Error> {
+    name.map(|n| {
+        magfit::heading::rotation::named(n).ok_or_else(|| {
+            crate::Error::input(
+                "--mount",
+                None,
+                format!("no rotation {n:?}: ArduPilot's names, as COMPASS_ORIENT takes them (NONE, YAW_90, ROLL_180, ROLL_180_YAW_90, …), or their numbers 0–40"),
+            )
+        })
+    })
+    .transpose()
 }

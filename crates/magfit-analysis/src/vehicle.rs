@@ -7,6 +7,7 @@ use crate::reading::Input;
 use crate::Error as CliError;
 use magfit::fit::planar::{fit_planar, PlanarOptions};
 use magfit::judge::Verdict;
+use magfit::nalgebra::Vector3;
 use magfit_io::output::{PlanarAlignmentJson, PlanarJson, PlanarReport};
 use magfit_io::Source;
 
@@ -95,6 +96,8 @@ pub struct VehicleArgs<'a> {
     pub heading_true: bool,
     /// Why this path: `--vehicle`, an accelerometer that stayed level, or planar data.
     pub chosen_by: &'static str,
+    /// `--mount`.
+    pub mount: Option<&'a str>,
 }
 
 impl<'a> VehicleArgs<'a> {
@@ -110,6 +113,7 @@ impl<'a> VehicleArgs<'a> {
             heading_column: options.heading_column.as_deref(),
             heading_true: options.heading_true,
             chosen_by,
+            mount: options.mount.as_deref(),
         }
     }
 }
@@ -142,7 +146,15 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         _ => None,
     };
     let field = args.known.field.or(site_field);
-    let options = PlanarOptions { inclination_deg: inclination, field, ..Default::default() };
+    let mount = crate::options::mount(args.mount)?;
+    let axis = |a: Vector3<f64>| mount.map_or(a, |m| m.matrix().transpose() * a);
+    let (down, forward) = (axis(Vector3::z()), axis(Vector3::x()));
+    let options = PlanarOptions {
+        inclination_deg: inclination,
+        field,
+        down: mount.map(|_| down),
+        ..Default::default()
+    };
     let fit = fit_planar(&samples.points, downs.as_deref(), &options).map_err(|e| match e {
         // Said in turns: nothing of the 3-D path's "rotate the sensor".
         magfit::Error::Identical => CliError::input(
@@ -202,6 +214,14 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
                 .into(),
         );
     }
+    // Without gravity the mounting decides which way is down; the dip the readings show says
+    // whether it is right (when the hard iron along the axis is smaller than the vertical field).
+    if let (false, Some(i)) = (fit.down_from_gravity, inclination) {
+        if let Some(why) = mirrored(&samples.points, &fit.down, i, mount) {
+            verdict = Verdict::Reject;
+            reasons.push(why);
+        }
+    }
     if !fit.down_from_gravity {
         reasons.push(
             "no accelerometer: the turning axis is the data's plane and the heading holds only level".into(),
@@ -216,10 +236,11 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
     if fit.down_from_gravity {
         estimated.push("the axes' coupling and the magnetometer's rotation on the accelerometer (from the pitch and roll)".into());
     } else {
-        assumed.push(
-            "the turning axis: the data's plane, the sensor's axis nearest it down (a north-east-down body frame)"
+        assumed.push(match mount {
+            Some(m) => format!("the turning axis: the data's plane, down as --mount {} has it", m.name),
+            None => "the turning axis: the data's plane, the sensor's axis nearest it down (a north-east-down body frame)"
                 .to_string(),
-        );
+        });
     }
     assumed.push(match (inclination, field) {
         (Some(i), _) => {
@@ -251,7 +272,7 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         }
     };
     let deviation = match args.heading_column {
-        Some(name) => Some(deviation(&samples, file, name, &fit, downs.as_deref(), declination)?),
+        Some(name) => Some(deviation(&samples, file, name, &fit, downs.as_deref(), declination, &forward)?),
         None => None,
     };
     let rows = |m: &magfit::nalgebra::Matrix3<f64>| -> [[f64; 3]; 3] {
@@ -270,6 +291,7 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
         predicted_heading_error_deg: predicted,
         planar: PlanarJson {
             chosen_by: args.chosen_by.into(),
+            mount: mount.map(|m| magfit_io::output::RotationJson { number: m.number, name: m.name.into() }),
             estimated,
             assumed,
             tilt_deg: fit.tilt_deg,
@@ -306,6 +328,48 @@ pub fn calibrate(args: &VehicleArgs<'_>) -> Result<(PlanarReport, Option<crate::
     Ok((report, units))
 }
 
+/// Why the level readings say the compass is the other way up from the mounting assumed
+/// (`None`: they do not). Turning level, a reading's component along the axis taken as down
+/// is the field's vertical, `H·tan I` for a horizontal field `H` at inclination `I`, plus
+/// the hard iron along it: a mean of the opposite sign, at least half as large, is a
+/// compass whose z points the other way. Near the equator (|I| < 11°) nothing is said.
+fn mirrored(
+    points: &[Vector3<f64>],
+    down: &Vector3<f64>,
+    inclination_deg: f64,
+    mount: Option<&magfit::heading::rotation::StandardRotation>,
+) -> Option<String> {
+    let tan_i = libm::tan(inclination_deg.to_radians());
+    if tan_i.abs() < 0.2 || points.is_empty() {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().sum::<Vector3<f64>>() / n;
+    let vertical = mean.dot(down);
+    let horizontal =
+        (points.iter().map(|p| (p - mean - down * (p - mean).dot(down)).norm_squared()).sum::<f64>() / n)
+            .sqrt();
+    let expected = horizontal * tan_i;
+    if vertical * expected >= 0.0 || vertical.abs() < 0.5 * expected.abs() {
+        return None;
+    }
+    let assumed = mount.unwrap_or(&magfit::heading::rotation::STANDARD[0]);
+    let fix = magfit::heading::rotation::flipped(assumed);
+    Some(format!(
+        "the readings' vertical field, {} along the axis taken as down ({:+.2}, {:+.2}, {:+.2} of the sensor), points {} where \
+         the site's points {} (about {} at inclination {inclination_deg:.1}°): the compass is mounted the other way up \
+         (or a hard iron along that axis outweighs the field), and its heading would be mirrored; pass --mount {}",
+        magfit_io::output::sig(vertical),
+        down.x,
+        down.y,
+        down.z,
+        if vertical > 0.0 { "down" } else { "up" },
+        if expected > 0.0 { "down" } else { "up" },
+        magfit_io::output::sig(expected.abs()),
+        fix.name
+    ))
+}
+
 /// The compass's heading of +x at every sample (tilt-compensated with the sample's down,
 /// else the turning axis) against the column `name`: the deviation curve and its card.
 fn deviation(
@@ -315,6 +379,7 @@ fn deviation(
     fit: &magfit::fit::planar::PlanarFit,
     downs: Option<&[Option<magfit::nalgebra::Vector3<f64>>]>,
     declination: f64,
+    forward: &Vector3<f64>,
 ) -> Result<magfit_io::output::DeviationJson, CliError> {
     let column = magfit_io::input::Column::Name(name.to_string());
     let reference = magfit_io::input::read_columns(samples, file, &[column])?.remove(0);
@@ -325,7 +390,7 @@ fn deviation(
         .map(|(i, p)| {
             let down = downs.and_then(|d| d[i]).unwrap_or(fit.down);
             let m = fit.alignment * fit.calibration.apply(p);
-            magfit::heading::heading(&down, &m, &magfit::nalgebra::Vector3::x()).unwrap_or(f64::NAN)
+            magfit::heading::heading(&down, &m, forward).unwrap_or(f64::NAN)
         })
         .collect();
     let reference: Vec<f64> = reference.iter().map(|r| r.map_or(f64::NAN, |r| r - declination)).collect();

@@ -196,6 +196,11 @@ pub struct FitArgs {
     /// (--lat --lon) turns it to magnetic.
     #[arg(long, requires = "heading_column")]
     pub heading_true: bool,
+    /// The compass's mounting on the vehicle, as COMPASS_ORIENT names it (NONE, YAW_90,
+    /// ROLL_180, …, or 0–40): which way is down for level turns without an accelerometer,
+    /// and which axis is forward in their headings; written into the calibration.
+    #[arg(long, value_name = "ROTATION")]
+    pub mount: Option<String>,
     /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
     /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
     /// World Magnetic Model's field at the site (docs/attitude.md).
@@ -255,6 +260,11 @@ pub struct JudgeArgs {
     /// (--lat --lon) turns it to magnetic.
     #[arg(long, requires = "heading_column")]
     pub heading_true: bool,
+    /// The compass's mounting on the vehicle, as COMPASS_ORIENT names it (NONE, YAW_90,
+    /// ROLL_180, …, or 0–40): which way is down for level turns without an accelerometer,
+    /// and which axis is forward in their headings; written into the calibration.
+    #[arg(long, value_name = "ROTATION")]
+    pub mount: Option<String>,
     /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
@@ -407,6 +417,11 @@ pub struct ReportArgs {
     /// (--lat --lon) turns it to magnetic.
     #[arg(long, requires = "heading_column")]
     pub heading_true: bool,
+    /// The compass's mounting on the vehicle, as COMPASS_ORIENT names it (NONE, YAW_90,
+    /// ROLL_180, …, or 0–40): which way is down for level turns without an accelerometer,
+    /// and which axis is forward in their headings; written into the calibration.
+    #[arg(long, value_name = "ROTATION")]
+    pub mount: Option<String>,
     /// On the level-turn path: reject when the heading error predicted is over this,
     /// degrees (default 2).
     #[arg(long, value_name = "DEG")]
@@ -430,6 +445,10 @@ pub struct ApplyArgs {
     /// The axis of the accelerometer whose heading `heading_deg` gives: x, y, z, -x, -y or -z.
     #[arg(long, value_name = "AXIS", default_value = "x", allow_hyphen_values = true)]
     pub forward: String,
+    /// The compass's mounting on the vehicle (COMPASS_ORIENT's names or numbers): the
+    /// heading is of the vehicle's forward, the mounting's x (default: the calibration's).
+    #[arg(long, value_name = "ROTATION")]
+    pub mount: Option<String>,
 }
 
 #[derive(Args, Debug, Clone)]

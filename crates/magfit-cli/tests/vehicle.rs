@@ -289,3 +289,84 @@ fn a_gps_course_from_true_north_gives_the_deviation_with_the_declination_taken_o
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lat --lon"));
 }
+
+/// A compass mounted upside down on a vehicle without an accelerometer: the level turns
+/// cannot tell its z from the vehicle's down, the dip the readings show can. Without its
+/// mounting it is rejected, the rotation to pass named; with `--mount ROLL_180` its heading
+/// error is that of the same compass mounted upright, in `fit`'s deviation and `apply`'s heading.
+#[test]
+fn a_compass_mounted_upside_down_is_named_and_with_its_mounting_heads_as_an_upright_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let only_mag = |name: &str, misalignment: &str| -> String {
+        let drive = simulate(dir.path(), name, "1.5", "0", &["--misalignment", misalignment, "--seed", "5"]);
+        let kept: String = std::fs::read_to_string(&drive)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                format!("{},{},{},{}\n", c[0], c[1], c[2], c[6])
+            })
+            .collect();
+        let csv = dir.path().join(format!("mag-{name}"));
+        std::fs::write(&csv, kept).unwrap();
+        csv.to_str().unwrap().to_string()
+    };
+    let (upright, upside_down) = (only_mag("upright.csv", "0,0,0"), only_mag("upside.csv", "180,0,0"));
+    let fit = |csv: &str, extra: &[&str]| -> (Value, String) {
+        let cal = format!("{csv}.json");
+        let mut args = vec!["fit", csv, "--heading-column", "ref_heading_deg", "-o", &cal];
+        args.extend_from_slice(&SITE);
+        args.extend_from_slice(extra);
+        let out = magfit(&args);
+        (serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap(), text(&out))
+    };
+    let before = |doc: &Value| doc["deviation"]["before_rms_deg"].as_f64().unwrap();
+    let (level, _) = fit(&upright, &[]);
+    assert_eq!(level["verdict"], "accept", "{level}");
+    let (mirrored, t) = fit(&upside_down, &[]);
+    assert_eq!(mirrored["verdict"], "reject");
+    assert!(
+        t.contains("the compass is mounted the other way up") && t.contains("pass --mount ROLL_180"),
+        "{t}"
+    );
+    assert!(before(&mirrored) > 45.0, "{}", before(&mirrored));
+    let (mounted, t) = fit(&upside_down, &["--mount", "ROLL_180"]);
+    assert_eq!(mounted["verdict"], "accept", "{t}");
+    assert_eq!(mounted["planar"]["mount"]["name"], "ROLL_180");
+    assert!(t.contains("down as --mount ROLL_180 has it"), "{t}");
+    assert!(
+        (before(&mounted) - before(&level)).abs() < 0.25,
+        "{} against {}",
+        before(&mounted),
+        before(&level)
+    );
+    // apply takes the mounting from the calibration: the vehicle's heading, as upright.
+    let heading_rms = |cal: &str, csv: &str| -> f64 {
+        let out = magfit(&["apply", "--calibration", cal, csv]);
+        let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(String::from).collect();
+        let head: Vec<&str> = lines[0].split(',').collect();
+        let at = |name: &str| head.iter().position(|c| *c == name).unwrap();
+        let (h, r) = (at("heading_deg"), at("ref_heading_deg"));
+        let sum: f64 = lines[1..]
+            .iter()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                let d = f[h].parse::<f64>().unwrap() - f[r].parse::<f64>().unwrap();
+                ((d + 540.0).rem_euclid(360.0) - 180.0).powi(2)
+            })
+            .sum();
+        (sum / (lines.len() - 1) as f64).sqrt()
+    };
+    let (a, b) = (
+        heading_rms(&format!("{upright}.json"), &upright),
+        heading_rms(&format!("{upside_down}.json"), &upside_down),
+    );
+    assert!(
+        a < 3.0 && (a - b).abs() < 0.25,
+        "apply's heading: upright {a:.2}°, upside down with --mount {b:.2}°"
+    );
+    // A name that is no rotation is the flag's error.
+    let out = magfit(&["fit", &upright, "--mount", "ROLL_181"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out).contains("--mount: no rotation \"ROLL_181\""), "{}", text(&out));
+}

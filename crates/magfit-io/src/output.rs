@@ -1182,6 +1182,10 @@ pub struct PlanarJson {
     /// Why this path: `--vehicle`, `level accelerometer` (95 % of the samples within 20° of
     /// level) or `planar data` (the readings on one plane).
     pub chosen_by: String,
+    /// The compass's mounting given (`--mount`): down and forward are its `Qᵀ·z`, `Qᵀ·x`;
+    /// `apply` takes the heading of its forward.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mount: Option<RotationJson>,
     /// The parameters the drive determines.
     pub estimated: Vec<String>,
     /// The parameters set from a prior, and from which.

@@ -42,7 +42,7 @@ pub const MIN_BLOCK_READINGS: usize = 10;
 
 /// A still window's readings spread about their mean by at most this fraction of the
 /// field's size ([`radius`]; RMS, a fraction of a radian: 0.06 is 3.4°). Real rests spread
-/// by their noise: 0.028–0.045 in the 165 rests of BROAD's 13 trials (`magfit-lab`'s example
+/// by their noise: 0.028–0.045 in the 98 rests of BROAD's 13 trials (`magfit-lab`'s example
 /// `rest_wobble`, docs/robust.md), each found with the bound as without it; the same
 /// trials shuffled (their times kept) spread 0.12–1.0 and none is a rest with it. A sensor
 /// noisier than about 3.5 % of the field per axis has no rest: every sample is fitted, as

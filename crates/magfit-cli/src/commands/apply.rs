@@ -8,6 +8,7 @@ pub fn run(args: &ApplyArgs) -> Result<String, CliError> {
         accel: args.accel.clone(),
         site: args.site.clone(),
         forward: args.forward.clone(),
+        mount: args.mount.clone(),
     };
     let applied = magfit_analysis::apply::apply(&super::input(&args.input), &options)?;
     super::stream(args.output.as_deref(), |out| applied.write(out))?;

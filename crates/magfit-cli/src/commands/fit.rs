@@ -52,6 +52,7 @@ pub fn options(args: &FitArgs) -> Result<magfit_analysis::Options, CliError> {
         vehicle: args.vehicle,
         heading_column: args.heading_column.clone(),
         heading_true: args.heading_true,
+        mount: args.mount.clone(),
         attitude: args.attitude,
         no_attitude: args.no_attitude,
         attitude_model: args.attitude_model,

@@ -38,6 +38,7 @@ fn options(args: &JudgeArgs) -> magfit_analysis::Options {
         no_attitude: args.no_attitude,
         heading_column: args.heading_column.clone(),
         heading_true: args.heading_true,
+        mount: args.mount.clone(),
         sensor: args.sensor,
         window: args.window.window,
         ..Default::default()

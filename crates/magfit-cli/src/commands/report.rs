@@ -15,6 +15,7 @@ pub fn run(args: &ReportArgs) -> Result<String, CliError> {
         vehicle: args.vehicle,
         heading_column: args.heading_column.clone(),
         heading_true: args.heading_true,
+        mount: args.mount.clone(),
         window: args.window.window,
         ..Default::default()
     };

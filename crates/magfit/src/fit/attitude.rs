@@ -637,8 +637,8 @@ fn predicted_heading_error(
     let headings: Vec<(f64, Vector3<f64>)> = (0..36)
         .map(|j| {
             let psi = (j * 10) as f64;
-            let e =
-                nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), psi.to_radians()).inverse() * field;
+            // (libm's sine and cosine: the same digits on every target, the page's included.)
+            let e = crate::math::euler_rotation(0.0, 0.0, -psi.to_radians()) * field;
             (psi, b + m * e + k * current)
         })
         .collect();

@@ -123,11 +123,15 @@ pub struct PlanarOptions {
     pub field: Option<f64>,
     /// Gauss–Newton iterations at most.
     pub iterations: usize,
+    /// Without an accelerometer, which way is down in the sensor's axes: the turning axis
+    /// takes this side (the mounting's `Qᵀ·ẑ`). `None`: the sensor's axis nearest the
+    /// turning axis is down, as in a north-east-down body frame.
+    pub down: Option<Vector3<f64>>,
 }
 
 impl Default for PlanarOptions {
     fn default() -> Self {
-        PlanarOptions { inclination_deg: None, field: None, iterations: 30 }
+        PlanarOptions { inclination_deg: None, field: None, iterations: 30, down: None }
     }
 }
 
@@ -402,8 +406,11 @@ pub fn fit_planar(
     let smallest = (0..3).min_by(|&a, &b| values[a].total_cmp(&values[b])).unwrap_or(0);
     let n = gravity.unwrap_or_else(|| {
         let v = vectors.column(smallest).into_owned();
-        let k = v.iamax();
-        if v[k] < 0.0 {
+        let side = match options.down {
+            Some(down) => v.dot(&down),
+            None => v[v.iamax()],
+        };
+        if side < 0.0 {
             -v
         } else {
             v

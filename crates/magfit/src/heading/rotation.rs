@@ -93,6 +93,24 @@ pub fn nearest(q: &Matrix3<f64>) -> (&'static StandardRotation, f64) {
     best
 }
 
+/// The standard rotation of a name (`ROLL_180`, `rotation_roll_180`, any case) or number
+/// (`8`), as `COMPASS_ORIENT` takes them.
+pub fn named(name: &str) -> Option<&'static StandardRotation> {
+    let name = name.trim();
+    if let Ok(n) = name.parse::<u8>() {
+        return STANDARD.iter().find(|s| s.number == n);
+    }
+    let upper = name.to_ascii_uppercase();
+    let bare = upper.strip_prefix("ROTATION_").unwrap_or(&upper);
+    STANDARD.iter().find(|s| s.name == bare)
+}
+
+/// The mounting that turns the sensor's z the other way from `s` (`s` then a roll of
+/// 180° about the sensor's x): what a compass mounted upside down needs.
+pub fn flipped(s: &StandardRotation) -> &'static StandardRotation {
+    nearest(&(s.matrix() * Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0)))).0
+}
+
 /// The standard rotations less the second names of one rotation (26 and 27 are 14 and 10):
 /// what a search tries.
 pub fn distinct() -> impl Iterator<Item = &'static StandardRotation> {
@@ -120,6 +138,17 @@ mod tests {
         let pairs =
             (0..41).flat_map(|a| (a + 1..41).map(move |b| (a, b))).filter(|&(a, b)| same(a, b)).count();
         assert_eq!(pairs, 2);
+    }
+
+    #[test]
+    fn names_and_numbers_find_their_rotation_and_the_flip_is_a_roll_of_180() {
+        assert_eq!(named("ROLL_180").unwrap().number, 8);
+        assert_eq!(named("rotation_yaw_90").unwrap().number, 2);
+        assert_eq!(named("10").unwrap().name, "ROLL_180_YAW_90");
+        assert!(named("ROLL_181").is_none() && named("41").is_none());
+        assert_eq!(flipped(&STANDARD[0]).name, "ROLL_180");
+        assert_eq!(flipped(&STANDARD[8]).name, "NONE");
+        assert_eq!(flipped(&STANDARD[2]).name, "ROLL_180_YAW_90");
     }
 
     #[test]
