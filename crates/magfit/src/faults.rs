@@ -71,6 +71,9 @@ pub struct Fault {
     pub size: Option<f64>,
     /// The axis (0 = x, 1 = y, 2 = z) for a stuck axis or saturation of one axis.
     pub axis: Option<usize>,
+    /// For saturation of one axis, the readings it is pinned at (its low end, its high end
+    /// or both), input units.
+    pub limits: Vec<f64>,
 }
 
 /// At most this many ranges are listed in a description; the rest are counted.
@@ -90,6 +93,12 @@ impl fmt::Display for Fault {
                 write!(f, "{} {} with the {} axis stuck at one value", self.count, plural, axis.unwrap_or("?"))?
             }
             FaultKind::Saturated => match axis {
+                Some(a) if !self.limits.is_empty() => write!(
+                    f,
+                    "{} {samples} clipped at the {a} axis's range limit ({})",
+                    self.count,
+                    self.limits.iter().map(|l| alloc::format!("{l:+}")).collect::<Vec<_>>().join(" and ")
+                )?,
                 Some(a) => write!(f, "{} {samples} clipped at the {a} axis's range limit", self.count)?,
                 None => write!(f, "{} {plural} hold the sensor's overflow code", self.count)?,
             },
@@ -256,7 +265,13 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     push_indices(&mut found, &mut excluded, FaultKind::Zeros, None, &zeros);
     push_ranges(&mut found, &mut excluded, FaultKind::Stuck, None, stuck);
     for (axis, runs) in axis_runs.into_iter().enumerate() {
-        push_ranges(&mut found, &mut excluded, FaultKind::StuckAxis, Some(axis), runs);
+        // An axis held at its largest or smallest reading is at the sensor's range, not stuck:
+        // the clipping check below names it, with every other sample at that limit.
+        let held: Vec<(usize, usize)> = runs
+            .into_iter()
+            .filter(|&(a, _)| samples[a][axis] != extremes.lo[axis] && samples[a][axis] != extremes.hi[axis])
+            .collect();
+        push_ranges(&mut found, &mut excluded, FaultKind::StuckAxis, Some(axis), held);
     }
 
     // Overflow codes: two or more axes at −4096 at once (one alone may be a reading).
@@ -266,8 +281,13 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     // Clipping needs a closer look only where a limit holds enough samples to be one, or
     // where samples were left out (the extremes of the rest may then lie elsewhere).
     if !found.is_empty() || extremes.piled_up() {
-        for (axis, clipped) in clipped(samples, &excluded).into_iter().enumerate() {
+        for (axis, (clipped, limits)) in clipped(samples, &excluded).into_iter().enumerate() {
             push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
+            if let Some(f) =
+                found.last_mut().filter(|f| f.kind == FaultKind::Saturated && f.axis == Some(axis))
+            {
+                f.limits = limits;
+            }
         }
     }
     (found, excluded)
@@ -311,7 +331,7 @@ impl Extremes {
 /// Per axis, the samples exactly at its largest or smallest value when those pile up
 /// there: a clipped axis holds many readings at its limit and few just inside it, a
 /// rotating sensor's tail thins out towards its extreme. Two passes for all axes.
-fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [Vec<usize>; 3] {
+fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [(Vec<usize>, Vec<f64>); 3] {
     let live = || samples.iter().zip(excluded).filter(|(_, &e)| !e).map(|(s, _)| s);
     // The band around a limit is only counted (a second pass) where it holds enough
     // samples to be one.
@@ -340,16 +360,17 @@ fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [Vec<usize>
     }
     core::array::from_fn(|k| {
         if !(band[k] > 0.0) {
-            return Vec::new();
+            return Default::default();
         }
         let limits: Vec<f64> = (0..2)
             .filter(|&j| at[k][j] >= SATURATION_COUNT && at[k][j] >= inside[k][j])
             .map(|j| [lo[k], hi[k]][j])
             .collect();
         if limits.is_empty() {
-            return Vec::new();
+            return Default::default();
         }
-        (0..samples.len()).filter(|&i| !excluded[i] && limits.contains(&samples[i][k])).collect()
+        let at = (0..samples.len()).filter(|&i| !excluded[i] && limits.contains(&samples[i][k])).collect();
+        (at, limits)
     })
 }
 
@@ -389,7 +410,7 @@ fn push_ranges(
     for &(a, b) in &ranges {
         excluded[a..b].fill(true);
     }
-    found.push(Fault { kind, count, ranges, size: None, axis });
+    found.push(Fault { kind, count, ranges, size: None, axis, limits: Vec::new() });
 }
 
 /// Outliers of at most this many samples, with no other within [`GAP`], are spikes;
@@ -555,6 +576,7 @@ pub fn drift(
         ranges: alloc::vec![(ends[0], ends[1] + 1), (ends[2], ends[3] + 1)],
         size: Some(size),
         axis: None,
+        limits: Vec::new(),
     })
 }
 
@@ -614,6 +636,41 @@ mod tests {
         assert!(clipped.iter().all(|&i| excluded[i]));
         // The unclipped sensor's extremes are a thinning tail, not a limit.
         assert!(glitches(&turning(2000)).0.is_empty());
+    }
+
+    /// A sensor turned slowly past its range: the clipped axis holds its limit for longer
+    /// than a stuck axis's run, and it is the range (saturation, at that value), not a
+    /// stuck axis; the judgement says the cause.
+    #[test]
+    fn an_axis_held_at_its_limit_is_saturation_not_a_stuck_axis() {
+        let mut s = turning(20_000);
+        let limit = 300.0;
+        let clipped: Vec<usize> = (0..s.len()).filter(|&i| s[i].z > limit).collect();
+        for &i in &clipped {
+            s[i].z = limit;
+        }
+        // The longest run at the limit is longer than a stuck axis's.
+        let longest = ranges_of(&clipped).iter().map(|(a, b)| b - a).max().unwrap();
+        assert!(longest > STUCK_AXIS_RUN, "{longest}");
+        let (found, excluded) = glitches(&s);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(
+            (found[0].kind, found[0].axis, found[0].count),
+            (FaultKind::Saturated, Some(2), clipped.len())
+        );
+        assert_eq!(found[0].limits, [limit]);
+        assert!(clipped.iter().all(|&i| excluded[i]));
+        assert!(alloc::format!("{}", found[0]).contains("clipped at the z axis's range limit (+300)"));
+        let judged = crate::pipeline::calibrate(s, &crate::pipeline::Options::default()).judgement;
+        let reasons = judged.reasons.join("\n");
+        assert!(
+            reasons.contains(&alloc::format!(
+                "z saturates at +300 in {} samples: the field there is beyond the sensor's range",
+                clipped.len()
+            )) && reasons.contains("lower the gain (a wider range) or move the sensor away from the magnet")
+                && !reasons.contains("wiring"),
+            "{reasons}"
+        );
     }
 
     #[test]

@@ -430,6 +430,7 @@ fn classify_for_report(
                 ranges: faults::ranges_of(&list),
                 size: None,
                 axis: None,
+                limits: Vec::new(),
             });
         }
     }
@@ -446,6 +447,7 @@ fn classify_for_report(
                 ranges: alloc::vec![(a, b)],
                 size: Some(moved),
                 axis: None,
+                limits: Vec::new(),
             }),
             None => disturbances.push(((a, b), size)),
         }
@@ -461,6 +463,7 @@ fn classify_for_report(
             ranges: disturbances.iter().map(|(r, _)| *r).collect(),
             size: Some(size),
             axis: None,
+            limits: Vec::new(),
         });
     }
     out

@@ -344,6 +344,15 @@ fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<Stri
                 f.count,
                 f.ranges.iter().take(3).map(|&(a, b)| format!("{a}–{}", b - 1)).collect::<Vec<_>>().join(", ")
             )),
+            // The cause, not the wiring: the field past the limit is beyond the sensor's range.
+            FaultKind::Saturated if !f.limits.is_empty() => reasons.push(format!(
+                "{} saturates at {} in {} samples: the field there is beyond the sensor's range, and the \
+                 directions past it are missing — lower the gain (a wider range) or move the sensor away from the \
+                 magnet",
+                ["x", "y", "z"][f.axis.unwrap_or(0).min(2)],
+                f.limits.iter().map(|l| format!("{l:+}")).collect::<Vec<_>>().join(" and "),
+                f.count
+            )),
             FaultKind::Zeros | FaultKind::Stuck | FaultKind::StuckAxis | FaultKind::Saturated => {
                 reasons.push(format!(
                     "{} samples were glitches ({}) and were left out: check the sensor's wiring and its range setting",
@@ -395,6 +404,7 @@ mod tests {
             ranges: alloc::vec![(0, dropped)],
             size: Some(0.8),
             axis: None,
+            limits: Vec::new(),
         };
         super::super::Outliers { samples: 100, dropped, faults: alloc::vec![fault] }
     }
