@@ -440,33 +440,20 @@ fn yaw_only_then_the_named_axis_never_accepted_and_the_instruction_moves_on() {
 /// answer. Needs tmux; CI installs it and sets MAGFIT_TMUX_TEST so that it cannot skip.
 #[test]
 fn the_screen_shows_the_verdict_and_the_instruction_and_q_saves() {
-    let tmux_here = Command::new("tmux").arg("-V").output().is_ok_and(|o| o.status.success());
-    if !tmux_here {
-        assert!(
-            std::env::var_os("MAGFIT_TMUX_TEST").is_none(),
-            "MAGFIT_TMUX_TEST is set but tmux is missing"
-        );
-        eprintln!("tmux is not installed: the terminal UI test is skipped");
-        return;
-    }
+    let Some(tmux) = Tmux::start("magfit-test") else { return };
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("walk.txt"), raw_lines(&walk(3000, 8))).unwrap();
     let yaw = raw_stream("plane", 600, 5, &[], &dir.path().join("yaw-truth.json"));
     std::fs::write(dir.path().join("yaw.txt"), yaw).unwrap();
-    let socket = format!("magfit-test-{}", std::process::id());
-    let tmux = |args: &[&str]| {
-        let out = Command::new("tmux").args(["-L", &socket]).args(args).output().unwrap();
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    };
     let screen_until = |session: &str, what: &str| {
         for _ in 0..200 {
-            let screen = tmux(&["capture-pane", "-p", "-t", session]);
+            let screen = tmux.run(&["capture-pane", "-p", "-t", session]);
             if screen.contains(what) {
                 return screen;
             }
             std::thread::sleep(Duration::from_millis(100));
         }
-        panic!("never showed {what:?}:\n{}", tmux(&["capture-pane", "-p", "-t", session]));
+        panic!("never showed {what:?}:\n{}", tmux.run(&["capture-pane", "-p", "-t", session]));
     };
     let start = |session: &str, file: &str| {
         let command = format!(
@@ -474,20 +461,19 @@ fn the_screen_shows_the_verdict_and_the_instruction_and_q_saves() {
             dir.path().display(),
             env!("CARGO_BIN_EXE_magfit")
         );
-        tmux(&["new-session", "-d", "-s", session, "-x", "120", "-y", "40", &command]);
+        tmux.run(&["new-session", "-d", "-s", session, "-x", "120", "-y", "40", &command]);
     };
     start("walk", "walk.txt");
     start("yaw", "yaw.txt");
-    let cleanup = KillServer(socket.clone());
     // The walk: accepted, said plainly, the discs drawn.
     let screen = screen_until("walk", "the input ended");
     for shown in ["ACCEPT — good enough, stop", "▶ good enough: stop", "+z hemisphere", "█", "predicted"]
     {
         assert!(screen.contains(shown), "no {shown:?} on\n{screen}");
     }
-    tmux(&["send-keys", "-t", "walk", "s"]);
+    tmux.run(&["send-keys", "-t", "walk", "s"]);
     screen_until("walk", "saved to walk.json");
-    tmux(&["send-keys", "-t", "walk", "q"]);
+    tmux.run(&["send-keys", "-t", "walk", "q"]);
     let screen = screen_until("walk", "EXIT=");
     assert!(screen.contains("saved the calibration to walk.json") && screen.contains("EXIT=0"), "{screen}");
     let saved: Value =
@@ -499,39 +485,24 @@ fn the_screen_shows_the_verdict_and_the_instruction_and_q_saves() {
     assert!(screen.contains("% of the sphere still missing"), "{screen}");
     // Yaw only has no calibration at all (the samples lie on one plane): nothing to save.
     assert!(screen.contains("single plane"), "{screen}");
-    tmux(&["send-keys", "-t", "yaw", "s"]);
+    tmux.run(&["send-keys", "-t", "yaw", "s"]);
     screen_until("yaw", "no calibration to save yet");
-    tmux(&["send-keys", "-t", "yaw", "p"]);
+    tmux.run(&["send-keys", "-t", "yaw", "p"]);
     screen_until("yaw", "paused: p to go on");
-    tmux(&["send-keys", "-t", "yaw", "r"]);
+    tmux.run(&["send-keys", "-t", "yaw", "r"]);
     screen_until("yaw", "started again");
-    tmux(&["send-keys", "-t", "yaw", "q"]);
+    tmux.run(&["send-keys", "-t", "yaw", "q"]);
     let screen = screen_until("yaw", "EXIT=");
     assert!(screen.contains("too few to calibrate") && screen.contains("EXIT=2"), "{screen}");
-    drop(cleanup);
 }
 
 /// The screen fits the terminal it has: at 80 × 24 one disc (h shows the other), from
 /// 100 × 30 both, larger at 160 × 48; nothing overlaps or is cut, every line inside the border.
 #[test]
 fn the_screen_is_laid_out_for_80_by_24_and_up() {
-    let tmux_here = Command::new("tmux").arg("-V").output().is_ok_and(|o| o.status.success());
-    if !tmux_here {
-        assert!(
-            std::env::var_os("MAGFIT_TMUX_TEST").is_none(),
-            "MAGFIT_TMUX_TEST is set but tmux is missing"
-        );
-        eprintln!("tmux is not installed: the terminal UI test is skipped");
-        return;
-    }
+    let Some(tmux) = Tmux::start("magfit-sizes") else { return };
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("walk.txt"), raw_lines(&walk(3000, 8))).unwrap();
-    let socket = format!("magfit-sizes-{}", std::process::id());
-    let tmux = |args: &[&str]| {
-        let out = Command::new("tmux").args(["-L", &socket]).args(args).output().unwrap();
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    };
-    let cleanup = KillServer(socket.clone());
     for (width, height, both) in [(80usize, 24usize, false), (100, 30, true), (160, 48, true)] {
         let session = format!("s{width}");
         let command = format!(
@@ -539,7 +510,7 @@ fn the_screen_is_laid_out_for_80_by_24_and_up() {
             dir.path().display(),
             env!("CARGO_BIN_EXE_magfit")
         );
-        tmux(&[
+        tmux.run(&[
             "new-session",
             "-d",
             "-s",
@@ -552,7 +523,7 @@ fn the_screen_is_laid_out_for_80_by_24_and_up() {
         ]);
         let until = |what: &str| {
             for _ in 0..200 {
-                let screen = tmux(&["capture-pane", "-p", "-t", &session]);
+                let screen = tmux.run(&["capture-pane", "-p", "-t", &session]);
                 if screen.contains(what) {
                     return screen;
                 }
@@ -560,7 +531,7 @@ fn the_screen_is_laid_out_for_80_by_24_and_up() {
             }
             panic!(
                 "{width}×{height}: never showed {what:?}:\n{}",
-                tmux(&["capture-pane", "-p", "-t", &session])
+                tmux.run(&["capture-pane", "-p", "-t", &session])
             );
         };
         let screen = until("the input ended");
@@ -584,18 +555,40 @@ fn the_screen_is_laid_out_for_80_by_24_and_up() {
         }
         assert_eq!(screen.contains("−z hemisphere (from below)"), both, "{width}×{height}:\n{screen}");
         if !both {
-            tmux(&["send-keys", "-t", &session, "h"]);
+            tmux.run(&["send-keys", "-t", &session, "h"]);
             let held = until("holding the −z hemisphere");
             assert!(held.contains("−z hemisphere (from below)") && !held.contains("+z hemisphere"), "{held}");
         }
     }
-    drop(cleanup);
 }
 
-/// Ends a tmux server when the test ends, passed or not.
-struct KillServer(String);
+/// A tmux server of the test's own, ended when the test ends, passed or not.
+struct Tmux(String);
 
-impl Drop for KillServer {
+impl Tmux {
+    /// A server on a socket of its own; `None` (the test skipped) without tmux, unless CI
+    /// says it must be there (it installs tmux and sets MAGFIT_TMUX_TEST).
+    fn start(name: &str) -> Option<Tmux> {
+        let here = Command::new("tmux").arg("-V").output().is_ok_and(|o| o.status.success());
+        if !here {
+            assert!(
+                std::env::var_os("MAGFIT_TMUX_TEST").is_none(),
+                "MAGFIT_TMUX_TEST is set but tmux is missing"
+            );
+            eprintln!("tmux is not installed: the terminal UI test is skipped");
+            return None;
+        }
+        Some(Tmux(format!("{name}-{}", std::process::id())))
+    }
+
+    /// `tmux ARGS` on this server: its standard output.
+    fn run(&self, args: &[&str]) -> String {
+        let out = Command::new("tmux").args(["-L", &self.0]).args(args).output().unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+}
+
+impl Drop for Tmux {
     fn drop(&mut self) {
         let _ = Command::new("tmux").args(["-L", &self.0, "kill-server"]).output();
     }
