@@ -184,12 +184,17 @@ fn a_cut_off_ulog_is_read_up_to_the_cut_and_a_broken_one_names_the_byte() {
     assert_eq!(e.lines().count(), 1, "{e}");
 }
 
+/// Two compasses' distortions (milligauss, as ArduPilot logs) and the vehicles that
+/// corrected them.
+fn two_compasses() -> ([magfit::Distortion; 2], [Vehicle; 2]) {
+    let truths = [distortion(480.0, [0.3, -0.6, 0.2], 0.04), distortion(510.0, [-0.2, 0.1, 0.5], -0.03)];
+    (truths, [vehicle(0), vehicle(1)])
+}
+
 #[test]
 fn a_dataflash_log_is_rebuilt_to_the_raw_field_before_it_is_fitted() {
     let dir = tempfile::tempdir().unwrap();
-    // In milligauss, as ArduPilot logs.
-    let truths = [distortion(480.0, [0.3, -0.6, 0.2], 0.04), distortion(510.0, [-0.2, 0.1, 0.5], -0.03)];
-    let (v0, v1) = (vehicle(0), vehicle(1));
+    let (truths, [v0, v1]) = two_compasses();
     for old in [false, true] {
         let mags = [(&v0, turned(&truths[0], 600)), (&v1, turned(&truths[1], 600))];
         let path = dir.path().join(if old { "old.bin" } else { "new.bin" });
@@ -235,8 +240,7 @@ fn damaged_bytes_in_a_dataflash_log_are_skipped_and_named() {
 #[test]
 fn a_dataflash_log_exported_as_text_reads_as_the_binary_log_does() {
     let dir = tempfile::tempdir().unwrap();
-    let truths = [distortion(480.0, [0.3, -0.6, 0.2], 0.04), distortion(510.0, [-0.2, 0.1, 0.5], -0.03)];
-    let (v0, v1) = (vehicle(0), vehicle(1));
+    let (truths, [v0, v1]) = two_compasses();
     for old in [false, true] {
         let mags = [(&v0, turned(&truths[0], 600)), (&v1, turned(&truths[1], 600))];
         let log = dataflash(&mags, old);

@@ -421,7 +421,8 @@ pub(super) fn text_readings(
     track: &mut Track,
 ) -> Result<(Vec<Reading>, &'static str, Vec<String>), Error> {
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
-    let mut formats: Vec<Format> = Vec::new();
+    // By name: a text log names every message, and holds millions of lines.
+    let mut formats: std::collections::HashMap<String, Format> = std::collections::HashMap::new();
     let mut decoder = Decoder::default();
     // Lines that are not messages: how many, the first, and the first of an unknown name.
     let (mut bad, mut first_bad, mut unknown) = (0usize, 0usize, None::<(usize, String)>);
@@ -444,16 +445,13 @@ pub(super) fn text_readings(
             let f = text_format(&cells[1..]).ok_or_else(|| {
                 Error::input(source, None, format!("line {number}: a format line (FMT) that cannot be read"))
             })?;
-            match formats.iter_mut().find(|g| g.name == f.name) {
-                Some(g) => *g = f,
-                None => formats.push(f),
-            }
+            formats.insert(f.name.clone(), f);
             continue;
         }
         if name == "FMT" {
             continue;
         }
-        match formats.iter().find(|f| f.name == name) {
+        match formats.get(name) {
             Some(f) if cells.len() > f.fields.len() => decoder.message(f, &Cells(&cells[1..]), track),
             Some(_) => {
                 bad += 1;
