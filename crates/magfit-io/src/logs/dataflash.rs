@@ -9,7 +9,7 @@
 //! ```
 //!
 //! The text holds each field in its unit (the centi-units of `c`, `C`, `e`, `E` divided,
-//! `L` in degrees), as [`number`] reads the binary one; both are read by one decoder.
+//! `L` in degrees), as the binary reader decodes it; both are read by one decoder.
 //!
 //! The `MAG` message holds the field *after* the vehicle's corrections
 //! (`AP_Compass_Backend::correct_field`, in the body frame, milligauss):
