@@ -74,6 +74,9 @@ pub struct Fault {
     /// For saturation of one axis, the readings it is pinned at (its low end, its high end
     /// or both), input units.
     pub limits: Vec<f64>,
+    /// For saturation of one axis, how many of [`Fault::count`] are not at a limit but
+    /// beside one: their neighbours in time read within the noise of it (see [`BESIDE_WINDOW`] and [`BESIDE_MARGIN`]).
+    pub beside: usize,
 }
 
 /// At most this many ranges are listed in a description; the rest are counted.
@@ -93,12 +96,18 @@ impl fmt::Display for Fault {
                 write!(f, "{} {} with the {} axis stuck at one value", self.count, plural, axis.unwrap_or("?"))?
             }
             FaultKind::Saturated => match axis {
-                Some(a) if !self.limits.is_empty() => write!(
-                    f,
-                    "{} {samples} clipped at the {a} axis's range limit ({})",
-                    self.count,
-                    self.limits.iter().map(|l| alloc::format!("{l:+}")).collect::<Vec<_>>().join(" and ")
-                )?,
+                Some(a) if !self.limits.is_empty() => {
+                    let at = self.count - self.beside;
+                    write!(
+                        f,
+                        "{at} {} clipped at the {a} axis's range limit ({})",
+                        if at == 1 { "sample is" } else { "samples are" },
+                        self.limits.iter().map(|l| alloc::format!("{l:+}")).collect::<Vec<_>>().join(" and ")
+                    )?;
+                    if self.beside > 0 {
+                        write!(f, ", {} beside it read while the axis was within the noise of it", self.beside)?;
+                    }
+                }
                 Some(a) => write!(f, "{} {samples} clipped at the {a} axis's range limit", self.count)?,
                 None => write!(f, "{} {plural} hold the sensor's overflow code", self.count)?,
             },
@@ -171,6 +180,17 @@ pub const STUCK_AXIS_RUN: usize = 50;
 /// Samples at an axis's extreme value that count as clipping, when at least as many
 /// again of them sit exactly there as within the 2 % of the range just inside it.
 pub const SATURATION_COUNT: usize = 5;
+/// A limit held at least this many times as often as a reading just inside it, on
+/// average, is a clip.
+pub const PILE: f64 = 3.0;
+/// Distinct readings at a limit that the [`PILE`] test needs: a natural extreme held by
+/// a few readings can be three times its sparse neighbours (BROAD's trial 02 holds x's
+/// least value 7 times, its neighbours 1–10 times).
+pub const PILE_COUNT: usize = 10;
+/// Samples either side of a reading whose mean tells whether it was read beside a clip.
+pub const BESIDE_WINDOW: usize = 5;
+/// How near a limit, in noise σ, the running mean puts a reading beside it.
+pub const BESIDE_MARGIN: f64 = 2.0;
 /// The overflow code of HMC5883L-type parts.
 pub const OVERFLOW_CODE: f64 = -4096.0;
 
@@ -282,11 +302,18 @@ pub fn glitches(samples: &[nalgebra::Vector3<f64>]) -> (Vec<Fault>, Vec<bool>) {
     // where samples were left out (the extremes of the rest may then lie elsewhere).
     if !found.is_empty() || extremes.piled_up() {
         for (axis, (clipped, limits)) in clipped(samples, &excluded).into_iter().enumerate() {
-            push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &clipped);
+            if limits.is_empty() {
+                continue;
+            }
+            let beside = beside_limits(samples, &excluded, axis, &limits);
+            let mut all: Vec<usize> = clipped.iter().chain(&beside).copied().collect();
+            all.sort_unstable();
+            push_indices(&mut found, &mut excluded, FaultKind::Saturated, Some(axis), &all);
             if let Some(f) =
                 found.last_mut().filter(|f| f.kind == FaultKind::Saturated && f.axis == Some(axis))
             {
                 f.limits = limits;
+                f.beside = beside.len();
             }
         }
     }
@@ -343,27 +370,56 @@ fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [(Vec<usize
         return Default::default();
     }
     let Extremes { lo, hi, .. } = extremes;
-    // [axis][low, high]: samples at the limit and within the band inside it.
+    // [axis][low, high]: readings at the limit and within the band inside it, each
+    // counted once however often the logger repeated it (BROAD's logger repeats a reading
+    // up to 6 times: 6 samples at a natural extreme are one reading).
     let band: [f64; 3] = core::array::from_fn(|k| 0.02 * (hi[k] - lo[k]));
     let mut at = [[0usize; 2]; 3];
     let mut inside = [[0usize; 2]; 3];
+    // The values in each band, to count how many distinct readings share it.
+    let mut values: [[Vec<f64>; 2]; 3] = Default::default();
+    let mut previous: Option<&nalgebra::Vector3<f64>> = None;
     for s in live() {
+        if previous.replace(s) == Some(s) {
+            continue;
+        }
         for k in 0..3 {
             for (j, limit) in [lo[k], hi[k]].into_iter().enumerate() {
                 if s[k] == limit {
                     at[k][j] += 1;
                 } else if (s[k] - limit).abs() <= band[k] {
                     inside[k][j] += 1;
+                    values[k][j].push(s[k]);
                 }
             }
         }
     }
+    // A limit held far more often than a reading just inside it is on average is a clip
+    // even when the band holds more in all (a clip at the 99th percentile holds 1 % of the
+    // readings, the band 2 %); a natural extreme is held about as often as its
+    // neighbours, or less.
+    let per_value: [[f64; 2]; 3] = core::array::from_fn(|k| {
+        core::array::from_fn(|j| {
+            let v = &mut values[k][j];
+            v.sort_unstable_by(f64::total_cmp);
+            let distinct = v.chunk_by(|a, b| a == b).count();
+            if distinct == 0 {
+                1.0
+            } else {
+                v.len() as f64 / distinct as f64
+            }
+        })
+    });
     core::array::from_fn(|k| {
         if !(band[k] > 0.0) {
             return Default::default();
         }
         let limits: Vec<f64> = (0..2)
-            .filter(|&j| at[k][j] >= SATURATION_COUNT && at[k][j] >= inside[k][j])
+            .filter(|&j| {
+                at[k][j] >= SATURATION_COUNT
+                    && (at[k][j] >= inside[k][j]
+                        || (at[k][j] >= PILE_COUNT && at[k][j] as f64 >= PILE * per_value[k][j].max(1.0)))
+            })
             .map(|j| [lo[k], hi[k]][j])
             .collect();
         if limits.is_empty() {
@@ -372,6 +428,60 @@ fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [(Vec<usize
         let at = (0..samples.len()).filter(|&i| !excluded[i] && limits.contains(&samples[i][k])).collect();
         (at, limits)
     })
+}
+
+/// The samples beside a clipped axis's `limits` that are left out with the clipped ones:
+/// those whose running mean over ±[`BESIDE_WINDOW`] samples lies within
+/// [`BESIDE_MARGIN`] noise σ of a limit. Leaving out only the readings at the limit keeps,
+/// near it, the readings the noise pulled inward and drops those it pushed out: the kept
+/// set is truncated on the noisy value itself, and the fit is pulled in on that side (a
+/// QMC5883L set with y clipped at its 90th percentile, 2.0 % off its truth). The running
+/// mean follows the motion with a ninth of the noise, so selecting on it is nearly
+/// independent of each sample's own noise. The noise σ is the successive differences' of
+/// the axis away from the limits (`1.4826 · median |Δ| / √2`); readings with no order in
+/// time have a running mean far inside the limits, and lose nothing more.
+fn beside_limits(
+    samples: &[nalgebra::Vector3<f64>],
+    excluded: &[bool],
+    axis: usize,
+    limits: &[f64],
+) -> Vec<usize> {
+    let n = samples.len();
+    let value = |i: usize| samples[i][axis];
+    let free = |i: usize| !excluded[i] && !limits.contains(&value(i));
+    let mut steps: Vec<f64> =
+        (1..n).filter(|&i| free(i) && free(i - 1)).map(|i| (value(i) - value(i - 1)).abs()).collect();
+    if steps.is_empty() {
+        return Vec::new();
+    }
+    let sigma = 1.4826 * crate::fit::robust::median(&mut steps) / core::f64::consts::SQRT_2;
+    // Each limit is the least or the largest reading left in: high when one lies below it.
+    let high: Vec<bool> = limits.iter().map(|&l| (0..n).any(|i| free(i) && value(i) < l)).collect();
+    let near = |m: f64| {
+        limits.iter().zip(&high).any(|(&l, &high)| {
+            if high {
+                m >= l - BESIDE_MARGIN * sigma
+            } else {
+                m <= l + BESIDE_MARGIN * sigma
+            }
+        })
+    };
+    // Running sums of the axis over the window (every sample counted, clipped ones at
+    // their limit: the mean beside a clip reads low, towards keeping).
+    let mut prefix = Vec::with_capacity(n + 1);
+    prefix.push(0.0);
+    let mut sum = 0.0;
+    for i in 0..n {
+        sum += value(i);
+        prefix.push(sum);
+    }
+    (0..n)
+        .filter(|&i| free(i))
+        .filter(|&i| {
+            let (a, b) = (i.saturating_sub(BESIDE_WINDOW), (i + BESIDE_WINDOW + 1).min(n));
+            near((prefix[b] - prefix[a]) / (b - a) as f64)
+        })
+        .collect()
 }
 
 /// Sorted indices as ranges of consecutive ones.
@@ -410,7 +520,7 @@ fn push_ranges(
     for &(a, b) in &ranges {
         excluded[a..b].fill(true);
     }
-    found.push(Fault { kind, count, ranges, size: None, axis, limits: Vec::new() });
+    found.push(Fault { kind, count, ranges, size: None, axis, limits: Vec::new(), beside: 0 });
 }
 
 /// Outliers of at most this many samples, with no other within [`GAP`], are spikes;
@@ -577,6 +687,7 @@ pub fn drift(
         size: Some(size),
         axis: None,
         limits: Vec::new(),
+        beside: 0,
     })
 }
 
@@ -630,7 +741,7 @@ mod tests {
         let (found, excluded) = glitches(&s);
         assert_eq!(found.len(), 1, "{found:?}");
         assert_eq!(
-            (found[0].kind, found[0].axis, found[0].count),
+            (found[0].kind, found[0].axis, found[0].count - found[0].beside),
             (FaultKind::Saturated, Some(0), clipped.len())
         );
         assert!(clipped.iter().all(|&i| excluded[i]));
@@ -655,7 +766,7 @@ mod tests {
         let (found, excluded) = glitches(&s);
         assert_eq!(found.len(), 1, "{found:?}");
         assert_eq!(
-            (found[0].kind, found[0].axis, found[0].count),
+            (found[0].kind, found[0].axis, found[0].count - found[0].beside),
             (FaultKind::Saturated, Some(2), clipped.len())
         );
         assert_eq!(found[0].limits, [limit]);

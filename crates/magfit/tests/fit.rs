@@ -277,3 +277,34 @@ fn noise_bias_is_removed_so_the_error_keeps_falling_with_n() {
         assert!(errors[0] < 0.006 && errors[1] < 0.0025, "seed {seed}: {errors:?}");
     }
 }
+
+#[test]
+fn noise_that_differs_between_axes_is_estimated_per_axis_and_removed() {
+    // A sensor's axes are read apart and need not be equally noisy (a QMC5883L at rest:
+    // 72, 57 and 151 counts). One variance for all three leaves the shape pulled along
+    // the noisiest axis; the per-axis correction removes it.
+    let relative = [0.03, 0.02, 0.08];
+    for seed in 1..=3u64 {
+        let mut s = Simulation::new(Coverage::Full, 30_000, seed);
+        s.parts = random_distortion(&mut Random::new(seed ^ 0x6178_6573), s.field);
+        s.noise = 0.0;
+        let clean = s.run();
+        let mut rng = Random::new(seed ^ 0x6e6f_6973);
+        let noisy: Vec<_> = clean
+            .samples
+            .iter()
+            .map(|h| h + magfit::nalgebra::Vector3::from_fn(|k, _| relative[k] * s.field * rng.normal()))
+            .collect();
+        let r = fit(&noisy, &FitOptions::default()).unwrap();
+        let noise = r.noise.expect("corrected");
+        for (k, (sigma, share)) in noise.sigma_axes.iter().zip(relative).enumerate() {
+            let ratio = sigma / (share * s.field);
+            println!("seed {seed} axis {k}: σ ratio {ratio:.3}");
+            assert!((ratio - 1.0).abs() < 0.07, "seed {seed} axis {k}: σ {:?}", noise.sigma_axes);
+        }
+        let eps = vector_error(&r.calibration, &clean.distortion);
+        let optimum = vector_error(&noise.optimum, &clean.distortion);
+        println!("seed {seed}: ε {eps} optimum {optimum}");
+        assert!(optimum > 0.004 && eps < 0.3 * optimum, "seed {seed}: ε {eps} optimum {optimum}");
+    }
+}

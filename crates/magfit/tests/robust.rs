@@ -110,7 +110,14 @@ fn each_fault_kind_is_found_and_costs_little() {
             let bad = faults.apply(&mut samples, &out.distortion, &mut Random::new(seed + 40));
             let r = robust(&samples);
             let e = vector_error(&r.fit.calibration, &out.distortion);
-            let (precision, recall) = detection(&r, &bad);
+            let (mut precision, recall) = detection(&r, &bad);
+            // The readings beside a clip are left out on purpose: the precision is that of
+            // the rest.
+            let beside: usize = r.faults.iter().map(|f| f.beside).sum();
+            if beside > 0 {
+                let dropped = r.dropped();
+                precision = precision * dropped as f64 / (dropped - beside) as f64;
+            }
             assert!(r.faults.iter().any(|f| f.kind == kind), "{name} seed {seed}: {:?}", r.faults);
             assert!(
                 precision >= 0.9 && recall >= 0.9,
@@ -146,6 +153,40 @@ fn drift_is_reported_and_a_steady_offset_is_not() {
         assert_eq!(
             ranges[..],
             [(kept[0], kept[third - 1] + 1), (kept[kept.len() - third], kept[kept.len() - 1] + 1)]
+        );
+    }
+}
+
+#[test]
+fn readings_beside_a_clip_are_left_out_with_it() {
+    // A noisy sensor (6 % of the field) turned by hand, y clipped at its 90th percentile.
+    // Of the readings near the limit, those the noise pushed past it are pinned there and
+    // left out; the ones it pulled inward would stay and pull the fit in on that side.
+    // Their neighbours in time read near the limit too: they are left out with them.
+    for seed in 1..=5u64 {
+        let mut s = Simulation::new(Coverage::Walk, 10_000, seed);
+        s.parts = random_distortion(&mut Random::new(seed ^ 0xc11b), FIELD);
+        s.noise = 0.06 * FIELD;
+        let out = s.run();
+        let mut y: Vec<f64> = out.samples.iter().map(|h| h.y).collect();
+        y.sort_by(f64::total_cmp);
+        let limit = y[9 * y.len() / 10];
+        let clipped: Vec<_> =
+            out.samples.iter().map(|h| magfit::nalgebra::Vector3::new(h.x, h.y.min(limit), h.z)).collect();
+        let found = robust(&clipped);
+        let saturation = found.faults.iter().find(|f| f.kind == FaultKind::Saturated).expect("named");
+        let pinned = clipped.iter().filter(|h| h.y == limit).count();
+        assert_eq!((saturation.axis, saturation.count - saturation.beside), (Some(1), pinned));
+        let eps = vector_error(&found.fit.calibration, &out.distortion);
+        // What leaving out only the pinned readings gives.
+        let rest: Vec<_> = clipped.iter().copied().filter(|h| h.y < limit).collect();
+        let only_pinned =
+            vector_error(&fit(&rest, &FitOptions::default()).unwrap().calibration, &out.distortion);
+        println!("seed {seed}: beside {} ε {eps} only the pinned left out {only_pinned}", saturation.beside);
+        // Measured: 0.23–0.44 % against 0.65–1.56 %.
+        assert!(
+            saturation.beside > 0 && eps < 0.005 && eps < 0.6 * only_pinned,
+            "seed {seed}: ε {eps}, {only_pinned}"
         );
     }
 }

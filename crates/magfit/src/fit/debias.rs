@@ -8,45 +8,129 @@
 //! from the data and subtracted.
 //!
 //! The refinement solves `ψ(θ) = Σ Jᵢᵀ rᵢ = 0` with `rᵢ = |A(xᵢ − b)| − 1` (`refine.rs`).
-//! With `xᵢ = x₀ᵢ + eᵢ`, `eᵢ ~ N(0, s² I)` in the fit's frame, `y = A(x − b)`, `ŷ = y/|y|`,
-//! `P = I − ŷŷᵀ` and `g = Aŷ` (A symmetric), at the true `θ₀` (`|y₀| = 1`):
+//! With `xᵢ = x₀ᵢ + eᵢ`, `eᵢ ~ N(0, Σ)` in the fit's frame, `Σ = diag(σₓ², σᵧ², σ_z²)`
+//! (a sensor's axes are read apart: their noise is independent, not equal — a QMC5883L
+//! at rest reads 72, 57 and 151 counts), `y = A(x − b)`, `ŷ = y/|y|`, `P = I − ŷŷᵀ` and
+//! `g = Aŷ` (A symmetric), at the true `θ₀` (`|y₀| = 1`):
 //!
 //! ```text
-//! r  ≈ ŷᵀAe + ½ eᵀA P A e,         βᵢ = E[rᵢ] = ½ s² (tr A² − |g|²)
+//! r  ≈ ŷᵀAe + ½ eᵀA P A e,         βᵢ = E[rᵢ] = ½ (tr AΣA − gᵀΣg)
 //! ŷ  ≈ ŷ₀ + P A e,                 d = x − b = d₀ + e
-//! E[∂r/∂b · r]    = −A (ŷ β + s² w),                       w = P A g = A g − ŷ |g|²
-//! E[∂r/∂A_kl · r] = (ŷ β + s² w)_k d_l + s² ŷ_k g_l
+//! E[∂r/∂b · r]    = −A (ŷ β + w),                         w = P A Σ g = AΣg − ŷ gᵀΣg
+//! E[∂r/∂A_kl · r] = (ŷ β + w)_k d_l + ŷ_k (Σg)_l
 //! ```
 //!
-//! to order `s²`, so `E[ψ(θ₀)] = Σ cᵢ ≠ 0`, and the estimate is off by
-//! `θ̂ − θ₀ ≈ −(JᵀJ)⁻¹ Σ cᵢ`: the shape of `A` is pulled by `s² A²` (the noise is
-//! larger, in the calibrated frame, along the axes `A` stretches). The correction adds
-//! `(JᵀJ)⁻¹ Σ cᵢ`, evaluated at `θ̂` (what that changes is of order `s⁴`). The noise
-//! variance is the residual's: `E[rᵢ²] = s² |gᵢ|²`, so `ŝ² = Σ rᵢ² / Σ |gᵢ|² · N/(N − p)`
-//! (with `Σ |gᵢ|²` the trace of the offset block of `JᵀJ`: no pass of its own).
+//! to order `Σ`, so `E[ψ(θ₀)] = Σ cᵢ ≠ 0`, and the estimate is off by
+//! `θ̂ − θ₀ ≈ −(JᵀJ)⁻¹ Σ cᵢ`: the shape of `A` is pulled by `AΣA` (the noise is
+//! larger, in the calibrated frame, along the axes `A` stretches and the axes that read
+//! noisier). The correction adds `(JᵀJ)⁻¹ Σ cᵢ`, evaluated at `θ̂` (what that changes is
+//! of order `Σ²`). The noise variances are the residual's: `E[rᵢ²] = gᵢᵀΣgᵢ`, a linear
+//! regression of `rᵢ²` on `gᵢ ∘ gᵢ` ([`axis_variances`]), shrunk towards the isotropic
+//! `ŝ² = Σ rᵢ² / Σ |gᵢ|² · N/(N − p)` where the directions cannot tell the axes apart.
+//! With `Σ = s² I` this is the isotropic correction; with a QMC5883L's rest noise on that
+//! set's own directions, the isotropic one left the fit 2.0 % off the truth, the per-axis
+//! one 0.43 % (docs/noise.md). Equal variances are kept unless the data reject them.
 //!
-//! That estimate holds for white noise, for noise correlated in time (only each sample's
-//! own variance enters) and for quantisation (a step `q` adds `q²/12`, as it adds to the
-//! residual). It counts as noise whatever else the residual holds — a distortion the
-//! ellipsoid cannot represent, a field that wanders — and then over-corrects in
-//! proportion; the judgement counts a share of the correction as its uncertainty
-//! (`information.rs`). The successive-difference estimate `Σ |xᵢ₊₁ − xᵢ|² / 6(N − 1)`,
-//! which a misfit does not inflate, fails the other way: motion between samples
-//! inflates it, correlated noise deflates it by `1 − ρ`, so it is not used here.
-
 use super::moments::{Ellipsoid, Frame};
-use nalgebra::{SVector, Vector3};
+use nalgebra::{Matrix3, SVector, Vector3};
 
-/// `Σ cᵢ` and `Σ βᵢ` at `e` for noise variance `s2` (see the module's notes), with
-/// `matrix_part` the model's `∂r/∂(matrix entries)`.
+/// Shrinkage of the per-axis variances towards the isotropic one, as a share of the
+/// mean eigenvalue of the regression's normal matrix: on a full sphere its eigenvalues
+/// are `N/3` and `2N/15` (twice), so the estimate is the data's; where an axis is never
+/// along the field (a band, level turns) its variance is the isotropic one.
+const RIDGE: f64 = 1e-3;
+
+/// The noise variance of each axis (frame units) from the residual at the optimum `e`:
+/// `E[rᵢ²] = gᵢᵀ Σ gᵢ = Σₖ gᵢₖ² σₖ²` for independent noise on the axes, so the
+/// variances are the least-squares regression of `rᵢ²` on `gᵢ ∘ gᵢ`, shrunk towards
+/// `isotropic` where the directions do not tell the axes apart ([`RIDGE`]), and scaled
+/// by `N/(N − p)` as the isotropic estimate is.
+pub(crate) fn axis_variances(points: &Frame<'_>, e: &Ellipsoid, isotropic: f64, dof: f64) -> Vector3<f64> {
+    // Twice: `Var(rᵢ²) = 2 (gᵢᵀΣgᵢ)²`, so the second pass weights each sample by the
+    // inverse of that from the first (the noisiest axis's samples would otherwise blur
+    // the quieter axes' variances by 10 %).
+    let iso = Vector3::repeat(isotropic);
+    let Some((first, _)) = regression(points, e, isotropic, dof, None) else { return iso };
+    let Some((v, information)) = regression(points, e, isotropic, dof, Some(&first)) else { return iso };
+    // One variance for every axis unless the data say otherwise: the weighted
+    // regression's information is `Σ qqᵀ / 2(qᵀv)²`, and the χ² (2 degrees of freedom)
+    // of the nearest equal variances must exceed [`ANISOTROPY_CHI2`].
+    let ones = Vector3::repeat(1.0);
+    let pull = (information * ones).dot(&ones);
+    if !(pull > 0.0) {
+        return iso;
+    }
+    let c = (information * v).dot(&ones) / pull;
+    let d = v - ones * c;
+    if (information * d).dot(&d) < ANISOTROPY_CHI2 {
+        iso
+    } else {
+        v
+    }
+}
+
+/// χ² (2 degrees of freedom) beyond which the axes' noise variances count as different:
+/// a chance of 3·10⁻⁴ for equal ones.
+const ANISOTROPY_CHI2: f64 = 16.0;
+
+/// The variances of the regression, and its information matrix (with the weights of
+/// `weights_from`, `Σ qqᵀ / 2(qᵀv)²`).
+fn regression(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    isotropic: f64,
+    dof: f64,
+    weights_from: Option<&Vector3<f64>>,
+) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+    let a = e.shape;
+    let floor = 1e-3 * isotropic;
+    let (m, rhs) = points
+        .fold_chunks(
+            |part| {
+                let (mut m, mut rhs) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
+                for x in part.points() {
+                    let y = a * (x - e.centre);
+                    let norm = y.norm();
+                    if !(norm > 0.0) {
+                        continue;
+                    }
+                    let g = a * (y / norm);
+                    let q = g.component_mul(&g);
+                    let w = weights_from.map_or(1.0, |v| {
+                        let expected = q.dot(v).max(floor);
+                        1.0 / (expected * expected)
+                    });
+                    let r = norm - 1.0;
+                    m += q * q.transpose() * w;
+                    rhs += q * (r * r * w);
+                }
+                (m, rhs)
+            },
+            |p, q| (p.0 + q.0, p.1 + q.1),
+        )
+        .unwrap_or_default();
+    let ridge = RIDGE * m.trace() / 3.0;
+    if !(ridge > 0.0 && isotropic > 0.0) {
+        return None;
+    }
+    let shrunk = m + Matrix3::identity() * ridge;
+    let v = shrunk.cholesky()?.solve(&(rhs * dof + Vector3::repeat(isotropic) * ridge));
+    // A misfit may push a variance below zero: none is.
+    let v = v.map(|x| if x.is_finite() { x.max(0.0) } else { isotropic });
+    Some((v, m * 0.5))
+}
+
+/// `Σ cᵢ` and `Σ βᵢ` at `e` for the noise variances `noise` of the axes (see the
+/// module's notes), with `matrix_part` the model's `∂r/∂(matrix entries)`.
 pub(crate) fn expected_scores<const N: usize>(
     points: &Frame<'_>,
     e: &Ellipsoid,
-    s2: f64,
+    noise: &Vector3<f64>,
     matrix_part: fn(&Vector3<f64>, &Vector3<f64>, &mut [f64; N]),
 ) -> (SVector<f64, N>, f64) {
     let a = e.shape;
-    let trace_a2 = (a * a).trace();
+    let sigma = Matrix3::from_diagonal(noise);
+    let trace_a_sigma_a = (a * sigma * a).trace();
     points
         .fold_chunks(
             |part| {
@@ -62,13 +146,14 @@ pub(crate) fn expected_scores<const N: usize>(
                     }
                     let yhat = y / norm;
                     let g = a * yhat;
-                    let g2 = g.norm_squared();
-                    let beta = 0.5 * s2 * (trace_a2 - g2);
-                    let w = a * g - yhat * g2;
-                    let u = yhat * beta + w * s2;
+                    let sg = g.component_mul(noise);
+                    let gsg = g.dot(&sg);
+                    let beta = 0.5 * (trace_a_sigma_a - gsg);
+                    let w = a * sg - yhat * gsg;
+                    let u = yhat * beta + w;
                     let db = -(a * u);
                     matrix_part(&u, &d, &mut first);
-                    matrix_part(&yhat, &(g * s2), &mut second);
+                    matrix_part(&yhat, &sg, &mut second);
                     c[0] += db.x;
                     c[1] += db.y;
                     c[2] += db.z;

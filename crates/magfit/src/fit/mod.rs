@@ -227,8 +227,12 @@ pub struct FitResult {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct NoiseCorrection {
-    /// The noise σ per axis, input units, from the residual at the geometric optimum.
+    /// The noise σ, input units, from the residual at the geometric optimum: the RMS of
+    /// [`NoiseCorrection::sigma_axes`] (what one variance for every axis would be).
     pub sigma: f64,
+    /// The noise σ of each axis (x, y, z), input units, from the residual at the geometric
+    /// optimum (`debias.rs`: the axes of a sensor need not be equally noisy).
+    pub sigma_axes: [f64; 3],
     /// The noise σ per axis, input units, that makes the closed form's corrected moment
     /// matrix singular (the adjusted least squares estimate), when that was the closed form.
     pub sigma_closed_form: Option<f64>,
@@ -392,7 +396,8 @@ pub(crate) fn fit_kept(
                 .ok()?;
         let correction = crate::vector_error(&before, &crate::Distortion::undone_by(&calibration));
         Some(NoiseCorrection {
-            sigma: crate::math::sqrt(b.geometric.noise_variance) * data.scale,
+            sigma: crate::math::sqrt(b.geometric.noise_variance.mean()) * data.scale,
+            sigma_axes: b.geometric.noise_variance.map(|v| crate::math::sqrt(v) * data.scale).into(),
             sigma_closed_form: b.closed_form.map(|s2| crate::math::sqrt(s2) * data.scale),
             correction,
             optimum: before,

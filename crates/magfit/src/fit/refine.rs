@@ -494,8 +494,8 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights>(
 pub(crate) struct Debiased {
     /// The corrected ellipsoid.
     pub ellipsoid: Ellipsoid,
-    /// `ŝ²`, the noise variance per axis in the frame's units, from the residual.
-    pub noise_variance: f64,
+    /// The noise variance of each axis in the frame's units, from the residual.
+    pub noise_variance: Vector3<f64>,
     /// The mean of the magnitude's bias `βᵢ` over the samples (frame units, field 1).
     pub magnitude_bias: f64,
 }
@@ -503,7 +503,7 @@ pub(crate) struct Debiased {
 /// The first-order noise bias of the geometric fit, removed (`debias.rs` has the
 /// derivation): one corrected Gauss–Newton step from the optimum `e` of
 /// `Σ (|A(x − b)| − 1)²`, `θ' = θ + (JᵀJ)⁻¹ (Σ cᵢ − Jᵀr)`, with `cᵢ = E[Jᵢ rᵢ]` to order
-/// `s²` and `s²` from the residual. `None` when `JᵀJ` is singular.
+/// `Σ` and each axis's noise variance from the residual. `None` when `JᵀJ` is singular.
 pub(crate) fn debias(model: Model, points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
     match model {
         Model::Sphere => debias_for::<Sphere, 4>(points, e),
@@ -523,11 +523,13 @@ fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
     if !(gain > 0.0) {
         return None;
     }
-    let s2 = at.cost / gain * n / (n - N as f64);
-    let (c, beta) = super::debias::expected_scores::<N>(points, e, s2, P::matrix_part);
+    let dof = n / (n - N as f64);
+    let s2 = at.cost / gain * dof;
+    let noise = super::debias::axis_variances(points, e, s2, dof);
+    let (c, beta) = super::debias::expected_scores::<N>(points, e, &noise, P::matrix_part);
     let step = at.jtj.cholesky()?.solve(&(c - at.jtr));
     let p = P::pack(e) + step;
     let ellipsoid = P::unpack(&p);
     ellipsoid.shape.cholesky()?;
-    Some(Debiased { ellipsoid, noise_variance: s2, magnitude_bias: beta / n })
+    Some(Debiased { ellipsoid, noise_variance: noise, magnitude_bias: beta / n })
 }

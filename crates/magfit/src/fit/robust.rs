@@ -431,6 +431,7 @@ fn classify_for_report(
                 size: None,
                 axis: None,
                 limits: Vec::new(),
+                beside: 0,
             });
         }
     }
@@ -448,6 +449,7 @@ fn classify_for_report(
                 size: Some(moved),
                 axis: None,
                 limits: Vec::new(),
+                beside: 0,
             }),
             None => disturbances.push(((a, b), size)),
         }
@@ -464,6 +466,7 @@ fn classify_for_report(
             size: Some(size),
             axis: None,
             limits: Vec::new(),
+            beside: 0,
         });
     }
     out

@@ -351,7 +351,7 @@ fn outlier_reasons(out: &super::Outliers, max_error: f64, reasons: &mut Vec<Stri
                  magnet",
                 ["x", "y", "z"][f.axis.unwrap_or(0).min(2)],
                 f.limits.iter().map(|l| format!("{l:+}")).collect::<Vec<_>>().join(" and "),
-                f.count
+                f.count - f.beside
             )),
             FaultKind::Zeros | FaultKind::Stuck | FaultKind::StuckAxis | FaultKind::Saturated => {
                 reasons.push(format!(
@@ -405,6 +405,7 @@ mod tests {
             size: Some(0.8),
             axis: None,
             limits: Vec::new(),
+            beside: 0,
         };
         super::super::Outliers { samples: 100, dropped, faults: alloc::vec![fault] }
     }
