@@ -330,3 +330,55 @@ fn simulated_faults_are_marked_in_the_truth_and_found() {
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("--disturbance: expected START:LEN:SIZE"), "{err}");
 }
+
+/// Real sets with one and two axes clipped at several percentiles, as a sensor whose range
+/// is too small clips them: each clip is named in the text and the JSON (its axis, its
+/// limit, the readings beside it), and each accepted fit stays within 1 % of the fit of
+/// the unclipped set (docs/robust.md, "Clipped axes", has the 128 cases of
+/// `clipped_sets`).
+#[test]
+fn clipped_real_sets_are_named_and_stay_near_the_unclipped_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    for set in ["qmc5883l_tomisuarez/noisy_raw_data.csv", "ck_explorer_accmag/acc_mag_log.csv"] {
+        let file = real(set);
+        let unclipped = calibration(&fit_json(&file, &[]));
+        let samples = magfit_io::input::read(&file, None).unwrap().points;
+        for (axes, percentile) in [(&[1usize][..], 90), (&[2], 95), (&[1], 99), (&[0, 2], 95)] {
+            let mut clipped = samples.clone();
+            let mut limits = Vec::new();
+            for &a in axes {
+                let mut v: Vec<f64> = samples.iter().map(|s| s[a]).collect();
+                v.sort_by(f64::total_cmp);
+                let limit = v[(v.len() - 1) * percentile / 100];
+                clipped.iter_mut().for_each(|s| s[a] = s[a].min(limit));
+                limits.push((a, limit));
+            }
+            let name = format!("clipped_{}_{percentile}.csv", axes.len());
+            let path = write_csv(&dir, &name, &clipped);
+            let json = fit_json(&path, &[]);
+            let case = format!("{set} {axes:?} p{percentile}");
+            for (a, limit) in limits {
+                let axis = ["x", "y", "z"][a];
+                let kind = json["outliers"]["kinds"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .find(|k| k["kind"] == "saturated" && k["axis"] == axis)
+                    .unwrap_or_else(|| panic!("{case}: {axis} not named: {}", json["outliers"]));
+                assert_eq!(kind["limits"], serde_json::json!([limit]), "{case}");
+                let pinned = clipped.iter().filter(|s| s[a] == limit).count() as u64;
+                let beside = kind["beside"].as_u64().unwrap_or(0);
+                assert_eq!(kind["count"].as_u64().unwrap() - beside, pinned, "{case}");
+                let reasons = json["reasons"].to_string();
+                assert!(
+                    reasons.contains(&format!("{axis} saturates at {limit:+} in {pinned} samples")),
+                    "{case}: {reasons}"
+                );
+            }
+            if json["verdict"] == "accept" {
+                let eps = epsilon(&calibration(&json), &unclipped);
+                assert!(eps <= 0.01, "{case}: accepted {:.2} % off the unclipped fit", eps * 100.0);
+            }
+        }
+    }
+}

@@ -225,12 +225,24 @@ pub struct FaultJson {
     pub size: Option<f64>,
     /// Axis (x, y, z) for stuck_axis and a clipped axis, else null.
     pub axis: Option<String>,
+    /// For a clipped axis, the readings it is pinned at, input units (absent otherwise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub limits: Vec<f64>,
+    /// For a clipped axis, how many of `count` are not at a limit but read beside one,
+    /// while the axis was within the noise of it, and were left out with the clipped
+    /// ones (absent when none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub beside: usize,
     /// The line the text output prints.
     pub description: String,
     /// The ranges in the file's time column, `[first, last]` of each range, when it has
     /// one (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub times: Option<Vec<[f64; 2]>>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl OutliersJson {
@@ -247,6 +259,8 @@ impl OutliersJson {
                     ranges: f.ranges.iter().map(|&(a, b)| [a, b]).collect(),
                     size: f.size,
                     axis: f.axis.map(|a| ["x", "y", "z"][a].to_string()),
+                    limits: f.limits.clone(),
+                    beside: f.beside,
                     description: f.to_string(),
                     times: None,
                 })

@@ -179,6 +179,24 @@ def test_simulated_level_drive(tmp_path: pathlib.Path) -> None:
     compare("judge", str(drive), {})
 
 
+def test_a_clipped_axis_is_named(tmp_path: pathlib.Path) -> None:
+    # The real QMC5883L set with y clipped at its 90th percentile: the finding, its limit
+    # and the readings left out beside it, as the command line has them.
+    rows = np.loadtxt(REAL / "qmc5883l_tomisuarez/noisy_raw_data.csv", delimiter=",", skiprows=3)
+    limit = float(np.sort(rows[:, 1])[(len(rows) - 1) * 90 // 100])
+    rows[:, 1] = np.minimum(rows[:, 1], limit)
+    path = tmp_path / "clipped.csv"
+    np.savetxt(path, rows, delimiter=",", header="x,y,z", comments="", fmt="%.17g")
+    report = compare("fit", str(path), {})
+    assert report is not None
+    kinds = report.to_dict()["outliers"]["kinds"]
+    clip = next(k for k in kinds if k["kind"] == "saturated")
+    pinned = int((rows[:, 1] == limit).sum())
+    assert clip["axis"] == "y" and clip["limits"] == [limit]
+    assert clip["count"] - clip["beside"] == pinned and clip["beside"] > 0
+    assert any(r.startswith(f"y saturates at +{limit:g} in {pinned} samples") for r in report.to_dict()["reasons"])
+
+
 @pytest.mark.parametrize("name", [DATAFLASH, "px4_flight_review_ekf_failure/ekf_failure.ulg"])
 def test_two_compasses(name: str) -> None:
     path = str(REAL / name)
