@@ -43,10 +43,17 @@ fn mean(values: &[Option<f64>]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Why a recording takes the attitude-aided path without `--attitude` (`None`: it does
-/// not): a file (not standard input) with the attitude's columns, the site (its positions,
-/// or `--lat --lon`) and readings in a unit of the field, unless `--no-attitude`.
+/// Why a recording takes the attitude-aided path (`None`: it does not), for fit and judge
+/// alike: `--attitude`; else, for the magnetometer, a file (not standard input) with the
+/// attitude's columns, the site (its positions, or `--lat --lon`) and readings in a unit
+/// of the field, unless `--no-attitude`.
 pub fn chosen(args: &Options, file: &Input, samples: &input::Samples) -> Option<&'static str> {
+    if args.attitude {
+        return Some("--attitude");
+    }
+    if args.sensor == crate::options::Sensor::Accel {
+        return None;
+    }
     let flags = &args.field_flags.site;
     let site =
         (flags.lat.is_some() && flags.lon.is_some()) || (has(samples, "lat_deg") && has(samples, "lon_deg"));

@@ -183,12 +183,7 @@ pub fn fit(input: &Input, options: &Options) -> Result<Answer, CliError> {
         }
         return Ok(Answer::Several { source: input.source.name(), each });
     }
-    let attitude = match options.attitude {
-        true => Some("--attitude"),
-        false if accel => None,
-        false => crate::attitude::chosen(options, input, &samples),
-    };
-    if let Some(chosen_by) = attitude {
+    if let Some(chosen_by) = crate::attitude::chosen(options, input, &samples) {
         let (report, gauss) = crate::attitude::run(options, input, samples, chosen_by)?;
         return Ok(Answer::Attitude { report: Box::new(report), gauss });
     }

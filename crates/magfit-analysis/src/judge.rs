@@ -127,7 +127,7 @@ pub fn judge_one(input: &Input, options: &Options) -> Result<Judged, CliError> {
         return vehicle("--vehicle");
     }
     let mut samples = crate::reading::read_input(input)?;
-    if let Some(chosen_by) = (!accel).then(|| crate::attitude::chosen(options, input, &samples)).flatten() {
+    if let Some(chosen_by) = crate::attitude::chosen(options, input, &samples) {
         let (report, _) = crate::attitude::run(options, input, samples, chosen_by)?;
         return Ok(Judged::Attitude(Box::new(report)));
     }

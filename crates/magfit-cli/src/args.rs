@@ -201,6 +201,17 @@ pub struct FitArgs {
     /// and which axis is forward in their headings; written into the calibration.
     #[arg(long, value_name = "ROTATION")]
     pub mount: Option<String>,
+    #[command(flatten)]
+    pub attitude: AttitudeFlags,
+    /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
+    /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
+    #[arg(long, value_enum, default_value_t = Sensor::Mag)]
+    pub sensor: Sensor,
+}
+
+/// The attitude-aided path's flags, for fit and judge alike.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct AttitudeFlags {
     /// Calibrate against the vehicle's own attitude (columns q_w, q_x, q_y, q_z: body
     /// forward-right-down to north-east-down, as a PX4 or ArduPilot log's are read) and the
     /// World Magnetic Model's field at the site (docs/attitude.md).
@@ -208,17 +219,13 @@ pub struct FitArgs {
     /// calibrated so by itself.
     #[arg(long, conflicts_with = "no_attitude")]
     pub attitude: bool,
-    /// Fit the sphere (the readings alone) even when the log holds the attitude and the site.
+    /// Use the readings alone (the sphere) even when the log holds the attitude and the site.
     #[arg(long)]
     pub no_attitude: bool,
     /// With the attitude: the model (default: the one with the least heading error
     /// predicted among those the log determines).
     #[arg(long, value_enum, conflicts_with = "no_attitude")]
     pub attitude_model: Option<AttitudeModelArg>,
-    /// Which sensor to calibrate: mag (the magnetometer's columns), or accel (the
-    /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
-    #[arg(long, value_enum, default_value_t = Sensor::Mag)]
-    pub sensor: Sensor,
 }
 
 #[derive(Args, Debug)]
@@ -245,9 +252,8 @@ pub struct JudgeArgs {
     /// (with an accelerometer) is more than this many degrees.
     #[arg(long, value_name = "DEG")]
     pub max_heading_error: Option<f64>,
-    /// Judge the readings alone (the sphere) even when the log holds the attitude and the site.
-    #[arg(long)]
-    pub no_attitude: bool,
+    #[command(flatten)]
+    pub attitude: AttitudeFlags,
     /// A vehicle that turns level and cannot tumble: calibrate from level turns
     /// (docs/vehicle.md). Chosen by itself when the samples lie on one plane.
     #[arg(long)]

@@ -251,6 +251,15 @@ fn a_file_without_an_attitude_or_units_is_a_one_line_error() {
     let out = magfit(&["fit", &csv, "--attitude", "--units", "uT"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lat --lon"));
+    // judge takes the same flags: forced where the log would not choose the path (no
+    // unit of the field), and then the same one-line error; with the unit, the path.
+    let out = magfit(&[&["judge", &csv, "--attitude"][..], &SITE].concat());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(2) && e.contains("--units") && e.trim().lines().count() == 1, "{e}");
+    let out =
+        magfit(&[&["judge", &csv, "--attitude", "--units", "uT", "--format", "json"][..], &SITE].concat());
+    let judged: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(judged["attitude"]["chosen_by"], "--attitude", "{judged}");
 }
 
 /// A flight at 47.37 N 8.54 E from `utc_s` (seconds since 1970; the field the model gives
