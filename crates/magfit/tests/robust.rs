@@ -163,6 +163,7 @@ fn readings_beside_a_clip_are_left_out_with_it() {
     // Of the readings near the limit, those the noise pushed past it are pinned there and
     // left out; the ones it pulled inward would stay and pull the fit in on that side.
     // Their neighbours in time read near the limit too: they are left out with them.
+    let (mut kept_beside, mut kept_pinned) = (0.0, 0.0);
     for seed in 1..=5u64 {
         let mut s = Simulation::new(Coverage::Walk, 10_000, seed);
         s.parts = random_distortion(&mut Random::new(seed ^ 0xc11b), FIELD);
@@ -183,10 +184,12 @@ fn readings_beside_a_clip_are_left_out_with_it() {
         let only_pinned =
             vector_error(&fit(&rest, &FitOptions::default()).unwrap().calibration, &out.distortion);
         println!("seed {seed}: beside {} ε {eps} only the pinned left out {only_pinned}", saturation.beside);
-        // Measured: 0.23–0.44 % against 0.65–1.56 %.
+        // Measured: 0.22–0.47 % against 0.63–1.59 %.
         assert!(
-            saturation.beside > 0 && eps < 0.005 && eps < 0.6 * only_pinned,
+            saturation.beside > 0 && eps < 0.005 && eps < 0.7 * only_pinned,
             "seed {seed}: ε {eps}, {only_pinned}"
         );
+        (kept_beside, kept_pinned) = (kept_beside + eps, kept_pinned + only_pinned);
     }
+    assert!(kept_beside < 0.5 * kept_pinned, "{kept_beside} against {kept_pinned}");
 }

@@ -23,8 +23,9 @@
 //! to order `Σ`, so `E[ψ(θ₀)] = Σ cᵢ ≠ 0`, and the estimate is off by
 //! `θ̂ − θ₀ ≈ −(JᵀJ)⁻¹ Σ cᵢ`: the shape of `A` is pulled by `AΣA` (the noise is
 //! larger, in the calibrated frame, along the axes `A` stretches and the axes that read
-//! noisier). The correction adds `(JᵀJ)⁻¹ Σ cᵢ`, evaluated at `θ̂` (what that changes is
-//! of order `Σ²`). The noise variances are the residual's: `E[rᵢ²] = gᵢᵀΣgᵢ`, a linear
+//! noisier). The correction solves `Σ (Jᵢᵀrᵢ − cᵢ(θ)) = 0` from `θ̂`, each Gauss–Newton
+//! step with `cᵢ` at its own `θ`: the first step alone, `(JᵀJ)⁻¹ Σ cᵢ` at `θ̂`, leaves a
+//! bias of order `Σ` times the correction, which the steps after it remove. The noise variances are the residual's: `E[rᵢ²] = gᵢᵀΣgᵢ`, a linear
 //! regression of `rᵢ²` on `gᵢ ∘ gᵢ` ([`axis_variances`]), shrunk towards the isotropic
 //! `ŝ² = Σ rᵢ² / Σ |gᵢ|² · N/(N − p)` where the directions cannot tell the axes apart.
 //! With `Σ = s² I` this is the isotropic correction; with a QMC5883L's rest noise on that

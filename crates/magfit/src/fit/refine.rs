@@ -501,9 +501,11 @@ pub(crate) struct Debiased {
 }
 
 /// The first-order noise bias of the geometric fit, removed (`debias.rs` has the
-/// derivation): one corrected Gauss–Newton step from the optimum `e` of
-/// `Σ (|A(x − b)| − 1)²`, `θ' = θ + (JᵀJ)⁻¹ (Σ cᵢ − Jᵀr)`, with `cᵢ = E[Jᵢ rᵢ]` to order
-/// `Σ` and each axis's noise variance from the residual. `None` when `JᵀJ` is singular.
+/// derivation): the corrected estimating equation `Σ (Jᵢᵀ rᵢ − cᵢ(θ)) = 0` solved by
+/// Gauss–Newton from the optimum `e` of `Σ (|A(x − b)| − 1)²`,
+/// `θ' = θ + (JᵀJ)⁻¹ (Σ cᵢ − Jᵀr)` with `JᵀJ`, `Jᵀr` and `cᵢ = E[Jᵢ rᵢ]` (to order `Σ`)
+/// at each step's `θ`, and each axis's noise variance from the residual at the optimum.
+/// `None` when `JᵀJ` is singular.
 pub(crate) fn debias(model: Model, points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
     match model {
         Model::Sphere => debias_for::<Sphere, 4>(points, e),
@@ -511,6 +513,11 @@ pub(crate) fn debias(model: Model, points: &Frame<'_>, e: &Ellipsoid) -> Option<
         Model::Ellipsoid | Model::Auto => debias_for::<General, 9>(points, e),
     }
 }
+
+/// Steps after the first. One step, `cᵢ` at the optimum only, leaves what `cᵢ` changes
+/// between the optimum and the corrected fit: on a 60° band at σ 8 % of the field and
+/// 100 000 samples the fit was 1.37 % off (predicting 0.97 %), with three more 0.24 %.
+const DEBIAS_ROUNDS: usize = 3;
 
 fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
     let n = points.len() as f64;
@@ -528,8 +535,15 @@ fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
     let noise = super::debias::axis_variances(points, e, s2, dof);
     let (c, beta) = super::debias::expected_scores::<N>(points, e, &noise, P::matrix_part);
     let step = at.jtj.cholesky()?.solve(&(c - at.jtr));
-    let p = P::pack(e) + step;
-    let ellipsoid = P::unpack(&p);
+    let mut p = P::pack(e) + step;
+    let mut ellipsoid = P::unpack(&p);
     ellipsoid.shape.cholesky()?;
+    for _ in 0..DEBIAS_ROUNDS {
+        let at = accumulate::<P, N, Unweighted>(points, &ellipsoid, Unweighted);
+        let (c, _) = super::debias::expected_scores::<N>(points, &ellipsoid, &noise, P::matrix_part);
+        p += at.jtj.cholesky()?.solve(&(c - at.jtr));
+        ellipsoid = P::unpack(&p);
+        ellipsoid.shape.cholesky()?;
+    }
     Some(Debiased { ellipsoid, noise_variance: noise, magnitude_bias: beta / n })
 }
