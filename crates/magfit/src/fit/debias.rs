@@ -30,7 +30,7 @@
 //! `ŝ² = Σ rᵢ² / Σ |gᵢ|² · N/(N − p)` where the directions cannot tell the axes apart.
 //! With `Σ = s² I` this is the isotropic correction; with a QMC5883L's rest noise on that
 //! set's own directions, the isotropic one left the fit 2.0 % off the truth, the per-axis
-//! one 0.43 % (docs/noise.md). Equal variances are kept unless the data reject them.
+//! one 0.41 % (docs/noise.md). Equal variances are kept unless the data reject them.
 //!
 use super::moments::{Ellipsoid, Frame};
 use nalgebra::{Matrix3, SVector, Vector3};
