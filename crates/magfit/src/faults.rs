@@ -436,7 +436,7 @@ fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [(Vec<usize
 /// near it, the readings the noise pulled inward and drops those it pushed out: the kept
 /// set is truncated on the noisy value itself, and the fit is pulled in on that side (a
 /// QMC5883L set with y clipped at its 90th percentile, 2.0 % off its truth). The running
-/// mean follows the motion with a ninth of the noise, so selecting on it is nearly
+/// mean follows the motion with σ/√11, a third of the noise, so selecting on it is nearly
 /// independent of each sample's own noise. The noise σ is the successive differences' of
 /// the axis away from the limits (`1.4826 · median |Δ| / √2`); readings with no order in
 /// time have a running mean far inside the limits, and lose nothing more.
