@@ -435,7 +435,7 @@ fn clipped(samples: &[nalgebra::Vector3<f64>], excluded: &[bool]) -> [(Vec<usize
 /// [`BESIDE_MARGIN`] noise σ of a limit. Leaving out only the readings at the limit keeps,
 /// near it, the readings the noise pulled inward and drops those it pushed out: the kept
 /// set is truncated on the noisy value itself, and the fit is pulled in on that side (a
-/// QMC5883L set with y clipped at its 90th percentile, 2.0 % off its truth). The running
+/// QMC5883L set with y clipped at its 90th percentile, 2.2 % off the unclipped fit). The running
 /// mean follows the motion with σ/√11, a third of the noise, so selecting on it is nearly
 /// independent of each sample's own noise. The noise σ is the successive differences' of
 /// the axis away from the limits (`1.4826 · median |Δ| / √2`); readings with no order in
