@@ -25,8 +25,9 @@
 //! larger, in the calibrated frame, along the axes `A` stretches and the axes that read
 //! noisier). The correction solves `Σ (Jᵢᵀrᵢ − cᵢ(θ)) = 0` from `θ̂`, each Gauss–Newton
 //! step with `cᵢ` at its own `θ`: the first step alone, `(JᵀJ)⁻¹ Σ cᵢ` at `θ̂`, leaves a
-//! bias of order `Σ` times the correction, which the steps after it remove. The noise variances are the residual's: `E[rᵢ²] = gᵢᵀΣgᵢ`, a linear
-//! regression of `rᵢ²` on `gᵢ ∘ gᵢ` ([`axis_variances`]), shrunk towards the isotropic
+//! bias of order `Σ` times the correction, which the steps after it remove. The noise
+//! variances are the residual's: `E[rᵢ²] = gᵢᵀΣgᵢ`, a linear regression of `rᵢ²` on
+//! `gᵢ ∘ gᵢ` ([`axis_variances`]), shrunk towards the isotropic
 //! `ŝ² = Σ rᵢ² / Σ |gᵢ|² · N/(N − p)` where the directions cannot tell the axes apart.
 //! With `Σ = s² I` this is the isotropic correction; with a QMC5883L's rest noise on that
 //! set's own directions, the isotropic one left the fit 2.0 % off the truth, the per-axis
@@ -48,8 +49,8 @@ const RIDGE: f64 = 1e-3;
 /// by `N/(N − p)` as the isotropic estimate is.
 pub(crate) fn axis_variances(points: &Frame<'_>, e: &Ellipsoid, isotropic: f64, dof: f64) -> Vector3<f64> {
     // Twice: `Var(rᵢ²) = 2 (gᵢᵀΣgᵢ)²`, so the second pass weights each sample by the
-    // inverse of that from the first (the noisiest axis's samples would otherwise blur
-    // the quieter axes' variances by 10 %).
+    // inverse of that from the first (unweighted, σ 3/2/8 % of the field read the 2 %
+    // axis 13 % high; weighted, 5 %).
     let iso = Vector3::repeat(isotropic);
     let Some((first, _)) = regression(points, e, isotropic, dof, None) else { return iso };
     let Some((v, information)) = regression(points, e, isotropic, dof, Some(&first)) else { return iso };
