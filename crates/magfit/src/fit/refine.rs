@@ -533,14 +533,15 @@ fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
     let dof = n / (n - N as f64);
     let s2 = at.cost / gain * dof;
     let noise = super::debias::axis_variances(points, e, s2, dof);
-    let (c, beta) = super::debias::expected_scores::<N>(points, e, &noise, P::matrix_part);
-    let step = at.jtj.cholesky()?.solve(&(c - at.jtr));
-    let mut p = P::pack(e) + step;
-    let mut ellipsoid = P::unpack(&p);
-    ellipsoid.shape.cholesky()?;
-    for _ in 0..DEBIAS_ROUNDS {
-        let at = accumulate::<P, N, Unweighted>(points, &ellipsoid, Unweighted);
-        let (c, _) = super::debias::expected_scores::<N>(points, &ellipsoid, &noise, P::matrix_part);
+    // The magnitude's bias is the optimum's; each step takes the scores at its own θ
+    // (the first at the optimum, whose pass is `at`).
+    let (mut c, beta) = super::debias::expected_scores::<N>(points, e, &noise, P::matrix_part);
+    let (mut at, mut p, mut ellipsoid) = (at, P::pack(e), *e);
+    for round in 0..=DEBIAS_ROUNDS {
+        if round > 0 {
+            at = accumulate::<P, N, Unweighted>(points, &ellipsoid, Unweighted);
+            c = super::debias::expected_scores::<N>(points, &ellipsoid, &noise, P::matrix_part).0;
+        }
         p += at.jtj.cholesky()?.solve(&(c - at.jtr));
         ellipsoid = P::unpack(&p);
         ellipsoid.shape.cholesky()?;
