@@ -138,7 +138,10 @@ pub fn find_within(times: &[f64], readings: &[Vector3<f64>], max_wobble: f64) ->
         return Vec::new();
     }
     let Some(sigma) = noise(readings) else { return Vec::new() };
-    let wobble2 = radius(readings).map_or(f64::INFINITY, |r| (max_wobble * r).powi(2));
+    let wobble2 = radius(readings).map_or(f64::INFINITY, |r| {
+        let w = max_wobble * r;
+        w * w
+    });
     let mean = readings.iter().fold(Vector3::zeros(), |a, h| a + h) / n as f64;
     // Running sums: s[i] of readings 0..i (about the mean), q[i] of their squares, f[i] of
     // fresh readings.
