@@ -58,6 +58,35 @@ fn the_consecutive_part_is_the_sandwich_over_runs_of_24_samples() {
 }
 
 #[test]
+fn a_correlation_longer_than_the_short_runs_is_counted_by_the_long_ones() {
+    // AR(1) noise with ρ = 0.95 (a correlation time of 39 samples) on walks of 6000
+    // samples: runs of 24 hold under half of the long-run variance of a sum, runs of 96
+    // most of it, and the prediction takes the larger.
+    let (mut actual, mut short, mut predicted) = (0.0, 0.0, 0.0);
+    for seed in 0..24u64 {
+        let mut s = Simulation::new(Coverage::Walk, 6000, seed);
+        s.parts = random_distortion(&mut Random::new(seed + 700), 50.0);
+        s.noise = 0.5;
+        s.realism = Realism { correlation: 0.95, ..Realism::default() };
+        let out = s.run();
+        let f = fit(&out.samples, &FitOptions::default()).unwrap();
+        let p = predict(&out.samples, &f.calibration).unwrap();
+        let n = out.samples.len();
+        let runs = |len: usize| (0..n).map(|i| i / len).collect::<Vec<usize>>();
+        let by_24 = predict_grouped(&out.samples, &f.calibration, &runs(24)).unwrap();
+        let by_96 = predict_grouped(&out.samples, &f.calibration, &runs(96)).unwrap();
+        assert!((p.consecutive / by_24.max(by_96) - 1.0).abs() < 1e-9, "{p:?} {by_24} {by_96}");
+        actual += vector_error(&f.calibration, &out.distortion).powi(2);
+        short += by_24.powi(2);
+        predicted += p.error.powi(2);
+    }
+    let (short, predicted) = ((short / actual).sqrt(), (predicted / actual).sqrt());
+    eprintln!("RMS over seeds, / actual: runs of 24 {short:.2}, prediction {predicted:.2}");
+    assert!(short < 0.8, "runs of 24 alone / actual {short}");
+    assert!(predicted > 0.9 && predicted < 1.6, "predicted / actual {predicted}");
+}
+
+#[test]
 fn the_realistic_simulator_makes_what_it_says() {
     let mut rng = Random::new(1);
     let distortion = magfit::Distortion {

@@ -37,7 +37,8 @@ pub struct Prediction {
     pub error: f64,
     /// RMS ε from `σ̂² (JᵀJ)⁻¹`: independent residuals.
     pub independent: f64,
-    /// From the cluster-robust covariance over runs of consecutive samples.
+    /// From the cluster-robust covariance over runs of consecutive samples: the larger of
+    /// runs of 24 and of 96 (the latter from [`MIN_LONG_CLUSTERS`] runs on).
     pub consecutive: f64,
     /// From the cluster-robust covariance over coverage cells (0 when under two cells).
     pub directional: f64,
@@ -60,6 +61,8 @@ pub struct Information {
     rss: f64,
     meat: M9,
     clusters: usize,
+    long_meat: M9,
+    long_clusters: usize,
     samples: usize,
     shape: Matrix3<f64>,
     /// What may remain of the noise's bias, as ε (`debias.rs`; 0 for none).
@@ -93,13 +96,16 @@ impl Information {
             / (kappa * kappa);
         let mean = pass.sum / n;
         // Scores of the centred residual, D·Σ_g Jᵢᵀ(rᵢ − r̄)/κ: Σ (s − r̄t)(s − r̄t)ᵀ in new units.
-        let s = &pass.scores;
-        let meat = scale(&(s.ss - s.st * mean + s.tt * (mean * mean))) / (kappa * kappa);
+        let meat = |s: &super::refine::Scores<9>| {
+            scale(&(s.ss - s.st * mean + s.tt * (mean * mean))) / (kappa * kappa)
+        };
         Some(Information {
             jtj: scale(&pass.jtj),
             rss,
-            meat,
+            meat: meat(&pass.scores),
             clusters: samples.div_ceil(super::refine::CLUSTER),
+            long_meat: meat(&pass.long_scores),
+            long_clusters: samples.div_ceil(super::refine::LONG_CLUSTER),
             samples,
             shape: shape / g,
             bias: 0.0,
@@ -143,7 +149,17 @@ impl Information {
             spread(&(inverse * meat * inverse * (g / (g - 1.0) * (n - 1.0) / (n - 9.0))))
         };
         let independent = spread(&(inverse * (self.rss / (n - 9.0))))?;
-        let consecutive = sandwich(&self.meat, self.clusters)?;
+        let short = sandwich(&self.meat, self.clusters)?;
+        let consecutive = if self.long_clusters >= MIN_LONG_CLUSTERS {
+            let long = sandwich(&self.long_meat, self.long_clusters)?;
+            if long.0 > short.0 {
+                long
+            } else {
+                short
+            }
+        } else {
+            short
+        };
         let directional = match directional {
             Some(d) => sandwich(&d.meat, d.groups)?,
             None => (0.0, 1.0),
@@ -162,6 +178,10 @@ impl Information {
         error.is_finite().then_some(Prediction { error, independent, consecutive, directional, bias })
     }
 }
+
+/// Fewest runs of 96 samples (`refine::LONG_CLUSTER`) whose sandwich is counted: with
+/// fewer, its meat is too noisy an estimate to take the larger of it and the short runs'.
+pub const MIN_LONG_CLUSTERS: usize = 20;
 
 /// The share of fits whose ε the prediction is to cover: the prediction is this quantile
 /// of ε, not its RMS.

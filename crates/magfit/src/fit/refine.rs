@@ -120,9 +120,9 @@ pub(crate) fn cost(points: &Frame<'_>, e: &Ellipsoid) -> f64 {
 
 /// What one pass over the data gives: `JᵀJ`, `Jᵀr`, the cost `Σ r²` and `Σ r`, and
 /// what the judgement's prediction needs of the residual's order in time: the scores of
-/// runs of [`CLUSTER`] consecutive samples (`s_g = Σ_g Jᵢᵀrᵢ`, `t_g = Σ_g Jᵢᵀ`) as the
-/// sums `Σ s sᵀ`, `Σ (s tᵀ + t sᵀ)`, `Σ t tᵀ`, so that the scores of any constant shift
-/// of the residual follow.
+/// runs of [`CLUSTER`] and of [`LONG_CLUSTER`] consecutive samples (`s_g = Σ_g Jᵢᵀrᵢ`,
+/// `t_g = Σ_g Jᵢᵀ`) as the sums `Σ s sᵀ`, `Σ (s tᵀ + t sᵀ)`, `Σ t tᵀ`, so that the scores
+/// of any constant shift of the residual follow.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct NormalEquations<const N: usize> {
     pub jtj: SMatrix<f64, N, N>,
@@ -130,6 +130,7 @@ pub(crate) struct NormalEquations<const N: usize> {
     pub cost: f64,
     pub sum: f64,
     pub scores: Scores<N>,
+    pub long_scores: Scores<N>,
 }
 
 /// Sums of outer products of per-cluster scores (see [`NormalEquations`]).
@@ -145,6 +146,12 @@ pub(crate) struct Scores<const N: usize> {
 /// 0.6–0.94); clusters of 10–50 gave the same ranking of real windows within 0.01, while 1
 /// (no clustering) and 100 did worse (docs/evaluation.md).
 pub(crate) const CLUSTER: usize = 3 * BLOCK;
+
+/// Consecutive samples per long cluster: four clusters. A run of 24 holds only part of
+/// a long correlation: of AR(1) noise with ρ = 0.9 (a correlation time of 19 samples) it
+/// sees 64 % of the variance of a sum, a run of 96 sees 90 %, and the prediction takes
+/// the larger of the two (`information.rs`).
+pub(crate) const LONG_CLUSTER: usize = 4 * CLUSTER;
 
 /// The normal equations of the nine-parameter model (offset and symmetric matrix) at `e`.
 pub(crate) fn ellipsoid_normal_equations(points: &Frame<'_>, e: &Ellipsoid) -> NormalEquations<9> {
@@ -210,11 +217,14 @@ fn add<const N: usize>(a: NormalEquations<N>, b: NormalEquations<N>) -> NormalEq
         jtr: a.jtr + b.jtr,
         cost: a.cost + b.cost,
         sum: a.sum + b.sum,
-        scores: Scores {
-            ss: a.scores.ss + b.scores.ss,
-            st: a.scores.st + b.scores.st,
-            tt: a.scores.tt + b.scores.tt,
-        },
+        scores: a.scores.add(&b.scores),
+        long_scores: a.long_scores.add(&b.long_scores),
+    }
+}
+
+impl<const N: usize> Scores<N> {
+    fn add(&self, b: &Self) -> Self {
+        Scores { ss: self.ss + b.ss, st: self.st + b.st, tt: self.tt + b.tt }
     }
 }
 
@@ -288,55 +298,110 @@ fn accumulate_part<P: Parameters<N>, const N: usize, W: Weights>(
         flush(&columns, &residuals, &mut jtj, &mut cluster);
     }
     cluster.close();
-    let symmetric = |m: &[[f64; N]; N]| SMatrix::from_fn(|i, j| if i <= j { m[i][j] } else { m[j][i] });
+    cluster.long.close();
     NormalEquations {
         jtj: symmetric(&jtj),
         jtr: SVector::from(jtr),
         cost,
         sum,
-        scores: Scores { ss: symmetric(&cluster.ss), st: symmetric(&cluster.st), tt: symmetric(&cluster.tt) },
+        scores: cluster.sums.scores(),
+        long_scores: cluster.long.sums.scores(),
     }
 }
 
-/// The scores of the cluster being filled, and the sums over the clusters closed.
+fn symmetric<const N: usize>(m: &[[f64; N]; N]) -> SMatrix<f64, N, N> {
+    SMatrix::from_fn(|i, j| if i <= j { m[i][j] } else { m[j][i] })
+}
+
+/// The scores of the cluster being filled, and the sums over the clusters closed; and
+/// the same for the long cluster the closed clusters fill.
 struct Cluster<const N: usize> {
     s: [f64; N],
     t: [f64; N],
     blocks: usize,
+    sums: Sums<N>,
+    long: LongCluster<N>,
+}
+
+struct LongCluster<const N: usize> {
+    s: [f64; N],
+    t: [f64; N],
+    clusters: usize,
+    sums: Sums<N>,
+}
+
+impl<const N: usize> Default for Cluster<N> {
+    fn default() -> Self {
+        Cluster { s: [0.0; N], t: [0.0; N], blocks: 0, sums: Sums::default(), long: LongCluster::default() }
+    }
+}
+
+impl<const N: usize> Default for LongCluster<N> {
+    fn default() -> Self {
+        LongCluster { s: [0.0; N], t: [0.0; N], clusters: 0, sums: Sums::default() }
+    }
+}
+
+/// Upper triangles of `Σ s sᵀ`, `Σ (s tᵀ + t sᵀ)`, `Σ t tᵀ`.
+struct Sums<const N: usize> {
     ss: [[f64; N]; N],
     st: [[f64; N]; N],
     tt: [[f64; N]; N],
 }
 
-impl<const N: usize> Default for Cluster<N> {
+impl<const N: usize> Default for Sums<N> {
     fn default() -> Self {
-        Cluster {
-            s: [0.0; N],
-            t: [0.0; N],
-            blocks: 0,
-            ss: [[0.0; N]; N],
-            st: [[0.0; N]; N],
-            tt: [[0.0; N]; N],
+        Sums { ss: [[0.0; N]; N], st: [[0.0; N]; N], tt: [[0.0; N]; N] }
+    }
+}
+
+impl<const N: usize> Sums<N> {
+    fn add(&mut self, s: &[f64; N], t: &[f64; N]) {
+        for i in 0..N {
+            for j in i..N {
+                self.ss[i][j] += s[i] * s[j];
+                self.st[i][j] += s[i] * t[j] + t[i] * s[j];
+                self.tt[i][j] += t[i] * t[j];
+            }
         }
+    }
+
+    fn scores(&self) -> Scores<N> {
+        Scores { ss: symmetric(&self.ss), st: symmetric(&self.st), tt: symmetric(&self.tt) }
     }
 }
 
 impl<const N: usize> Cluster<N> {
-    /// Add the filled cluster's outer products (upper triangles) and start the next.
+    /// Add the filled cluster's outer products and start the next; the long cluster
+    /// takes its scores.
     fn close(&mut self) {
         if self.blocks == 0 {
             return;
         }
+        self.sums.add(&self.s, &self.t);
         for i in 0..N {
-            for j in i..N {
-                self.ss[i][j] += self.s[i] * self.s[j];
-                self.st[i][j] += self.s[i] * self.t[j] + self.t[i] * self.s[j];
-                self.tt[i][j] += self.t[i] * self.t[j];
-            }
+            self.long.s[i] += self.s[i];
+            self.long.t[i] += self.t[i];
+        }
+        self.long.clusters += 1;
+        if self.long.clusters * CLUSTER == LONG_CLUSTER {
+            self.long.close();
         }
         self.s = [0.0; N];
         self.t = [0.0; N];
         self.blocks = 0;
+    }
+}
+
+impl<const N: usize> LongCluster<N> {
+    fn close(&mut self) {
+        if self.clusters == 0 {
+            return;
+        }
+        self.sums.add(&self.s, &self.t);
+        self.s = [0.0; N];
+        self.t = [0.0; N];
+        self.clusters = 0;
     }
 }
 

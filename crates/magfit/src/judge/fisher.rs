@@ -17,7 +17,9 @@
 //!   24 consecutive samples, with scores `s_g = Σ_g Jᵢᵀ(rᵢ − r̄)`: a residual correlated
 //!   over tens of samples (lag-1 autocorrelation 0.6–0.94 on the bundled recordings)
 //!   carries less information than its count says, and the sandwich sees that without a
-//!   model of the correlation;
+//!   model of the correlation. The same over runs of 96 (`fit::information`),
+//!   the larger of the two, once there are 20 such runs: a run of 24 sees only part of a
+//!   correlation that lasts longer;
 //! * **directional** — the same sandwich with the coverage cells as clusters: a residual
 //!   that follows the direction (a distortion the ellipsoid cannot represent, a drift
 //!   along a path that never returns) is one draw per cell, however many samples the cell
