@@ -62,7 +62,7 @@ fn the_gyroscope_calibrates_where_the_rest_on_the_table_pulls_the_blind_fit() {
     let aided = json(&["fit", &file, MAG[0], MAG[1], GYRO[0], GYRO[1], "--format", "json"]);
     let blind_error = magfit::vector_error(&calibration(&blind), &truth);
     let aided_error = magfit::vector_error(&calibration(&aided), &truth);
-    // Measured: blind 1.73 % (predicting 1.48 %, REJECT: the rest on the table read a field
+    // Measured: blind 1.73 % (predicting 2.35 %, REJECT: the rest on the table read a field
     // 1.66 % weaker, so the prediction is widened); with the gyroscope 0.53 % (predicting
     // 0.43 %). Unthinned, the rest pulled the blind fit 1.88 % off, accepted predicting 0.63 %.
     assert!(blind_error > 0.008, "blind {blind_error}");

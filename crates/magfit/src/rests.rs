@@ -53,8 +53,15 @@ pub const MAX_WOBBLE: f64 = 0.06;
 pub const MIN_REST_SECONDS: f64 = 1.0;
 
 /// A rest whose field differs from the turning's by more than this fraction (and by more
-/// than twice the calibration's predicted error) shows a field that is not uniform.
+/// than twice what the calibration's own error moves a magnitude by, [`RADIAL_SHARE`])
+/// shows a field that is not uniform.
 pub const FIELD_STEP: f64 = 0.01;
+
+/// The RMS over directions of the radial part of a calibration's vector error, as a share
+/// of the vector error ε: a magnitude in one direction moves by the radial part only. An
+/// offset error `δb` moves it by `u·δb` (RMS `|δb|/√3`, 0.58 of ε), a symmetric matrix
+/// error `δS` by `uᵀδSu` (RMS `√(2/5)` of `|δS u|`'s, 0.63).
+pub const RADIAL_SHARE: f64 = 0.63;
 
 /// When the field is not uniform, the prediction is multiplied by this before the verdict.
 /// Chosen on BROAD's nine rotation trials (docs/truth.md): with the rests thinned, their
@@ -303,8 +310,10 @@ impl RestCheck {
     }
 
     /// Whether a rest shows a field that is not uniform: its step above [`FIELD_STEP`]
-    /// and above twice `predicted` (what the calibration's own error could explain).
+    /// and above twice the magnitude error that `predicted` (ε) implies in a direction
+    /// ([`RADIAL_SHARE`]): more than the calibration's own error could explain.
     pub fn uneven(&self, predicted: Option<f64>) -> bool {
-        self.largest.is_some_and(|s| s.field_step.abs() > FIELD_STEP.max(2.0 * predicted.unwrap_or(0.0)))
+        let explained = 2.0 * RADIAL_SHARE * predicted.unwrap_or(0.0);
+        self.largest.is_some_and(|s| s.field_step.abs() > FIELD_STEP.max(explained))
     }
 }

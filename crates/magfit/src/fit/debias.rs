@@ -47,13 +47,24 @@ const RIDGE: f64 = 1e-3;
 /// variances are the least-squares regression of `rᵢ²` on `gᵢ ∘ gᵢ`, shrunk towards
 /// `isotropic` where the directions do not tell the axes apart ([`RIDGE`]), and scaled
 /// by `N/(N − p)` as the isotropic estimate is.
-pub(crate) fn axis_variances(points: &Frame<'_>, e: &Ellipsoid, isotropic: f64, dof: f64) -> Vector3<f64> {
+/// `unweighted` is the [`Regression`] without weights at `e`, summed by the caller's pass.
+pub(crate) fn axis_variances(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    unweighted: (Matrix3<f64>, Vector3<f64>),
+    isotropic: f64,
+    dof: f64,
+) -> Vector3<f64> {
     // Twice: `Var(rᵢ²) = 2 (gᵢᵀΣgᵢ)²`, so the second pass weights each sample by the
     // inverse of that from the first (unweighted, σ 3/2/8 % of the field read the 2 %
     // axis 13 % high; weighted, 5 %).
     let iso = Vector3::repeat(isotropic);
-    let Some((first, _)) = regression(points, e, isotropic, dof, None) else { return iso };
-    let Some((v, information)) = regression(points, e, isotropic, dof, Some(&first)) else { return iso };
+    let Some((first, _)) = solve(unweighted, isotropic, dof) else { return iso };
+    let weighted = Regression::new(e, Some((first, 1e-3 * isotropic)));
+    let Some((v, information)) = solve(super::refine::fold_extra(points, e, &weighted), isotropic, dof)
+    else {
+        return iso;
+    };
     // One variance for every axis unless the data say otherwise: the weighted
     // regression's information is `Σ qqᵀ / 2(qᵀv)²`, and the χ² (2 degrees of freedom)
     // of the nearest equal variances must exceed [`ANISOTROPY_CHI2`].
@@ -75,42 +86,49 @@ pub(crate) fn axis_variances(points: &Frame<'_>, e: &Ellipsoid, isotropic: f64, 
 /// a chance of 3·10⁻⁴ for equal ones.
 const ANISOTROPY_CHI2: f64 = 16.0;
 
-/// The variances of the regression, and its information matrix (with the weights of
-/// `weights_from`, `Σ qqᵀ / 2(qᵀv)²`).
-fn regression(
-    points: &Frame<'_>,
-    e: &Ellipsoid,
+/// The sums of the regression of `rᵢ²` on `qᵢ = gᵢ ∘ gᵢ` at an ellipsoid, `Σ wᵢ qᵢqᵢᵀ`
+/// and `Σ wᵢ rᵢ² qᵢ`: unweighted, or with `wᵢ = 1/(qᵢᵀv)²` for the variances `v` of a
+/// first regression (`qᵢᵀv` floored).
+pub(crate) struct Regression {
+    a: Matrix3<f64>,
+    weights_from: Option<(Vector3<f64>, f64)>,
+}
+
+impl Regression {
+    pub(crate) fn new(e: &Ellipsoid, weights_from: Option<(Vector3<f64>, f64)>) -> Self {
+        Regression { a: e.shape, weights_from }
+    }
+}
+
+impl super::refine::Extra for Regression {
+    type Sum = (Matrix3<f64>, Vector3<f64>);
+    fn zero(&self) -> Self::Sum {
+        (Matrix3::zeros(), Vector3::zeros())
+    }
+    #[inline(always)]
+    fn add(&self, (m, rhs): &mut Self::Sum, _: &Vector3<f64>, y: &Vector3<f64>, norm: f64) {
+        let g = self.a * (y / norm);
+        let q = g.component_mul(&g);
+        let w = self.weights_from.map_or(1.0, |(v, floor)| {
+            let expected = q.dot(&v).max(floor);
+            1.0 / (expected * expected)
+        });
+        let r = norm - 1.0;
+        *m += q * q.transpose() * w;
+        *rhs += q * (r * r * w);
+    }
+    fn merge(&self, a: Self::Sum, b: Self::Sum) -> Self::Sum {
+        (a.0 + b.0, a.1 + b.1)
+    }
+}
+
+/// The variances of the regression from its sums, and its information matrix (for the
+/// weighted one, `Σ qqᵀ / 2(qᵀv)²`).
+fn solve(
+    (m, rhs): (Matrix3<f64>, Vector3<f64>),
     isotropic: f64,
     dof: f64,
-    weights_from: Option<&Vector3<f64>>,
 ) -> Option<(Vector3<f64>, Matrix3<f64>)> {
-    let a = e.shape;
-    let floor = 1e-3 * isotropic;
-    let (m, rhs) = points
-        .fold_chunks(
-            |part| {
-                let (mut m, mut rhs) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
-                for x in part.points() {
-                    let y = a * (x - e.centre);
-                    let norm = y.norm();
-                    if !(norm > 0.0) {
-                        continue;
-                    }
-                    let g = a * (y / norm);
-                    let q = g.component_mul(&g);
-                    let w = weights_from.map_or(1.0, |v| {
-                        let expected = q.dot(v).max(floor);
-                        1.0 / (expected * expected)
-                    });
-                    let r = norm - 1.0;
-                    m += q * q.transpose() * w;
-                    rhs += q * (r * r * w);
-                }
-                (m, rhs)
-            },
-            |p, q| (p.0 + q.0, p.1 + q.1),
-        )
-        .unwrap_or_default();
     let ridge = RIDGE * m.trace() / 3.0;
     if !(ridge > 0.0 && isotropic > 0.0) {
         return None;
@@ -122,51 +140,55 @@ fn regression(
     Some((v, m * 0.5))
 }
 
-/// `Σ cᵢ` and `Σ βᵢ` at `e` for the noise variances `noise` of the axes (see the
+/// `Σ cᵢ` and `Σ βᵢ` at an ellipsoid for the noise variances of the axes (see the
 /// module's notes), with `matrix_part` the model's `∂r/∂(matrix entries)`.
-pub(crate) fn expected_scores<const N: usize>(
-    points: &Frame<'_>,
-    e: &Ellipsoid,
-    noise: &Vector3<f64>,
+pub(crate) struct ExpectedScores<const N: usize> {
+    a: Matrix3<f64>,
+    noise: Vector3<f64>,
+    trace_a_sigma_a: f64,
     matrix_part: fn(&Vector3<f64>, &Vector3<f64>, &mut [f64; N]),
-) -> (SVector<f64, N>, f64) {
-    let a = e.shape;
-    let sigma = Matrix3::from_diagonal(noise);
-    let trace_a_sigma_a = (a * sigma * a).trace();
-    points
-        .fold_chunks(
-            |part| {
-                let mut c = SVector::<f64, N>::zeros();
-                let mut beta_sum = 0.0;
-                let (mut first, mut second) = ([0.0f64; N], [0.0f64; N]);
-                for x in part.points() {
-                    let d = x - e.centre;
-                    let y = a * d;
-                    let norm = y.norm();
-                    if !(norm > 0.0) {
-                        continue;
-                    }
-                    let yhat = y / norm;
-                    let g = a * yhat;
-                    let sg = g.component_mul(noise);
-                    let gsg = g.dot(&sg);
-                    let beta = 0.5 * (trace_a_sigma_a - gsg);
-                    let w = a * sg - yhat * gsg;
-                    let u = yhat * beta + w;
-                    let db = -(a * u);
-                    matrix_part(&u, &d, &mut first);
-                    matrix_part(&yhat, &sg, &mut second);
-                    c[0] += db.x;
-                    c[1] += db.y;
-                    c[2] += db.z;
-                    for (k, (f, s)) in first.iter().zip(&second).enumerate().skip(3) {
-                        c[k] += f + s;
-                    }
-                    beta_sum += beta;
-                }
-                (c, beta_sum)
-            },
-            |p, q| (p.0 + q.0, p.1 + q.1),
-        )
-        .unwrap_or((SVector::zeros(), 0.0))
+}
+
+impl<const N: usize> ExpectedScores<N> {
+    pub(crate) fn new(
+        e: &Ellipsoid,
+        noise: &Vector3<f64>,
+        matrix_part: fn(&Vector3<f64>, &Vector3<f64>, &mut [f64; N]),
+    ) -> Self {
+        let a = e.shape;
+        let trace_a_sigma_a = (a * Matrix3::from_diagonal(noise) * a).trace();
+        ExpectedScores { a, noise: *noise, trace_a_sigma_a, matrix_part }
+    }
+}
+
+impl<const N: usize> super::refine::Extra for ExpectedScores<N> {
+    type Sum = (SVector<f64, N>, f64);
+    fn zero(&self) -> Self::Sum {
+        (SVector::zeros(), 0.0)
+    }
+    #[inline(always)]
+    fn add(&self, (c, beta_sum): &mut Self::Sum, d: &Vector3<f64>, y: &Vector3<f64>, norm: f64) {
+        let a = self.a;
+        let (mut first, mut second) = ([0.0f64; N], [0.0f64; N]);
+        let yhat = y / norm;
+        let g = a * yhat;
+        let sg = g.component_mul(&self.noise);
+        let gsg = g.dot(&sg);
+        let beta = 0.5 * (self.trace_a_sigma_a - gsg);
+        let w = a * sg - yhat * gsg;
+        let u = yhat * beta + w;
+        let db = -(a * u);
+        (self.matrix_part)(&u, d, &mut first);
+        (self.matrix_part)(&yhat, &sg, &mut second);
+        c[0] += db.x;
+        c[1] += db.y;
+        c[2] += db.z;
+        for (k, (f, s)) in first.iter().zip(&second).enumerate().skip(3) {
+            c[k] += f + s;
+        }
+        *beta_sum += beta;
+    }
+    fn merge(&self, a: Self::Sum, b: Self::Sum) -> Self::Sum {
+        (a.0 + b.0, a.1 + b.1)
+    }
 }

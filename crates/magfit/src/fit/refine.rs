@@ -204,11 +204,65 @@ fn accumulate<P: Parameters<N>, const N: usize, W: Weights>(
     e: &Ellipsoid,
     weights: W,
 ) -> NormalEquations<N> {
+    accumulate_with::<P, N, W, Nothing>(points, e, weights, &Nothing).0
+}
+
+/// What a pass may sum besides the normal equations, per point with `|y| > 0` (from its
+/// `d = x − b`, `y = A d` and `|y|`), so that the noise correction's sums
+/// (`debias.rs`) need no pass of their own: each is a pass over every sample, and on a
+/// million samples a pass is 10–30 ms.
+pub(crate) trait Extra: Sync {
+    type Sum: Send;
+    fn zero(&self) -> Self::Sum;
+    fn add(&self, sum: &mut Self::Sum, d: &Vector3<f64>, y: &Vector3<f64>, norm: f64);
+    fn merge(&self, a: Self::Sum, b: Self::Sum) -> Self::Sum;
+}
+
+/// No extra sum: the plain pass.
+pub(crate) struct Nothing;
+
+impl Extra for Nothing {
+    type Sum = ();
+    #[inline(always)]
+    fn zero(&self) {}
+    #[inline(always)]
+    fn add(&self, _: &mut (), _: &Vector3<f64>, _: &Vector3<f64>, _: f64) {}
+    fn merge(&self, _: (), _: ()) {}
+}
+
+/// [`accumulate`] with `extra` summed in the same pass.
+fn accumulate_with<P: Parameters<N>, const N: usize, W: Weights, X: Extra>(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    weights: W,
+    extra: &X,
+) -> (NormalEquations<N>, X::Sum) {
     // A large frame in chunks, on every core (the clusters of the scores restart at each
     // chunk); a small one in one loop.
     points
-        .fold_chunks_at(|part, first| accumulate_part::<P, N, W>(part, e, weights.from(first)), add)
-        .unwrap_or_else(|| accumulate_part::<P, N, W>(points, e, weights))
+        .fold_chunks_at(
+            |part, first| accumulate_part::<P, N, W, X>(part, e, weights.from(first), extra),
+            |a, b| (add(a.0, b.0), extra.merge(a.1, b.1)),
+        )
+        .unwrap_or_else(|| accumulate_part::<P, N, W, X>(points, e, weights, extra))
+}
+
+/// `extra` alone over the points at `e`, in the chunks [`accumulate_with`] takes (so that
+/// its sums are the same to the last bit).
+pub(crate) fn fold_extra<X: Extra>(points: &Frame<'_>, e: &Ellipsoid, extra: &X) -> X::Sum {
+    let part = |part: &Frame<'_>| {
+        let mut sum = extra.zero();
+        for x in part.points() {
+            let d = x - e.centre;
+            let y = e.shape * d;
+            let norm = y.norm();
+            if norm > 0.0 {
+                extra.add(&mut sum, &d, &y, norm);
+            }
+        }
+        sum
+    };
+    points.fold_chunks(part, |a, b| extra.merge(a, b)).unwrap_or_else(|| part(points))
 }
 
 fn add<const N: usize>(a: NormalEquations<N>, b: NormalEquations<N>) -> NormalEquations<N> {
@@ -228,11 +282,13 @@ impl<const N: usize> Scores<N> {
     }
 }
 
-fn accumulate_part<P: Parameters<N>, const N: usize, W: Weights>(
+fn accumulate_part<P: Parameters<N>, const N: usize, W: Weights, X: Extra>(
     points: &Frame<'_>,
     e: &Ellipsoid,
     weights: W,
-) -> NormalEquations<N> {
+    extra: &X,
+) -> (NormalEquations<N>, X::Sum) {
+    let mut extra_sum = extra.zero();
     let mut jtj = [[0.0f64; N]; N];
     let mut jtr = [0.0f64; N];
     let mut cost = 0.0;
@@ -265,6 +321,7 @@ fn accumulate_part<P: Parameters<N>, const N: usize, W: Weights>(
         let norm = y.norm();
         let w = weights.at(k);
         if norm > 0.0 && w > 0.0 {
+            extra.add(&mut extra_sum, &d, &y, norm);
             // Row and residual scaled by √w: JᵀWJ and JᵀWr as plain sums.
             let root = if w == 1.0 { 1.0 } else { crate::math::sqrt(w) };
             let r = (norm - 1.0) * root;
@@ -299,14 +356,15 @@ fn accumulate_part<P: Parameters<N>, const N: usize, W: Weights>(
     }
     cluster.close();
     cluster.long.close();
-    NormalEquations {
+    let equations = NormalEquations {
         jtj: symmetric(&jtj),
         jtr: SVector::from(jtr),
         cost,
         sum,
         scores: cluster.sums.scores(),
         long_scores: cluster.long.sums.scores(),
-    }
+    };
+    (equations, extra_sum)
 }
 
 fn symmetric<const N: usize>(m: &[[f64; N]; N]) -> SMatrix<f64, N, N> {
@@ -579,17 +637,30 @@ pub(crate) fn debias(model: Model, points: &Frame<'_>, e: &Ellipsoid) -> Option<
     }
 }
 
-/// Steps after the first. One step, `cᵢ` at the optimum only, leaves what `cᵢ` changes
-/// between the optimum and the corrected fit: on a 60° band at σ 8 % of the field and
-/// 100 000 samples the fit was 1.37 % off (predicting 0.97 %), with three more 0.24 %.
-const DEBIAS_ROUNDS: usize = 3;
+/// Steps after the first, at most. One step, `cᵢ` at the optimum only, leaves what `cᵢ`
+/// changes between the optimum and the corrected fit: on a 60° band at σ 8 % of the field
+/// and 100 000 samples the fit was 1.37 % off (predicting 0.97 %), with three more 0.24 %.
+const DEBIAS_ROUNDS: usize = 8;
+
+/// The steps stop once the next is expected below this (in the frame's units, about the
+/// field's): they shrink geometrically, each by the ratio of the last two (10⁻³ of the one
+/// before on the bundled recordings, 0.03–0.04 on the QMC5883L's 6 % noise), and a step of
+/// 10⁻⁹ of the field is far below any calibration's statistical error. Each step is a pass
+/// over every sample.
+const DEBIAS_STOP: f64 = 1e-9;
 
 fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
     let n = points.len() as f64;
     if points.len() <= N + 1 {
         return None;
     }
-    let at = accumulate::<P, N, Unweighted>(points, e, Unweighted);
+    // The optimum's normal equations and the per-axis regression's first sums, one pass.
+    let (at, first) = accumulate_with::<P, N, Unweighted, _>(
+        points,
+        e,
+        Unweighted,
+        &super::debias::Regression::new(e, None),
+    );
     // Σ |Aŷ|² is the trace of the offset block of JᵀJ: E[rᵢ²] = s² |Aŷᵢ|².
     let gain = at.jtj[(0, 0)] + at.jtj[(1, 1)] + at.jtj[(2, 2)];
     if !(gain > 0.0) {
@@ -597,19 +668,28 @@ fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
     }
     let dof = n / (n - N as f64);
     let s2 = at.cost / gain * dof;
-    let noise = super::debias::axis_variances(points, e, s2, dof);
+    let noise = super::debias::axis_variances(points, e, first, s2, dof);
     // The magnitude's bias is the optimum's; each step takes the scores at its own θ
-    // (the first at the optimum, whose pass is `at`).
-    let (mut c, beta) = super::debias::expected_scores::<N>(points, e, &noise, P::matrix_part);
+    // (the first at the optimum, whose pass is `at`), the steps after it in the pass of
+    // their normal equations.
+    let scores = |e: &Ellipsoid| super::debias::ExpectedScores::new(e, &noise, P::matrix_part);
+    let (mut c, beta) = fold_extra(points, e, &scores(e));
     let (mut at, mut p, mut ellipsoid) = (at, P::pack(e), *e);
+    let mut last = f64::INFINITY;
     for round in 0..=DEBIAS_ROUNDS {
         if round > 0 {
-            at = accumulate::<P, N, Unweighted>(points, &ellipsoid, Unweighted);
-            c = super::debias::expected_scores::<N>(points, &ellipsoid, &noise, P::matrix_part).0;
+            (at, (c, _)) =
+                accumulate_with::<P, N, Unweighted, _>(points, &ellipsoid, Unweighted, &scores(&ellipsoid));
         }
-        p += at.jtj.cholesky()?.solve(&(c - at.jtr));
+        let step = at.jtj.cholesky()?.solve(&(c - at.jtr));
+        p += step;
         ellipsoid = P::unpack(&p);
         ellipsoid.shape.cholesky()?;
+        let size = step.amax();
+        if size < DEBIAS_STOP || (round > 0 && size * (size / last) < DEBIAS_STOP) {
+            break;
+        }
+        last = size;
     }
     Some(Debiased { ellipsoid, noise_variance: noise, magnitude_bias: beta / n })
 }
