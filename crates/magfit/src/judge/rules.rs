@@ -41,12 +41,12 @@ pub const PAPER_RULES: [([usize; 3], usize); 9] = [
 ];
 
 /// Membership breakpoints `(lo, mid, hi)` of X/648, Y/(6R), Z/(4/3πR³).
-/// Tuned by `magfit tune-fuzzy --windows 3000 --seed 1` (RMS log₁₀ error 0.579).
+/// Tuned by `magfit tune-fuzzy --windows 3000 --seed 1` (RMS log₁₀ error 0.580).
 pub const BREAKPOINTS: [[f64; 3]; 3] =
-    [[0.7809, 0.8349, 0.8426], [0.5075, 0.7181, 0.9130], [0.0443, 0.2476, 0.9735]];
+    [[0.7809, 0.8349, 0.8426], [0.5075, 0.7181, 0.9200], [0.0443, 0.2476, 0.9735]];
 
 /// log₁₀ ε of the outputs S, M, L (increasing, checked at compile time). Tuned by `magfit tune-fuzzy --windows 3000 --seed 1`.
-pub const OUTPUTS: [f64; 3] = [-2.6866, -1.7992, -0.6025];
+pub const OUTPUTS: [f64; 3] = [-2.6897, -1.8009, -0.6021];
 
 const _: () = assert!(OUTPUTS[0] < OUTPUTS[1] && OUTPUTS[1] < OUTPUTS[2]);
 
