@@ -80,30 +80,40 @@ impl Moments {
         Moments(m)
     }
 
-    /// The unbiased estimate of `Σ x₀^a y₀^b z₀^c` for noise variance `s2`.
-    fn corrected(&self, [a, b, c]: [usize; 3], s2: f64) -> f64 {
+    /// The coefficient of `s^{2p}` in the unbiased estimate of `Σ x₀^a y₀^b z₀^c`.
+    fn corrected(&self, [a, b, c]: [usize; 3], p: usize) -> f64 {
         let mut total = 0.0;
         for jx in 0..=a / 2 {
             for jy in 0..=b / 2 {
-                for jz in 0..=c / 2 {
+                for jz in (0..=c / 2).filter(|jz| jx + jy + jz == p) {
                     let h = hermite(a, jx) * hermite(b, jy) * hermite(c, jz);
-                    if h != 0.0 {
-                        let power = jx + jy + jz;
-                        let s = (0..power).fold(1.0, |p, _| p * s2);
-                        total += h * s * self.0[a - 2 * jx][b - 2 * jy][c - 2 * jz];
-                    }
+                    total += h * self.0[a - 2 * jx][b - 2 * jy][c - 2 * jz];
                 }
             }
         }
         total
     }
 
-    /// The corrected moment matrix `Ψ(s2)`.
-    fn psi(&self, s2: f64) -> M10 {
-        M10::from_fn(|i, j| {
-            let ((a, ca), (b, cb)) = (MONOMIALS[i], MONOMIALS[j]);
-            ca * cb * self.corrected([a[0] + b[0], a[1] + b[1], a[2] + b[2]], s2)
-        })
+    /// `Ψ(s²) = Ψ₀ + s² Ψ₁ + s⁴ Ψ₂` (the monomials' degrees are at most 4): the three
+    /// matrices, so that the search for `ŝ²` evaluates `Ψ` at many `s²` for the cost of
+    /// two additions each (on a 200-sample window, building `Ψ` entry by entry at each
+    /// `s²` was a quarter of the whole judgement's time).
+    fn psi(&self) -> Psi {
+        Psi(core::array::from_fn(|p| {
+            M10::from_fn(|i, j| {
+                let ((a, ca), (b, cb)) = (MONOMIALS[i], MONOMIALS[j]);
+                ca * cb * self.corrected([a[0] + b[0], a[1] + b[1], a[2] + b[2]], p)
+            })
+        }))
+    }
+}
+
+/// The corrected moment matrix as its three coefficients in `s²`.
+struct Psi([M10; 3]);
+
+impl Psi {
+    fn at(&self, s2: f64) -> M10 {
+        self.0[0] + self.0[1] * s2 + self.0[2] * (s2 * s2)
     }
 }
 
@@ -119,11 +129,11 @@ pub(crate) struct Adjusted {
 /// monomials of `n` points in the fits' frame (unit RMS radius, so `ŝ² < 1`); `None` when
 /// `S` itself is singular (exact data) or no such `ŝ²` below 1 exists.
 pub(crate) fn noise_variance(s: &M10) -> Option<f64> {
-    let m = Moments::of(s);
+    let psi = Moments::of(s).psi();
     // Scale the monomials to comparable size so the test of definiteness is fair.
     let d = SMatrix::<f64, 10, 1>::from_fn(|i, _| 1.0 / crate::math::sqrt(s[(i, i)].max(f64::MIN_POSITIVE)));
     let definite = |t: f64| {
-        let p = m.psi(t);
+        let p = psi.at(t);
         M10::from_fn(|i, j| p[(i, j)] * d[i] * d[j]).cholesky().is_some()
     };
     if !definite(0.0) {
@@ -155,7 +165,7 @@ pub(crate) fn noise_variance(s: &M10) -> Option<f64> {
 /// ellipsoid (or `S` is singular: exact data, which the uncorrected fit fits exactly).
 pub(crate) fn fit(s: &M10) -> Option<Adjusted> {
     let s2 = noise_variance(s)?;
-    let psi = Moments::of(s).psi(s2);
+    let psi = Moments::of(s).psi().at(s2);
     let d = SMatrix::<f64, 10, 1>::from_fn(|i, _| 1.0 / crate::math::sqrt(s[(i, i)].max(f64::MIN_POSITIVE)));
     let scaled = M10::from_fn(|i, j| psi[(i, j)] * d[i] * d[j]);
     let eigen = SymmetricEigen::try_new(scaled, f64::EPSILON, crate::math::MAX_ITERATIONS)?;
@@ -201,7 +211,7 @@ mod tests {
             let sign = |b: usize| if k >> b & 1 == 1 { s } else { -s };
             points.push(x0 + nalgebra::Vector3::new(sign(0), sign(1), sign(2)));
         }
-        let psi = Moments::of(&scatter(points.iter().copied())).psi(s * s);
+        let psi = Moments::of(&scatter(points.iter().copied())).psi().at(s * s);
         let d = crate::fit::moments::monomials(&x0);
         // Entries of degree ≤ 2 in the point: the linear monomials against everything
         // of degree ≤ 1, and x², y², z² against the constant.
