@@ -115,6 +115,18 @@ impl Psi {
     fn at(&self, s2: f64) -> M10 {
         self.0[0] + self.0[1] * s2 + self.0[2] * (s2 * s2)
     }
+
+    /// `Ψ(s2)` with each monomial scaled by `d` (`D Ψ D`).
+    fn scaled(&self, s2: f64, d: &SMatrix<f64, 10, 1>) -> M10 {
+        let p = self.at(s2);
+        M10::from_fn(|i, j| p[(i, j)] * d[i] * d[j])
+    }
+}
+
+/// The monomials' scales `1/√S_ii`, so that they are of comparable size: the test of
+/// definiteness is then fair, and the least eigenvector well posed.
+fn scaling(s: &M10) -> SMatrix<f64, 10, 1> {
+    SMatrix::<f64, 10, 1>::from_fn(|i, _| 1.0 / crate::math::sqrt(s[(i, i)].max(f64::MIN_POSITIVE)))
 }
 
 /// The ALS ellipsoid and its noise variance.
@@ -128,14 +140,14 @@ pub(crate) struct Adjusted {
 /// The noise variance `ŝ²` that makes `Ψ` singular, from the scatter matrix `s` of the
 /// monomials of `n` points in the fits' frame (unit RMS radius, so `ŝ² < 1`); `None` when
 /// `S` itself is singular (exact data) or no such `ŝ²` below 1 exists.
-pub(crate) fn noise_variance(s: &M10) -> Option<f64> {
-    let psi = Moments::of(s).psi();
-    // Scale the monomials to comparable size so the test of definiteness is fair.
-    let d = SMatrix::<f64, 10, 1>::from_fn(|i, _| 1.0 / crate::math::sqrt(s[(i, i)].max(f64::MIN_POSITIVE)));
-    let definite = |t: f64| {
-        let p = psi.at(t);
-        M10::from_fn(|i, j| p[(i, j)] * d[i] * d[j]).cholesky().is_some()
-    };
+#[cfg(test)]
+fn noise_variance(s: &M10) -> Option<f64> {
+    singular_at(&Moments::of(s).psi(), &scaling(s))
+}
+
+/// The least `s² < 1` where `Ψ` (scaled by `d`) turns singular, by bisection.
+fn singular_at(psi: &Psi, d: &SMatrix<f64, 10, 1>) -> Option<f64> {
+    let definite = |t: f64| psi.scaled(t, d).cholesky().is_some();
     if !definite(0.0) {
         return None;
     }
@@ -164,10 +176,9 @@ pub(crate) fn noise_variance(s: &M10) -> Option<f64> {
 /// The ALS fit from the scatter matrix, or `None` when the corrected quadric is not an
 /// ellipsoid (or `S` is singular: exact data, which the uncorrected fit fits exactly).
 pub(crate) fn fit(s: &M10) -> Option<Adjusted> {
-    let s2 = noise_variance(s)?;
-    let psi = Moments::of(s).psi().at(s2);
-    let d = SMatrix::<f64, 10, 1>::from_fn(|i, _| 1.0 / crate::math::sqrt(s[(i, i)].max(f64::MIN_POSITIVE)));
-    let scaled = M10::from_fn(|i, j| psi[(i, j)] * d[i] * d[j]);
+    let (psi, d) = (Moments::of(s).psi(), scaling(s));
+    let s2 = singular_at(&psi, &d)?;
+    let scaled = psi.scaled(s2, &d);
     let eigen = SymmetricEigen::try_new(scaled, f64::EPSILON, crate::math::MAX_ITERATIONS)?;
     let k = eigen.eigenvalues.iamin();
     let w = eigen.eigenvectors.column(k);
