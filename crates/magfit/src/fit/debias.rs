@@ -51,7 +51,7 @@ const RIDGE: f64 = 1e-3;
 pub(crate) fn axis_variances(
     points: &Frame<'_>,
     e: &Ellipsoid,
-    unweighted: (Matrix3<f64>, Vector3<f64>),
+    unweighted: RegressionSums,
     isotropic: f64,
     dof: f64,
 ) -> Vector3<f64> {
@@ -86,6 +86,9 @@ pub(crate) fn axis_variances(
 /// a chance of 3·10⁻⁴ for equal ones.
 const ANISOTROPY_CHI2: f64 = 16.0;
 
+/// A [`Regression`]'s sums, `(Σ wᵢ qᵢqᵢᵀ, Σ wᵢ rᵢ² qᵢ)`.
+pub(crate) type RegressionSums = (Matrix3<f64>, Vector3<f64>);
+
 /// The sums of the regression of `rᵢ²` on `qᵢ = gᵢ ∘ gᵢ` at an ellipsoid, `Σ wᵢ qᵢqᵢᵀ`
 /// and `Σ wᵢ rᵢ² qᵢ`: unweighted, or with `wᵢ = 1/(qᵢᵀv)²` for the variances `v` of a
 /// first regression (`qᵢᵀv` floored).
@@ -101,7 +104,7 @@ impl Regression {
 }
 
 impl super::refine::Extra for Regression {
-    type Sum = (Matrix3<f64>, Vector3<f64>);
+    type Sum = RegressionSums;
     fn zero(&self) -> Self::Sum {
         (Matrix3::zeros(), Vector3::zeros())
     }

@@ -299,13 +299,45 @@ pub(crate) fn fit_kept(
     options: &FitOptions,
     warm: Option<&Calibration>,
 ) -> Result<FitResult, Error> {
+    fit_kept_again(samples, keep, options, warm, false, None).map(|(result, _)| result)
+}
+
+/// A fit's working frame and scatter matrix, and its plain optimum when it was asked to
+/// prepare one, for another fit of the same samples.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Moments {
+    centre: Vector3<f64>,
+    scale: f64,
+    scatter: nalgebra::SMatrix<f64, 10, 10>,
+    found: Option<Found>,
+}
+
+/// [`fit_kept`], with the frame, scatter matrix and optimum of an earlier fit of the same
+/// samples and `keep` when given (the robust fit corrects the inliers its last plain fit
+/// took: on a million samples that saved five passes), and this fit's for the next;
+/// `prepare` asks a plain fit to keep what a correction of its optimum starts from.
+pub(crate) fn fit_kept_again(
+    samples: &[Vector3<f64>],
+    keep: Option<&[bool]>,
+    options: &FitOptions,
+    warm: Option<&Calibration>,
+    prepare: bool,
+    again: Option<&Moments>,
+) -> Result<(FitResult, Moments), Error> {
     let needed = options.model.min_samples();
     let count = keep.map_or(samples.len(), |k| k.iter().filter(|&&k| k).count());
     if count < needed {
         return Err(Error::TooFewSamples { needed, got: count });
     }
-    let data = Frame::normalised_kept(samples, keep)?;
-    let s = moments::scatter_frame(&data);
+    let (data, s) = match again {
+        Some(m) => (Frame::kept(samples, keep, count, m.centre, m.scale), m.scatter),
+        None => {
+            let data = Frame::normalised_kept(samples, keep)?;
+            let s = moments::scatter_frame(&data);
+            (data, s)
+        }
+    };
+    let mut moments = Moments { centre: data.centre, scale: data.scale, scatter: s, found: None };
     let thickness = crate::math::sqrt(sym_eigenvalues(&covariance(&s))[0].max(0.0));
     if thickness < PLANAR_THICKNESS {
         return Err(Error::Planar { thickness });
@@ -316,7 +348,7 @@ pub(crate) fn fit_kept(
             let n = data.len() as f64;
             let mut best: Option<(f64, Fitted)> = None;
             for model in [Model::Sphere, Model::Axis, Model::Ellipsoid] {
-                let Ok(candidate) = fit_model(model, &data, &s, options, None) else {
+                let Ok(candidate) = fit_model(model, &data, &s, options, None, false, None) else {
                     continue;
                 };
                 let rss = refine::cost(&data, &candidate.ellipsoid).max(f64::MIN_POSITIVE);
@@ -334,10 +366,85 @@ pub(crate) fn fit_kept(
                 centre: (c.offset - data.centre) / data.scale,
                 shape: c.matrix * (data.scale / c.field),
             });
-            fit_model(model, &data, &s, options, warm)?
+            fit_model(model, &data, &s, options, warm, prepare, again.and_then(|m| m.found.as_ref()))?
         }
     };
 
+    let spread_check = fitted.noise.as_ref().map(|b| (b.uncorrected, fitted.last_pass, fitted.model));
+    moments.found = fitted.found;
+    let result = finish(&data, &s, fitted, options)?;
+    let result = spread_rule(samples, keep, options, &data, &s, result, spread_check)?;
+    Ok((result, moments))
+}
+
+/// A correction smaller than the fit's own statistical spread is not made: it would add
+/// the spread of its estimate for little gain (on clean data over a 60° band, 4 % to ε).
+/// The optimum is kept, and the prediction counts the whole bias estimated.
+fn spread_rule(
+    samples: &[Vector3<f64>],
+    keep: Option<&[bool]>,
+    options: &FitOptions,
+    data: &Frame<'_>,
+    s: &nalgebra::SMatrix<f64, 10, 10>,
+    result: FitResult,
+    spread_check: Option<(Ellipsoid, Option<refine::NormalEquations<9>>, Model)>,
+) -> Result<FitResult, Error> {
+    let spread = result.information.and_then(|i| i.predict(None)).map(|p| p.independent);
+    match (result.noise, spread) {
+        (Some(n), Some(spread)) if n.correction < MIN_CORRECTION * spread => {
+            let plain = FitOptions { noise_correction: false, ..*options };
+            // The optimum was found already: the plain fit is its result, unless the plain
+            // fit would have started elsewhere (Li–Griffiths' closed form instead of the
+            // adjusted least squares) and guarded, or chosen its model, differently.
+            let found = spread_check.and_then(|(optimum, last_pass, model)| {
+                plain_optimum(s, &optimum, last_pass, model, options)
+            });
+            let mut optimum = match found {
+                Some(fitted) => finish(data, s, fitted, &plain)?,
+                None => fit_kept(samples, keep, &plain, Some(&n.optimum))?,
+            };
+            optimum.information = optimum.information.map(|i| i.with_bias_left(n.correction));
+            Ok(optimum)
+        }
+        _ => Ok(result),
+    }
+}
+
+/// The plain (uncorrected) fit whose optimum is `optimum`, found by a fit that corrected
+/// it, when the plain fit would have kept it: same model, and Li–Griffiths' closed form
+/// (its start without the correction) no runaway from it. `None` otherwise.
+fn plain_optimum(
+    s: &nalgebra::SMatrix<f64, 10, 10>,
+    optimum: &Ellipsoid,
+    last_pass: Option<refine::NormalEquations<9>>,
+    model: Model,
+    options: &FitOptions,
+) -> Option<Fitted> {
+    if options.model == Model::Auto {
+        return None;
+    }
+    let mut warnings = Vec::new();
+    if matches!(model, Model::Ellipsoid) {
+        let lg = ellipsoid::fit(s).ok()?;
+        if runaway(&lg.ellipsoid, optimum).is_some() {
+            return None;
+        }
+        if lg.k > 4.0 {
+            warnings.push(Warning::ConstraintRelaxed { k: lg.k });
+        }
+    }
+    Some(Fitted { model, ellipsoid: *optimum, refined: true, warnings, last_pass, noise: None, found: None })
+}
+
+/// A fit's result from its ellipsoid in the frame `data` (scatter `s`): the calibration
+/// in raw units, the field, the residual, the noise correction made and the information
+/// from the refinement's last pass.
+fn finish(
+    data: &Frame<'_>,
+    s: &nalgebra::SMatrix<f64, 10, 10>,
+    fitted: Fitted,
+    options: &FitOptions,
+) -> Result<FitResult, Error> {
     let offset = data.raw_point(&fitted.ellipsoid.centre);
     // |shape (x − centre)| ≈ 1 in normalised units, x = (h − mean) / scale. Fix the scale
     // by the determinant or the given field, working in normalised units so that extreme
@@ -354,7 +461,7 @@ pub(crate) fn fit_kept(
     // cancellation), and the closed-form sphere's, whose mean is exactly the field that
     // fitting Model::Sphere without refinement would report.
     let e = fitted.ellipsoid;
-    let sphere = sphere::fit(&s).ok();
+    let sphere = sphere::fit(s).ok();
     let (sum_t, sum_t2, sum_sphere) = data
         .fold_chunks(
             |part| {
@@ -404,7 +511,7 @@ pub(crate) fn fit_kept(
         })
         .filter(|c| c.correction.is_finite())
     });
-    let result = FitResult {
+    Ok(FitResult {
         calibration,
         model: fitted.model,
         refined: fitted.refined,
@@ -424,20 +531,7 @@ pub(crate) fn fit_kept(
                 .map(|i| i.with_correction(noise.map_or(0.0, |c| c.correction)))
         }),
         noise,
-    };
-    // A correction smaller than the fit's own statistical spread is not made: it would
-    // add the spread of its estimate for little gain (on clean data over a 60° band, 4 %
-    // to ε). The optimum is kept, and the prediction counts the whole bias estimated.
-    let spread = result.information.and_then(|i| i.predict(None)).map(|p| p.independent);
-    match (result.noise, spread) {
-        (Some(n), Some(spread)) if n.correction < MIN_CORRECTION * spread => {
-            let plain = FitOptions { noise_correction: false, ..*options };
-            let mut optimum = fit_kept(samples, keep, &plain, Some(&n.optimum))?;
-            optimum.information = optimum.information.map(|i| i.with_bias_left(n.correction));
-            Ok(optimum)
-        }
-        _ => Ok(result),
-    }
+    })
 }
 
 /// The noise correction is made when its size (ε) is at least this share of the fit's
@@ -453,6 +547,17 @@ struct Fitted {
     last_pass: Option<refine::NormalEquations<9>>,
     /// The noise bias the geometric optimum was corrected for.
     noise: Option<Noise>,
+    /// The plain optimum, for a correction by a later fit of the same samples.
+    found: Option<Found>,
+}
+
+/// A plain fit's optimum and its refinement's last pass, with the sums a noise correction
+/// starts from ([`refine::CorrectionStart`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Found {
+    ellipsoid: Ellipsoid,
+    last_pass: Option<refine::NormalEquations<9>>,
+    correction_start: refine::CorrectionStart,
 }
 
 /// What [`refine::debias`] found, with the optimum it corrected.
@@ -489,12 +594,17 @@ fn ellipsoid_closed_form(
     }
 }
 
+/// `prepare`: the refinement also sums what a noise correction of its optimum would start
+/// from (for a later fit of the same samples, [`Found`]). `found`: the plain optimum of
+/// an earlier fit of the same samples, which needs no refinement again.
 fn fit_model(
     model: Model,
     data: &Frame<'_>,
     s: &nalgebra::SMatrix<f64, 10, 10>,
     options: &FitOptions,
     warm: Option<Ellipsoid>,
+    prepare: bool,
+    found: Option<&Found>,
 ) -> Result<Fitted, Error> {
     let (refine_it, correct) = (options.refine, options.noise_correction);
     let mut warnings = Vec::new();
@@ -523,12 +633,29 @@ fn fit_model(
                 closed_form: closed_noise,
                 uncorrected,
             }),
+            found: None,
         };
     if !refine_it {
         return Ok(fitted(start, false, warnings, None, None));
     }
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
-    let refined = if let Some(w) = warm.filter(|w| runaway(&start, w).is_none()) {
+    // The refinements that may end at the optimum on every sample also sum what the noise
+    // correction's first pass would.
+    let refine_all = |s: &Ellipsoid, budget| {
+        if correct || prepare {
+            refine::refine_for_correction(model, data, s, budget, give_up)
+        } else {
+            refine::refine(model, data, s, budget, give_up)
+        }
+    };
+    let refined = if let Some(f) = found.filter(|f| runaway(&start, &f.ellipsoid).is_none()) {
+        refine::Refined {
+            ellipsoid: f.ellipsoid,
+            converged: true,
+            last_pass: f.last_pass,
+            correction_start: Some(f.correction_start),
+        }
+    } else if let Some(w) = warm.filter(|w| runaway(&start, w).is_none()) {
         // A warm start is as near as a subset's optimum: on a large recording one pass
         // usually settles it (as after the subset); a small one refines to the end, so
         // that its information matrix comes from a pass at the optimum.
@@ -537,11 +664,11 @@ fn fit_model(
         } else {
             refine::Budget::FROM_CLOSED_FORM
         };
-        let fine = refine::refine(model, data, &w, budget, give_up);
+        let fine = refine_all(&w, budget);
         if fine.converged || give_up(&fine.ellipsoid) {
             fine
         } else {
-            refine::refine(model, data, &fine.ellipsoid, refine::Budget::FROM_CLOSED_FORM, give_up)
+            refine_all(&fine.ellipsoid, refine::Budget::FROM_CLOSED_FORM)
         }
     } else if data.len() > REFINE_SAMPLES {
         // The subset finds the way (a partial coverage can need tens of iterations, each
@@ -560,17 +687,17 @@ fn fit_model(
             give_up,
         );
         if !coarse.converged || give_up(&coarse.ellipsoid) {
-            refine::Refined { last_pass: None, ..coarse }
+            refine::Refined { last_pass: None, correction_start: None, ..coarse }
         } else {
-            let fine = refine::refine(model, data, &coarse.ellipsoid, refine::Budget::POLISH, give_up);
+            let fine = refine_all(&coarse.ellipsoid, refine::Budget::POLISH);
             if fine.converged || give_up(&fine.ellipsoid) {
                 fine
             } else {
-                refine::refine(model, data, &fine.ellipsoid, refine::Budget::FROM_CLOSED_FORM, give_up)
+                refine_all(&fine.ellipsoid, refine::Budget::FROM_CLOSED_FORM)
             }
         }
     } else {
-        refine::refine(model, data, &start, refine::Budget::FROM_CLOSED_FORM, give_up)
+        refine_all(&start, refine::Budget::FROM_CLOSED_FORM)
     };
     if let Some(reason) = runaway(&start, &refined.ellipsoid) {
         warnings.push(Warning::RefinementRejected { reason });
@@ -584,10 +711,19 @@ fn fit_model(
     // runaway. It is not bounded by the noise variance: on a cap, where `JᵀJ` is nearly
     // singular, the optimum's bias is amplified as much as the correction (a 90° cap at
     // σ = 2 % of the field: 4.9–9 % before, 0.2–1.9 % after; docs/noise.md).
-    let debiased = correct.then(|| refine::debias(model, data, &refined.ellipsoid)).flatten();
+    let debiased = correct
+        .then(|| refine::debias(model, data, &refined.ellipsoid, refined.correction_start.as_ref()))
+        .flatten();
     match debiased.filter(|d| runaway(&start, &d.ellipsoid).is_none()) {
         Some(d) => Ok(fitted(d.ellipsoid, true, warnings, refined.last_pass, Some((d, refined.ellipsoid)))),
-        None => Ok(fitted(refined.ellipsoid, true, warnings, refined.last_pass, None)),
+        None => {
+            let found = refined.correction_start.map(|correction_start| Found {
+                ellipsoid: refined.ellipsoid,
+                last_pass: refined.last_pass,
+                correction_start,
+            });
+            Ok(Fitted { found, ..fitted(refined.ellipsoid, true, warnings, refined.last_pass, None) })
+        }
     }
 }
 
@@ -699,11 +835,12 @@ mod tests {
         let s = moments::scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(direct.converged);
-        let fitted = fit_model(Model::Ellipsoid, &data, &s, &FitOptions::default(), None).unwrap();
+        let fitted =
+            fit_model(Model::Ellipsoid, &data, &s, &FitOptions::default(), None, false, None).unwrap();
         assert!(fitted.refined && fitted.last_pass.is_some());
         // Normalised units: 1 is about the field. The fit removes the optimum's noise bias:
         // compare with the optimum of every sample so corrected.
-        let target = refine::debias(Model::Ellipsoid, &data, &direct.ellipsoid).unwrap().ellipsoid;
+        let target = refine::debias(Model::Ellipsoid, &data, &direct.ellipsoid, None).unwrap().ellipsoid;
         let gap = |e: &Ellipsoid| (e.centre - target.centre).amax().max((e.shape - target.shape).amax());
         assert!(gap(&fitted.ellipsoid) < 1e-6, "{:e}", gap(&fitted.ellipsoid));
         // The subset's own optimum is farther off, by about its statistical error: the
@@ -734,7 +871,8 @@ mod tests {
         let s = moments::scatter(data.points());
         let (start, direct) = every_sample(&data, &s);
         assert!(runaway(&start, &direct.ellipsoid).is_some());
-        let fitted = fit_model(Model::Ellipsoid, &data, &s, &FitOptions::default(), None).unwrap();
+        let fitted =
+            fit_model(Model::Ellipsoid, &data, &s, &FitOptions::default(), None, false, None).unwrap();
         assert!(!fitted.refined);
         assert!(
             fitted.warnings.iter().any(|w| matches!(w, Warning::RefinementRejected { .. })),

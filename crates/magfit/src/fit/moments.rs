@@ -29,6 +29,18 @@ impl<'a> Frame<'a> {
         Frame { samples, keep: None, len: samples.len(), centre, scale }
     }
 
+    /// The samples `keep` marks (`len` of them), about `centre` in units of `scale`: a
+    /// frame already found for them.
+    pub fn kept(
+        samples: &'a [Vector3<f64>],
+        keep: Option<&'a [bool]>,
+        len: usize,
+        centre: Vector3<f64>,
+        scale: f64,
+    ) -> Self {
+        Frame { samples, keep, len, centre, scale }
+    }
+
     /// The frame of zero mean and unit RMS radius: the fits' working coordinates.
     #[cfg(test)]
     pub fn normalised(samples: &'a [Vector3<f64>]) -> Result<Self, Error> {

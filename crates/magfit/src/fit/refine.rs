@@ -9,6 +9,7 @@
 //! fixed at compile time (one instance per model), so a pass allocates nothing and the
 //! compiler unrolls it: on a 200-sample window the passes are most of the work.
 
+use super::debias::RegressionSums;
 use super::moments::{Ellipsoid, Frame};
 use super::Model;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
@@ -20,13 +21,30 @@ pub(crate) struct Refined {
     /// The nine-parameter model's last pass, at the last iterate evaluated: the
     /// information matrix the judgement needs, so it need not make that pass again.
     pub last_pass: Option<NormalEquations<9>>,
+    /// Where the noise correction starts (`debias`), when the refinement was asked for it.
+    pub correction_start: Option<CorrectionStart>,
 }
 
-/// What a generic iteration ends with.
-struct Ended<const N: usize> {
+/// The refinement's last pass as the noise correction's first (see [`debias`]): the
+/// iterate it was made at, and the per-axis noise regression's unweighted sums there,
+/// summed in that pass. The iterate is within the converged step of the optimum (10⁻⁷
+/// of the field from the closed form, 10⁻³ of the subset's statistical error when
+/// polishing), and the correction's Gauss–Newton step from it takes that step too.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CorrectionStart {
+    at: Ellipsoid,
+    equations: NormalEquations<9>,
+    regression: RegressionSums,
+}
+
+/// What a generic iteration ends with: the result, and the last pass with the iterate it
+/// was made at and its extra sums.
+struct Ended<const N: usize, S> {
     ellipsoid: Ellipsoid,
     converged: bool,
     last_pass: NormalEquations<N>,
+    at: Ellipsoid,
+    extra: S,
 }
 
 /// Number of free parameters of a model's calibration (offset + matrix).
@@ -517,31 +535,69 @@ pub(crate) fn refine_weighted<W: Weights>(
     give_up: impl Fn(&Ellipsoid) -> bool,
     weights: W,
 ) -> Refined {
-    let (ellipsoid, converged, last_pass) = match model {
+    refine_inner(model, points, start, budget, give_up, weights, false)
+}
+
+/// [`refine`], its passes of the nine-parameter model also summing what the noise
+/// correction's first pass would ([`CorrectionStart`]): one pass over every sample fewer.
+pub(crate) fn refine_for_correction(
+    model: Model,
+    points: &Frame<'_>,
+    start: &Ellipsoid,
+    budget: Budget,
+    give_up: impl Fn(&Ellipsoid) -> bool,
+) -> Refined {
+    refine_inner(model, points, start, budget, give_up, Unweighted, true)
+}
+
+fn refine_inner<W: Weights>(
+    model: Model,
+    points: &Frame<'_>,
+    start: &Ellipsoid,
+    budget: Budget,
+    give_up: impl Fn(&Ellipsoid) -> bool,
+    weights: W,
+    for_correction: bool,
+) -> Refined {
+    let (ellipsoid, converged, last_pass, correction_start) = match model {
         Model::Sphere => {
-            let e = levenberg_marquardt::<Sphere, 4, W>(points, start, budget, give_up, weights);
-            (e.ellipsoid, e.converged, None)
+            let e =
+                levenberg_marquardt::<Sphere, 4, W, _>(points, start, budget, give_up, weights, |_| Nothing);
+            (e.ellipsoid, e.converged, None, None)
         }
         Model::Axis => {
-            let e = levenberg_marquardt::<Axis, 6, W>(points, start, budget, give_up, weights);
-            (e.ellipsoid, e.converged, None)
+            let e =
+                levenberg_marquardt::<Axis, 6, W, _>(points, start, budget, give_up, weights, |_| Nothing);
+            (e.ellipsoid, e.converged, None, None)
+        }
+        Model::Ellipsoid | Model::Auto if for_correction => {
+            let e = levenberg_marquardt::<General, 9, W, _>(points, start, budget, give_up, weights, |e| {
+                super::debias::Regression::new(e, None)
+            });
+            let start = CorrectionStart { at: e.at, equations: e.last_pass, regression: e.extra };
+            (e.ellipsoid, e.converged, Some(e.last_pass), Some(start))
         }
         Model::Ellipsoid | Model::Auto => {
-            let e = levenberg_marquardt::<General, 9, W>(points, start, budget, give_up, weights);
-            (e.ellipsoid, e.converged, Some(e.last_pass))
+            let e =
+                levenberg_marquardt::<General, 9, W, _>(points, start, budget, give_up, weights, |_| Nothing);
+            (e.ellipsoid, e.converged, Some(e.last_pass), None)
         }
     };
     // The matrix must stay symmetric positive definite; a sign flip of A is the same
     // ellipsoid, so take the positive root (A itself when it is positive definite, as it
     // nearly always is: a Cholesky factorisation tells, at a fraction of the root's cost).
     if ellipsoid.shape.cholesky().is_some() {
-        return Refined { ellipsoid, converged, last_pass };
+        return Refined { ellipsoid, converged, last_pass, correction_start };
     }
     match crate::math::sym_pow(&(ellipsoid.shape * ellipsoid.shape), 0.5) {
-        Some(shape) => {
-            Refined { ellipsoid: Ellipsoid { centre: ellipsoid.centre, shape }, converged, last_pass }
-        }
-        None => Refined { ellipsoid: *start, converged: false, last_pass: None },
+        Some(shape) => Refined {
+            ellipsoid: Ellipsoid { centre: ellipsoid.centre, shape },
+            converged,
+            last_pass,
+            // The last pass was made on the other side of the sign flip.
+            correction_start: None,
+        },
+        None => Refined { ellipsoid: *start, converged: false, last_pass: None, correction_start: None },
     }
 }
 
@@ -551,16 +607,17 @@ pub(crate) fn refine_weighted<W: Weights>(
 /// failures raise it ever faster. Replacing the fixed ÷3 / ×4 rule cut the passes of
 /// `magfit evaluate --windows 2000 --seed 2` from 16 843 to 12 164, and of 15 windows of
 /// a simulated walk from 231 to 160, with the same judgement quality.
-fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights>(
+fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights, X: Extra>(
     points: &Frame<'_>,
     start: &Ellipsoid,
     budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
     weights: W,
-) -> Ended<N> {
+    extra: impl Fn(&Ellipsoid) -> X,
+) -> Ended<N, X::Sum> {
     let mut p = P::pack(start);
     let mut current = P::unpack(&p);
-    let mut at = accumulate::<P, N, W>(points, &current, weights);
+    let (mut at, mut sum) = accumulate_with::<P, N, W, X>(points, &current, weights, &extra(&current));
     let mut lambda = 1e-3;
     let mut nu = 2.0;
     for _ in 0..budget.iterations {
@@ -573,11 +630,17 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights>(
             continue;
         };
         if step.norm() <= budget.step_tolerance * (1.0 + p.norm()) {
-            return Ended { ellipsoid: P::unpack(&(p + step)), converged: true, last_pass: at };
+            return Ended {
+                ellipsoid: P::unpack(&(p + step)),
+                converged: true,
+                last_pass: at,
+                at: current,
+                extra: sum,
+            };
         }
         let candidate_p = p + step;
         let candidate = P::unpack(&candidate_p);
-        let next = accumulate::<P, N, W>(points, &candidate, weights);
+        let (next, next_sum) = accumulate_with::<P, N, W, X>(points, &candidate, weights, &extra(&candidate));
         if next.cost.is_finite() && next.cost <= at.cost {
             // Gains below 1e-12 of the cost are rounding, not progress.
             let small_gain = at.cost - next.cost <= 1e-12 * at.cost.max(f64::MIN_POSITIVE);
@@ -594,22 +657,29 @@ fn levenberg_marquardt<P: Parameters<N>, const N: usize, W: Weights>(
             p = candidate_p;
             current = candidate;
             at = next;
+            sum = next_sum;
             if give_up(&current) {
-                return Ended { ellipsoid: current, converged: false, last_pass: at };
+                return Ended {
+                    ellipsoid: current,
+                    converged: false,
+                    last_pass: at,
+                    at: current,
+                    extra: sum,
+                };
             }
             if small_gain {
-                return Ended { ellipsoid: current, converged: true, last_pass: at };
+                return Ended { ellipsoid: current, converged: true, last_pass: at, at: current, extra: sum };
             }
         } else {
             lambda *= nu;
             nu *= 2.0;
             if lambda > 1e12 {
                 // No descent direction left: the start is a minimum to working precision.
-                return Ended { ellipsoid: current, converged: true, last_pass: at };
+                return Ended { ellipsoid: current, converged: true, last_pass: at, at: current, extra: sum };
             }
         }
     }
-    Ended { ellipsoid: current, converged: false, last_pass: at }
+    Ended { ellipsoid: current, converged: false, last_pass: at, at: current, extra: sum }
 }
 
 /// The geometric fit's noise bias, removed: what [`debias`] returns.
@@ -629,11 +699,18 @@ pub(crate) struct Debiased {
 /// `θ' = θ + (JᵀJ)⁻¹ (Σ cᵢ − Jᵀr)` with `JᵀJ`, `Jᵀr` and `cᵢ = E[Jᵢ rᵢ]` (to order `Σ`)
 /// at each step's `θ`, and each axis's noise variance from the residual at the optimum.
 /// `None` when `JᵀJ` is singular.
-pub(crate) fn debias(model: Model, points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
+pub(crate) fn debias(
+    model: Model,
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    start: Option<&CorrectionStart>,
+) -> Option<Debiased> {
     match model {
-        Model::Sphere => debias_for::<Sphere, 4>(points, e),
-        Model::Axis => debias_for::<Axis, 6>(points, e),
-        Model::Ellipsoid | Model::Auto => debias_for::<General, 9>(points, e),
+        Model::Sphere => debias_for::<Sphere, 4>(points, e, None),
+        Model::Axis => debias_for::<Axis, 6>(points, e, None),
+        Model::Ellipsoid | Model::Auto => {
+            debias_for::<General, 9>(points, e, start.map(|s| (s.at, s.equations, s.regression)))
+        }
     }
 }
 
@@ -649,18 +726,40 @@ const DEBIAS_ROUNDS: usize = 8;
 /// over every sample.
 const DEBIAS_STOP: f64 = 1e-9;
 
-fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoid) -> Option<Debiased> {
+/// Above this many samples the second step is estimated on an even selection of about
+/// this many (see [`debias_for`]).
+const DEBIAS_SUBSET: usize = super::REFINE_SAMPLES;
+
+/// An estimated second step below this (frame units, about the field's) is taken as the
+/// last: a tenth of the tolerance a faster result is held to (1e-6 of the field, docs/
+/// performance.md), where the steps after it are smaller still.
+const DEBIAS_SMALL_STEP: f64 = 1e-7;
+
+/// `from`: the pass at the optimum's neighbour the refinement ended with (its iterate,
+/// normal equations and unweighted regression sums), when it made one; else the first
+/// pass is made here, at `e`.
+fn debias_for<P: Parameters<N>, const N: usize>(
+    points: &Frame<'_>,
+    e: &Ellipsoid,
+    from: Option<(Ellipsoid, NormalEquations<N>, RegressionSums)>,
+) -> Option<Debiased> {
     let n = points.len() as f64;
     if points.len() <= N + 1 {
         return None;
     }
     // The optimum's normal equations and the per-axis regression's first sums, one pass.
-    let (at, first) = accumulate_with::<P, N, Unweighted, _>(
-        points,
-        e,
-        Unweighted,
-        &super::debias::Regression::new(e, None),
-    );
+    let (e, at, first) = match from {
+        Some(from) => from,
+        None => {
+            let (at, first) = accumulate_with::<P, N, Unweighted, _>(
+                points,
+                e,
+                Unweighted,
+                &super::debias::Regression::new(e, None),
+            );
+            (*e, at, first)
+        }
+    };
     // Σ |Aŷ|² is the trace of the offset block of JᵀJ: E[rᵢ²] = s² |Aŷᵢ|².
     let gain = at.jtj[(0, 0)] + at.jtj[(1, 1)] + at.jtj[(2, 2)];
     if !(gain > 0.0) {
@@ -668,25 +767,62 @@ fn debias_for<P: Parameters<N>, const N: usize>(points: &Frame<'_>, e: &Ellipsoi
     }
     let dof = n / (n - N as f64);
     let s2 = at.cost / gain * dof;
-    let noise = super::debias::axis_variances(points, e, first, s2, dof);
+    let noise = super::debias::axis_variances(points, &e, first, s2, dof);
     // The magnitude's bias is the optimum's; each step takes the scores at its own θ
     // (the first at the optimum, whose pass is `at`), the steps after it in the pass of
     // their normal equations.
     let scores = |e: &Ellipsoid| super::debias::ExpectedScores::new(e, &noise, P::matrix_part);
-    let (mut c, beta) = fold_extra(points, e, &scores(e));
-    let (mut at, mut p, mut ellipsoid) = (at, P::pack(e), *e);
-    let mut last = f64::INFINITY;
-    for round in 0..=DEBIAS_ROUNDS {
-        if round > 0 {
-            (at, (c, _)) =
-                accumulate_with::<P, N, Unweighted, _>(points, &ellipsoid, Unweighted, &scores(&ellipsoid));
+    let (c, beta) = fold_extra(points, &e, &scores(&e));
+    // The corrected equation's value `g(θ) = Σ cᵢ(θ) − Jᵀr(θ)` at the optimum, and the first step.
+    let g0 = c - at.jtr;
+    let p0 = P::pack(&e);
+    let mut p = p0 + at.jtj.cholesky()?.solve(&g0);
+    let mut ellipsoid = P::unpack(&p);
+    ellipsoid.shape.cholesky()?;
+    let mut last = (p - p0).amax();
+    if last < DEBIAS_STOP {
+        return Some(Debiased { ellipsoid, noise_variance: noise, magnitude_bias: beta / n });
+    }
+    let pass = |frame: &Frame<'_>, e: &Ellipsoid| {
+        let (at, (c, _)) = accumulate_with::<P, N, Unweighted, _>(frame, e, Unweighted, &scores(e));
+        (c - at.jtr, at.jtj)
+    };
+    // The second step of a large recording, estimated: `g` and `JᵀJ` at the first step's
+    // θ are the optimum's, exact, plus what the step changed beyond their linear part,
+    // read off an even selection of the samples (a control variate). That change is
+    // second order in the correction, and so is the second step; the selection reads it
+    // within about 1/√m of itself for m samples of Gaussian noise, worse with outliers.
+    // A second step below [`DEBIAS_SMALL_STEP`] is taken and ends the correction (the
+    // steps after it shrink by about the noise level); a larger one is made again on
+    // every sample, and so are the steps after it.
+    let every = points.len().div_ceil(DEBIAS_SUBSET);
+    if every > 1 {
+        let selection: alloc::vec::Vec<Vector3<f64>> = points.points().step_by(every).collect();
+        let selected = Frame::new(&selection, Vector3::zeros(), 1.0);
+        let ((g_s0, h_s0), (g_s, h_s)) = (pass(&selected, &e), pass(&selected, &ellipsoid));
+        let delta = p - p0;
+        let w = n / selected.len() as f64;
+        let g = g0 - at.jtj * delta + (g_s - g_s0 + h_s0 * delta) * w;
+        let step = (at.jtj + (h_s - h_s0) * w).cholesky()?.solve(&g);
+        if step.amax() < DEBIAS_SMALL_STEP {
+            let estimated = P::unpack(&(p + step));
+            if estimated.shape.cholesky().is_some() {
+                return Some(Debiased {
+                    ellipsoid: estimated,
+                    noise_variance: noise,
+                    magnitude_bias: beta / n,
+                });
+            }
         }
-        let step = at.jtj.cholesky()?.solve(&(c - at.jtr));
+    }
+    for _ in 0..DEBIAS_ROUNDS {
+        let (g, h) = pass(points, &ellipsoid);
+        let step = h.cholesky()?.solve(&g);
         p += step;
         ellipsoid = P::unpack(&p);
         ellipsoid.shape.cholesky()?;
         let size = step.amax();
-        if size < DEBIAS_STOP || (round > 0 && size * (size / last) < DEBIAS_STOP) {
+        if size < DEBIAS_STOP || size * (size / last) < DEBIAS_STOP {
             break;
         }
         last = size;

@@ -180,6 +180,7 @@ pub fn fit_robust(
     // it is large, and a residual taken about it would hide a disturbed stretch (on
     // hamagure_set2, a third of the sphere, 146 samples at +4.3 %).
     let plain = FitOptions { noise_correction: false, ..*options };
+    let mut moments = None;
     for _ in 0..10 {
         let mut next: Vec<bool> = excluded.iter().map(|e| !e).collect();
         for &i in &c.left_out {
@@ -198,9 +199,17 @@ pub fn fit_robust(
         // From the last estimate: the optimum of the inliers is near it. The inliers are
         // read in place (on a million samples a copy was 24 MB).
         let keep = (!next.iter().all(|&k| k)).then_some(next.as_slice());
-        guess = {
+        (guess, moments) = {
             let _phase = crate::par::Phase::new("refit");
-            super::fit_kept(samples, keep, &plain, Some(&guess.calibration))?
+            let (fitted, m) = super::fit_kept_again(
+                samples,
+                keep,
+                &plain,
+                Some(&guess.calibration),
+                options.noise_correction,
+                None,
+            )?;
+            (fitted, Some(m))
         };
         fits_inliers = true;
         inliers = next;
@@ -212,7 +221,8 @@ pub fn fit_robust(
     let result = if options.noise_correction {
         let _phase = crate::par::Phase::new("refit");
         let keep = (!inliers.iter().all(|&k| k)).then_some(inliers.as_slice());
-        super::fit_kept(samples, keep, options, Some(&guess.calibration))?
+        // The frame, scatter and optimum of the inliers the last plain fit took.
+        super::fit_kept_again(samples, keep, options, Some(&guess.calibration), false, moments.as_ref())?.0
     } else {
         guess
     };
