@@ -28,10 +28,13 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (path, reps) = (&args[1], args[2].parse::<usize>().expect("REPS"));
     let samples = magfit_io::input::read(path, None).expect("readable input").points;
-    let cal = fit(&samples, &FitOptions::default()).expect("fittable input").calibration;
-    let closed = FitOptions { refine: false, ..FitOptions::default() };
+    // The pipeline the Python reference implements: the noise's bias left in. The last
+    // kernel is magfit's default, with the correction (`debias.rs`), which it has not.
+    let plain = FitOptions { noise_correction: false, ..FitOptions::default() };
+    let cal = fit(&samples, &plain).expect("fittable input").calibration;
+    let closed = FitOptions { refine: false, ..plain };
     let options = JudgeOptions::default();
-    let kernels: [(&str, f64); 5] = [
+    let kernels: [(&str, f64); 6] = [
         (
             "ellipsoid_closed",
             time(reps, || {
@@ -41,7 +44,7 @@ fn main() {
         (
             "fit_refined",
             time(reps, || {
-                let _ = black_box(fit(black_box(&samples), &FitOptions::default()));
+                let _ = black_box(fit(black_box(&samples), &plain));
             }),
         ),
         (
@@ -58,6 +61,12 @@ fn main() {
         ),
         (
             "fit_refine_and_judge",
+            time(reps, || {
+                let _ = black_box(judge(black_box(&samples), fit(&samples, &plain), &options));
+            }),
+        ),
+        (
+            "fit_refine_and_judge_corrected",
             time(reps, || {
                 let _ =
                     black_box(judge(black_box(&samples), fit(&samples, &FitOptions::default()), &options));
