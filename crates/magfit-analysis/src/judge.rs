@@ -136,7 +136,10 @@ pub fn judge_one(input: &Input, options: &Options) -> Result<Judged, CliError> {
         let g = crate::accel::as_accelerometer(&mut samples, &input.source, &options.accel, &options.gyro)?;
         known.field = known.field.or(g);
     }
-    let pipeline = options.judge.pipeline(known, options.window);
+    let pipeline = magfit::Options {
+        noise_correction: !options.no_noise_correction,
+        ..options.judge.pipeline(known, options.window)
+    };
     let acc = match accel {
         false => crate::accel::accelerometer(&samples, &input.source, &options.accel, Some(&options.gyro))?,
         true => None,

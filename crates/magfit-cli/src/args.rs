@@ -275,6 +275,9 @@ pub struct JudgeArgs {
     /// accelerometer's still samples, on a sphere of 1 g: 6 or more still poses).
     #[arg(long, value_enum, default_value_t = Sensor::Mag)]
     pub sensor: Sensor,
+    /// Leave the noise's bias in, as `fit --no-noise-correction` does (docs/noise.md).
+    #[arg(long)]
+    pub no_noise_correction: bool,
     /// Output format on standard output.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,

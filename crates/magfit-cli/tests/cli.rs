@@ -676,3 +676,19 @@ fn many_files_each_on_its_own_and_one_bad_file_does_not_stop_the_rest() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("with several files"));
 }
+
+#[test]
+fn judge_without_the_noise_correction_judges_the_plain_fit() {
+    // `judge --no-noise-correction` is what other tools' fits are judged as: fit's plain
+    // calibration (its prediction the same), counting no bias left.
+    let file = real("wagonwheel_example/data.csv");
+    // Its verdict is REJECT (exit 1): the JSON is written all the same.
+    let out = |args: &[&str]| -> Value { serde_json::from_slice(&magfit(args).stdout).expect("valid JSON") };
+    let plain = out(&["fit", &file, "--format", "json", "--no-noise-correction"]);
+    let judged = out(&["judge", &file, "--format", "json", "--no-noise-correction"]);
+    let default = out(&["judge", &file, "--format", "json"]);
+    assert_eq!(judged["overall"]["prediction"], plain["prediction"]);
+    assert_eq!(judged["overall"]["prediction"]["bias"].as_f64(), Some(0.0));
+    let bias = default["overall"]["prediction"]["bias"].as_f64().unwrap();
+    assert!(bias > 0.0, "by default the bias estimated is counted: {bias}");
+}

@@ -315,17 +315,8 @@ pub fn no_positional(args: &Bound<'_, PyTuple>, what: &str) -> PyResult<()> {
 }
 
 /// Options `magfit judge` has no flag for.
-const NOT_JUDGE: [&str; 9] = [
-    "model",
-    "no_refine",
-    "no_noise_correction",
-    "orientation",
-    "position",
-    "lag",
-    "rows_where",
-    "attitude",
-    "attitude_model",
-];
+const NOT_JUDGE: [&str; 8] =
+    ["model", "no_refine", "orientation", "position", "lag", "rows_where", "attitude", "attitude_model"];
 /// Options given as "A,B,C", which may also be lists.
 const LISTS: [&str; 5] = ["columns", "acc_columns", "gyro", "orientation", "position"];
 /// Each option that needs another, as the command line's flags do.

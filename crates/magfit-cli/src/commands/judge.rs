@@ -43,6 +43,7 @@ fn options(args: &JudgeArgs) -> magfit_analysis::Options {
         mount: args.mount.clone(),
         sensor: args.sensor,
         window: args.window.window,
+        no_noise_correction: args.no_noise_correction,
         ..Default::default()
     }
 }
