@@ -12,6 +12,8 @@ magfit's README and paper summary, not translated from its Rust.
 """
 
 import json
+import os
+import re
 import sys
 import time
 
@@ -20,9 +22,22 @@ import pandas as pd
 from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, QhullError
 
-# The paper's fuzzy system with magfit's tuned constants (crates/magfit/src/judge/rules.rs).
-BREAKPOINTS = [[0.5556, 0.5787, 0.8426], [0.4263, 0.7650, 0.8452], [0.0215, 0.2476, 0.7791]]
-OUTPUTS = [-2.7268, -1.7930, -0.5108]
+
+def tuned_constants():
+    """The paper's fuzzy system with magfit's tuned constants, read from their one source
+    (crates/magfit/src/judge/rules.rs: `magfit tune-fuzzy` rewrites them there)."""
+    rules = os.path.join(os.path.dirname(os.path.abspath(__file__)), "../../crates/magfit/src/judge/rules.rs")
+    text = open(rules, encoding="utf-8").read()
+
+    def numbers(name):
+        body = re.search(r"pub const " + name + r"[^=]*=\s*(\[.*?\]);", text, re.S).group(1)
+        return [float(v) for v in re.findall(r"-?\d+\.\d+", body)]
+
+    b = numbers("BREAKPOINTS")
+    return [b[0:3], b[3:6], b[6:9]], numbers("OUTPUTS")
+
+
+BREAKPOINTS, OUTPUTS = tuned_constants()
 HULL_SAMPLES = 20_000
 
 
