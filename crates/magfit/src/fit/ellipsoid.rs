@@ -28,6 +28,7 @@ use nalgebra::{SMatrix, SymmetricEigen, Vector6, SVD};
 type M6 = SMatrix<f64, 6, 6>;
 
 /// The result of the closed-form fit, with the constraint constant it used.
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct LiGriffiths {
     pub ellipsoid: Ellipsoid,
     /// The `k` of `kJ − I² = 1`: 4 unless the data needed it relaxed.

@@ -370,7 +370,8 @@ pub(crate) fn fit_kept_again(
         }
     };
 
-    let spread_check = fitted.noise.as_ref().map(|b| (b.uncorrected, fitted.last_pass, fitted.model));
+    let spread_check =
+        fitted.noise.as_ref().map(|b| (b.uncorrected, b.plain_closed, fitted.last_pass, fitted.model));
     moments.found = fitted.found;
     let result = finish(&data, &s, fitted, options)?;
     let result = spread_rule(samples, keep, options, &data, &s, result, spread_check)?;
@@ -387,7 +388,7 @@ fn spread_rule(
     data: &Frame<'_>,
     s: &nalgebra::SMatrix<f64, 10, 10>,
     result: FitResult,
-    spread_check: Option<(Ellipsoid, Option<refine::NormalEquations<9>>, Model)>,
+    spread_check: Option<SpreadCheck>,
 ) -> Result<FitResult, Error> {
     let spread = result.information.and_then(|i| i.predict(None)).map(|p| p.independent);
     match (result.noise, spread) {
@@ -396,8 +397,8 @@ fn spread_rule(
             // The optimum was found already: the plain fit is its result, unless the plain
             // fit would have started elsewhere (Li–Griffiths' closed form instead of the
             // adjusted least squares) and guarded, or chosen its model, differently.
-            let found = spread_check.and_then(|(optimum, last_pass, model)| {
-                plain_optimum(s, &optimum, last_pass, model, options)
+            let found = spread_check.and_then(|(optimum, plain_closed, last_pass, model)| {
+                plain_optimum(plain_closed.as_ref(), &optimum, last_pass, model, options)
             });
             let mut optimum = match found {
                 Some(fitted) => finish(data, s, fitted, &plain)?,
@@ -410,11 +411,15 @@ fn spread_rule(
     }
 }
 
+/// What [`spread_rule`] needs of a corrected fit: the optimum it corrected, Li–Griffiths'
+/// closed form of the same data (nine parameters), the refinement's last pass, the model.
+type SpreadCheck = (Ellipsoid, Option<ellipsoid::LiGriffiths>, Option<refine::NormalEquations<9>>, Model);
+
 /// The plain (uncorrected) fit whose optimum is `optimum`, found by a fit that corrected
 /// it, when the plain fit would have kept it: same model, and Li–Griffiths' closed form
-/// (its start without the correction) no runaway from it. `None` otherwise.
+/// `lg` (its start without the correction) no runaway from it. `None` otherwise.
 fn plain_optimum(
-    s: &nalgebra::SMatrix<f64, 10, 10>,
+    lg: Option<&ellipsoid::LiGriffiths>,
     optimum: &Ellipsoid,
     last_pass: Option<refine::NormalEquations<9>>,
     model: Model,
@@ -425,7 +430,7 @@ fn plain_optimum(
     }
     let mut warnings = Vec::new();
     if matches!(model, Model::Ellipsoid) {
-        let lg = ellipsoid::fit(s).ok()?;
+        let lg = lg?;
         if runaway(&lg.ellipsoid, optimum).is_some() {
             return None;
         }
@@ -564,6 +569,8 @@ pub(crate) struct Found {
 struct Noise {
     geometric: refine::Debiased,
     closed_form: Option<f64>,
+    /// Li–Griffiths' closed form, the plain fit's start (the nine-parameter model).
+    plain_closed: Option<ellipsoid::LiGriffiths>,
     uncorrected: Ellipsoid,
 }
 
@@ -581,18 +588,19 @@ pub(crate) fn closed_form(model: Model, s: &nalgebra::SMatrix<f64, 10, 10>) -> R
 /// consistent under noise, when it is one and lies near the Li–Griffiths fit of the same
 /// scatter (by the refinement's runaway guard: on too little of the sphere the
 /// unconstrained quadric can wander); else the Li–Griffiths fit. With the ALS noise
-/// variance when that was used.
-fn ellipsoid_closed_form(
-    s: &nalgebra::SMatrix<f64, 10, 10>,
-) -> Result<(ellipsoid::LiGriffiths, Option<f64>), Error> {
+/// variance when that was used, and the Li–Griffiths fit.
+fn ellipsoid_closed_form(s: &nalgebra::SMatrix<f64, 10, 10>) -> Result<ClosedForm, Error> {
     let lg = ellipsoid::fit(s)?;
     match als::fit(s) {
         Some(a) if near(&lg.ellipsoid, &a.ellipsoid) => {
-            Ok((ellipsoid::LiGriffiths { ellipsoid: a.ellipsoid, k: 4.0 }, Some(a.noise_variance)))
+            Ok((ellipsoid::LiGriffiths { ellipsoid: a.ellipsoid, k: 4.0 }, Some(a.noise_variance), lg))
         }
-        _ => Ok((lg, None)),
+        _ => Ok((lg, None, lg)),
     }
 }
+
+/// The nine-parameter closed form chosen, its noise variance (ALS) and Li–Griffiths' fit.
+type ClosedForm = (ellipsoid::LiGriffiths, Option<f64>, ellipsoid::LiGriffiths);
 
 /// `prepare`: the refinement also sums what a noise correction of its optimum would start
 /// from (for a later fit of the same samples, [`Found`]). `found`: the plain optimum of
@@ -609,11 +617,18 @@ fn fit_model(
     let (refine_it, correct) = (options.refine, options.noise_correction);
     let mut warnings = Vec::new();
     let mut closed_noise = None;
+    let mut plain_closed = None;
     let start = match model {
         Model::Sphere => sphere::fit(s)?,
         Model::Axis => axis::fit(s)?,
         Model::Ellipsoid | Model::Auto => {
-            let (lg, s2) = if correct { ellipsoid_closed_form(s)? } else { (ellipsoid::fit(s)?, None) };
+            let (lg, s2, plain) = if correct {
+                ellipsoid_closed_form(s)?
+            } else {
+                let lg = ellipsoid::fit(s)?;
+                (lg, None, lg)
+            };
+            plain_closed = Some(plain);
             if lg.k > 4.0 {
                 warnings.push(Warning::ConstraintRelaxed { k: lg.k });
             }
@@ -631,6 +646,7 @@ fn fit_model(
             noise: noise.map(|(geometric, uncorrected)| Noise {
                 geometric,
                 closed_form: closed_noise,
+                plain_closed,
                 uncorrected,
             }),
             found: None,
