@@ -154,6 +154,7 @@ def test_bytes_give_the_same_answer(name: str) -> None:
 JUDGE_CASES = [
     ("hamagure_set1/data-set_1.csv", {"window": 1000}),
     ("qmc5883l_tomisuarez/noisy_raw_data.csv", {}),
+    ("qmc5883l_tomisuarez/noisy_raw_data.csv", {"no_noise_correction": True}),
     ("ck_explorer_accmag/acc_mag_log.csv", {"vehicle": True}),
     ("px4_pyulog/sample_log_small.ulg", {}),
     (DATAFLASH, {"units": "mG"}),
