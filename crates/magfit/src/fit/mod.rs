@@ -657,13 +657,8 @@ fn fit_model(
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
     // The refinements that may end at the optimum on every sample also sum what the noise
     // correction's first pass would.
-    let refine_all = |s: &Ellipsoid, budget| {
-        if correct || prepare {
-            refine::refine_for_correction(model, data, s, budget, give_up)
-        } else {
-            refine::refine(model, data, s, budget, give_up)
-        }
-    };
+    let refine_all =
+        |s: &Ellipsoid, budget| refine::refine_preparing(model, data, s, budget, give_up, correct || prepare);
     let refined = if let Some(f) = found.filter(|f| runaway(&start, &f.ellipsoid).is_none()) {
         refine::Refined {
             ellipsoid: f.ellipsoid,
@@ -842,6 +837,33 @@ mod tests {
             runaway(&start, e).is_some()
         });
         (start, direct)
+    }
+
+    #[test]
+    fn a_correction_from_an_earlier_plain_fit_is_the_fresh_correction() {
+        // The robust fit corrects the inliers of its last plain fit from that fit's frame,
+        // scatter matrix and optimum: the calibration a corrected fit made afresh has.
+        // A 60° band at σ 6 % of the field: a correction the spread rule keeps.
+        for n in [20_000, 3 * REFINE_SAMPLES] {
+            let mut s = Simulation::new(Coverage::Band(60.0), n, 21);
+            s.parts = random_distortion(&mut Random::new(21), s.field);
+            s.noise = 0.06 * s.field;
+            let samples = s.run().samples;
+            let keep: Vec<bool> = (0..n).map(|i| i % 97 != 0).collect();
+            let plain = FitOptions { noise_correction: false, ..FitOptions::default() };
+            let (first, moments) = fit_kept_again(&samples, Some(&keep), &plain, None, true, None).unwrap();
+            assert!(moments.found.is_some(), "{n}: the plain fit kept its optimum");
+            let options = FitOptions::default();
+            let warm = Some(&first.calibration);
+            let (again, _) =
+                fit_kept_again(&samples, Some(&keep), &options, warm, false, Some(&moments)).unwrap();
+            let fresh = fit_kept(&samples, Some(&keep), &options, None).unwrap();
+            assert!(fresh.noise.is_some() && again.noise.is_some(), "{n}: corrected");
+            let (a, b) = (again.calibration, fresh.calibration);
+            let offset = (a.offset - b.offset).amax() / b.field;
+            let matrix = (a.matrix - b.matrix).amax();
+            assert!(offset < 1e-8 && matrix < 1e-8, "{n}: {offset:e} {matrix:e}");
+        }
     }
 
     #[test]

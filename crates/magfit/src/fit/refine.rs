@@ -538,16 +538,18 @@ pub(crate) fn refine_weighted<W: Weights>(
     refine_inner(model, points, start, budget, give_up, weights, false)
 }
 
-/// [`refine`], its passes of the nine-parameter model also summing what the noise
-/// correction's first pass would ([`CorrectionStart`]): one pass over every sample fewer.
-pub(crate) fn refine_for_correction(
+/// [`refine`]; with `for_correction`, its passes of the nine-parameter model also sum what
+/// the noise correction's first pass would ([`CorrectionStart`]): one pass over every
+/// sample fewer.
+pub(crate) fn refine_preparing(
     model: Model,
     points: &Frame<'_>,
     start: &Ellipsoid,
     budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
+    for_correction: bool,
 ) -> Refined {
-    refine_inner(model, points, start, budget, give_up, Unweighted, true)
+    refine_inner(model, points, start, budget, give_up, Unweighted, for_correction)
 }
 
 fn refine_inner<W: Weights>(
