@@ -88,6 +88,7 @@ pub fn fit_balanced(
         Budget::FROM_CLOSED_FORM,
         |_| false,
         weights.as_slice(),
+        false,
     );
     let e = refined.ellipsoid;
     let det = e.shape.determinant();

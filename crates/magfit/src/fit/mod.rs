@@ -657,8 +657,9 @@ fn fit_model(
     let give_up = |e: &Ellipsoid| runaway(&start, e).is_some();
     // The refinements that may end at the optimum on every sample also sum what the noise
     // correction's first pass would.
-    let refine_all =
-        |s: &Ellipsoid, budget| refine::refine_preparing(model, data, s, budget, give_up, correct || prepare);
+    let refine_all = |s: &Ellipsoid, budget| {
+        refine::refine_weighted(model, data, s, budget, give_up, refine::Unweighted, correct || prepare)
+    };
     let refined = if let Some(f) = found.filter(|f| runaway(&start, &f.ellipsoid).is_none()) {
         refine::Refined {
             ellipsoid: f.ellipsoid,

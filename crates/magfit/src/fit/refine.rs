@@ -523,36 +523,13 @@ pub(crate) fn refine(
     budget: Budget,
     give_up: impl Fn(&Ellipsoid) -> bool,
 ) -> Refined {
-    refine_weighted(model, points, start, budget, give_up, Unweighted)
+    refine_weighted(model, points, start, budget, give_up, Unweighted, false)
 }
 
-/// [`refine`] of the weighted cost `Σ wᵢ rᵢ²` (the robust M-estimator's steps).
+/// [`refine`] of the weighted cost `Σ wᵢ rᵢ²` (the robust M-estimator's steps); with
+/// `for_correction`, its passes of the nine-parameter model also sum what the noise
+/// correction's first pass would ([`CorrectionStart`]): one pass over every sample fewer.
 pub(crate) fn refine_weighted<W: Weights>(
-    model: Model,
-    points: &Frame<'_>,
-    start: &Ellipsoid,
-    budget: Budget,
-    give_up: impl Fn(&Ellipsoid) -> bool,
-    weights: W,
-) -> Refined {
-    refine_inner(model, points, start, budget, give_up, weights, false)
-}
-
-/// [`refine`]; with `for_correction`, its passes of the nine-parameter model also sum what
-/// the noise correction's first pass would ([`CorrectionStart`]): one pass over every
-/// sample fewer.
-pub(crate) fn refine_preparing(
-    model: Model,
-    points: &Frame<'_>,
-    start: &Ellipsoid,
-    budget: Budget,
-    give_up: impl Fn(&Ellipsoid) -> bool,
-    for_correction: bool,
-) -> Refined {
-    refine_inner(model, points, start, budget, give_up, Unweighted, for_correction)
-}
-
-fn refine_inner<W: Weights>(
     model: Model,
     points: &Frame<'_>,
     start: &Ellipsoid,

@@ -580,6 +580,7 @@ fn robust_estimate(kept: &[Vector3<f64>], model: Model) -> Result<FitResult, Err
             Budget { iterations: 8, step_tolerance: 1e-7 },
             |_| false,
             weights.as_slice(),
+            false,
         );
         let moved = (step.ellipsoid.centre - e.centre).amax().max((step.ellipsoid.shape - e.shape).amax());
         e = step.ellipsoid;
