@@ -573,6 +573,8 @@ fn help_and_the_documentation_agree_on_the_flags() {
         // Chromium's, and `cargo install --version`, in docs/web.md.
         "--user-data-dir",
         "--version",
+        // `valgrind --tool=callgrind`, in docs/performance.md.
+        "--tool",
     ];
     for f in flags(&docs) {
         assert!(
