@@ -75,6 +75,7 @@ class Judgement:
     fuzzy_error: float
     predicted_error: Optional[float]
     prediction: Optional[dict[str, float]]
+    clip_extrapolation: Optional[dict[str, float]]
     coverage: float
     missing_directions: list[dict[str, Any]]
     verdict: str

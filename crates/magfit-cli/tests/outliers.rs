@@ -382,3 +382,50 @@ fn clipped_real_sets_are_named_and_stay_near_the_unclipped_fit() {
         }
     }
 }
+
+/// A clip on a recording whose residual is not only noise: the fit moves with the
+/// directions it is given, and the prediction adds what a further clip extrapolates to
+/// (`judge::clip`). A simulated walk with a misfit of 2 % of the field (`--misfit`), y
+/// clipped at its 80th percentile, is fitted 2.85 % off the truth; the statistical
+/// prediction alone says 0.97 % and accepted it. The same walk without the misfit,
+/// clipped at its 90th percentile, keeps a small extrapolation and is accepted close to
+/// the truth.
+#[test]
+fn a_clip_the_fit_moves_with_is_counted_in_the_prediction() {
+    let dir = tempfile::tempdir().unwrap();
+    for (misfit, percentile, accept) in [("0.02", 80, false), ("0", 90, true)] {
+        let (data, truth) = (dir.path().join("walk.csv"), dir.path().join("truth.json"));
+        let out = Command::new(env!("CARGO_BIN_EXE_magfit"))
+            .args(["simulate", "-n", "5000", "--coverage", "walk", "--random-distortion", "--seed", "6"])
+            .args(["--noise", "0.3", "--misfit", misfit, "-o", data.to_str().unwrap()])
+            .args(["--truth", truth.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let truth: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+        let truth = calibration(&truth["calibration"]);
+        let mut samples = magfit_io::input::read(data.to_str().unwrap(), None).unwrap().points;
+        let mut y: Vec<f64> = samples.iter().map(|s| s.y).collect();
+        y.sort_by(f64::total_cmp);
+        let limit = y[(y.len() - 1) * percentile / 100];
+        samples.iter_mut().for_each(|s| s.y = s.y.min(limit));
+        let json = fit_json(&write_csv(&dir, "clipped.csv", &samples), &[]);
+        let case = format!("misfit {misfit}, y clipped at p{percentile}");
+        let eps = epsilon(&calibration(&json), &truth);
+        let clip = &json["clip_extrapolation"];
+        assert_eq!(clip["axis"], 1, "{case}: {clip}");
+        let extrapolated = clip["error"].as_f64().unwrap();
+        assert!(json["predicted_error"].as_f64().unwrap() >= extrapolated, "{case}");
+        if accept {
+            assert_eq!(json["verdict"], "accept", "{case}: {}", json["reasons"]);
+            assert!(eps < 0.005 && extrapolated < 0.003, "{case}: ε {eps}, extrapolated {extrapolated}");
+        } else {
+            assert!(eps > 0.02, "{case}: the clipped fit is {:.2} % off the truth", eps * 100.0);
+            assert_eq!(json["verdict"], "reject", "{case}: {}", json["reasons"]);
+            assert!(extrapolated > 0.01, "{case}: {clip}");
+            let reasons = json["reasons"].to_string();
+            assert!(reasons.contains("the y axis's clip cuts off"), "{case}: {reasons}");
+            assert!(reasons.contains("lower the gain"), "{case}: {reasons}");
+        }
+    }
+}

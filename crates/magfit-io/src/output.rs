@@ -52,6 +52,10 @@ pub struct FitReport {
     pub outliers: Option<OutliersJson>,
     /// The prediction's three parts (see `magfit judge`).
     pub prediction: Option<magfit::judge::fisher::Prediction>,
+    /// What a clipped axis leaves to extrapolation, included in `predicted_error` (only
+    /// when an axis saturates; see docs/json.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_extrapolation: Option<magfit::judge::clip::ClipExtrapolation>,
     /// `--inclination`, for the heading error in the text.
     #[serde(skip)]
     pub inclination: Option<f64>,
@@ -321,6 +325,7 @@ impl FitReport {
             missing_directions: j.missing_directions,
             outliers: j.outliers,
             prediction: j.prediction,
+            clip_extrapolation: j.clip_extrapolation,
             inclination: None,
             gyro: j.gyro,
             rests: j.rests,
@@ -687,6 +692,10 @@ pub struct JudgementJson {
     pub predicted_error: Option<f64>,
     /// The statistical prediction's three parts (`null` with `predicted_error`).
     pub prediction: Option<magfit::judge::fisher::Prediction>,
+    /// What a clipped axis leaves to extrapolation, included in `predicted_error` (only
+    /// when an axis saturates; see docs/json.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_extrapolation: Option<magfit::judge::clip::ClipExtrapolation>,
     pub coverage: f64,
     pub missing_directions: Vec<MissingDirection>,
     pub verdict: Verdict,
@@ -750,6 +759,7 @@ impl JudgementJson {
             fuzzy_error: j.fuzzy_error,
             predicted_error: j.predicted_error,
             prediction: j.prediction,
+            clip_extrapolation: j.clip,
             coverage: j.coverage,
             missing_directions: j.missing_directions.clone(),
             verdict: j.verdict,
@@ -1178,6 +1188,7 @@ impl FitReport {
             missing_directions: Vec::new(),
             outliers: None,
             prediction: None,
+            clip_extrapolation: None,
             inclination: None,
             gyro: None,
             rests: None,

@@ -476,6 +476,12 @@ impl Judgement {
     fn prediction<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         part(py, &self.overall.prediction)
     }
+    /// What a clipped axis leaves to extrapolation, a dict of `axis`, `beyond`, `moved`,
+    /// `error` (None unless an axis saturates); its `error` is in `predicted_error`.
+    #[getter]
+    fn clip_extrapolation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        part(py, &self.overall.clip_extrapolation)
+    }
     /// Share of the sphere's equal-area cells holding a calibrated direction.
     #[getter]
     fn coverage(&self) -> f64 {

@@ -196,6 +196,12 @@ def test_a_clipped_axis_is_named(tmp_path: pathlib.Path) -> None:
     assert clip["axis"] == "y" and clip["limits"] == [limit]
     assert clip["count"] - clip["beside"] == pinned and clip["beside"] > 0
     assert any(r.startswith(f"y saturates at +{limit:g} in {pinned} samples") for r in report.to_dict()["reasons"])
+    # What the clip leaves to extrapolation, in the prediction (the same as the command line's).
+    extrapolation = report.to_dict()["clip_extrapolation"]
+    assert extrapolation["axis"] == 1 and 0.05 < extrapolation["beyond"] < 0.5
+    assert report.to_dict()["predicted_error"] >= extrapolation["error"]
+    judged = magfit.judge(magfit.read(str(path)).readings)
+    assert judged.clip_extrapolation == extrapolation
 
 
 @pytest.mark.parametrize("name", [DATAFLASH, "px4_flight_review_ekf_failure/ekf_failure.ulg"])

@@ -9,6 +9,7 @@
 //! * [`coverage`] — equal-area coverage and the missing directions;
 //! * [`verdict`] — accept or reject, with reasons.
 
+pub mod clip;
 pub mod coverage;
 pub mod fisher;
 pub mod fuzzy;
@@ -79,6 +80,9 @@ pub struct Judgement {
     /// What the rests showed, when the recording had times and rests
     /// ([`crate::pipeline::calibrate_timed`]); for a window, the whole recording's.
     pub rests: Option<crate::rests::RestCheck>,
+    /// What a clipped axis leaves to extrapolation, added to `predicted_error`
+    /// ([`clip`]; `None` without a clipped axis).
+    pub clip: Option<clip::ClipExtrapolation>,
 }
 
 /// What else a judgement is made with, beside the samples and their fit.
@@ -253,6 +257,16 @@ pub(crate) fn assess(
         (None, Some(p), Some((_, l))) => Some(crate::math::sqrt(p.error * p.error + l * l)),
         (None, p, _) => p.map(|p| p.error),
     };
+    // The directions past a clipped axis: what the fit's move under a further clip
+    // extrapolates to, added in quadrature as the lack of fit is.
+    let clip = match (&gyro, outliers, fitted.as_ref()) {
+        (None, Some(o), Ok(f)) if f.model == Model::Ellipsoid => {
+            clip::extrapolation(samples, f, &o.faults, options.field)
+        }
+        _ => None,
+    };
+    let predicted_error =
+        predicted_error.map(|p| clip.map_or(p, |c| crate::math::sqrt(p * p + c.error * c.error)));
     // A rest on a different field: the field is not uniform, and the prediction, which
     // knows only the noise, is widened (not for the gyroscope's fit, which the field's
     // differences do not pull).
@@ -279,6 +293,7 @@ pub(crate) fn assess(
         max_error: options.max_error,
         outliers,
         lack_of_fit,
+        clip,
         prediction: statistical,
         raw_spread_deg,
         gyro: gyro.as_ref().map(|(g, _)| g),
@@ -300,6 +315,7 @@ pub(crate) fn assess(
         outliers: None,
         gyro: gyro.map(|(g, _)| g),
         rests,
+        clip,
     }
 }
 

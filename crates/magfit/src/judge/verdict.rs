@@ -47,6 +47,8 @@ pub(crate) struct Evidence<'a> {
     /// The model fitted, when it has fewer parameters than the ellipsoid, and the ε its
     /// calibration has against the ellipsoid's.
     pub lack_of_fit: Option<(crate::fit::Model, f64)>,
+    /// What a clipped axis leaves to extrapolation (included in `predicted_error`).
+    pub clip: Option<super::clip::ClipExtrapolation>,
     /// The statistical prediction's parts.
     pub prediction: Option<super::fisher::Prediction>,
     /// When the samples are no shell at all (no fit, or one whose residual is above
@@ -129,6 +131,10 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
     let where_to = || {
         match (e.missing.first(), e.lack_of_fit) {
         _ if unturned.is_some() => String::from("; turn the sensor through every orientation"),
+        _ if e.clip.is_some_and(|c| c.error > 0.5 * e.max_error) => String::from(
+            "; the directions past the clip cannot be recorded in this range: lower the gain (a wider range) or \
+             move the sensor away from the magnet, and record again",
+        ),
         (_, Some((model, lof))) if lof > 0.5 * e.max_error => format!(
             "; the {} model cannot represent this sensor's soft iron (it alone leaves {}): fit --model ellipsoid",
             model.name(),
@@ -180,6 +186,18 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
                     ));
                 }
             }
+            if let Some(c) = e.clip.filter(|c| c.error > 0.1 * e.max_error) {
+                reasons.push(format!(
+                    "the {} axis's clip cuts off {:.0} % of its range, and the fit follows what it is given: \
+                     clipped {:.0} % further in, it moves by {}, which extrapolates to {} past the clip \
+                     (included in the prediction)",
+                    ["x", "y", "z"][c.axis],
+                    c.beyond * 100.0,
+                    super::clip::STEP * 100.0,
+                    percent(c.moved),
+                    percent(c.error)
+                ));
+            }
             match e.predicted_error {
                 None => {
                     reject = true;
@@ -194,7 +212,11 @@ pub(crate) fn verdict(e: &Evidence<'_>) -> (Verdict, Vec<String>) {
                         "predicted full-sphere error {} exceeds the limit {}{}{}",
                         percent(p),
                         percent(e.max_error),
-                        cause(e.prediction.as_ref()),
+                        match (e.clip, e.prediction) {
+                            // The clip's line above says what decided.
+                            (Some(c), Some(s)) if c.error > s.error => "",
+                            _ => cause(e.prediction.as_ref()),
+                        },
                         where_to()
                     ));
                 }
