@@ -110,12 +110,16 @@ fn main() {
                     within += usize::from(e <= predicted);
                 }
                 let axes_name: String = axes.iter().map(|&a| ["x", "y", "z"][a]).collect();
+                // The clip's extrapolation (`judge::clip`), its part of the prediction.
+                let (moved, extrapolated) = j.clip.map_or((f64::NAN, f64::NAN), |c| (c.moved, c.error));
                 println!(
-                    "{name:32} {axes_name:2} p{percentile:<3} named {:5} {:6} ε {:6.2} % predicted {:6.2} %",
+                    "{name:32} {axes_name:2} p{percentile:<3} named {:5} {:6} ε {:6.2} % predicted {:6.2} % (clip: moved {:5.2} %, extrapolated {:5.2} %)",
                     found,
                     if accept { "ACCEPT" } else { "reject" },
                     eps.map_or(f64::NAN, |e| e * 100.0),
-                    predicted * 100.0
+                    predicted * 100.0,
+                    moved * 100.0,
+                    extrapolated * 100.0
                 );
             }
         }
