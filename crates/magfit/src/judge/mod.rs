@@ -7,6 +7,7 @@
 //! * [`rules`] — the paper's 27-rule system, its output a prediction of ε;
 //! * [`fisher`] — ε predicted from the fit's own information matrix;
 //! * [`coverage`] — equal-area coverage and the missing directions;
+//! * [`clip`] — what a clipped axis leaves to extrapolation;
 //! * [`verdict`] — accept or reject, with reasons.
 
 pub mod clip;
