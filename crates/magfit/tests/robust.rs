@@ -157,6 +157,27 @@ fn drift_is_reported_and_a_steady_offset_is_not() {
     }
 }
 
+/// A hand-turned walk of `n` samples with noise `noise` (a share of the field) and a random
+/// distortion, and its samples with y clipped at the reading `percentile` % up the sorted
+/// ones: the simulation, the clipped samples, the limit.
+fn walk_clipped_on_y(
+    seed: u64,
+    n: usize,
+    noise: f64,
+    percentile: usize,
+) -> (Simulated, Vec<magfit::nalgebra::Vector3<f64>>, f64) {
+    let mut s = Simulation::new(Coverage::Walk, n, seed);
+    s.parts = random_distortion(&mut Random::new(seed ^ 0xc11b), FIELD);
+    s.noise = noise * FIELD;
+    let out = s.run();
+    let mut y: Vec<f64> = out.samples.iter().map(|h| h.y).collect();
+    y.sort_by(f64::total_cmp);
+    let limit = y[percentile * y.len() / 100];
+    let clipped =
+        out.samples.iter().map(|h| magfit::nalgebra::Vector3::new(h.x, h.y.min(limit), h.z)).collect();
+    (out, clipped, limit)
+}
+
 #[test]
 fn readings_beside_a_clip_are_left_out_with_it() {
     // A noisy sensor (6 % of the field) turned by hand, y clipped at its 90th percentile.
@@ -165,15 +186,7 @@ fn readings_beside_a_clip_are_left_out_with_it() {
     // Their neighbours in time read near the limit too: they are left out with them.
     let (mut kept_beside, mut kept_pinned) = (0.0, 0.0);
     for seed in 1..=5u64 {
-        let mut s = Simulation::new(Coverage::Walk, 10_000, seed);
-        s.parts = random_distortion(&mut Random::new(seed ^ 0xc11b), FIELD);
-        s.noise = 0.06 * FIELD;
-        let out = s.run();
-        let mut y: Vec<f64> = out.samples.iter().map(|h| h.y).collect();
-        y.sort_by(f64::total_cmp);
-        let limit = y[9 * y.len() / 10];
-        let clipped: Vec<_> =
-            out.samples.iter().map(|h| magfit::nalgebra::Vector3::new(h.x, h.y.min(limit), h.z)).collect();
+        let (out, clipped, limit) = walk_clipped_on_y(seed, 10_000, 0.06, 90);
         let found = robust(&clipped);
         let saturation = found.faults.iter().find(|f| f.kind == FaultKind::Saturated).expect("named");
         let pinned = clipped.iter().filter(|h| h.y == limit).count();
@@ -202,18 +215,7 @@ fn a_clip_on_an_exact_ellipsoid_leaves_little_to_extrapolate() {
     use magfit::pipeline::{calibrate, Options};
     for seed in 1..=3u64 {
         for percentile in [80, 90] {
-            let mut s = Simulation::new(Coverage::Walk, 5000, seed);
-            s.parts = random_distortion(&mut Random::new(seed ^ 0xc11b), FIELD);
-            s.noise = 0.01 * FIELD;
-            let out = s.run();
-            let mut y: Vec<f64> = out.samples.iter().map(|h| h.y).collect();
-            y.sort_by(f64::total_cmp);
-            let limit = y[percentile * (y.len() - 1) / 100];
-            let clipped: Vec<_> = out
-                .samples
-                .iter()
-                .map(|h| magfit::nalgebra::Vector3::new(h.x, h.y.min(limit), h.z))
-                .collect();
+            let (out, clipped, limit) = walk_clipped_on_y(seed, 5000, 0.01, percentile);
             let judged = calibrate(clipped, &Options::default()).judgement;
             let clip = judged.clip.expect("a clipped axis is extrapolated");
             let d = &out.distortion;
