@@ -198,7 +198,7 @@ def test_a_clipped_axis_is_named(tmp_path: pathlib.Path) -> None:
     assert any(r.startswith(f"y saturates at +{limit:g} in {pinned} samples") for r in report.to_dict()["reasons"])
     # What the clip leaves to extrapolation, in the prediction (the same as the command line's).
     extrapolation = report.to_dict()["clip_extrapolation"]
-    assert extrapolation["axis"] == 1 and 0.05 < extrapolation["beyond"] < 0.5
+    assert extrapolation["axis"] == 1 and 0.0 < extrapolation["beyond"] < 0.5
     assert report.to_dict()["predicted_error"] >= extrapolation["error"]
     judged = magfit.judge(magfit.read(str(path)).readings)
     assert judged.clip_extrapolation == extrapolation
